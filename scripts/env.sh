@@ -1,0 +1,15 @@
+# Source this file (bash) to enter the built coop_annr workspace in your shell:
+#   source scripts/env.sh
+_COOP_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+if [ -f /opt/ros/jazzy/setup.bash ]; then
+  source /opt/ros/jazzy/setup.bash
+else
+  export CMAKE_PREFIX_PATH="$_COOP_ROOT/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+  export AMENT_PREFIX_PATH="$_COOP_ROOT/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+fi
+export VIRTUAL_ENV="$_COOP_ROOT/.venv"
+export PATH="$_COOP_ROOT/.venv/bin:$PATH"
+if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
+  source "$_COOP_ROOT/install/setup.bash"
+fi
+unset _COOP_ROOT

@@ -1,0 +1,18 @@
+# Per-step internals of one arm controller, for recording and analysis.
+
+std_msgs/Header header     # stamp: sim time of the joint state this step answered
+uint8 arm                  # arm index, 1 or 2
+uint64 step                # control step k
+uint64 peer_step           # step of the peer estimate used for e_s at this step
+string law                 # control law: annr | pid | erc
+string variant             # law variant, e.g. working | literal (annr), paper (pid, erc)
+float64[3] x_desired       # desired object pose x_d [m, m, rad]
+float64[3] x_estimate      # this arm's estimated object pose x_hat_i [m, m, rad]
+float64[3] e               # task-space error e = x_hat_i - x_d (Eq. 11) [m, m, rad]
+float64[3] e_s             # synchronisation error e_si = x_hat_i - x_hat_peer (Eq. 12) [m, m, rad]
+float64[3] varsigma        # cross-coupling error (Eq. 13) [m, m, rad]; zeros for pid
+float64[3] s               # joint-space sliding vector (Eq. 16) [rad/s]; zeros for pid
+float64[3] effort          # applied joint torque tau_i [N m]
+float64 nn_weight_norm     # Frobenius norm of the NN weights Theta_hat (Eq. 24); 0 for pid/erc
+float64[2] base_estimate   # translational base estimate [B_x, B_y] (m)
+float64 compute_time       # wall time spent in the control law this step (s)

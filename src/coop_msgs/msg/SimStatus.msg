@@ -1,0 +1,14 @@
+# Plant simulator bookkeeping, published every step. Carries the ground truth that the
+# controllers never see (true bases), so bags can score base-frame calibration.
+
+std_msgs/Header header        # stamp: sim time of the state just published
+uint64 step                   # step k whose state was just published
+string mode                   # lockstep | realtime
+float64[2] true_base_1        # true base of arm 1 [x, y] (m)
+float64[2] true_base_2        # true base of arm 2 [x, y] (m)
+float64[6] object_twist       # true object [x, y, R, x_dot, y_dot, R_dot] (m, rad, m/s, rad/s)
+uint64[2] rejected_commands   # per arm: commands rejected by validation so far
+uint64[2] late_commands       # per arm (realtime): commands that arrived after their deadline
+uint64[2] missing_commands    # per arm (realtime): steps integrated without a fresh command
+bool[2] watchdog_hold         # per arm (realtime): true while the safe joint-damping hold is active
+float64 step_wall_time        # wall time of the last integration step (s)
