@@ -1,0 +1,77 @@
+"""In-process batch runner: the plant core and two controller cores stepped directly, with the
+same order and exchange timing as the lockstep DDS graph (docs/architecture.md, "timing"):
+
+    step k: the sim has state k -> each arm computes its estimate k from its own joints,
+            then its torque using the PEER estimate of step max(k-1, 0) -> the sim integrates
+            with both torques held for one period -> state k+1.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from coop_plant_sim.params import PlantParams
+from coop_plant_sim.plant import Plant
+from coop_annr_controller import trajectory as trajectories
+from coop_annr_controller.factory import make_controller
+
+
+def peer_step_for(k: int) -> int:
+    """Step of the peer estimate used at step k (one definition for graph and batch)."""
+    return max(k - 1, 0)
+
+
+@dataclass
+class Scenario:
+    trajectory: str | dict = "circle"
+    law: str = "annr"
+    variant: str = ""
+    duration: float = 15.0
+    rate_hz: float = 250.0
+    gains: dict = field(default_factory=dict)
+    believed_base_1: tuple = (-0.39, 0.01)
+    believed_base_2: tuple = (0.39, 0.0)
+    plant: dict = field(default_factory=dict)
+    initial_pose: tuple | None = None
+
+    def start_pose(self):
+        if self.initial_pose is not None:
+            return tuple(self.initial_pose)
+        x, _, _ = trajectories.make(self.trajectory)(0.0)
+        return tuple(float(v) for v in x)
+
+
+def run(sc: Scenario, record: bool = True):
+    plant = Plant(PlantParams.from_dict(sc.plant), sc.start_pose(), sc.rate_hz)
+    ctrls = [make_controller(i, sc.law, sc.variant, sc.gains, b, sc.trajectory, sc.rate_hz,
+                             radius=plant.params.object_radius, psi=plant.psi[i - 1])
+             for i, b in ((1, sc.believed_base_1), (2, sc.believed_base_2))]
+    n = int(round(sc.duration * sc.rate_hz))
+    rec = {k: [] for k in ("t", "pose", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "internal", "base1", "base2")} if record else None
+    prev = [None, None]
+    for k in range(n):
+        t = k * plant.dt
+        states = [plant.joint_state(1), plant.joint_state(2)]
+        own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
+        peers = [own[1] if k == 0 else prev[1], own[0] if k == 0 else prev[0]]
+        res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
+        out0 = plant.output() if record else None
+        taus = [r.tau for r in res]
+        if not all(np.all(np.isfinite(x)) for x in taus) or not np.all(np.isfinite(plant.y)):
+            break
+        if record:
+            rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["xd"].append(res[0].x_desired)
+            rec["q1"].append(states[0][0]); rec["q2"].append(states[1][0])
+            rec["qd1"].append(states[0][1]); rec["qd2"].append(states[1][1])
+            rec["tau1"].append(taus[0]); rec["tau2"].append(taus[1]); rec["internal"].append(out0.internal)
+            rec["base1"].append(res[0].base); rec["base2"].append(res[1].base)
+        try:
+            plant.step(taus[0], taus[1])
+        except np.linalg.LinAlgError:
+            break
+        prev = own
+    if record:
+        rec = {k: np.asarray(v) for k, v in rec.items()}
+    return plant, ctrls, rec

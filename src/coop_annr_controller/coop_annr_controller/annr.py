@@ -1,0 +1,155 @@
+"""Adaptive neural-network robust (ANNR) controller of one arm, Eqs. (11)-(25) of Xu et al. 2018.
+
+Two variants share this one implementation (docs/control.md lists every difference):
+* ``literal``: the equations as printed, with the OCR gaps resolved the least-invasive way;
+* ``working``: the deviations that make the law work on a physically coupled stiff grasp,
+  each switchable on its own through `AnnrGains` flags.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+import math
+
+import numpy as np
+
+from .kinematics import ArmModel, ADAPTED, theta_B
+from .laws import Estimate, StepResult, smooth_sign
+
+# RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
+_R = lambda *v: list(v)  # noqa: E731
+PRINTED_CENTRES = np.array(
+    [_R(-0.5, -0.25, 0, 0.25, 0.5)] * 2 + [_R(-0.2, -0.1, 0, 0.1, 0.2)] * 9 + [_R(-0.1, -0.05, 0, 0.05, 0.1)] * 12
+    + [_R(-0.4, -0.2, 0, 0.2, 0.4), _R(-0.6, -0.3, 0, 0.3, 0.6), _R(-0.4, -0.2, 0, 0.2, 1)]
+    + [_R(-1, -0.5, 0, 0.5, 1)] * 6, dtype=float)
+N_INPUTS = 27
+Y_B = np.zeros((3, 9))
+Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
+
+
+@dataclass
+class AnnrGains:
+    """Paper gains (Sec. 4.2) and the switches of the working variant (docs/control.md, table D)."""
+    K_I: tuple = (0.005, 0.005, 0.005)
+    K_V: tuple = (80.0, 80.0, 20.0)
+    K_P: tuple = (8000.0, 8000.0, 3000.0)
+    alpha: float = 0.1
+    beta: float = 0.5
+    kappa: float = 0.05
+    eta: float = 0.2
+    b0: float = 0.1
+    b1: float = 0.5
+    rbf_width: float = 0.2
+    # --- variant switches (literal values first in each comment) ---
+    base_law_uses_e_s: bool = True     # Eq. 25: literal uses e_s_dot * (s^T sgn s); working uses e_s
+    w1_damping: float = 0.0            # Eq. 22: (s^T)^+ = s / (|s|^2 + w1_damping^2); literal 0
+    w1_enabled: bool = True            # Eq. 22: working may drop w1 (see docs/control.md D3)
+    sign_width: float = 0.0            # Eqs. 23-25: sgn(s) -> tanh(s / width); literal 0 (= sgn)
+    nn_leak_term: bool = True          # Eq. 24 last term ||theta_B|| s^T sgn(s) (broadcast); working drops it
+
+    @classmethod
+    def variant(cls, name: str, **overrides) -> "AnnrGains":
+        if name == "literal":
+            g = cls(base_law_uses_e_s=False, w1_damping=0.0, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
+        elif name == "working":
+            g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
+        else:
+            raise ValueError(f"unknown ANNR variant '{name}', expected 'literal' or 'working'")
+        names = {f.name for f in fields(cls)}
+        bad = set(overrides) - names
+        if bad:
+            raise ValueError(f"unknown ANNR gain(s): {sorted(bad)}")
+        for k, v in overrides.items():
+            setattr(g, k, v)
+        return g
+
+
+class AnnrController:
+    """One arm's ANNR law. Call `estimate()` first each step (publish it), then `step()`."""
+
+    law = "annr"
+    needs_peer = True
+
+    def __init__(self, arm: int, believed_base, gains: AnnrGains, trajectory, dt: float,
+                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "working"):
+        self.arm = int(arm)
+        self.g = gains
+        self.variant = variant
+        self.traj = trajectory
+        self.dt = float(dt)
+        self.model = ArmModel(radius, psi)
+        self.theta = theta_B(believed_base, lengths)           # theta_hat_Bi (Eq. 3)
+        self.Theta = np.zeros((5, 3))                          # NN weights Theta_hat_i (Eq. 10)
+        self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
+        self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
+        self.centres = PRINTED_CENTRES[:N_INPUTS]
+        self.last_psi_max = 0.0
+        self._own = {}                                         # own estimates by step (last two)
+
+    # -- Eqs. 3-4 ---------------------------------------------------------------------------
+    def estimate(self, step: int, q, qd) -> Estimate:
+        x_hat = self.model.regressor(q) @ self.theta                       # Eq. 3
+        x_hat_d = self.model.jacobian(q, self.theta) @ qd                  # Eq. 4
+        est = Estimate(self.arm, step, x_hat, x_hat_d, self.theta[:2].copy())
+        self._own[step] = est
+        for old in [k for k in self._own if k < step - 1]:
+            del self._own[old]
+        return est
+
+    # -- Eqs. 6-8 ---------------------------------------------------------------------------
+    def rbf(self, xi):
+        d2 = np.sum((xi[:, None] - self.centres) ** 2, axis=0)             # ||Xi - c_j||^2, j = 1..5
+        return np.exp(-d2 / self.g.rbf_width ** 2)                         # Eq. 8
+
+    # -- Eqs. 11-25 -------------------------------------------------------------------------
+    def step(self, t: float, q, qd, own: Estimate, peer: Estimate) -> StepResult:
+        g = self.g
+        xd, xd_d, xd_dd = self.traj(t)
+        x_hat, x_hat_d = own.pose, own.pose_rate
+        J = self.model.jacobian(q, self.theta)
+        e = x_hat - xd                                                     # Eq. 11 (x from own estimate)
+        e_d = x_hat_d - xd_d
+        # Eq. 12, time-aligned: both estimates of the peer's step j, so e_s1 = -e_s2 bit-exactly
+        # (docs/control.md D5). j = k at step 0, k - 1 afterwards (the peer's newest estimate).
+        mine = self._own.get(peer.step)
+        if mine is None:
+            raise ValueError(f"arm {self.arm}: no own estimate for peer step {peer.step} (own step {own.step})")
+        e_s = mine.pose - peer.pose
+        e_s_d = mine.pose_rate - peer.pose_rate
+        vs = e + g.beta * (e_s + self.KI * self.int_e)                     # Eq. 13
+        vs_d = e_d + g.beta * (e_s_d + self.KI * e)
+        xr_d = xd_d - g.alpha * vs                                         # Eq. 14
+        s_x = x_hat_d - xr_d                                               # Eq. 15 (velocity, gap G3)
+        s = np.linalg.solve(J, s_x)                                        # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
+        E = self.KV * vs_d + self.KP * vs                                  # E_i (Eq. 21)
+        # NN input Xi (gap G1): [q, q_d, x_d, x_d_dot, x_d_ddot, e_s, theta_hat_B] (27)
+        xi = np.concatenate((q, qd, xd, xd_d, xd_dd, e_s, self.theta))
+        psi = self.rbf(xi)
+        self.last_psi_max = float(psi.max())
+        h_hat = self.Theta.T @ psi                                         # Eq. 10
+        sgn = smooth_sign(s, g.sign_width)
+        s_norm = float(np.linalg.norm(s))
+        # Eq. 22: w1 = (s^T)^+ (beta e_s_dot^T + beta K_I e^T), (s^T)^+ = s / |s|^2 (gap G5)
+        if g.w1_enabled and s_norm > 0.0:
+            v = g.beta * e_s_d + g.beta * self.KI * e
+            w1E = s * float(v @ E) / (s_norm ** 2 + g.w1_damping ** 2)
+        else:
+            w1E = np.zeros(3)
+        YbT_esd = Y_B.T @ e_s_d
+        w2 = (-g.b0 * np.linalg.norm(self.Theta) * np.linalg.norm(YbT_esd) * sgn
+              - g.b1 * s_norm * sgn)                                       # Eq. 23
+        tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
+        # ---- adaptation (explicit Euler over one control period) -------------------------
+        sTsgn = float(s @ sgn)
+        dTheta = -g.eta * (np.outer(psi, s) + s_norm * self.Theta)        # Eq. 24, first two terms
+        if g.nn_leak_term:
+            dTheta -= g.eta * np.linalg.norm(self.theta) * sTsgn           # Eq. 24 last term (gap G4)
+        Yk = self.model.velocity_regressor(q, qd)
+        if g.base_law_uses_e_s:
+            dtheta = g.kappa * Yk.T @ E - g.kappa * Y_B.T @ e_s            # Eq. 25, working (D1)
+        else:
+            dtheta = g.kappa * Yk.T @ E - g.kappa * YbT_esd * sTsgn        # Eq. 25 as printed
+        self.Theta = self.Theta + self.dt * dTheta
+        self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
+        self.int_e = self.int_e + self.dt * e
+        return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
+                          nn_weight_norm=float(np.linalg.norm(self.Theta)), base=self.theta[:2].copy())

@@ -1,0 +1,65 @@
+"""Efficient robust control (ERC) baseline, Eq. (40), after Gueaieb et al. (2007a):
+
+    tau = -K_d s_r - J_hat^T (f_d - K_f f~)                                         (Eq. 40)
+    s   = J_hat^+ (x~_dot + gamma x~),   x~ = x_hat - x_d  (believed base)
+    s_d = s(t0) exp(-k (t - t0)),  s_q = s - s_d,  s_r = s_q + alpha sigma,
+    sigma = int_0^t sgn(s_q) dt   (the dynamic-sliding integral of Parra-Vega et al. 2003)
+
+Gaps filled (docs/control.md, ERC): sigma as above; f_d = the arm's share of the disc weight as
+the reaction on the arm, [0, -m_o g / 2, 0]; with K_f = 0 the force error f~ is not needed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import ArmModel, theta_B
+from .laws import Estimate, StepResult
+
+
+@dataclass
+class ErcGains:
+    K_d: float = 2.0
+    K_f: float = 0.0
+    alpha: float = 10.0
+    gamma: tuple = (70.0, 70.0, 70.0)
+    k: float = 5.0
+    f_d: tuple = (0.0, -0.5 * 1.5 * 9.8, 0.0)
+
+
+class ErcController:
+    law = "erc"
+    needs_peer = False
+
+    def __init__(self, arm: int, believed_base, gains: ErcGains, trajectory, dt: float,
+                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "paper"):
+        if gains.K_f != 0.0:
+            raise ValueError("ERC with K_f != 0 needs a measured contact force, which this graph does not provide")
+        self.arm, self.dt, self.traj, self.g, self.variant = int(arm), float(dt), trajectory, gains, variant
+        self.model = ArmModel(radius, psi)
+        self.theta = theta_B(believed_base, lengths)
+        self.gamma = np.asarray(gains.gamma, float)
+        self.f_d = np.asarray(gains.f_d, float)
+        self.sigma = np.zeros(3)
+        self.s0 = None
+
+    def estimate(self, step: int, q, qd) -> Estimate:
+        return Estimate(self.arm, step, self.model.regressor(q) @ self.theta,
+                        self.model.jacobian(q, self.theta) @ qd, self.theta[:2].copy())
+
+    def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
+        xd, xd_d, _ = self.traj(t)
+        J = self.model.jacobian(q, self.theta)
+        xe = own.pose - xd
+        s = np.linalg.solve(J, own.pose_rate - xd_d + self.gamma * xe)
+        if self.s0 is None:
+            self.s0 = (t, s.copy())
+        t0, s_init = self.s0
+        s_q = s - s_init * np.exp(-self.g.k * (t - t0))
+        s_r = s_q + self.g.alpha * self.sigma
+        tau = -self.g.K_d * s_r - J.T @ self.f_d                          # Eq. 40 with K_f = 0
+        self.sigma = self.sigma + self.dt * np.sign(s_q)
+        e_s = own.pose - peer.pose if peer is not None else np.zeros(3)
+        return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=xe, e_s=e_s, s=s_q,
+                          base=self.theta[:2].copy())

@@ -1,0 +1,37 @@
+"""Common pieces of the three control laws: the estimate exchanged between arms, and the
+per-step result. Each law lives in its own module (annr.py, pid.py, erc.py)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Estimate:
+    """What an arm tells its peer each step (coop_msgs/ArmEstimate)."""
+    arm: int
+    step: int
+    pose: np.ndarray        # x_hat_i (Eq. 3)
+    pose_rate: np.ndarray   # x_hat_dot_i (Eq. 4)
+    base: np.ndarray        # [B_x, B_y] estimate
+
+
+@dataclass
+class StepResult:
+    """Torque plus the internals recorded in coop_msgs/ControllerStatus."""
+    tau: np.ndarray
+    x_desired: np.ndarray
+    x_estimate: np.ndarray
+    e: np.ndarray
+    e_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    varsigma: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    nn_weight_norm: float = 0.0
+    base: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+def smooth_sign(x, width: float):
+    """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
+    x = np.asarray(x, float)
+    return np.sign(x) if width <= 0 else np.tanh(x / width)

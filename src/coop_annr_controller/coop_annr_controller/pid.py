@@ -1,0 +1,49 @@
+"""Joint-space PID baseline, Eq. (39): tau = K_P q~ + K_I int q~ + K_D q~_dot, q~ = q_d - q.
+
+q_d comes from inverse kinematics of x_d with the BELIEVED (inaccurate) base (Sec. 4.2 (1));
+q_d_dot = J_hat(q_d)^-1 x_d_dot. No gravity model: the integral carries the load.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import ArmModel, theta_B
+from .laws import Estimate, StepResult
+
+
+@dataclass
+class PidGains:
+    K_P: tuple = (3000.0, 3000.0, 3000.0)
+    K_I: tuple = (190.0, 190.0, 190.0)
+    K_D: tuple = (80.0, 80.0, 80.0)
+
+
+class PidController:
+    law = "pid"
+    needs_peer = False
+
+    def __init__(self, arm: int, believed_base, gains: PidGains, trajectory, dt: float,
+                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), elbow: int = -1,
+                 variant: str = "paper"):
+        self.arm, self.dt, self.traj, self.elbow, self.variant = int(arm), float(dt), trajectory, int(elbow), variant
+        self.model = ArmModel(radius, psi)
+        self.theta = theta_B(believed_base, lengths)
+        self.KP, self.KI, self.KD = (np.asarray(v, float) for v in (gains.K_P, gains.K_I, gains.K_D))
+        self.int_q = np.zeros(3)
+
+    def estimate(self, step: int, q, qd) -> Estimate:
+        return Estimate(self.arm, step, self.model.regressor(q) @ self.theta,
+                        self.model.jacobian(q, self.theta) @ qd, self.theta[:2].copy())
+
+    def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
+        xd, xd_d, _ = self.traj(t)
+        q_d = self.model.inverse(xd, self.theta, self.elbow)            # IK with the believed base
+        qd_d = np.linalg.solve(self.model.jacobian(q_d, self.theta), xd_d)
+        qe = q_d - q
+        tau = self.KP * qe + self.KI * self.int_q + self.KD * (qd_d - qd)  # Eq. 39
+        self.int_q = self.int_q + self.dt * qe
+        e = own.pose - xd
+        e_s = own.pose - peer.pose if peer is not None else np.zeros(3)
+        return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=e, e_s=e_s, base=self.theta[:2].copy())
