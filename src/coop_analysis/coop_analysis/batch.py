@@ -16,11 +16,7 @@ from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
-
-
-def peer_step_for(k: int) -> int:
-    """Step of the peer estimate used at step k (one definition for graph and batch)."""
-    return max(k - 1, 0)
+from coop_annr_controller.laws import peer_step_for
 
 
 @dataclass
@@ -55,7 +51,8 @@ def run(sc: Scenario, record: bool = True):
         t = k * plant.dt
         states = [plant.joint_state(1), plant.joint_state(2)]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
-        peers = [own[1] if k == 0 else prev[1], own[0] if k == 0 else prev[0]]
+        j = peer_step_for(k)
+        peers = [own[1] if j == k else prev[1], own[0] if j == k else prev[0]]
         res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
         out0 = plant.output() if record else None
         taus = [r.tau for r in res]

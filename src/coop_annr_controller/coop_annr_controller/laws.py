@@ -31,6 +31,12 @@ class StepResult:
     base: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
+def peer_step_for(k: int) -> int:
+    """Step of the peer estimate an arm uses at step k: its newest one that exists without
+    waiting a round trip (docs/architecture.md, "timing"). Shared by the node and the batch runner."""
+    return max(k - 1, 0)
+
+
 def smooth_sign(x, width: float):
     """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
     x = np.asarray(x, float)

@@ -1,0 +1,153 @@
+"""rosbag2-style MCAP bag directories: writing (recorder, batch runner) and reading (analysis).
+
+Layout, as rosbag2 (Jazzy) writes it:  bags/<name>/<name>_0.mcap  +  bags/<name>/metadata.yaml
+MCAP: profile 'ros2', schema 'pkg/msg/Type' with encoding 'ros2msg' and the full dependency text,
+message encoding 'cdr', channel metadata 'offered_qos_profiles', zstd-compressed chunks.
+No rclpy import here: callers pass CDR bytes in (rclpy.serialization.serialize_message).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import time
+
+import yaml
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+DEFAULT_QOS_YAML = (
+    "- history: 1\n  depth: 100\n  reliability: 1\n  durability: 2\n"
+    "  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
+    "  avoid_ros_namespace_conventions: false\n")
+
+
+class BagExistsError(FileExistsError):
+    pass
+
+
+class BagWriter:
+    """Write a bag directory. Never overwrites: an existing directory is an error."""
+
+    def __init__(self, bag_dir: str, chunk_size: int = 256 * 1024, min_free_bytes: int = 16 * 1024 * 1024):
+        self.dir = os.path.abspath(bag_dir)
+        if os.path.exists(self.dir):
+            raise BagExistsError(f"bag '{self.dir}' already exists; refusing to overwrite it (choose another run name)")
+        parent = os.path.dirname(self.dir)
+        if not os.path.isdir(parent):
+            raise OSError(f"bag parent directory '{parent}' does not exist")
+        if not os.access(parent, os.W_OK):
+            raise PermissionError(f"bag parent directory '{parent}' is not writable")
+        free = shutil.disk_usage(parent).free
+        if free < min_free_bytes:
+            raise OSError(f"only {free / 1e6:.1f} MB free under '{parent}', need {min_free_bytes / 1e6:.1f} MB")
+        os.mkdir(self.dir)
+        self.name = os.path.basename(self.dir)
+        self.file_name = f"{self.name}_0.mcap"
+        self.f = open(os.path.join(self.dir, self.file_name), "wb")
+        self.w = Writer(self.f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self.w.start(profile="ros2", library="coop_analysis")
+        self.schemas = {}
+        self.channels = {}       # topic -> (channel id, type)
+        self.counts = {}
+        self.first_ns = None
+        self.last_ns = None
+        self.closed = False
+
+    def add_topic(self, topic: str, type_name: str, schema_text: str, qos_yaml: str = DEFAULT_QOS_YAML):
+        if topic in self.channels:
+            return self.channels[topic][0]
+        if type_name not in self.schemas:
+            self.schemas[type_name] = self.w.register_schema(name=type_name, encoding="ros2msg",
+                                                             data=schema_text.encode())
+        cid = self.w.register_channel(topic=topic, message_encoding="cdr", schema_id=self.schemas[type_name],
+                                      metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": ""})
+        self.channels[topic] = (cid, type_name, qos_yaml)
+        self.counts[topic] = 0
+        return cid
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None):
+        cid = self.channels[topic][0]
+        self.w.add_message(channel_id=cid, log_time=int(log_time_ns), data=data,
+                           publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
+                           sequence=self.counts[topic])
+        self.counts[topic] += 1
+        self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
+        self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
+
+    def flush(self):
+        """Close the open chunk and push it to the OS, so a kill -9 loses at most what came after."""
+        self.w.flush()
+        self.f.flush()
+
+    def close(self, custom_data: dict | None = None):
+        if self.closed:
+            return
+        self.closed = True
+        self.w.finish()
+        self.f.close()
+        self.write_metadata(custom_data or {})
+
+    def write_metadata(self, custom_data: dict):
+        start = self.first_ns or 0
+        dur = (self.last_ns - start) if self.last_ns is not None else 0
+        total = sum(self.counts.values())
+        topics = [{"topic_metadata": {"name": t, "type": typ, "serialization_format": "cdr",
+                                      "offered_qos_profiles": qos, "type_description_hash": ""},
+                   "message_count": self.counts[t]} for t, (_, typ, qos) in self.channels.items()]
+        info = {"rosbag2_bagfile_information": {
+            "version": 9, "storage_identifier": "mcap",
+            "duration": {"nanoseconds": int(dur)}, "starting_time": {"nanoseconds_since_epoch": int(start)},
+            "message_count": total, "topics_with_message_count": topics,
+            "compression_format": "", "compression_mode": "",
+            "relative_file_paths": [self.file_name],
+            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(start)},
+                       "duration": {"nanoseconds": int(dur)}, "message_count": total}],
+            "custom_data": {k: str(v) for k, v in custom_data.items()}, "ros_distro": "jazzy"}}
+        tmp = os.path.join(self.dir, "metadata.yaml.tmp")
+        with open(tmp, "w") as f:
+            yaml.safe_dump(info, f, sort_keys=False)
+        os.replace(tmp, os.path.join(self.dir, "metadata.yaml"))
+
+
+def mcap_path(bag: str) -> str:
+    """The .mcap file of a bag directory (or the file itself)."""
+    if os.path.isfile(bag):
+        return bag
+    files = sorted(p for p in os.listdir(bag) if p.endswith(".mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in bag '{bag}'")
+    return os.path.join(bag, files[0])
+
+
+def read_raw(bag: str):
+    """Yield (topic, schema name, log_time_ns, cdr bytes) in log-time order; tolerates a bag whose
+    writer was killed (no summary): it then reads chunks sequentially up to the damage."""
+    with open(mcap_path(bag), "rb") as f:
+        try:
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages(log_time_order=True):
+                yield channel.topic, schema.name, message.log_time, message.data
+            return
+        except Exception:       # noqa: BLE001 - fall back to a sequential scan of what is intact
+            pass
+    yield from _scan_damaged(bag)
+
+
+def _scan_damaged(bag: str):
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Schema, Channel, Message
+    schemas, channels = {}, {}
+    with open(mcap_path(bag), "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    ch = channels[rec.channel_id]
+                    yield ch.topic, schemas[ch.schema_id].name, rec.log_time, rec.data
+        except Exception:       # noqa: BLE001 - truncated tail: stop at the last intact record
+            return

@@ -1,0 +1,99 @@
+"""coop_bag: analyse coop_annr bags without a running graph.
+
+  coop_bag summary BAG [--json]      metrics of one run (docs/analysis.md documents the JSON)
+  coop_bag plot BAG... --out DIR     paper-style figures (Figs. 2-6), bags overlaid
+  coop_bag compare BAG...            markdown table across runs
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from .metrics import load_bag, summarize
+
+
+def _fmt(v, scale=1.0, nd=3):
+    return "n/a" if v is None else f"{v * scale:.{nd}f}"
+
+
+def summary_text(name, s) -> str:
+    tr, fi, b = s["tracking"], s["internal_force"], s["base"]
+    lines = [f"run: {name}   law: {s['law']}/{s['variant']}   steps: {s['steps']}   duration: {s['duration']:.3f} s"
+             f"   bounded: {s['bounded']}",
+             f"{'axis':5s} {'rms all':>10s} {'max all':>10s} {'rms [2,15]':>11s} {'max [2,15]':>11s} {'settle':>8s}"]
+    for ax, unit in (("x", "mm"), ("y", "mm"), ("R", "mrad")):
+        t = tr[ax]
+        lines.append(f"{'Δ' + ax:5s} {_fmt(t['rms_all'], 1e3):>10s} {_fmt(t['max_all'], 1e3):>10s} "
+                     f"{_fmt(t['rms_window'], 1e3):>11s} {_fmt(t['max_window'], 1e3):>11s} "
+                     f"{_fmt(t['settle_time'], 1, 2):>7s}s  ({unit})")
+    lines.append(f"internal force [2,15] s: mean {_fmt(fi['mean_window'], 1, 2)} N, max {_fmt(fi['max_window'], 1, 2)} N, "
+                 f"std {_fmt(fi['std_window'], 1, 2)} N")
+    for key, v in b.items():
+        err = v.get("error")
+        lines.append(f"base {key}: final {[round(x, 6) for x in v['final']]} m"
+                     + (f", error {[round(x * 1e3, 4) for x in err]} mm" if err is not None else ""))
+    rel = b.get("relative", {})
+    if "within_1mm_time" in rel:
+        lines.append(f"relative base within 1 mm of truth from t = {_fmt(rel['within_1mm_time'], 1, 3)} s; "
+                     f"error at 2 s: {_fmt(rel.get('error_at_2s'), 1e3, 4)} mm")
+    lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms step change): "
+                 + ", ".join(f"{k} {_fmt(v, 1, 5)} rad/s" for k, v in s["joint_velocity_chatter"].items()))
+    tm = s.get("timing") or {}
+    if tm:
+        lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in {_fmt(tm.get('wall_time'), 1, 2)} s wall "
+                     f"({_fmt(tm.get('steps_per_second'), 1, 0)} steps/s); rejected {tm.get('rejected_commands')}, "
+                     f"late {tm.get('late_commands')}, missing {tm.get('missing_commands')}; controller compute "
+                     f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs")
+    return "\n".join(lines)
+
+
+def compare_table(names, sums) -> str:
+    head = ("| run | law | ΔX rms (mm) | ΔY rms (mm) | ΔR rms (mrad) | ΔX max (mm) | |f_int| mean (N) | |f_int| max (N) "
+            "| rel. base error (mm) | chatter (rad/s) | max abs tau (N m) |")
+    rows = [head, "|" + "---|" * 11]
+    for n, s in zip(names, sums):
+        tr = s["tracking"]
+        rel = s["base"].get("relative", {}).get("error")
+        relmm = "n/a" if rel is None else f"{max(abs(v) for v in rel) * 1e3:.3f}"
+        ch = max((v for v in s["joint_velocity_chatter"].values() if v is not None), default=None)
+        rows.append(f"| {n} | {s['law']}/{s['variant']} | {_fmt(tr['x']['rms_window'], 1e3)} | {_fmt(tr['y']['rms_window'], 1e3)} "
+                    f"| {_fmt(tr['R']['rms_window'], 1e3)} | {_fmt(tr['x']['max_window'], 1e3)} "
+                    f"| {_fmt(s['internal_force']['mean_window'], 1, 2)} | {_fmt(s['internal_force']['max_window'], 1, 2)} "
+                    f"| {relmm} | {_fmt(ch, 1, 5)} | {s['max_abs_torque']:.1f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="coop_bag", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("summary", help="metrics of one bag")
+    p.add_argument("bag")
+    p.add_argument("--json", action="store_true", help="print the stable JSON form (docs/analysis.md)")
+    p = sub.add_parser("plot", help="paper-style PNG figures")
+    p.add_argument("bags", nargs="+")
+    p.add_argument("--out", required=True, help="output directory")
+    p = sub.add_parser("compare", help="markdown table across bags")
+    p.add_argument("bags", nargs="+")
+    a = ap.parse_args(argv)
+    try:
+        if a.cmd == "summary":
+            s = summarize(load_bag(a.bag))
+            print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(os.path.basename(a.bag.rstrip("/")), s))
+        elif a.cmd == "plot":
+            from .plots import all_figures
+            runs = [load_bag(b) for b in a.bags]
+            for path in all_figures(runs, [os.path.basename(b.rstrip("/")) for b in a.bags], a.out):
+                print(path)
+        else:
+            names = [os.path.basename(b.rstrip("/")) for b in a.bags]
+            print(compare_table(names, [summarize(load_bag(b)) for b in a.bags]))
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"coop_bag: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""Run metrics from plain arrays (no ROS). `load_bag` turns a bag into a `Run`; `summarize` is the
+one definition of every number the CLI, the reproduction page and the sweep report.
+
+Definitions (docs/analysis.md):
+* error = TRUE object pose (/object/pose) - desired pose x_d (arm 1's ControllerStatus), per step;
+* rms / max over the whole run and over the window [2, 15] s;
+* settle time: the earliest t after which |error| stays below 1 mm (x, y) / 1 mrad (R); None if never;
+* internal force: |f_int| from /object/internal_force;
+* chatter: rms over the window of the step-to-step change of each joint velocity (rad/s), max over joints;
+* base: final estimates per arm and relative B2 - B1, with errors against the true bases in /sim/status.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+WINDOW = (2.0, 15.0)
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class Run:
+    t: np.ndarray                  # sim time of each step (s)
+    pose: np.ndarray               # true object pose [x, y, R]
+    xd: np.ndarray                 # desired pose
+    internal: np.ndarray           # |f_int| (N)
+    q: dict = field(default_factory=dict)        # arm -> (n, 3)
+    qd: dict = field(default_factory=dict)
+    tau: dict = field(default_factory=dict)
+    base: dict = field(default_factory=dict)     # arm -> (n, 2) estimates
+    true_base: dict = field(default_factory=dict)  # arm -> (2,)
+    law: str = ""
+    variant: str = ""
+    timing: dict = field(default_factory=dict)
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None
+
+
+def _max(x):
+    return float(np.max(np.abs(x))) if len(x) else None
+
+
+def settle_time(t, err, tol):
+    bad = np.nonzero(np.abs(err) >= tol)[0]
+    if len(bad) == 0:
+        return float(t[0]) if len(t) else None
+    last = bad[-1]
+    return float(t[last + 1]) if last + 1 < len(t) else None
+
+
+def summarize(run: Run, window=WINDOW) -> dict:
+    err = run.pose - run.xd
+    m = (run.t >= window[0]) & (run.t <= window[1])
+    axes = {"x": (0, 1e-3), "y": (1, 1e-3), "R": (2, 1e-3)}
+    tracking = {}
+    for name, (j, tol) in axes.items():
+        tracking[name] = {"rms_all": _rms(err[:, j]), "max_all": _max(err[:, j]),
+                          "rms_window": _rms(err[m, j]), "max_window": _max(err[m, j]),
+                          "mean_window": float(np.mean(err[m, j])) if m.any() else None,
+                          "settle_time": settle_time(run.t, err[:, j], tol)}
+    fi = run.internal
+    internal = {"mean_window": float(np.mean(fi[m])) if m.any() else None,
+                "max_window": float(np.max(fi[m])) if m.any() else None,
+                "std_window": float(np.std(fi[m])) if m.any() else None,
+                "mean_all": float(np.mean(fi)) if len(fi) else None, "max_all": float(np.max(fi)) if len(fi) else None}
+    base = {}
+    for arm, b in run.base.items():
+        if len(b):
+            tb = run.true_base.get(arm)
+            base[f"arm{arm}"] = {"final": b[-1].tolist(),
+                                 "error": (b[-1] - tb).tolist() if tb is not None else None}
+    if 1 in run.base and 2 in run.base and len(run.base[1]) and len(run.base[2]):
+        n = min(len(run.base[1]), len(run.base[2]))
+        rel = run.base[2][:n] - run.base[1][:n]
+        truth = (run.true_base[2] - run.true_base[1]) if run.true_base else None
+        entry = {"final": rel[-1].tolist(), "truth": truth.tolist() if truth is not None else None}
+        if truth is not None:
+            dev = np.max(np.abs(rel - truth), axis=1)
+            entry["error"] = (rel[-1] - truth).tolist()
+            tb = run.t[:n]
+            entry["within_1mm_time"] = settle_time(tb, dev, 1e-3)
+            at2 = np.searchsorted(tb, 2.0)
+            entry["error_at_2s"] = float(dev[at2]) if at2 < n else None
+        base["relative"] = entry
+    chatter, max_tau = {}, 0.0
+    for arm in sorted(run.qd):
+        v = run.qd[arm][m] if m.any() else run.qd[arm]
+        chatter[f"arm{arm}"] = float(np.max(np.sqrt(np.mean(np.diff(v, axis=0) ** 2, axis=0)))) if len(v) > 1 else None
+    for arm in sorted(run.tau):
+        if len(run.tau[arm]):
+            max_tau = max(max_tau, float(np.max(np.abs(run.tau[arm]))))
+    bounded = bool(np.all(np.isfinite(run.pose))) and (len(err) == 0 or float(np.max(np.abs(err[:, :2]))) < 0.5)
+    return {"schema_version": SCHEMA_VERSION, "law": run.law, "variant": run.variant,
+            "steps": int(len(run.t)), "duration": float(run.t[-1]) if len(run.t) else 0.0,
+            "window": list(window), "bounded": bounded, "tracking": tracking, "internal_force": internal,
+            "base": base, "max_abs_torque": max_tau, "joint_velocity_chatter": chatter, "timing": run.timing}
+
+
+def load_bag(bag: str) -> Run:
+    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run."""
+    from mcap_ros2.decoder import DecoderFactory
+    from mcap.reader import make_reader
+    from .bagio import mcap_path, read_raw
+
+    dec = DecoderFactory()
+    cache = {}
+    by_topic = {}
+
+    class _S:  # minimal schema stand-in for the damaged-bag path
+        def __init__(self, name, data):
+            self.name, self.data, self.encoding, self.id = name, data, "ros2msg", hash(name)
+
+    schemas = {}
+    with open(mcap_path(bag), "rb") as f:
+        try:
+            summ = make_reader(f).get_summary()
+            for s in summ.schemas.values():
+                schemas[s.name] = s
+        except Exception:   # noqa: BLE001
+            pass
+    if not schemas:
+        from mcap.stream_reader import StreamReader
+        from mcap.records import Schema
+        with open(mcap_path(bag), "rb") as f:
+            try:
+                for rec in StreamReader(f).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.name] = rec
+            except Exception:   # noqa: BLE001
+                pass
+    for topic, sname, log_ns, data in read_raw(bag):
+        if sname not in cache:
+            cache[sname] = dec.decoder_for("cdr", schemas[sname])
+        by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
+    return run_from_messages(by_topic)
+
+
+def _step_of(stamp, period_ns):
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec) // period_ns
+
+
+def run_from_messages(by_topic: dict) -> Run:
+    """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}."""
+    status = {a: by_topic.get(f"/arm{a}/status", []) for a in (1, 2)}
+    poses = by_topic.get("/object/pose", [])
+    sims = by_topic.get("/sim/status", [])
+    # The step grid: the controller status carries the step; period from two consecutive stamps.
+    ref = status[1] or status[2]
+    if not ref or not poses:
+        raise ValueError("bag lacks /arm*/status or /object/pose: not a coop_annr run")
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in ref]
+    steps = [m.step for _, m in ref]
+    period = (stamps[1] - stamps[0]) // max(steps[1] - steps[0], 1) if len(ref) > 1 else 4_000_000
+    xd = {m.step: np.asarray(m.x_desired) for _, m in ref}
+    pose = {}
+    for _, m in poses:
+        k = _step_of(m.header.stamp, period)
+        pose[k] = np.array([m.pose.position.x, m.pose.position.y,
+                            2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)])
+    fint = {m.step: m.magnitude for _, m in by_topic.get("/object/internal_force", [])}
+    ks = sorted(set(xd) & set(pose))
+    run = Run(t=np.array([k * period * 1e-9 for k in ks]), pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
+              xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
+              internal=np.array([fint.get(k, np.nan) for k in ks]))
+    for a in (1, 2):
+        st = {m.step: m for _, m in status[a]}
+        js = {}
+        for _, m in by_topic.get(f"/arm{a}/joint_states", []):
+            js[_step_of(m.header.stamp, period)] = m
+        kk = [k for k in ks if k in st]
+        run.base[a] = np.array([st[k].base_estimate for k in kk]).reshape(-1, 2)
+        run.tau[a] = np.array([st[k].effort for k in kk]).reshape(-1, 3)
+        kj = [k for k in ks if k in js]
+        run.q[a] = np.array([js[k].position for k in kj]).reshape(-1, 3)
+        run.qd[a] = np.array([js[k].velocity for k in kj]).reshape(-1, 3)
+        if status[a]:
+            run.law, run.variant = status[a][0][1].law, status[a][0][1].variant
+    if sims:
+        last = sims[-1][1]
+        run.true_base = {1: np.asarray(last.true_base_1), 2: np.asarray(last.true_base_2)}
+        walls = [ns for ns, _ in sims]
+        dur = (walls[-1] - walls[0]) * 1e-9
+        run.timing = {"mode": last.mode, "sim_steps": int(last.step),
+                      "wall_time": dur, "steps_per_second": (len(sims) - 1) / dur if dur > 0 else None,
+                      "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
+                      "missing_commands": list(last.missing_commands)}
+        ct = np.array([m.compute_time for a in (1, 2) for _, m in status[a]])
+        if len(ct):
+            run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
+            run.timing["controller_compute_p99_us"] = float(np.percentile(ct, 99) * 1e6)
+        run.timing["messages"] = {t: len(v) for t, v in by_topic.items()}
+    return run

@@ -1,0 +1,92 @@
+"""Paper-style figures (Figs. 2-6 of Xu et al. 2018) from Runs, with matplotlib, SI units."""
+from __future__ import annotations
+
+import os
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _label(run, name):
+    return f"{name} ({run.law}{'/' + run.variant if run.variant else ''})"
+
+
+def fig_errors(runs, names, out):
+    """Fig. 2/5: (a) dX, (b) dY, (c) dR, (d) internal force."""
+    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    for run, name in zip(runs, names):
+        err = run.pose - run.xd
+        ax[0].plot(run.t, err[:, 0] * 1e3, label=_label(run, name))
+        ax[1].plot(run.t, err[:, 1] * 1e3)
+        ax[2].plot(run.t, err[:, 2] * 1e3)
+        ax[3].plot(run.t, run.internal)
+    for a, lab in zip(ax, ("(a) ΔX (mm)", "(b) ΔY (mm)", "(c) ΔR (mrad)", "(d) internal force |f_int| (N)")):
+        a.set_ylabel(lab)
+        a.grid(True, alpha=0.3)
+    ax[3].set_xlabel("time (s)")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out, "fig2_5_errors.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fig_joints(runs, names, out):
+    """Fig. 3/4: (a) joint angles, (b) joint velocities, per arm."""
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for run, name in zip(runs, names):
+        for col, arm in enumerate((1, 2)):
+            if arm not in run.q or not len(run.q[arm]):
+                continue
+            t = run.t[:len(run.q[arm])]
+            for j in range(3):
+                ax[0, col].plot(t, run.q[arm][:, j], label=f"{_label(run, name)} q{j + 1}")
+                ax[1, col].plot(t, run.qd[arm][:, j])
+    for col, arm in enumerate((1, 2)):
+        ax[0, col].set_title(f"arm {arm}")
+        ax[0, col].set_ylabel("(a) joint angle (rad)")
+        ax[1, col].set_ylabel("(b) joint velocity (rad/s)")
+        ax[1, col].set_xlabel("time (s)")
+        for r in (0, 1):
+            ax[r, col].grid(True, alpha=0.3)
+    ax[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    path = os.path.join(out, "fig3_4_joints.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fig_base(runs, names, out):
+    """Fig. 6: relative translational base estimate B2 - B1 against the truth."""
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for run, name in zip(runs, names):
+        if 1 not in run.base or not len(run.base[1]):
+            continue
+        n = min(len(run.base[1]), len(run.base[2]))
+        rel = run.base[2][:n] - run.base[1][:n]
+        ax[0].plot(run.t[:n], rel[:, 0], label=_label(run, name))
+        ax[1].plot(run.t[:n], rel[:, 1])
+        if run.true_base:
+            truth = run.true_base[2] - run.true_base[1]
+            ax[0].axhline(truth[0], color="k", ls="--", lw=0.8)
+            ax[1].axhline(truth[1], color="k", ls="--", lw=0.8)
+    ax[0].set_ylabel("B2x - B1x (m)")
+    ax[1].set_ylabel("B2y - B1y (m)")
+    ax[1].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out, "fig6_base.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def all_figures(runs, names, out):
+    os.makedirs(out, exist_ok=True)
+    return [fig_errors(runs, names, out), fig_joints(runs, names, out), fig_base(runs, names, out)]

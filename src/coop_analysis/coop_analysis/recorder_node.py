@@ -1,0 +1,136 @@
+"""Recorder node: subscribes to the graph's topics (raw CDR) and writes a rosbag2-style MCAP bag.
+
+  recorder --ros-args -p run_name:=demo -p bag_root:=bags
+
+On SIGINT/SIGTERM it finalises the bag (summary, index, metadata.yaml) and exits 0. Chunks are
+flushed every `flush_period` seconds, so a kill -9 keeps everything up to then. An existing bag,
+an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+import importlib
+
+from coop_plant_sim import spin
+
+from .bagio import BagWriter
+from .schema import full_text
+
+DEFAULT_TOPICS = [
+    "/arm1/joint_states|sensor_msgs/msg/JointState", "/arm2/joint_states|sensor_msgs/msg/JointState",
+    "/arm1/effort_command|sensor_msgs/msg/JointState", "/arm2/effort_command|sensor_msgs/msg/JointState",
+    "/arm1/estimate|coop_msgs/msg/ArmEstimate", "/arm2/estimate|coop_msgs/msg/ArmEstimate",
+    "/arm1/status|coop_msgs/msg/ControllerStatus", "/arm2/status|coop_msgs/msg/ControllerStatus",
+    "/arm1/grasp_wrench|geometry_msgs/msg/WrenchStamped", "/arm2/grasp_wrench|geometry_msgs/msg/WrenchStamped",
+    "/object/pose|geometry_msgs/msg/PoseStamped", "/object/internal_force|coop_msgs/msg/InternalForce",
+    "/sim/status|coop_msgs/msg/SimStatus", "/clock|rosgraph_msgs/msg/Clock",
+]
+def get_message(type_name: str):
+    """'pkg/msg/Type' -> the generated Python class."""
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise ValueError(f"type '{type_name}' must be 'pkg/msg/Type'")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError):
+        raise ValueError(f"unknown message type '{type_name}'") from None
+
+
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
+
+
+def qos_yaml(q) -> str:
+    def dur(d):
+        ns = d.nanoseconds
+        return f"\n    sec: {ns // 10**9}\n    nsec: {ns % 10**9}"
+    return (f"- history: {int(q.history)}\n  depth: {q.depth}\n  reliability: {int(q.reliability)}\n"
+            f"  durability: {int(q.durability)}\n  deadline:{dur(q.deadline)}\n  lifespan:{dur(q.lifespan)}\n"
+            f"  liveliness: {int(q.liveliness)}\n  liveliness_lease_duration:{dur(q.liveliness_lease_duration)}\n"
+            f"  avoid_ros_namespace_conventions: false\n")
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__("recorder")
+        from coop_plant_sim.ros_params import declare
+        root = declare(self, "bag_root", "bags", "directory the bag directory is created in")
+        name = declare(self, "run_name", "", "bag directory name; empty = coop_<UTC timestamp>")
+        topics = declare(self, "topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'")
+        self.flush_period = declare(self, "flush_period", 0.5, "close and flush the open chunk this often (s)")
+        name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
+        self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
+        self.subs = []
+        self.failed = None
+        for spec in topics:
+            topic, _, typ = spec.partition("|")
+            if not typ:
+                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
+            cls = get_message(typ)
+            self.bag.add_topic(topic, typ, full_text(typ))
+            self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
+                                                      QOS, raw=True))
+        self.create_timer(self.flush_period, self.flush)
+        self.qos_set = set()
+        self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
+
+    def on_msg(self, topic, data):
+        # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
+        if self.failed:
+            return
+        try:
+            self.bag.write(topic, data, time.time_ns())
+        except OSError as exc:
+            self.fail(exc)
+
+    def flush(self):
+        if self.failed:
+            return
+        try:
+            self.bag.flush()
+        except OSError as exc:
+            self.fail(exc)
+
+    def fail(self, exc):
+        self.failed = exc
+        why = "disk full" if getattr(exc, "errno", None) == errno.ENOSPC else str(exc)
+        self.get_logger().error(f"recording stopped: {why}; what was flushed before stays readable")
+
+    def finalize(self):
+        if self.bag.closed:
+            return
+        # Record the publishers' real QoS in metadata.yaml where we saw them.
+        for topic, (cid, typ, _) in list(self.bag.channels.items()):
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self.bag.channels[topic] = (cid, typ, qos_yaml(infos[0].qos_profile))
+        try:
+            self.bag.close({"dropped_or_failed": bool(self.failed)})
+        except OSError as exc:
+            self.get_logger().error(f"could not finalise the bag: {exc}")
+            return
+        total = sum(self.bag.counts.values())
+        self.get_logger().info(f"bag finalised: {self.bag.dir} ({total} messages: "
+                               + ", ".join(f"{t}={n}" for t, n in self.bag.counts.items()) + ")")
+
+
+def main(args=None):
+    spin.init(args)
+    try:
+        node = RecorderNode()
+    except (OSError, ValueError) as exc:
+        print(f"coop_analysis recorder: {exc}", file=sys.stderr)
+        import rclpy
+        rclpy.try_shutdown()
+        return 2
+    spin.spin_node(node, on_stop=node.finalize)
+    return 1 if node.failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""How every coop_annr node is spun: the one place the executor is chosen.
+
+Measured on these 2-core machines (docs/architecture.md): SingleThreadedExecutor burns ~90 % of a
+core and misses most 1 kHz deadlines; rclpy.experimental.EventsExecutor is about twice as fast at
+half the CPU, but its spin() without a timeout hangs, so we only ever call spin_once(timeout).
+Set COOP_EXECUTOR=single to fall back to SingleThreadedExecutor.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+
+def init(args=None):
+    """rclpy.init without rclpy's own signal handlers: SIGINT/SIGTERM go to `spin_node`."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+
+def make_executor():
+    kind = os.environ.get("COOP_EXECUTOR", "events")
+    if kind == "single":
+        return rclpy.executors.SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05) -> int:
+    """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0."""
+    stop = threading.Event()
+
+    def _handler(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not stop.is_set() and not stop_when():
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        if on_stop is not None:
+            on_stop()
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=1.0) if hasattr(executor, "shutdown") else None
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return 0
