@@ -16,7 +16,7 @@ from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
-from coop_annr_controller.laws import peer_step_for
+from coop_annr_controller.laws import peer_step_for, step_time
 
 
 @dataclass
@@ -48,7 +48,7 @@ def run(sc: Scenario, record: bool = True):
     rec = {k: [] for k in ("t", "pose", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "internal", "base1", "base2")} if record else None
     prev = [None, None]
     for k in range(n):
-        t = k * plant.dt
+        t = step_time(k, sc.rate_hz)
         states = [plant.joint_state(1), plant.joint_state(2)]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
         j = peer_step_for(k)

@@ -28,7 +28,7 @@ from coop_plant_sim import spin
 from coop_plant_sim.ros_params import declare
 
 from .factory import make_controller, LAWS
-from .laws import Estimate, peer_step_for
+from .laws import Estimate, peer_step_for, step_time
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
 
@@ -61,6 +61,7 @@ class ControllerNode(Node):
         self.ctrl = make_controller(self.arm, law, variant, gains, believed, traj_spec, rate, radius=radius,
                                     psi=None if np.isnan(psi) else psi)
         self.period_ns = int(round(1e9 / rate))
+        self.rate = rate
         self.peer = 3 - self.arm
         expected_ns = f"/arm{self.arm}"
         if self.get_namespace() != expected_ns:
@@ -153,7 +154,7 @@ class ControllerNode(Node):
             return                                             # lockstep: wait for the peer's estimate
         self.pending = None
         t0 = time.perf_counter()
-        res = self.ctrl.step(k * self.period_ns * 1e-9, q, qd, own, peer)
+        res = self.ctrl.step(step_time(k, self.rate), q, qd, own, peer)
         dt = time.perf_counter() - t0
         cmd = JointState()
         cmd.header.stamp = stamp

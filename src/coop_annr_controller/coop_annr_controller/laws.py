@@ -37,6 +37,11 @@ def peer_step_for(k: int) -> int:
     return max(k - 1, 0)
 
 
+def step_time(k: int, rate_hz: float) -> float:
+    """Sim time of step k (s); the one formula for the node and the batch runner."""
+    return k / rate_hz
+
+
 def smooth_sign(x, width: float):
     """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
     x = np.asarray(x, float)

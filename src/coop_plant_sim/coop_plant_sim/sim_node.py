@@ -222,8 +222,16 @@ class SimNode(Node):
             return
         self.integrate()
         self.publish_state()
+        self.log_progress()
         if self.n_steps >= 0 and self.plant.k >= self.n_steps:
             self.finish()
+
+    def log_progress(self):
+        k = self.plant.k
+        every = int(round(1e9 / self.period_ns))          # once per simulated second
+        if k % every == 0:
+            self.get_logger().info(f"progress: t = {k * self.period_ns * 1e-9:.1f} s"
+                                   + (f" / {self.duration:.1f} s" if self.n_steps > 0 else ""))
 
     # -- realtime -------------------------------------------------------------------------------
     def realtime_tick(self):
@@ -250,6 +258,7 @@ class SimNode(Node):
             self.fresh[a] = False
         self.integrate()
         self.publish_state()
+        self.log_progress()
         if self.n_steps >= 0 and self.plant.k >= self.n_steps:
             self.finish()
 

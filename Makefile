@@ -1,0 +1,21 @@
+# coop_annr: the two quick-start commands, plus helpers. Every target bootstraps first (idempotent).
+SHELL := /bin/bash
+.PHONY: bootstrap demo test reproduce bench clean
+
+bootstrap:
+	@bash scripts/bootstrap.sh
+
+demo: bootstrap
+	@scripts/with_env.sh python -m coop_analysis.graph --law annr --trajectory circle --name demo_$$(date -u +%Y%m%d_%H%M%S) --figures
+
+test: bootstrap
+	@scripts/with_env.sh python -m pytest $(PYTEST_ARGS)
+
+reproduce: bootstrap
+	@scripts/with_env.sh python scripts/reproduce.py
+
+bench: bootstrap
+	@scripts/with_env.sh python bench/run_all.py
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,57 @@
+"""Linearised, sampled-data analysis of the plant under joint PD(I) control (docs/physics.md, "PID at 250 Hz").
+
+The plant is linearised about its static hold (Plant.static_hold) by central differences, discretised
+exactly for a zero-order hold (matrix exponential), and closed with the discrete joint PID of Eq. (39)
+on both arms. The spectral radius of the closed loop decides sampled-data stability.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from .plant import Plant
+
+
+def linearize(plant: Plant, y0, tau1, tau2, eps: float = 1e-6):
+    n = 18
+    A = np.zeros((n, n))
+    B = np.zeros((n, 6))
+    taus = np.concatenate((tau1, tau2))
+    for i in range(n):
+        dy = np.zeros(n); dy[i] = eps
+        A[:, i] = (plant.rhs(0.0, y0 + dy, tau1, tau2) - plant.rhs(0.0, y0 - dy, tau1, tau2)) / (2 * eps)
+    for i in range(6):
+        dt = np.zeros(6); dt[i] = eps
+        tp, tm = taus + dt, taus - dt
+        B[:, i] = (plant.rhs(0.0, y0, tp[:3], tp[3:]) - plant.rhs(0.0, y0, tm[:3], tm[3:])) / (2 * eps)
+    return A, B
+
+
+def zoh(A, B, dt):
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+def pid_spectral_radius(plant: Plant, kp=3000.0, ki=190.0, kd=80.0, rate_hz: float = 250.0) -> float:
+    """Spectral radius of the sampled-data loop: tau_k = -kp dq_k - ki I_k - kd dq_dot_k, I_{k+1} = I_k + T dq_k."""
+    p = plant.params
+    saved = (p.friction_on, p.disturbance_on)
+    y0, t1, t2 = plant.static_hold()
+    A, B = linearize(plant, y0, t1, t2)
+    Ad, Bd = zoh(A, B, 1.0 / rate_hz)
+    T = 1.0 / rate_hz
+    # joint position / velocity selectors for the 6 actuated joints
+    Sq = np.zeros((6, 18)); Sq[:, :6] = np.eye(6)
+    Sv = np.zeros((6, 18)); Sv[:, 9:15] = np.eye(6)
+    K = -(kp * Sq + kd * Sv)
+    # augmented state [x (18), I (6)]
+    Acl = np.zeros((24, 24))
+    Acl[:18, :18] = Ad + Bd @ K
+    Acl[:18, 18:] = -ki * Bd
+    Acl[18:, :18] = T * Sq
+    Acl[18:, 18:] = np.eye(6)
+    p.friction_on, p.disturbance_on = saved
+    return float(np.max(np.abs(np.linalg.eigvals(Acl))))
