@@ -19,7 +19,7 @@ import importlib
 
 from coop_plant_sim import spin
 
-from .bagio import BagWriter
+from .bagio import BagWriter, DEFAULT_QOS_YAML
 from .schema import full_text
 
 DEFAULT_TOPICS = [
@@ -56,8 +56,8 @@ def qos_yaml(q) -> str:
 
 
 class RecorderNode(Node):
-    def __init__(self):
-        super().__init__("recorder")
+    def __init__(self, **node_kwargs):
+        super().__init__("recorder", **node_kwargs)
         from coop_plant_sim.ros_params import declare
         root = declare(self, "bag_root", "bags", "directory the bag directory is created in")
         name = declare(self, "run_name", "", "bag directory name; empty = coop_<UTC timestamp>")
@@ -66,13 +66,14 @@ class RecorderNode(Node):
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
+        self.pending = {}
         self.failed = None
         for spec in topics:
             topic, _, typ = spec.partition("|")
             if not typ:
                 raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
             cls = get_message(typ)
-            self.bag.add_topic(topic, typ, full_text(typ))
+            self.pending[topic] = (typ, full_text(typ))     # channel registered on the first message
             self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
                                                       QOS, raw=True))
         self.create_timer(self.flush_period, self.flush)
@@ -84,9 +85,17 @@ class RecorderNode(Node):
         if self.failed:
             return
         try:
+            if topic in self.pending:
+                self.register(topic)
             self.bag.write(topic, data, time.time_ns())
         except OSError as exc:
             self.fail(exc)
+
+    def register(self, topic):
+        """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml)."""
+        typ, text = self.pending.pop(topic)
+        infos = self.get_publishers_info_by_topic(topic)
+        self.bag.add_topic(topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML)
 
     def flush(self):
         if self.failed:
@@ -104,12 +113,9 @@ class RecorderNode(Node):
     def finalize(self):
         if self.bag.closed:
             return
-        # Record the publishers' real QoS in metadata.yaml where we saw them.
-        for topic, (cid, typ, _) in list(self.bag.channels.items()):
-            infos = self.get_publishers_info_by_topic(topic)
-            if infos:
-                self.bag.channels[topic] = (cid, typ, qos_yaml(infos[0].qos_profile))
         try:
+            for topic in list(self.pending):          # topics that never carried a message
+                self.register(topic)
             self.bag.close({"dropped_or_failed": bool(self.failed)})
         except OSError as exc:
             self.get_logger().error(f"could not finalise the bag: {exc}")

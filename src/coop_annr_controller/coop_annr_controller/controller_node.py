@@ -34,8 +34,8 @@ QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.K
 
 
 class ControllerNode(Node):
-    def __init__(self):
-        super().__init__("controller")
+    def __init__(self, **node_kwargs):
+        super().__init__("controller", **node_kwargs)
         self.arm = declare(self, "arm", 1, "arm index, 1 or 2")
         law = declare(self, "law", "annr", f"control law: {' | '.join(LAWS)}")
         variant = declare(self, "variant", "", "law variant: annr: working | literal; pid, erc: paper")

@@ -79,8 +79,8 @@ def ns_of(stamp: Time) -> int:
 
 
 class SimNode(Node):
-    def __init__(self):
-        super().__init__("plant_sim")
+    def __init__(self, **node_kwargs):
+        super().__init__("plant_sim", **node_kwargs)
         self.mode = declare(self, "mode", "lockstep", "lockstep | realtime")
         rate = declare(self, "rate", 250.0, "control (zero-order-hold) rate (Hz)")
         self.duration = declare(self, "duration", 15.0, "simulated time to run, then exit (s); <= 0 runs forever")

@@ -1,0 +1,85 @@
+"""coop_msgs and standard messages between two real nodes in one rclpy executor, and an installed
+executable as a separate OS process over DDS."""
+import math
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+from graphutil import spin_until
+
+
+def test_two_nodes_exchange_coop_msgs_and_joint_state(rclpy_ctx):
+    rclpy = rclpy_ctx
+    from coop_msgs.msg import ArmEstimate, ControllerStatus
+    from sensor_msgs.msg import JointState
+    from coop_plant_sim.spin import make_executor
+    a = rclpy.create_node("sender")
+    b = rclpy.create_node("receiver")
+    got = {}
+    b.create_subscription(ArmEstimate, "/t/estimate", lambda m: got.setdefault("est", m), 10)
+    b.create_subscription(ControllerStatus, "/t/status", lambda m: got.setdefault("st", m), 10)
+    b.create_subscription(JointState, "/t/js", lambda m: got.setdefault("js", m), 10)
+    pe = a.create_publisher(ArmEstimate, "/t/estimate", 10)
+    ps = a.create_publisher(ControllerStatus, "/t/status", 10)
+    pj = a.create_publisher(JointState, "/t/js", 10)
+    ex = make_executor()
+    ex.add_node(a)
+    ex.add_node(b)
+    est = ArmEstimate(arm=2, step=41, pose=[0.1, 0.8, -0.01], pose_rate=[1e-3, 2e-3, 3e-3], base_estimate=[0.39, 0.0])
+    est.header.stamp.sec, est.header.stamp.nanosec = 0, 164_000_000
+    st = ControllerStatus(arm=1, step=41, law="annr", variant="working", e=[1e-4, -2e-4, 0.0], nn_weight_norm=0.25)
+    js = JointState(name=["arm1_joint1", "arm1_joint2", "arm1_joint3"], position=[2.1, -1.6, -0.5], effort=[1.0, 2.0, 3.0])
+
+    def pump():
+        pe.publish(est); ps.publish(st); pj.publish(js)
+        return len(got) == 3
+    assert spin_until(ex, pump, 20.0)
+    e = got["est"]
+    assert (e.arm, e.step, e.header.stamp.nanosec) == (2, 41, 164_000_000)
+    assert np.allclose(e.pose, [0.1, 0.8, -0.01]) and np.allclose(e.base_estimate, [0.39, 0.0])
+    assert got["st"].law == "annr" and got["st"].variant == "working" and math.isclose(got["st"].nn_weight_norm, 0.25)
+    assert np.allclose(got["st"].e, [1e-4, -2e-4, 0.0])
+    assert list(got["js"].name) == ["arm1_joint1", "arm1_joint2", "arm1_joint3"]
+    assert np.allclose(got["js"].effort, [1, 2, 3])
+    ex.shutdown()
+    a.destroy_node(); b.destroy_node()
+
+
+def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, procs):
+    rclpy = rclpy_ctx
+    from sensor_msgs.msg import JointState
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from coop_plant_sim.spin import make_executor
+    exe = os.path.join(get_package_prefix("coop_annr_controller"), "lib", "coop_annr_controller", "controller")
+    assert os.access(exe, os.X_OK)
+    p = procs([exe, "--ros-args", "-r", "__ns:=/arm1", "-p", "arm:=1", "-p", "law:=pid", "-p", "trajectory:=hold"])
+    n = rclpy.create_node("probe")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    replies = []
+    n.create_subscription(JointState, "/arm1/effort_command", replies.append, qos)
+    pub = n.create_publisher(JointState, "/arm1/joint_states", qos)
+    ex = make_executor()
+    ex.add_node(n)
+    state = JointState(name=["arm1_joint1", "arm1_joint2", "arm1_joint3"], position=[2.139, -1.626, -0.513],
+                       velocity=[0.0, 0.0, 0.0])
+    state.header.stamp.sec, state.header.stamp.nanosec = 0, 8_000_000          # step 2 at 250 Hz
+    last = [0.0]
+
+    def ask():
+        if time.monotonic() - last[0] > 0.2:
+            pub.publish(state)
+            last[0] = time.monotonic()
+        return bool(replies)
+    assert spin_until(ex, ask, 30.0), p.stdout.read1().decode() if p.poll() is not None else "no reply"
+    r = replies[0]
+    assert (r.header.stamp.sec, r.header.stamp.nanosec) == (0, 8_000_000)      # answers the state it got
+    assert len(r.effort) == 3 and all(math.isfinite(v) for v in r.effort)
+    assert list(r.name) == ["arm1_joint1", "arm1_joint2", "arm1_joint3"]
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=15) == 0
+    ex.shutdown()
+    n.destroy_node()

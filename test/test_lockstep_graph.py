@@ -1,0 +1,162 @@
+"""The sim node in lockstep with stub command nodes, and with the real controller nodes, all in one
+rclpy executor over real DDS."""
+import math
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from graphutil import spin_until
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def params(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+class Stub:
+    """A command node for one arm: joint PD about the first state it sees; optional bad first command."""
+
+    def __init__(self, rclpy, arm, bad_first=None):
+        from sensor_msgs.msg import JointState
+        self.JS = JointState
+        self.node = rclpy.create_node(f"stub{arm}")
+        self.arm, self.bad_first, self.q0 = arm, bad_first, None
+        self.pub = self.node.create_publisher(JointState, f"/arm{arm}/effort_command", QOS)
+        self.node.create_subscription(JointState, f"/arm{arm}/joint_states", self.on_state, QOS)
+        self.states = []
+
+    def on_state(self, m):
+        self.states.append((m.header.stamp.sec, m.header.stamp.nanosec, tuple(m.position), tuple(m.velocity)))
+        q, qd = np.array(m.position), np.array(m.velocity)
+        if self.q0 is None:
+            self.q0 = q
+        cmd = self.JS(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)])
+        cmd.header.stamp = m.header.stamp
+        if self.bad_first is not None:
+            bad, self.bad_first = self.bad_first, None
+            for k, v in bad.items():
+                setattr(cmd, k, v)
+            self.pub.publish(cmd)
+            cmd = self.JS(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)])
+            cmd.header.stamp = m.header.stamp
+        cmd.effort = (3000.0 * (self.q0 - q) - 80.0 * qd).tolist()
+        self.pub.publish(cmd)
+
+
+def run_stub_graph(rclpy, duration=0.2, bad_first=None):
+    from rosgraph_msgs.msg import Clock
+    from coop_plant_sim.sim_node import SimNode
+    from coop_plant_sim.spin import make_executor
+    sim = SimNode(parameter_overrides=params(duration=duration, friction_on=True))
+    stubs = [Stub(rclpy, 1, bad_first), Stub(rclpy, 2)]
+    probe = rclpy.create_node("clock_probe")
+    clocks = []
+    probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
+    ex = make_executor()
+    for n in (sim, probe, *[s.node for s in stubs]):
+        ex.add_node(n)
+    assert spin_until(ex, lambda: sim.done, 60.0)
+    spin_until(ex, lambda: len(clocks) >= sim.plant.k + 1, 5.0)
+    ex.shutdown()
+    out = dict(k=sim.plant.k, rejected=list(sim.rejected), kinds=dict(sim.reject_kinds), clocks=clocks,
+               states=[s.states for s in stubs], y=sim.plant.y.copy())
+    for n in (sim, probe, *[s.node for s in stubs]):
+        n.destroy_node()
+    return out
+
+
+def test_lockstep_step_count_and_clock(rclpy_ctx):
+    out = run_stub_graph(rclpy_ctx, 0.2)
+    assert out["k"] == 50                                    # 0.2 s at 250 Hz
+    assert out["rejected"] == [0, 0]
+    for st in out["states"]:
+        stamps = [s * 10**9 + ns for s, ns, _, _ in st]
+        assert stamps == [k * 4_000_000 for k in range(51)]  # every state exactly once, in order
+    assert out["clocks"] == [k * 4_000_000 for k in range(51)]
+
+
+def test_two_lockstep_runs_are_identical(rclpy_ctx):
+    a = run_stub_graph(rclpy_ctx, 0.2)
+    b = run_stub_graph(rclpy_ctx, 0.2)
+    assert np.array_equal(a["y"], b["y"])
+    assert a["states"] == b["states"]
+    assert np.max(np.abs(np.array(a["states"][0][-1][3]))) > 0    # something moved
+
+
+@pytest.mark.parametrize("bad,kind", [({"effort": [math.nan, 0.0, 0.0]}, "non_finite"),
+                                      ({"effort": [1.0, 2.0]}, "wrong_length"),
+                                      ({"effort": [0.0, 0.0, 0.0], "name": ["arm2_joint1", "arm2_joint2", "arm2_joint3"]},
+                                       "unknown_arm")])
+def test_bad_commands_are_rejected_counted_and_the_run_continues(rclpy_ctx, bad, kind):
+    out = run_stub_graph(rclpy_ctx, 0.1, bad_first=bad)
+    assert out["k"] == 25
+    assert out["rejected"] == [1, 0]
+    assert out["kinds"] == {(0, kind): 1}
+    assert np.all(np.isfinite(out["y"]))
+
+
+def test_invalid_sim_parameters_fail_at_startup(rclpy_ctx):
+    from coop_plant_sim.params import ParameterError
+    from coop_plant_sim.sim_node import SimNode
+    for bad in (dict(object_mass=-1.0), dict(grasp_stiffness=0.0), {"arm1.base": [-3.0, 0.0]}, dict(mode="fast")):
+        with pytest.raises((ParameterError, ValueError)):
+            SimNode(parameter_overrides=params(**bad))
+
+
+def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle"):
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_msgs.msg import ArmEstimate, ControllerStatus
+    from geometry_msgs.msg import PoseStamped
+    from coop_plant_sim.sim_node import SimNode
+    from coop_plant_sim.spin import make_executor
+    sim = SimNode(parameter_overrides=params(duration=duration))
+    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a, law=law, trajectory=trajectory))
+             for a in (1, 2)]
+    probe = rclpy.create_node("probe")
+    rec = {"est1": [], "est2": [], "st1": [], "st2": [], "pose": []}
+    for a in (1, 2):
+        probe.create_subscription(ArmEstimate, f"/arm{a}/estimate", rec[f"est{a}"].append, QOS)
+        probe.create_subscription(ControllerStatus, f"/arm{a}/status", rec[f"st{a}"].append, QOS)
+    probe.create_subscription(PoseStamped, "/object/pose", rec["pose"].append, QOS)
+    ex = make_executor()
+    for n in (sim, probe, *ctrls):
+        ex.add_node(n)
+    assert spin_until(ex, lambda: sim.done, 120.0)
+    spin_until(ex, lambda: len(rec["st2"]) >= sim.plant.k + 1 and len(rec["st1"]) >= sim.plant.k + 1, 5.0)
+    ex.shutdown()
+    k = sim.plant.k
+    for n in (sim, probe, *ctrls):
+        n.destroy_node()
+    return k, rec
+
+
+def test_annr_graph_exchanges_estimates_every_step_and_converges(rclpy_ctx):
+    k, rec = run_controller_graph(rclpy_ctx, "annr", 2.5)
+    assert k == 625
+    for a in (1, 2):
+        assert [m.step for m in rec[f"est{a}"]] == list(range(626))           # an estimate every step
+        assert [m.peer_step for m in rec[f"st{a}"]] == [0] + list(range(625))  # the documented timing rule
+    es = np.array([np.linalg.norm(m.e_s[:2]) for m in rec["st1"]])
+    assert es[0] > 0.015                                                      # the 2 cm / 1 cm base error
+    assert es[-50:].max() < 1e-4                                              # synchronised (Eq. 12 -> 0)
+    xd = np.array([m.x_desired for m in rec["st1"]])
+    pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(xd)]
+    ex_true = np.abs(pose[:, 0] - xd[:, 0])
+    assert np.all(np.isfinite(pose)) and np.max(np.abs(pose - xd[:, :2])) < 0.05   # bounded
+    assert ex_true[-125:].max() < 1e-3                                        # |dX| < 1 mm over the last 0.5 s
+    rel = np.array(rec["st2"][-1].base_estimate) - np.array(rec["st1"][-1].base_estimate)
+    assert np.max(np.abs(rel - [0.8, 0.0])) < 1e-3
+
+
+def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
+    from coop_analysis.batch import Scenario, run
+    k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6)
+    _, _, b = run(Scenario(law="annr", duration=0.6))
+    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]
+    assert len(dds_pose) == len(b["t"]) == 150
+    assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
+    tau = np.array([m.effort for m in rec["st1"]])[:150]
+    assert np.max(np.abs(tau - b["tau1"])) <= 1e-9

@@ -1,0 +1,203 @@
+"""Recorder and bags: an end-to-end 4-process run, three independent readers, message counts,
+SIGINT/SIGTERM finalisation, kill -9 survival, and refusal of bad situations."""
+import os
+import signal
+import stat
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+from ament_index_python.packages import get_package_prefix
+
+from graphutil import spin_until
+
+RECORDER = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
+COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
+
+
+@pytest.fixture(scope="module")
+def e2e_bag(tmp_path_factory):
+    from coop_analysis import graph
+    root = tmp_path_factory.mktemp("bags")
+    bag, codes, wall = graph.run(law="annr", trajectory="circle", duration=1.0, name="e2e", bag_root=str(root),
+                                 timeout=120, progress=False)
+    return bag, codes
+
+
+def test_e2e_four_processes_bag_and_summary(e2e_bag):
+    bag, codes = e2e_bag
+    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}
+    meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert len(counts) == 14
+    # lockstep: the sim published states 0..250 on each topic, the controllers answered each one
+    assert set(counts.values()) == {251}, counts
+    out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
+    import json
+    s = json.loads(out.stdout)
+    assert s["steps"] == 251 and s["bounded"] and s["law"] == "annr"
+    assert s["tracking"]["x"]["max_all"] < 2e-3
+    assert s["base"]["relative"]["within_1mm_time"] is not None and s["base"]["relative"]["within_1mm_time"] < 1.0
+
+
+def test_three_independent_readers_agree(e2e_bag):
+    bag, _ = e2e_bag
+    from mcap.reader import make_reader
+    from mcap_ros2.reader import read_ros2_messages
+    from rclpy.serialization import deserialize_message
+    from coop_msgs.msg import ControllerStatus
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    from pathlib import Path
+    path = os.path.join(bag, "e2e_0.mcap")
+    # 1. plain mcap + rclpy deserialisation
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        assert r.get_header().profile == "ros2"
+        a = []
+        for schema, ch, msg in r.iter_messages(topics=["/arm1/status"]):
+            assert schema.name == "coop_msgs/msg/ControllerStatus" and schema.encoding == "ros2msg"
+            assert ch.message_encoding == "cdr" and "offered_qos_profiles" in ch.metadata
+            assert "MSG: std_msgs/Header" in schema.data.decode()
+            m = deserialize_message(msg.data, ControllerStatus)
+            a.append((m.step, m.law, tuple(m.e), tuple(m.base_estimate)))
+    # 2. mcap_ros2 (its own decoder, from the schema text)
+    b = [(m.ros_msg.step, m.ros_msg.law, tuple(m.ros_msg.e), tuple(m.ros_msg.base_estimate))
+         for m in read_ros2_messages(path, topics=["/arm1/status"])]
+    # 3. rosbags AnyReader on the bag directory (uses metadata.yaml + schema text)
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    c = []
+    with AnyReader([Path(bag)], default_typestore=ts) as reader:
+        conns = [x for x in reader.connections if x.topic == "/arm1/status"]
+        for conn, _, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, conn.msgtype)
+            c.append((m.step, m.law, tuple(m.e), tuple(m.base_estimate)))
+    assert len(a) == 251
+    assert [x[0] for x in a] == list(range(251))
+    assert a == b == c
+    # status carries the base AFTER step 0's Eq. 25 update: -0.39 - dt kappa Y_b,x e_s,x with e_s,x = 2 cm
+    assert a[0][1] == "annr" and abs(a[0][3][0] - (-0.39 - 0.004 * 0.05 * 1200 * 0.02)) < 1e-9
+
+
+def _publisher_node(rclpy, topic):
+    from sensor_msgs.msg import JointState
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    n = rclpy.create_node("feeder")
+    pub = n.create_publisher(JointState, topic, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    return n, pub, JointState
+
+
+def _feed(rclpy, pub, JS, node, seconds, rate=200.0):
+    from coop_plant_sim.spin import make_executor
+    ex = make_executor()
+    ex.add_node(node)
+    sent = []
+    t0 = time.monotonic()
+    i = 0
+    while time.monotonic() - t0 < seconds:
+        m = JS(position=[float(i), 0.0, 0.0])
+        m.header.stamp.sec = i
+        pub.publish(m)
+        sent.append((i, time.time_ns()))
+        i += 1
+        ex.spin_once(timeout_sec=1.0 / rate)
+    ex.shutdown()
+    return sent
+
+
+def _wait_matched(rclpy, node, pub, timeout=20.0):
+    from coop_plant_sim.spin import make_executor
+    ex = make_executor()
+    ex.add_node(node)
+    ok = spin_until(ex, lambda: pub.get_subscription_count() >= 1, timeout)
+    ex.shutdown()
+    return ok
+
+
+def _recorded_positions(bag):
+    from coop_analysis.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    return [deserialize_message(d, JointState).position[0] for _, _, _, d in read_raw(bag)]
+
+
+def test_kill_9_keeps_what_was_recorded_up_to_a_second_before(rclpy_ctx, procs, tmp_path):
+    node, pub, JS = _publisher_node(rclpy_ctx, "/feed/js")
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=killed",
+               "-p", "topics:=['/feed/js|sensor_msgs/msg/JointState']"])
+    assert _wait_matched(rclpy_ctx, node, pub)
+    sent = _feed(rclpy_ctx, pub, JS, node, 2.5)
+    t_kill = time.time_ns()
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    bag = os.path.join(tmp_path, "killed")
+    assert not os.path.exists(os.path.join(bag, "metadata.yaml"))           # it really died unfinalised
+    got = _recorded_positions(bag)
+    must = [i for i, ns in sent if ns < t_kill - 1_000_000_000]
+    assert len(must) > 100
+    assert got[:len(must)] == [float(i) for i in must]                       # everything up to 1 s before
+    node.destroy_node()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_finalises_bag_and_exits_0(rclpy_ctx, procs, tmp_path, sig):
+    node, pub, JS = _publisher_node(rclpy_ctx, "/feed/js")
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=clean",
+               "-p", "topics:=['/feed/js|sensor_msgs/msg/JointState']"])
+    assert _wait_matched(rclpy_ctx, node, pub)
+    sent = _feed(rclpy_ctx, pub, JS, node, 0.5)
+    time.sleep(0.3)
+    p.send_signal(sig)
+    assert p.wait(timeout=15) == 0
+    bag = os.path.join(tmp_path, "clean")
+    meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
+    assert meta["message_count"] == len(sent)
+    from mcap.reader import make_reader
+    with open(os.path.join(bag, "clean_0.mcap"), "rb") as f:
+        summ = make_reader(f).get_summary()                                 # summary + index written
+        assert summ.statistics.message_count == len(sent)
+        assert summ.chunk_indexes
+    assert _recorded_positions(bag) == [float(i) for i, _ in sent]
+    node.destroy_node()
+
+
+def test_existing_bag_is_never_overwritten(procs, tmp_path):
+    bag = tmp_path / "taken"
+    bag.mkdir()
+    (bag / "precious.txt").write_text("keep me")
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=taken"])
+    assert p.wait(timeout=30) == 2
+    assert b"already exists" in p.stdout.read()
+    assert sorted(os.listdir(bag)) == ["precious.txt"] and (bag / "precious.txt").read_text() == "keep me"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
+def test_unwritable_directory_is_a_clear_error(procs, tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={ro}", "-p", "run_name:=x"])
+    assert p.wait(timeout=30) == 2
+    assert b"not writable" in p.stdout.read()
+    assert os.listdir(ro) == []
+
+
+def test_missing_or_full_target_is_a_clear_error(tmp_path):
+    from coop_analysis.bagio import BagWriter
+    with pytest.raises(OSError, match="does not exist"):
+        BagWriter(str(tmp_path / "nope" / "bag"))
+    with pytest.raises(OSError, match="MB free"):
+        BagWriter(str(tmp_path / "bag"), min_free_bytes=10**18)              # "full disk"
+    assert os.listdir(tmp_path) == []
+
+
+def test_unwritable_directory_check_in_process(tmp_path, monkeypatch):
+    """The same check without relying on file modes (which root ignores)."""
+    from coop_analysis import bagio
+    monkeypatch.setattr(bagio.os, "access", lambda p, mode: False)
+    with pytest.raises(PermissionError, match="not writable"):
+        bagio.BagWriter(str(tmp_path / "bag"))
+    assert os.listdir(tmp_path) == []
