@@ -45,7 +45,9 @@ def run(sc: Scenario, record: bool = True):
                              radius=plant.params.object_radius, psi=plant.psi[i - 1])
              for i, b in ((1, sc.believed_base_1), (2, sc.believed_base_2))]
     n = int(round(sc.duration * sc.rate_hz))
-    rec = {k: [] for k in ("t", "pose", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "internal", "base1", "base2")} if record else None
+    keys = ("t", "pose", "twist", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "applied1", "applied2", "internal",
+            "base1", "base2", "res1", "res2", "est1", "est2", "peer_step", "wrench1", "wrench2")
+    rec = {k: [] for k in keys} if record else None
     prev = [None, None]
     for k in range(n):
         t = step_time(k, sc.rate_hz)
@@ -59,16 +61,28 @@ def run(sc: Scenario, record: bool = True):
         if not all(np.all(np.isfinite(x)) for x in taus) or not np.all(np.isfinite(plant.y)):
             break
         if record:
-            rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["xd"].append(res[0].x_desired)
+            rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["twist"].append(out0.object_twist)
+            rec["xd"].append(res[0].x_desired)
             rec["q1"].append(states[0][0]); rec["q2"].append(states[1][0])
             rec["qd1"].append(states[0][1]); rec["qd2"].append(states[1][1])
             rec["tau1"].append(taus[0]); rec["tau2"].append(taus[1]); rec["internal"].append(out0.internal)
+            rec["applied1"].append(out0.effort[0]); rec["applied2"].append(out0.effort[1])
+            rec["wrench1"].append(out0.wrench_on_object[0]); rec["wrench2"].append(out0.wrench_on_object[1])
             rec["base1"].append(res[0].base); rec["base2"].append(res[1].base)
+            rec["res1"].append(res[0]); rec["res2"].append(res[1]); rec["est1"].append(own[0]); rec["est2"].append(own[1])
+            rec["peer_step"].append(j)
         try:
             plant.step(taus[0], taus[1])
         except np.linalg.LinAlgError:
             break
         prev = own
     if record:
-        rec = {k: np.asarray(v) for k, v in rec.items()}
+        rec = {k: (v if k in ("res1", "res2", "est1", "est2") else np.asarray(v)) for k, v in rec.items()}
+        rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
+        rec["true_base"] = (tuple(plant.params.arm1.base), tuple(plant.params.arm2.base))
+        rec["rate_hz"] = sc.rate_hz
     return plant, ctrls, rec
+
+
+def diverged(rec, sc: Scenario) -> bool:
+    return len(rec["t"]) < int(round(sc.duration * sc.rate_hz))

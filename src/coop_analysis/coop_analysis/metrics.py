@@ -163,7 +163,7 @@ def run_from_messages(by_topic: dict) -> Run:
                             2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)])
     fint = {m.step: m.magnitude for _, m in by_topic.get("/object/internal_force", [])}
     ks = sorted(set(xd) & set(pose))
-    run = Run(t=np.array([k * period * 1e-9 for k in ks]), pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
+    run = Run(t=np.array([k * period for k in ks], dtype=float) / 1e9, pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
               internal=np.array([fint.get(k, np.nan) for k in ks]))
     for a in (1, 2):

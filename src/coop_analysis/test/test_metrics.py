@@ -1,0 +1,96 @@
+"""Bag metrics on synthetic runs whose answers are known, through a real bag round trip."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from coop_annr_controller.laws import Estimate, StepResult
+from coop_analysis.batch_bag import write_bag
+from coop_analysis.cli import compare_table, main as cli_main
+from coop_analysis.metrics import load_bag, settle_time, summarize
+
+N = 3751            # 15 s at 250 Hz, steps 0..3750
+
+
+def synthetic():
+    t = np.arange(N) / 250.0
+    xd = np.column_stack((0.2 * np.cos(0.2 * np.pi * t), 0.8 + 0.2 * np.sin(0.2 * np.pi * t), np.zeros(N)))
+    err = np.column_stack((np.full(N, 1e-3), np.where(t < 3.0, 5e-3, 0.0), 2e-3 * np.sin(2 * np.pi * t)))
+    pose = xd + err
+    qd = np.zeros((N, 3))
+    qd[:, 0] = 0.01 * (-1.0) ** np.arange(N)
+    b1 = np.tile([-0.401, 0.002], (N, 1))
+    b2 = np.tile([0.4, 0.0], (N, 1))
+    res = [[StepResult(tau=np.array([1.0, -2.0, 3.0 * (a == 2)]), x_desired=xd[k], x_estimate=xd[k], e=np.zeros(3),
+                       base=(b1 if a == 1 else b2)[k]) for k in range(N)] for a in (1, 2)]
+    est = [[Estimate(a, k, xd[k], np.zeros(3), (b1 if a == 1 else b2)[k]) for k in range(N)] for a in (1, 2)]
+    internal = np.column_stack((t, np.zeros(N), np.zeros(N), t))
+    return dict(t=t, pose=pose, twist=np.zeros((N, 3)), xd=xd, q1=np.zeros((N, 3)), q2=np.zeros((N, 3)), qd1=qd, qd2=qd,
+                tau1=np.array([r.tau for r in res[0]]), tau2=np.array([r.tau for r in res[1]]),
+                applied1=np.zeros((N, 3)), applied2=np.zeros((N, 3)), internal=internal, base1=b1, base2=b2,
+                res1=res[0], res2=res[1], est1=est[0], est2=est[1], peer_step=np.maximum(np.arange(N) - 1, 0),
+                wrench1=np.zeros((N, 3)), wrench2=np.zeros((N, 3)), law="annr", variant="synthetic",
+                true_base=((-0.4, 0.0), (0.4, 0.0)), rate_hz=250.0)
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    return write_bag(synthetic(), str(tmp_path_factory.mktemp("b") / "synthetic"))
+
+
+def test_known_answers_through_a_bag(bag):
+    s = summarize(load_bag(bag))
+    assert s["steps"] == N and s["law"] == "annr" and s["variant"] == "synthetic"
+    tr = s["tracking"]
+    assert tr["x"]["rms_window"] == pytest.approx(1e-3, rel=1e-9)
+    assert tr["x"]["max_all"] == pytest.approx(1e-3, rel=1e-9)
+    assert tr["x"]["settle_time"] is None                               # never below 1 mm
+    assert tr["y"]["settle_time"] == pytest.approx(3.0)                 # 5 mm until t = 3 s, then 0
+    assert tr["y"]["rms_window"] == pytest.approx(5e-3 * math.sqrt(250 / (13 * 250 + 1)), rel=1e-6)
+    assert tr["R"]["rms_window"] == pytest.approx(2e-3 / math.sqrt(2), rel=1e-3)
+    fi = s["internal_force"]
+    assert fi["mean_window"] == pytest.approx(8.5, rel=1e-12)            # |f_int| = t, mean over [2, 15]
+    assert fi["max_window"] == pytest.approx(15.0)
+    b = s["base"]
+    assert b["arm1"]["error"] == pytest.approx([-1e-3, 2e-3], abs=1e-12)
+    assert b["relative"]["error"] == pytest.approx([1e-3, -2e-3], abs=1e-12)
+    assert b["relative"]["within_1mm_time"] is None
+    assert s["joint_velocity_chatter"]["arm1"] == pytest.approx(0.02, rel=1e-9)
+    assert s["max_abs_torque"] == pytest.approx(3.0)
+
+
+def test_settle_time_edges():
+    t = np.arange(5.0)
+    assert settle_time(t, np.zeros(5), 1.0) == 0.0
+    assert settle_time(t, np.array([2, 2, 0, 0, 0.0]), 1.0) == 2.0
+    assert settle_time(t, np.array([0, 0, 0, 0, 2.0]), 1.0) is None
+
+
+def test_cli_summary_json_and_compare(bag, capsys):
+    assert cli_main(["summary", bag, "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["schema_version"] == 1 and set(s) >= {"tracking", "internal_force", "base", "timing", "joint_velocity_chatter"}
+    assert cli_main(["compare", bag, bag]) == 0
+    out = capsys.readouterr().out
+    assert out.count("| synthetic |") == 2 and "1.000" in out
+    assert cli_main(["summary", "/nonexistent/bag"]) == 2
+
+
+def test_plot_writes_figures(bag, tmp_path, capsys):
+    assert cli_main(["plot", bag, "--out", str(tmp_path)]) == 0
+    files = capsys.readouterr().out.split()
+    assert len(files) == 3 and all(f.endswith(".png") for f in files)
+    for f in files:
+        assert open(f, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_batch_bag_round_trip_matches_direct_metrics(tmp_path):
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_cli import run_to_metrics
+    _, _, rec = run(Scenario(law="annr", duration=1.0))
+    direct = run_to_metrics(rec)
+    via_bag = summarize(load_bag(write_bag(rec, str(tmp_path / "b"))))
+    for ax in ("x", "y", "R"):
+        assert via_bag["tracking"][ax]["rms_all"] == pytest.approx(direct["tracking"][ax]["rms_all"], rel=1e-12)
+    assert via_bag["base"]["relative"]["final"] == pytest.approx(direct["base"]["relative"]["final"], abs=1e-15)
