@@ -13,3 +13,7 @@ if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
   source "$_COOP_ROOT/install/setup.bash"
 fi
 unset _COOP_ROOT
+# The analysis CLIs (coop_bag, batch) are ament_python executables in lib/<pkg>; put them on PATH.
+_COOP_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$PATH"
+unset _COOP_ROOT

@@ -84,11 +84,13 @@ class AnnrController:
         self.centres = PRINTED_CENTRES[:N_INPUTS]
         self.last_psi_max = 0.0
         self._own = {}                                         # own estimates by step (last two)
+        self._J = None
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
         x_hat = self.model.regressor(q) @ self.theta                       # Eq. 3
-        x_hat_d = self.model.jacobian(q, self.theta) @ qd                  # Eq. 4
+        self._J = (step, self.model.jacobian(q, self.theta))               # reused by step() (same q, theta)
+        x_hat_d = self._J[1] @ qd                                          # Eq. 4
         est = Estimate(self.arm, step, x_hat, x_hat_d, self.theta[:2].copy())
         self._own[step] = est
         for old in [k for k in self._own if k < step - 1]:
@@ -105,7 +107,7 @@ class AnnrController:
         g = self.g
         xd, xd_d, xd_dd = self.traj(t)
         x_hat, x_hat_d = own.pose, own.pose_rate
-        J = self.model.jacobian(q, self.theta)
+        J = self._J[1] if self._J is not None and self._J[0] == own.step else self.model.jacobian(q, self.theta)
         e = x_hat - xd                                                     # Eq. 11 (x from own estimate)
         e_d = x_hat_d - xd_d
         # Eq. 12, time-aligned: both estimates of the peer's step j, so e_s1 = -e_s2 bit-exactly
@@ -127,22 +129,22 @@ class AnnrController:
         self.last_psi_max = float(psi.max())
         h_hat = self.Theta.T @ psi                                         # Eq. 10
         sgn = smooth_sign(s, g.sign_width)
-        s_norm = float(np.linalg.norm(s))
+        s_norm = math.sqrt(float(s @ s))
         # Eq. 22: w1 = (s^T)^+ (beta e_s_dot^T + beta K_I e^T), (s^T)^+ = s / |s|^2 (gap G5)
         if g.w1_enabled and s_norm > 0.0:
             v = g.beta * e_s_d + g.beta * self.KI * e
-            w1E = s * float(v @ E) / (s_norm ** 2 + g.w1_damping ** 2)
+            w1E = s * (float(v @ E) / (s_norm ** 2 + g.w1_damping ** 2))
         else:
             w1E = np.zeros(3)
         YbT_esd = Y_B.T @ e_s_d
-        w2 = (-g.b0 * np.linalg.norm(self.Theta) * np.linalg.norm(YbT_esd) * sgn
-              - g.b1 * s_norm * sgn)                                       # Eq. 23
+        theta_F = math.sqrt(float(np.sum(self.Theta * self.Theta)))      # ||Theta_hat||_F
+        w2 = -(g.b0 * theta_F * math.sqrt(float(YbT_esd @ YbT_esd)) + g.b1 * s_norm) * sgn   # Eq. 23
         tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
         # ---- adaptation (explicit Euler over one control period) -------------------------
         sTsgn = float(s @ sgn)
         dTheta = -g.eta * (np.outer(psi, s) + s_norm * self.Theta)        # Eq. 24, first two terms
         if g.nn_leak_term:
-            dTheta -= g.eta * np.linalg.norm(self.theta) * sTsgn           # Eq. 24 last term (gap G4)
+            dTheta -= g.eta * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
         Yk = self.model.velocity_regressor(q, qd)
         if g.base_law_uses_e_s:
             dtheta = g.kappa * Yk.T @ E - g.kappa * Y_B.T @ e_s            # Eq. 25, working (D1)
@@ -152,4 +154,4 @@ class AnnrController:
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
-                          nn_weight_norm=float(np.linalg.norm(self.Theta)), base=self.theta[:2].copy())
+                          nn_weight_norm=math.sqrt(float(np.sum(self.Theta * self.Theta))), base=self.theta[:2].copy())

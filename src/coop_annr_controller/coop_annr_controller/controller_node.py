@@ -116,9 +116,16 @@ class ControllerNode(Node):
         e.header.stamp = msg.header.stamp
         e.arm, e.step = self.arm, k
         e.pose, e.pose_rate, e.base_estimate = own.pose.tolist(), own.pose_rate.tolist(), own.base.tolist()
-        self.pub_est.publish(e)
-        self.pending = (k, msg.header.stamp, q, qd, own)
+        self.publish_estimate()                                # realtime: never drop an unsent estimate
+        self.pending = (k, msg.header.stamp, q, qd, own, e)
+        if k == 0 or not self.ctrl.needs_peer:
+            self.publish_estimate()                            # step 0: the peer waits for this one
         self.try_answer()
+
+    def publish_estimate(self):
+        if self.pending is not None and self.pending[5] is not None:
+            self.pub_est.publish(self.pending[5])
+            self.pending = self.pending[:5] + (None,)
 
     def on_peer(self, msg: ArmEstimate):
         if msg.arm != self.peer or not (np.all(np.isfinite(msg.pose)) and np.all(np.isfinite(msg.pose_rate))):
@@ -148,11 +155,11 @@ class ControllerNode(Node):
     def try_answer(self):
         if self.pending is None:
             return
-        k, stamp, q, qd, own = self.pending
+        k, stamp, q, qd, own, _ = self.pending
         peer = self.pick_peer(k)
         if peer is None and self.ctrl.needs_peer:
+            self.publish_estimate()                            # never hold ours back while we wait
             return                                             # lockstep: wait for the peer's estimate
-        self.pending = None
         t0 = time.perf_counter()
         res = self.ctrl.step(step_time(k, self.rate), q, qd, own, peer)
         dt = time.perf_counter() - t0
@@ -160,7 +167,9 @@ class ControllerNode(Node):
         cmd.header.stamp = stamp
         cmd.name = self.joint_names
         cmd.effort = [float(v) for v in res.tau]
-        self.pub_cmd.publish(cmd)
+        self.pub_cmd.publish(cmd)                              # the sim's critical path first,
+        self.publish_estimate()                                # then estimate k (the peer needs it at k+1)
+        self.pending = None
         self.last_answer = (k, cmd)
         st = ControllerStatus()
         st.header.stamp = stamp

@@ -283,6 +283,7 @@ class SimNode(Node):
         out = self.plant.output()
         ns = self.plant.k * self.period_ns
         st = stamp_of(ns)
+        # Joint states first: they are the controllers' critical path; the rest follows.
         for a in (0, 1):
             js = JointState()
             js.header.stamp = st
@@ -291,6 +292,7 @@ class SimNode(Node):
             js.velocity = out.qd[a].tolist()
             js.effort = np.asarray(out.effort[a], float).tolist()
             self.pub_js[a].publish(js)
+        for a in (0, 1):
             w = WrenchStamped()
             w.header.stamp = st
             w.header.frame_id = "world"
