@@ -35,13 +35,12 @@ class Stub:
             self.q0 = q
         cmd = self.JS(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)])
         cmd.header.stamp = m.header.stamp
-        if self.bad_first is not None:
+        if self.bad_first is not None and len(self.states) == 3:      # a garbage answer to step 2
             bad, self.bad_first = self.bad_first, None
             for k, v in bad.items():
                 setattr(cmd, k, v)
             self.pub.publish(cmd)
-            cmd = self.JS(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)])
-            cmd.header.stamp = m.header.stamp
+            return
         cmd.effort = (3000.0 * (self.q0 - q) - 80.0 * qd).tolist()
         self.pub.publish(cmd)
 
@@ -92,10 +91,12 @@ def test_two_lockstep_runs_are_identical(rclpy_ctx):
                                        "unknown_arm")])
 def test_bad_commands_are_rejected_counted_and_the_run_continues(rclpy_ctx, bad, kind):
     out = run_stub_graph(rclpy_ctx, 0.1, bad_first=bad)
-    assert out["k"] == 25
+    assert out["k"] == 25                                     # the run went on (arm 1 held for one step)
     assert out["rejected"] == [1, 0]
     assert out["kinds"] == {(0, kind): 1}
     assert np.all(np.isfinite(out["y"]))
+    clean = run_stub_graph(rclpy_ctx, 0.1)
+    assert not np.array_equal(clean["y"], out["y"])           # the held command really was applied
 
 
 def test_invalid_sim_parameters_fail_at_startup(rclpy_ctx):
@@ -160,3 +161,24 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
     assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
     tau = np.array([m.effort for m in rec["st1"]])[:150]
     assert np.max(np.abs(tau - b["tau1"])) <= 1e-9
+
+
+def test_sim_survives_a_diverging_controller(rclpy_ctx):
+    """Finite but absurd torques blow the plant up; the sim stops cleanly instead of crashing."""
+    from coop_plant_sim.sim_node import SimNode
+    from coop_plant_sim.spin import make_executor
+    from sensor_msgs.msg import JointState
+    sim = SimNode(parameter_overrides=params(duration=1.0))
+    stub2 = Stub(rclpy_ctx, 2)
+    n = rclpy_ctx.create_node("big")
+    pub = n.create_publisher(JointState, "/arm1/effort_command", QOS)
+    n.create_subscription(JointState, "/arm1/joint_states",
+                          lambda m: pub.publish(JointState(header=m.header, effort=[1e12, -1e12, 1e12])), QOS)
+    ex = make_executor()
+    for node in (sim, n, stub2.node):
+        ex.add_node(node)
+    assert spin_until(ex, lambda: sim.done, 60.0)
+    assert sim.diverged and sim.plant.k < 250
+    ex.shutdown()
+    for node in (sim, n, stub2.node):
+        node.destroy_node()

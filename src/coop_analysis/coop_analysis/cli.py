@@ -38,7 +38,7 @@ def summary_text(name, s) -> str:
     if "within_1mm_time" in rel:
         lines.append(f"relative base within 1 mm of truth from t = {_fmt(rel['within_1mm_time'], 1, 3)} s; "
                      f"error at 2 s: {_fmt(rel.get('error_at_2s'), 1e3, 4)} mm")
-    lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms step change): "
+    lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms 2nd difference): "
                  + ", ".join(f"{k} {_fmt(v, 1, 5)} rad/s" for k, v in s["joint_velocity_chatter"].items()))
     tm = s.get("timing") or {}
     if tm:

@@ -6,7 +6,8 @@ Definitions (docs/analysis.md):
 * rms / max over the whole run and over the window [2, 15] s;
 * settle time: the earliest t after which |error| stays below 1 mm (x, y) / 1 mrad (R); None if never;
 * internal force: |f_int| from /object/internal_force;
-* chatter: rms over the window of the step-to-step change of each joint velocity (rad/s), max over joints;
+* chatter: rms over the window of the second difference of each joint velocity, q_d[k+1] - 2 q_d[k] + q_d[k-1]
+  (rad/s; a smooth trajectory's own acceleration cancels, step-to-step reversals remain), max over joints;
 * base: final estimates per arm and relative B2 - B1, with errors against the true bases in /sim/status.
 """
 from __future__ import annotations
@@ -89,7 +90,7 @@ def summarize(run: Run, window=WINDOW) -> dict:
     chatter, max_tau = {}, 0.0
     for arm in sorted(run.qd):
         v = run.qd[arm][m] if m.any() else run.qd[arm]
-        chatter[f"arm{arm}"] = float(np.max(np.sqrt(np.mean(np.diff(v, axis=0) ** 2, axis=0)))) if len(v) > 1 else None
+        chatter[f"arm{arm}"] = float(np.max(np.sqrt(np.mean(np.diff(v, 2, axis=0) ** 2, axis=0)))) if len(v) > 2 else None
     for arm in sorted(run.tau):
         if len(run.tau[arm]):
             max_tau = max(max_tau, float(np.max(np.abs(run.tau[arm]))))

@@ -56,7 +56,7 @@ def test_known_answers_through_a_bag(bag):
     assert b["arm1"]["error"] == pytest.approx([-1e-3, 2e-3], abs=1e-12)
     assert b["relative"]["error"] == pytest.approx([1e-3, -2e-3], abs=1e-12)
     assert b["relative"]["within_1mm_time"] is None
-    assert s["joint_velocity_chatter"]["arm1"] == pytest.approx(0.02, rel=1e-9)
+    assert s["joint_velocity_chatter"]["arm1"] == pytest.approx(0.04, rel=1e-9)     # +-0.01 reversals: 2nd diff +-0.04
     assert s["max_abs_torque"] == pytest.approx(3.0)
 
 

@@ -123,6 +123,7 @@ class SimNode(Node):
         self.last_wall = 0.0
         self.started = False
         self.done = False
+        self.diverged = False
         self.last_pub_wall = time.monotonic()
         self.resends = 0
         self.wall_start = None
@@ -163,23 +164,32 @@ class SimNode(Node):
             self.get_logger().warning(f"arm{arm + 1}: rejected effort command ({kind}, {n} so far): {detail}")
 
     def validate(self, arm: int, msg: JointState):
-        eff = np.asarray(msg.effort, float)
-        if eff.shape != (3,):
-            return self.reject(arm, "wrong_length", f"{eff.size} efforts, expected 3")
-        if not np.all(np.isfinite(eff)):
-            return self.reject(arm, "non_finite", f"effort {eff.tolist()}")
-        if msg.name and list(msg.name) != self.joint_names[arm]:
-            return self.reject(arm, "unknown_arm", f"joint names {list(msg.name)}, expected {self.joint_names[arm]}")
+        """Returns (step, effort or None); None = ignore. Effort None: the stamp answers `step` but the
+        content is garbage (rejected; in lockstep the arm is then held at its last valid command)."""
         ns = ns_of(msg.header.stamp)
         if ns % self.period_ns:
-            return self.reject(arm, "future", f"stamp {ns} ns is not on the {self.period_ns} ns step grid")
+            self.reject(arm, "future", f"stamp {ns} ns is not on the {self.period_ns} ns step grid")
+            return None
         step = ns // self.period_ns
         if step < self.plant.k and self.mode == "lockstep":
-            return self.reject(arm, "stale", f"answers step {step}, current step {self.plant.k}")
+            self.reject(arm, "stale", f"answers step {step}, current step {self.plant.k}")
+            return None
         if step > self.plant.k:
-            return self.reject(arm, "future", f"answers step {step}, current step {self.plant.k}")
+            self.reject(arm, "future", f"answers step {step}, current step {self.plant.k}")
+            return None
         if self.mode == "realtime" and step <= self.cmd_step[arm]:
-            return self.reject(arm, "stale", f"answers step {step}, already have {self.cmd_step[arm]}")
+            self.reject(arm, "stale", f"answers step {step}, already have {self.cmd_step[arm]}")
+            return None
+        eff = np.asarray(msg.effort, float)
+        if eff.shape != (3,):
+            self.reject(arm, "wrong_length", f"{eff.size} efforts, expected 3")
+            return step, None
+        if not np.all(np.isfinite(eff)):
+            self.reject(arm, "non_finite", f"effort {eff.tolist()}")
+            return step, None
+        if msg.name and list(msg.name) != self.joint_names[arm]:
+            self.reject(arm, "unknown_arm", f"joint names {list(msg.name)}, expected {self.joint_names[arm]}")
+            return step, None
         return step, eff
 
     def on_command(self, arm: int, msg: JointState):
@@ -187,6 +197,12 @@ class SimNode(Node):
         if v is None or self.done:
             return
         step, eff = v
+        if eff is None:
+            if self.mode == "realtime":
+                return                       # the zero-order hold keeps the last valid command
+            if self.cmd_step[arm] == step:
+                return                       # a valid answer for this step is already in
+            eff = self.cmd[arm]              # lockstep: answered, but held at the last valid command
         if self.mode == "realtime" and step < self.plant.k:
             self.late[arm] += 1
         self.cmd[arm], self.cmd_step[arm], self.fresh[arm] = eff, step, True
@@ -218,9 +234,11 @@ class SimNode(Node):
 
     def try_advance(self):
         k = self.plant.k
-        if self.cmd_step[0] != k or self.cmd_step[1] != k:
+        if self.cmd_step[0] != k or self.cmd_step[1] != k or self.done:
             return
         self.integrate()
+        if self.diverged:
+            return
         self.publish_state()
         self.log_progress()
         if self.n_steps >= 0 and self.plant.k >= self.n_steps:
@@ -257,6 +275,8 @@ class SimNode(Node):
                     self.get_logger().warning(f"arm{a + 1}: no commands for {self.silent[a]} periods, safe hold")
             self.fresh[a] = False
         self.integrate()
+        if self.diverged:
+            return
         self.publish_state()
         self.log_progress()
         if self.n_steps >= 0 and self.plant.k >= self.n_steps:
@@ -272,10 +292,15 @@ class SimNode(Node):
             else:
                 taus.append(self.cmd[a])
         t0 = time.perf_counter()
-        self.plant.step(taus[0], taus[1])
+        try:
+            self.plant.step(taus[0], taus[1])
+        except np.linalg.LinAlgError:
+            self.plant.y[:] = np.nan
         self.last_wall = time.perf_counter() - t0
         if not np.all(np.isfinite(self.plant.y)):
-            self.get_logger().error(f"plant state became non-finite at step {self.plant.k}; stopping")
+            self.diverged = True
+            self.get_logger().error(f"plant diverged at step {self.plant.k} (t = {self.plant.t:.3f} s) under torques "
+                                    f"{[np.round(t, 1).tolist() for t in taus]} N m; stopping the run")
             self.finish()
 
     def publish_state(self):
@@ -354,7 +379,8 @@ def main(args=None):
             done_at.append(time.monotonic())
         return bool(done_at) and time.monotonic() - done_at[0] > 0.5
 
-    return spin.spin_node(node, stop_when=stop_when)
+    spin.spin_node(node, stop_when=stop_when)
+    return 3 if node.diverged else 0
 
 
 if __name__ == "__main__":
