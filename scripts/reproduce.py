@@ -120,8 +120,8 @@ def claims(S):
             f"(ERC/ANNR = {ratio_c:.0f}×, ERC/PID = {ratio_p:.0f}×); ERC ΔX max {mm(g(S['circle_erc'], 'tracking', 'x', 'max_window'))} mm. "
             "The chatter comes from the integral of sgn(s_q) in σ."]
     # 4. internal force
-    fi = {n: g(S[n], "internal_force", "mean_window") for n in S}
-    fs = {n: g(S[n], "internal_force", "std_window") for n in S}
+    fi = {n: g(S[n], "internal_force", "mean_window") for n in S if not n.startswith("_")}
+    fs = {n: g(S[n], "internal_force", "std_window") for n in S if not n.startswith("_")}
     ok = all(fi[f"{t}_annr_working"] * 3 <= min(fi[f"{t}_pid"], fi[f"{t}_erc"]) for t in ("circle", "straight"))
     out += [f"4. **Internal force small and steady with ANNR, excessive or unstable with the others — {'reproduced' if ok else 'not reproduced'}.** "
             "Mean (std) |f_int| over [2, 15] s: " + "; ".join(

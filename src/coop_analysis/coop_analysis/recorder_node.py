@@ -63,6 +63,10 @@ class RecorderNode(Node):
         name = declare(self, "run_name", "", "bag directory name; empty = coop_<UTC timestamp>")
         topics = declare(self, "topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'")
         self.flush_period = declare(self, "flush_period", 0.5, "close and flush the open chunk this often (s)")
+        niceness = declare(self, "niceness", 5, "os.nice increment: the recorder yields CPU to the control loop "
+                                                "(its reliable queues absorb the lag)")
+        if niceness:
+            os.nice(int(niceness))
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []

@@ -22,6 +22,7 @@ PRINTED_CENTRES = np.array(
     + [_R(-0.4, -0.2, 0, 0.2, 0.4), _R(-0.6, -0.3, 0, 0.3, 0.6), _R(-0.4, -0.2, 0, 0.2, 1)]
     + [_R(-1, -0.5, 0, 0.5, 1)] * 6, dtype=float)
 N_INPUTS = 27
+OWN_HISTORY = 64     # own estimates kept for time-aligned e_s (realtime may pair with an older peer step)
 Y_B = np.zeros((3, 9))
 Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
 
@@ -83,7 +84,7 @@ class AnnrController:
         self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
         self.centres = PRINTED_CENTRES[:N_INPUTS]
         self.last_psi_max = 0.0
-        self._own = {}                                         # own estimates by step (last two)
+        self._own = {}                                         # own estimates by step (last OWN_HISTORY)
         self._J = None
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
@@ -93,7 +94,7 @@ class AnnrController:
         x_hat_d = self._J[1] @ qd                                          # Eq. 4
         est = Estimate(self.arm, step, x_hat, x_hat_d, self.theta[:2].copy())
         self._own[step] = est
-        for old in [k for k in self._own if k < step - 1]:
+        for old in [k for k in self._own if k < step - OWN_HISTORY]:
             del self._own[old]
         return est
 

@@ -146,7 +146,7 @@ class ControllerNode(Node):
         if j in self.peer_est:
             return self.peer_est[j]
         if self.mode == "realtime":
-            older = [s for s in self.peer_est if s < j and s >= k - 40]
+            older = [s for s in self.peer_est if j - 40 <= s < j]
             if older:
                 self.stale_peer += 1
                 return self.peer_est[max(older)]

@@ -119,6 +119,13 @@ class Plant:
         self.k = 0
         self.last_tau = (np.zeros(3), np.zeros(3))
 
+    def warm_up(self):
+        """Load/compile the numba kernels now (a throwaway step on a copy), not inside the first period."""
+        y = dyn.rk4_step(self.y.copy(), np.zeros(3), np.zeros(3), 0.0, self.dt, 1, self.ap1, self.ap2, self.gp,
+                         self.damping_on)
+        dyn.energy(y, self.ap1, self.ap2, self.gp)
+        self.output()
+
     # -- state access ----------------------------------------------------------------------
     def joint_state(self, arm_index: int):
         o = 3 * (arm_index - 1)

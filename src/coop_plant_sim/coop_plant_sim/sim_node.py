@@ -98,6 +98,7 @@ class SimNode(Node):
         if len(pose0) != 3:
             raise ParameterError(f"initial_pose needs 3 values, got {list(pose0)}")
         self.plant = Plant(params, tuple(pose0), rate)      # validates, raises ParameterError
+        self.plant.warm_up()
         self.period_ns = int(round(1e9 / rate))
         self.n_steps = int(round(self.duration * rate)) if self.duration > 0 else -1
         self.joint_names = [[f"arm{i}_joint{j}" for j in (1, 2, 3)] for i in (1, 2)]
@@ -127,10 +128,13 @@ class SimNode(Node):
         self.last_pub_wall = time.monotonic()
         self.resends = 0
         self.wall_start = None
+        self.period_s = 1.0 / rate
+        self.next_deadline = None
+        self.overruns = 0
+        self.last_tick = None
+        self.tick_gaps = []
         if self.mode == "lockstep":
             self.timer = self.create_timer(0.01, self.lockstep_tick)
-        else:
-            self.timer = self.create_timer(1.0 / rate, self.realtime_tick)
         self.get_logger().info(f"plant sim: mode={self.mode} rate={rate} Hz duration={self.duration} s "
                                f"initial pose={list(pose0)} steps={self.n_steps}")
 
@@ -252,9 +256,31 @@ class SimNode(Node):
                                    + (f" / {self.duration:.1f} s" if self.n_steps > 0 else ""))
 
     # -- realtime -------------------------------------------------------------------------------
+    def poll(self) -> float:
+        """Deadline scheduler (realtime): tick when due; return the time until the next deadline."""
+        if self.mode != "realtime" or self.done:
+            return 0.05
+        now = time.monotonic()
+        if self.next_deadline is None:
+            self.realtime_tick()
+            if self.started:
+                self.next_deadline = now + self.period_s
+            return 0.005
+        if now >= self.next_deadline:
+            self.realtime_tick()
+            self.next_deadline += self.period_s
+            if now - self.next_deadline > self.period_s:       # fell a whole period behind: count, re-phase
+                self.overruns += 1
+                self.next_deadline = now + self.period_s
+        return self.next_deadline - time.monotonic()
+
     def realtime_tick(self):
         if self.done:
             return
+        now = time.monotonic()
+        if self.last_tick is not None:
+            self.tick_gaps.append(now - self.last_tick)
+        self.last_tick = now
         if not self.started:
             if self.ready():
                 self.started = True
@@ -360,7 +386,12 @@ class SimNode(Node):
         wall = time.monotonic() - (self.wall_start or time.monotonic())
         self.get_logger().info(
             f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "
-            f"rejected={self.rejected} late={self.late} missing={self.missing} resends={self.resends}")
+            f"rejected={self.rejected} late={self.late} missing={self.missing} resends={self.resends} "
+            f"overruns={self.overruns}")
+        if self.tick_gaps:
+            g = np.asarray(self.tick_gaps) * 1e3
+            self.get_logger().info(f"realtime tick interval: p50 {np.percentile(g, 50):.3f} ms, p99 {np.percentile(g, 99):.3f} ms, "
+                                   f"max {g.max():.3f} ms (period {self.period_s * 1e3:.3f} ms)")
 
 
 def main(args=None):
@@ -379,7 +410,7 @@ def main(args=None):
             done_at.append(time.monotonic())
         return bool(done_at) and time.monotonic() - done_at[0] > 0.5
 
-    spin.spin_node(node, stop_when=stop_when)
+    spin.spin_node(node, stop_when=stop_when, poll=node.poll)
     return 3 if node.diverged else 0
 
 

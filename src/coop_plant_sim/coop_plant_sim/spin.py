@@ -7,6 +7,7 @@ Set COOP_EXECUTOR=single to fall back to SingleThreadedExecutor.
 """
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import threading
@@ -28,19 +29,28 @@ def make_executor():
     return EventsExecutor()
 
 
-def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05) -> int:
-    """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0."""
+def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None) -> int:
+    """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
+
+    `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
+    deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine."""
     stop = threading.Event()
 
     def _handler(signum, frame):
         stop.set()
 
     old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    # Real-time hygiene: move start-up objects out of the collector's reach and make the cyclic GC rare,
+    # so that no multi-millisecond gen-2 pause lands inside a control period.
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(700, 10, 1000)         # young collections stay small; full ones become rare
     executor = make_executor()
     executor.add_node(node)
     try:
         while rclpy.ok() and not stop.is_set() and not stop_when():
-            executor.spin_once(timeout_sec=timeout_sec)
+            wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
+            executor.spin_once(timeout_sec=wait)
     finally:
         if on_stop is not None:
             on_stop()

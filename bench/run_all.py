@@ -1,0 +1,230 @@
+#!/usr/bin/env python3
+"""make bench: every measure against its target, in one run; writes bench/results.json.
+
+  python bench/run_all.py            # full (about 6 min on 2 cores)
+  python bench/run_all.py --smoke    # a few steps of each (what the test suite runs so this cannot rot)
+
+Medians and p99 over repeated samples; comparisons (EventsExecutor vs SingleThreadedExecutor, batch vs
+DDS) are measured in the same run. No timing here is asserted by the tests.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def pct(a, q):
+    return float(np.percentile(np.asarray(a), q))
+
+
+def bench_annr_step(n):
+    from coop_annr_controller.factory import make_controller
+    from coop_plant_sim.params import PlantParams
+    from coop_plant_sim.plant import Plant
+    pl = Plant(PlantParams())
+    c1 = make_controller(1, "annr", "working", psi=0.0)
+    c2 = make_controller(2, "annr", "working", psi=math.pi)
+    q1, qd1 = pl.joint_state(1)
+    q2, qd2 = pl.joint_state(2)
+    peer = c2.estimate(0, q2, qd2)
+    ts = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        own = c1.estimate(k, q1, qd1)            # what one arm does per step: its estimate and its law
+        c1.step(k / 250.0, q1, qd1, own, peer if k == 0 else peer)
+        ts.append(time.perf_counter() - t0)
+        peer = c2.estimate(k, q2, qd2)
+    return {"median_us": pct(ts, 50) * 1e6, "p99_us": pct(ts, 99) * 1e6, "samples": n}
+
+
+def bench_plant_step(n):
+    from coop_plant_sim.params import PlantParams
+    from coop_plant_sim.plant import Plant
+    pl = Plant(PlantParams())
+    y0, t1, t2 = pl.static_hold()
+    pl.step(t1, t2)
+    ts = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        pl.step(t1 + np.sin(k * 0.01), t2)
+        ts.append(time.perf_counter() - t0)
+    return {"median_us": pct(ts, 50) * 1e6, "p99_us": pct(ts, 99) * 1e6, "samples": n,
+            "substeps": pl.nsub, "accuracy": "RK4 h=0.5 ms: <1e-6 m vs Radau over 1 s (test_agrees_with_radau_reference)"}
+
+
+def bench_batch(duration, repeats):
+    from coop_analysis.batch import Scenario, run
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run(Scenario(law="annr", duration=duration), record=False)
+        walls.append(time.perf_counter() - t0)
+    return {"median_s": pct(walls, 50), "min_s": min(walls), "repeats": repeats, "sim_seconds": duration}
+
+
+def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
+    from coop_analysis import graph
+    from coop_analysis.metrics import load_bag
+    env_old = os.environ.get("COOP_EXECUTOR")
+    os.environ["COOP_EXECUTOR"] = executor
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate, record=True,
+                                         timeout=duration * 20 + 60, progress=False)
+            run = load_bag(bag)
+            sim_log = open(bag + ".logs/sim.log").read()
+            counts = run.timing.get("messages", {})
+            out = {"wall_s": wall, "codes": codes, "steps": int(len(run.t)), "executor": executor, "mode": mode,
+                   "rate_hz": rate, "steps_per_s": run.timing.get("steps_per_second"),
+                   "sim_loop_wall_s": run.timing.get("wall_time"),
+                   "late": run.timing.get("late_commands"), "missing": run.timing.get("missing_commands"),
+                   "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values()))}
+            if mode == "realtime":
+                # deadline statistic: steps where both arms' commands answered the just-published state in time
+                n = max(run.timing.get("sim_steps", 0), 1)
+                miss = max(run.timing.get("missing_commands") or [0])
+                out["both_commands_in_time_pct"] = 100.0 * (1 - miss / n)
+                lat = _command_latency(bag)
+                out.update(lat)
+            return out
+    finally:
+        if env_old is None:
+            os.environ.pop("COOP_EXECUTOR", None)
+        else:
+            os.environ["COOP_EXECUTOR"] = env_old
+
+
+def _command_latency(bag):
+    """Latency from the sim publishing state k to the recorder seeing the command for k (log times)."""
+    from coop_analysis.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    pub, cmd = {}, {}
+    for topic, _, ns, data in read_raw(bag):
+        if topic in ("/arm1/joint_states", "/arm1/effort_command"):
+            m = deserialize_message(data, JointState)
+            key = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            (pub if topic.endswith("joint_states") else cmd).setdefault(key, ns)
+    lat = np.array([cmd[k] - pub[k] for k in pub if k in cmd]) * 1e-6
+    if not len(lat):
+        return {}
+    return {"latency_ms_p50": pct(lat, 50), "latency_ms_p99": pct(lat, 99), "latency_ms_max": float(lat.max())}
+
+
+def bench_recorder(rate_hz, seconds):
+    """Publish JointState at rate_hz from this process to a recorder process; count what the bag holds."""
+    import rclpy
+    from ament_index_python.packages import get_package_prefix
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from coop_plant_sim.spin import make_executor
+    from coop_analysis.bagio import read_raw
+    exe = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
+    with tempfile.TemporaryDirectory() as d:
+        p = subprocess.Popen([exe, "--ros-args", "-p", f"bag_root:={d}", "-p", "run_name:=rec",
+                              "-p", "topics:=['/bench/js|sensor_msgs/msg/JointState']"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rclpy.init()
+        n = rclpy.create_node("bench_feeder")
+        pub = n.create_publisher(JointState, "/bench/js", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        ex = make_executor()
+        ex.add_node(n)
+        t_end = time.monotonic() + 20
+        while pub.get_subscription_count() < 1 and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        m = JointState(name=["a", "b", "c"], position=[0.0] * 3, velocity=[0.0] * 3, effort=[0.0] * 3)
+        sent = 0
+        t0 = time.perf_counter()
+        period = 1.0 / rate_hz
+        while time.perf_counter() - t0 < seconds:
+            target = t0 + sent * period
+            while time.perf_counter() < target:
+                pass
+            m.header.stamp.sec = sent
+            pub.publish(m)
+            sent += 1
+        achieved = sent / (time.perf_counter() - t0)
+        time.sleep(1.0)
+        p.send_signal(2)
+        p.wait(timeout=30)
+        ex.shutdown()
+        n.destroy_node()
+        rclpy.try_shutdown()
+        got = sum(1 for _ in read_raw(os.path.join(d, "rec")))
+    return {"offered_msgs_per_s": achieved, "sent": sent, "recorded": got, "drops": sent - got}
+
+
+def bench_sweep(runs, duration):
+    from coop_analysis.batch_cli import sweep
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        rows, _, md = sweep(runs, 0.03, "annr", "", "circle", duration, os.cpu_count() or 2, 1, os.path.join(d, "s"), progress=False)
+        wall = time.perf_counter() - t0
+        ok = [r for r in rows if r["status"] == "ok"]
+        rel = np.array([max(abs(r["rel_base_err_x_mm"]), abs(r["rel_base_err_y_mm"])) for r in ok]) if ok else np.zeros(1)
+        rmsx = np.array([r["rms_dx_mm"] for r in ok if r["rms_dx_mm"] is not None] or [np.nan])
+        return {"wall_s": wall, "runs": runs, "ok": len(ok), "rel_base_err_mm_median": float(np.median(rel)),
+                "rel_base_err_mm_max": float(rel.max()), "rms_dx_mm_median": float(np.median(rmsx)),
+                "rms_dx_mm_max": float(rmsx.max())}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--smoke", action="store_true")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results.json"))
+    a = ap.parse_args(argv)
+    sm = a.smoke
+    R = {}
+    print("bench: ANNR step, plant step ...", flush=True)
+    R["annr_step"] = bench_annr_step(50 if sm else 20000)
+    R["plant_step"] = bench_plant_step(20 if sm else 5000)
+    print("bench: batch 15 s ...", flush=True)
+    R["batch_15s"] = bench_batch(0.1 if sm else 15.0, 1 if sm else 3)
+    print("bench: lockstep DDS (events vs single executor) ...", flush=True)
+    R["lockstep_dds_15s"] = bench_dds(0.2 if sm else 15.0, "events")
+    R["lockstep_dds_15s_single_executor"] = bench_dds(0.2 if sm else 15.0, "single")
+    print("bench: realtime 250 / 500 Hz ...", flush=True)
+    R["realtime_250hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=250.0)
+    R["realtime_500hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0)
+    print("bench: recorder ...", flush=True)
+    R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
+    print("bench: sweep ...", flush=True)
+    R["sweep_100"] = bench_sweep(2 if sm else 100, 0.1 if sm else 15.0)
+    rows = [
+        ("ANNR control step (core)", f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs", "≤ 60 µs median", R["annr_step"]["median_us"] <= 60),
+        ("plant step (4 ms)", f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs", "≤ 400 µs median", R["plant_step"]["median_us"] <= 400),
+        ("batch 15 s scenario", f"{R['batch_15s']['median_s']:.2f} s median", "≤ 1 s", R["batch_15s"]["median_s"] <= 1.0),
+        ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
+        ("  same, SingleThreadedExecutor", f"{R['lockstep_dds_15s_single_executor']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s_single_executor']['steps_per_s'] or 0:.0f} steps/s)", "(comparison)", None),
+        ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
+        ("realtime 250 Hz 60 s", f"{R['realtime_250hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_250hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99.9 %", R["realtime_250hz_60s"].get("both_commands_in_time_pct", 0) >= 99.9),
+        ("realtime 500 Hz 60 s", f"{R['realtime_500hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_500hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99 %", R["realtime_500hz_60s"].get("both_commands_in_time_pct", 0) >= 99.0),
+        ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
+        ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),
+    ]
+    print("\n| measure | result | target | met |\n|---|---|---|---|")
+    for name, res, tgt, ok in rows:
+        print(f"| {name} | {res} | {tgt} | {'' if ok is None else ('yes' if ok else 'NO')} |")
+    R["_machine"] = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(), "python": sys.version.split()[0],
+                     "platform": platform.platform(), "cpus": os.cpu_count(), "smoke": sm}
+    R["_table"] = [{"measure": n, "result": r, "target": t, "met": ok} for n, r, t, ok in rows]
+    os.makedirs(os.path.dirname(a.out), exist_ok=True)
+    json.dump(R, open(a.out, "w"), indent=2, default=str)
+    print(f"\nwrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
