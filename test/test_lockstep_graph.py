@@ -19,17 +19,19 @@ def params(**kw):
 class Stub:
     """A command node for one arm: joint PD about the first state it sees; optional bad first command."""
 
-    def __init__(self, rclpy, arm, bad_first=None):
+    def __init__(self, rclpy, arm, bad_first=None, skip=lambda k: False):
         from sensor_msgs.msg import JointState
         self.JS = JointState
         self.node = rclpy.create_node(f"stub{arm}")
-        self.arm, self.bad_first, self.q0 = arm, bad_first, None
+        self.arm, self.bad_first, self.q0, self.skip = arm, bad_first, None, skip
         self.pub = self.node.create_publisher(JointState, f"/arm{arm}/effort_command", QOS)
         self.node.create_subscription(JointState, f"/arm{arm}/joint_states", self.on_state, QOS)
         self.states = []
 
     def on_state(self, m):
         self.states.append((m.header.stamp.sec, m.header.stamp.nanosec, tuple(m.position), tuple(m.velocity)))
+        if self.skip((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000):
+            return
         q, qd = np.array(m.position), np.array(m.velocity)
         if self.q0 is None:
             self.q0 = q
@@ -181,4 +183,30 @@ def test_sim_survives_a_diverging_controller(rclpy_ctx):
     assert sim.diverged and sim.plant.k < 250
     ex.shutdown()
     for node in (sim, n, stub2.node):
+        node.destroy_node()
+
+
+def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
+    from coop_msgs.msg import SimStatus
+    from coop_plant_sim.sim_node import SimNode
+    from coop_plant_sim.spin import make_executor
+    sim = SimNode(parameter_overrides=params(mode="realtime", duration=1.2))
+    stubs = [Stub(rclpy_ctx, 1, skip=lambda k: 100 <= k < 150), Stub(rclpy_ctx, 2)]   # arm 1 silent for 0.2 s
+    status = []
+    probe = rclpy_ctx.create_node("wd_probe")
+    probe.create_subscription(SimStatus, "/sim/status", status.append, QOS)
+    ex = make_executor()
+    for node in (sim, probe, *[st.node for st in stubs]):
+        ex.add_node(node)
+    assert spin_until(ex, lambda: sim.done, 60.0, poll=sim.poll)
+    spin_until(ex, lambda: len(status) >= sim.plant.k + 1, 3.0)
+    ex.shutdown()
+    held = [m.watchdog_hold[0] for m in status]
+    assert any(held)                                      # the hold engaged during the silence
+    assert not held[-1] and not any(m.watchdog_hold[1] for m in status)   # released; arm 2 never held
+    first = held.index(True)
+    assert 100 <= status[first].step <= 115               # within a few periods of the silence
+    assert status[-1].missing_commands[0] >= 40           # the silent steps were counted
+    assert np.all(np.isfinite(sim.plant.y))
+    for node in (sim, probe, *[st.node for st in stubs]):
         node.destroy_node()

@@ -45,7 +45,8 @@ def summary_text(name, s) -> str:
         lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in {_fmt(tm.get('wall_time'), 1, 2)} s wall "
                      f"({_fmt(tm.get('steps_per_second'), 1, 0)} steps/s); rejected {tm.get('rejected_commands')}, "
                      f"late {tm.get('late_commands')}, missing {tm.get('missing_commands')}; controller compute "
-                     f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs")
+                     f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
+                     f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
     return "\n".join(lines)
 
 

@@ -194,4 +194,9 @@ def run_from_messages(by_topic: dict) -> Run:
             run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
             run.timing["controller_compute_p99_us"] = float(np.percentile(ct, 99) * 1e6)
         run.timing["messages"] = {t: len(v) for t, v in by_topic.items()}
+        # Losses: every per-step topic should carry one message per published state (steps 0..sim_steps).
+        per_step = ("/arm1/joint_states", "/arm2/joint_states", "/object/pose", "/object/internal_force", "/sim/status",
+                    "/arm1/grasp_wrench", "/arm2/grasp_wrench")
+        expected = int(last.step) + 1
+        run.timing["lost_messages"] = {t: expected - len(by_topic.get(t, [])) for t in per_step if t in by_topic}
     return run

@@ -130,13 +130,8 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    spin.init(args)
-    try:
-        node = RecorderNode()
-    except (OSError, ValueError) as exc:
-        print(f"coop_analysis recorder: {exc}", file=sys.stderr)
-        import rclpy
-        rclpy.try_shutdown()
+    node = spin.make_node(RecorderNode, "coop_analysis recorder", args)
+    if node is None:
         return 2
     spin.spin_node(node, on_stop=node.finalize)
     return 1 if node.failed else 0

@@ -81,11 +81,14 @@ class AnnrController:
         self.theta = theta_B(believed_base, lengths)           # theta_hat_Bi (Eq. 3)
         self.Theta = np.zeros((5, 3))                          # NN weights Theta_hat_i (Eq. 10)
         self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
+        self._theta_F = 0.0                                    # ||Theta_hat||_F, kept current
         self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
         self.centres = PRINTED_CENTRES[:N_INPUTS]
         self.last_psi_max = 0.0
         self._own = {}                                         # own estimates by step (last OWN_HISTORY)
         self._J = None
+        self._adapt_kinematics = bool(ADAPTED[2:].any())     # Assumption 2: False (only B_x, B_y adapted)
+        self._inv_b2 = 1.0 / gains.rbf_width ** 2
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
@@ -101,7 +104,7 @@ class AnnrController:
     # -- Eqs. 6-8 ---------------------------------------------------------------------------
     def rbf(self, xi):
         d2 = np.sum((xi[:, None] - self.centres) ** 2, axis=0)             # ||Xi - c_j||^2, j = 1..5
-        return np.exp(-d2 / self.g.rbf_width ** 2)                         # Eq. 8
+        return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
 
     # -- Eqs. 11-25 -------------------------------------------------------------------------
     def step(self, t: float, q, qd, own: Estimate, peer: Estimate) -> StepResult:
@@ -138,7 +141,7 @@ class AnnrController:
         else:
             w1E = np.zeros(3)
         YbT_esd = Y_B.T @ e_s_d
-        theta_F = math.sqrt(float(np.sum(self.Theta * self.Theta)))      # ||Theta_hat||_F
+        theta_F = self._theta_F                                            # ||Theta_hat||_F
         w2 = -(g.b0 * theta_F * math.sqrt(float(YbT_esd @ YbT_esd)) + g.b1 * s_norm) * sgn   # Eq. 23
         tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
         # ---- adaptation (explicit Euler over one control period) -------------------------
@@ -146,13 +149,15 @@ class AnnrController:
         dTheta = -g.eta * (np.outer(psi, s) + s_norm * self.Theta)        # Eq. 24, first two terms
         if g.nn_leak_term:
             dTheta -= g.eta * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
-        Yk = self.model.velocity_regressor(q, qd)
         if g.base_law_uses_e_s:
-            dtheta = g.kappa * Yk.T @ E - g.kappa * Y_B.T @ e_s            # Eq. 25, working (D1)
+            dtheta = -g.kappa * (Y_B.T @ e_s)                                # Eq. 25, working (D1)
         else:
-            dtheta = g.kappa * Yk.T @ E - g.kappa * YbT_esd * sTsgn        # Eq. 25 as printed
-        self.Theta = self.Theta + self.dt * dTheta
+            dtheta = -g.kappa * YbT_esd * sTsgn                              # Eq. 25 as printed
+        if self._adapt_kinematics:                                           # Eq. 25 kappa Y_k^T E: zero in the
+            dtheta = dtheta + g.kappa * (self.model.velocity_regressor(q, qd).T @ E)   # base columns, so only
+        self.Theta = self.Theta + self.dt * dTheta                           # needed if lengths are adapted
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
+        self._theta_F = math.sqrt(float(np.sum(self.Theta * self.Theta)))
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
-                          nn_weight_norm=math.sqrt(float(np.sum(self.Theta * self.Theta))), base=self.theta[:2].copy())
+                          nn_weight_norm=self._theta_F, base=self.theta[:2].copy())

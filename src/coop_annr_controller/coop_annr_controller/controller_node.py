@@ -187,13 +187,8 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    spin.init(args)
-    try:
-        node = ControllerNode()
-    except ValueError as exc:
-        print(f"coop_annr_controller: invalid parameters: {exc}", file=sys.stderr)
-        import rclpy
-        rclpy.try_shutdown()
+    node = spin.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
+    if node is None:
         return 2
     return spin.spin_node(node)
 

@@ -79,7 +79,7 @@ class PlantParams:
     friction_on: bool = True
     disturbance_on: bool = True
     grasp_damping_on: bool = True
-    substeps: int = 8                    # RK4 sub-steps per control period (see docs/physics.md)
+    substeps: int = 4                    # RK4 sub-steps per control period (docs/physics.md: h = 1 ms at 250 Hz)
 
     def validate(self):
         self.arm1.validate("arm1")

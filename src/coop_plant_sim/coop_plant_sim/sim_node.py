@@ -240,6 +240,10 @@ class SimNode(Node):
         k = self.plant.k
         if self.cmd_step[0] != k or self.cmd_step[1] != k or self.done:
             return
+        self.advance()
+
+    def advance(self):
+        """Integrate one period with the held commands, publish the new state (both modes)."""
         self.integrate()
         if self.diverged:
             return
@@ -300,13 +304,7 @@ class SimNode(Node):
                     self.hold[a] = True
                     self.get_logger().warning(f"arm{a + 1}: no commands for {self.silent[a]} periods, safe hold")
             self.fresh[a] = False
-        self.integrate()
-        if self.diverged:
-            return
-        self.publish_state()
-        self.log_progress()
-        if self.n_steps >= 0 and self.plant.k >= self.n_steps:
-            self.finish()
+        self.advance()
 
     # -- shared -----------------------------------------------------------------------------------
     def integrate(self):
@@ -395,12 +393,8 @@ class SimNode(Node):
 
 
 def main(args=None):
-    spin.init(args)
-    try:
-        node = SimNode()
-    except (ParameterError, ValueError) as exc:
-        print(f"coop_plant_sim: invalid parameters: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
+    node = spin.make_node(SimNode, "coop_plant_sim: invalid parameters", args)
+    if node is None:
         return 2
     # Linger briefly after the run so the last messages reach reliable subscribers.
     done_at = []

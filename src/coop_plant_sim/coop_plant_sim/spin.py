@@ -21,6 +21,19 @@ def init(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
+def make_node(cls, what: str, args=None):
+    """rclpy.init + construct the node; a bad parameter or path is one clear line on stderr and None
+    (the caller exits 2) instead of a traceback."""
+    import sys
+    init(args)
+    try:
+        return cls()
+    except (ValueError, OSError) as exc:       # ParameterError is a ValueError
+        print(f"{what}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return None
+
+
 def make_executor():
     kind = os.environ.get("COOP_EXECUTOR", "events")
     if kind == "single":
