@@ -11,7 +11,7 @@ def test_bench_smoke(tmp_path):
     out = tmp_path / "results.json"
     r = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "run_all.py"), "--smoke", "--out", str(out)],
                        capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert r.returncode == 0, f"bench smoke failed (rc {r.returncode}):\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}"
     res = json.loads(out.read_text())
     assert res["_machine"]["smoke"] is True
     assert res["annr_step"]["samples"] == 50 and res["annr_step"]["median_us"] > 0
