@@ -6,7 +6,6 @@ import signal
 import time
 
 import numpy as np
-import pytest
 from ament_index_python.packages import get_package_prefix
 
 from graphutil import spin_until

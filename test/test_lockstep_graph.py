@@ -215,3 +215,14 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     assert np.all(np.isfinite(sim.plant.y))
     for node in (sim, probe, *[st.node for st in stubs]):
         node.destroy_node()
+
+
+def test_parameters_accept_integers_for_floats_and_reject_garbage(rclpy_ctx):
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_plant_sim.sim_node import SimNode
+    sim = SimNode(parameter_overrides=params(duration=2, rate=250))          # integers where floats are declared
+    assert sim.n_steps == 500 and sim.period_ns == 4_000_000
+    sim.destroy_node()
+    for bad in (dict(rate="fast"), dict(law="lqr"), dict(arm=3), dict(gains="{not json"), dict(believed_base=[0.1])):
+        with pytest.raises(ValueError):
+            ControllerNode(namespace="/arm1", parameter_overrides=params(**{"arm": 1, **bad}))

@@ -6,7 +6,6 @@ import stat
 import subprocess
 import time
 
-import numpy as np
 import pytest
 import yaml
 from ament_index_python.packages import get_package_prefix

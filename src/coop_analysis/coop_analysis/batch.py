@@ -8,7 +8,6 @@ same order and exchange timing as the lockstep DDS graph (docs/architecture.md, 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
 
 import numpy as np
 

@@ -7,7 +7,7 @@ import pytest
 
 from coop_annr_controller.laws import Estimate, StepResult
 from coop_analysis.batch_bag import write_bag
-from coop_analysis.cli import compare_table, main as cli_main
+from coop_analysis.cli import main as cli_main
 from coop_analysis.metrics import load_bag, settle_time, summarize
 
 N = 3751            # 15 s at 250 Hz, steps 0..3750

@@ -7,7 +7,7 @@ Two variants share this one implementation (docs/control.md lists every differen
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 import math
 
 import numpy as np

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from coop_annr_controller import trajectory as tr
-from coop_annr_controller.annr import AnnrController, AnnrGains, Y_B
+from coop_annr_controller.annr import AnnrGains, Y_B
 from coop_annr_controller.factory import make_controller
 from coop_annr_controller.kinematics import ADAPTED, ArmModel, theta_B
 from coop_annr_controller.laws import Estimate, peer_step_for

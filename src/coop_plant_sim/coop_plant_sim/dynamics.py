@@ -98,7 +98,10 @@ def arm_tip(q, qd, ap):
             J[0, k] += -L[j] * s[j]
             J[1, k] += L[j] * c[j]
         J[2, k] = 1.0
-    vel = J @ qd
+    vel = np.zeros(3)
+    for r in range(3):
+        for k in range(3):
+            vel[r] += J[r, k] * qd[k]
     return pose, J, vel
 
 
@@ -148,6 +151,22 @@ def disturbance(t, gp):
 
 
 @njit(cache=True)
+def solve3(A, b):
+    """x = A^-1 b for a 3x3 matrix by Cramer's rule (no LAPACK call; M is SPD, det > 0)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    if not (abs(det) > 0.0) or det != det:
+        raise np.linalg.LinAlgError("singular or non-finite mass matrix")
+    x = np.empty(3)
+    x[0] = (b[0] * c00 + A[0, 1] * (b[2] * A[1, 2] - b[1] * A[2, 2]) + A[0, 2] * (b[1] * A[2, 1] - b[2] * A[1, 1])) / det
+    x[1] = (A[0, 0] * (b[1] * A[2, 2] - b[2] * A[1, 2]) + b[0] * c01 + A[0, 2] * (b[2] * A[1, 0] - b[1] * A[2, 0])) / det
+    x[2] = (A[0, 0] * (b[2] * A[1, 1] - b[1] * A[2, 1]) + A[0, 1] * (b[1] * A[2, 0] - b[2] * A[1, 0]) + b[0] * c02) / det
+    return x
+
+
+@njit(cache=True)
 def rhs(t, y, tau1, tau2, ap1, ap2, gp, damping_on):
     """dy/dt of the coupled two-arm / disc system (docs/physics.md P5-P8)."""
     xo = y[6:9]
@@ -168,7 +187,7 @@ def rhs(t, y, tau1, tau2, ap1, ap2, gp, damping_on):
             rhs_arm -= joint_friction(qd, ap, gp)
         if gp[G_DON] != 0.0:
             rhs_arm += disturbance(t, gp)
-        qdd = np.linalg.solve(M, rhs_arm)
+        qdd = solve3(M, rhs_arm)
         dy[3 * arm:3 * arm + 3] = qd
         dy[9 + 3 * arm:9 + 3 * arm + 3] = qdd
         # reaction on the object: -F at the rim point, -M (Newton's third law)

@@ -5,7 +5,6 @@ the usual YAML pitfall; anything else of the wrong type is a clear start-up erro
 """
 from __future__ import annotations
 
-import math
 
 from rcl_interfaces.msg import ParameterDescriptor
 
@@ -21,16 +20,12 @@ def declare(node, name, default, description):
         return got
     try:
         if isinstance(value, list):
-            if isinstance(got, (str, bytes, bool)) or not hasattr(got, "__len__"):
+            if isinstance(got, (str, bytes, bool)) or not hasattr(got, "__len__") or any(isinstance(v, bool) for v in got):
                 raise TypeError
-            return [float(v) for v in got if not isinstance(v, bool)] if all(not isinstance(v, bool) for v in got) else _bad()
+            return [float(v) for v in got]
         if isinstance(got, bool):
             raise TypeError
         return float(got)
     except (TypeError, ValueError):
         raise ValueError(f"parameter '{name}' must be {'a list of numbers' if isinstance(value, list) else 'a number'}"
                          f", got {got!r}") from None
-
-
-def _bad():
-    raise TypeError

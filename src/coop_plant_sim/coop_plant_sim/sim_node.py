@@ -20,7 +20,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from builtin_interfaces.msg import Time
@@ -31,7 +30,7 @@ from sensor_msgs.msg import JointState
 from coop_msgs.msg import InternalForce, SimStatus
 
 from . import spin
-from .params import ArmParams, PlantParams, ParameterError
+from .params import PlantParams, ParameterError
 from .plant import Plant
 from .ros_params import declare
 
