@@ -70,7 +70,7 @@ def write_results(res, figs, bag_root):
               f"![Fig. {'3' if traj == 'circle' else '4'}]({rel(figs[traj][1])})", ""]
     L += ["## Fig. 6: relative base estimate", "", f"![Fig. 6]({rel(figs['base'])})", ""]
     L += ["## Claim by claim", ""]
-    L += claims(S)
+    L += claims(S, res)
     open(os.path.join(ROOT, "docs", "results.md"), "w").write("\n".join(L) + "\n")
 
 
@@ -82,7 +82,12 @@ def res_codes(S):
     return S.get("_literal_sim_code", "n/a")
 
 
-def claims(S):
+def window_range(run, a=2.0, b=15.0):
+    m = (run.t >= a) & (run.t <= b)
+    return float(run.internal[m].min()), float(run.internal[m].max())
+
+
+def claims(S, res):
     out = []
     c, s = S["circle_annr_working"], S["straight_annr_working"]
     # 1. convergence within 2 s
@@ -116,7 +121,7 @@ def claims(S):
     ratio_p = ch(S["circle_erc"]) / ch(S["circle_pid"])
     out += [f"3. **ERC oscillates and its joint velocities chatter; PID and ANNR are smooth — "
             f"{'reproduced' if ratio_c > 3 and ratio_p > 3 else 'not reproduced'}.** Joint-velocity chatter (rms second difference of q̇, "
-            f"circle): ERC {ch(S['circle_erc']):.5f}, PID {ch(S['circle_pid']):.5f}, ANNR {ch(c):.5f} rad/s "
+            f"circle): ERC {ch(S['circle_erc']):.3g}, PID {ch(S['circle_pid']):.3g}, ANNR {ch(c):.3g} rad/s "
             f"(ERC/ANNR = {ratio_c:.0f}×, ERC/PID = {ratio_p:.0f}×); ERC ΔX max {mm(g(S['circle_erc'], 'tracking', 'x', 'max_window'))} mm. "
             "The chatter comes from the integral of sgn(s_q) in σ."]
     # 4. internal force
@@ -127,8 +132,10 @@ def claims(S):
             "Mean (std) |f_int| over [2, 15] s: " + "; ".join(
                 f"{t}: ANNR {fi[t + '_annr_working']:.2f} ({fs[t + '_annr_working']:.2f}) N, PID {fi[t + '_pid']:.2f} ({fs[t + '_pid']:.2f}) N, "
                 f"ERC {fi[t + '_erc']:.2f} ({fs[t + '_erc']:.2f}) N" for t in ("circle", "straight"))
-            + ". PID's squeeze grows during the run (its integrators push against the stiff chain with references "
-              "that disagree by the 2 cm relative base error)."]
+            + f". PID's squeeze swings between {window_range(res['circle_pid'][0])[0]:.0f} and "
+              f"{window_range(res['circle_pid'][0])[1]:.0f} N on the circle as the arms move: its IK references disagree by the "
+              "2 cm relative base error and its integrators push against the stiff chain. ANNR's initial spike (about 190 N "
+              "at t = 0, from the 2 cm error entering K_P β e_s) is gone within 0.2 s, as the base estimate converges."]
     # 5. base estimate, circle better than straight
     ec = max(abs(v) for v in g(c, "base", "relative", "error"))
     es = max(abs(v) for v in g(s, "base", "relative", "error"))

@@ -39,7 +39,7 @@ def summary_text(name, s) -> str:
         lines.append(f"relative base within 1 mm of truth from t = {_fmt(rel['within_1mm_time'], 1, 3)} s; "
                      f"error at 2 s: {_fmt(rel.get('error_at_2s'), 1e3, 4)} mm")
     lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms 2nd difference): "
-                 + ", ".join(f"{k} {_fmt(v, 1, 5)} rad/s" for k, v in s["joint_velocity_chatter"].items()))
+                 + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3g}'} rad/s" for k, v in s["joint_velocity_chatter"].items()))
     tm = s.get("timing") or {}
     if tm:
         lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in {_fmt(tm.get('wall_time'), 1, 2)} s wall "
@@ -62,7 +62,7 @@ def compare_table(names, sums) -> str:
         rows.append(f"| {n} | {s['law']}/{s['variant']} | {_fmt(tr['x']['rms_window'], 1e3)} | {_fmt(tr['y']['rms_window'], 1e3)} "
                     f"| {_fmt(tr['R']['rms_window'], 1e3)} | {_fmt(tr['x']['max_window'], 1e3)} "
                     f"| {_fmt(s['internal_force']['mean_window'], 1, 2)} | {_fmt(s['internal_force']['max_window'], 1, 2)} "
-                    f"| {relmm} | {_fmt(ch, 1, 5)} | {s['max_abs_torque']:.1f} |")
+                    f"| {relmm} | {'n/a' if ch is None else f'{ch:.3g}'} | {s['max_abs_torque']:.3g} |")
     return "\n".join(rows)
 
 
