@@ -83,14 +83,18 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
         with tempfile.TemporaryDirectory() as d:
             bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate, record=True,
                                          timeout=duration * 20 + 60, progress=False)
+            t0 = time.perf_counter()
+            from coop_analysis.metrics import summarize
             run = load_bag(bag)
-            sim_log = open(bag + ".logs/sim.log").read()
+            summarize(run)
+            summary_s = time.perf_counter() - t0
             counts = run.timing.get("messages", {})
             out = {"wall_s": wall, "codes": codes, "steps": int(len(run.t)), "executor": executor, "mode": mode,
                    "rate_hz": rate, "steps_per_s": run.timing.get("steps_per_second"),
                    "sim_loop_wall_s": run.timing.get("wall_time"),
                    "late": run.timing.get("late_commands"), "missing": run.timing.get("missing_commands"),
-                   "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values()))}
+                   "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values())),
+                   "summary_s": summary_s}
             if mode == "realtime":
                 # deadline statistic: steps where both arms' commands answered the just-published state in time
                 n = max(run.timing.get("sim_steps", 0), 1)
@@ -211,6 +215,7 @@ def main(argv=None):
         ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
         ("realtime 250 Hz 60 s", f"{R['realtime_250hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_250hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99.9 %", R["realtime_250hz_60s"].get("both_commands_in_time_pct", 0) >= 99.9),
         ("realtime 500 Hz 60 s", f"{R['realtime_500hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_500hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99 %", R["realtime_500hz_60s"].get("both_commands_in_time_pct", 0) >= 99.0),
+        ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
         ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
         ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),
     ]

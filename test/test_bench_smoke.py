@@ -19,4 +19,4 @@ def test_bench_smoke(tmp_path):
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
-    assert len(res["_table"]) == 10
+    assert len(res["_table"]) == 11
