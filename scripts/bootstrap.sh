@@ -25,7 +25,7 @@ fi
 # ---- 1. Python environment -------------------------------------------------------------
 if [ "$MODE" = system ]; then
   set +u; source /opt/ros/jazzy/setup.bash; set -u
-  REQ_FILES=(requirements-py.txt)
+  REQ_FILES=(requirements-system.txt)
   VENV_ARGS=(--system-site-packages)
 else
   REQ_FILES=(requirements.txt requirements-py.txt)

@@ -161,7 +161,14 @@ class ControllerNode(Node):
             self.publish_estimate()                            # never hold ours back while we wait
             return                                             # lockstep: wait for the peer's estimate
         t0 = time.perf_counter()
-        res = self.ctrl.step(step_time(k, self.rate), q, qd, own, peer)
+        try:
+            res = self.ctrl.step(step_time(k, self.rate), q, qd, own, peer)
+        except (ValueError, np.linalg.LinAlgError) as exc:      # never take the graph down with us
+            self.pending = None
+            self.rejected += 1
+            self.get_logger().error(f"step {k}: control law failed ({exc}); not answering this state",
+                                    throttle_duration_sec=1.0)
+            return
         dt = time.perf_counter() - t0
         cmd = JointState()
         cmd.header.stamp = stamp
