@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .kinematics import ArmModel, ADAPTED, theta_B
-from .laws import Estimate, StepResult, smooth_sign
+from .laws import Estimate, StepResult, kinematic_estimate, smooth_sign
 
 # RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
 _R = lambda *v: list(v)  # noqa: E731
@@ -92,10 +92,8 @@ class AnnrController:
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
-        x_hat = self.model.regressor(q) @ self.theta                       # Eq. 3
-        self._J = (step, self.model.jacobian(q, self.theta))               # reused by step() (same q, theta)
-        x_hat_d = self._J[1] @ qd                                          # Eq. 4
-        est = Estimate(self.arm, step, x_hat, x_hat_d, self.theta[:2].copy())
+        est, J = kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)   # Eqs. 3-4
+        self._J = (step, J)                                                # reused by step() (same q, theta)
         self._own[step] = est
         for old in [k for k in self._own if k < step - OWN_HISTORY]:
             del self._own[old]

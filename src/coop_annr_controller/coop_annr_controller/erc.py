@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinematics import ArmModel, theta_B
-from .laws import Estimate, StepResult
+from .laws import Estimate, StepResult, kinematic_estimate
 
 
 @dataclass
@@ -45,8 +45,7 @@ class ErcController:
         self.s0 = None
 
     def estimate(self, step: int, q, qd) -> Estimate:
-        return Estimate(self.arm, step, self.model.regressor(q) @ self.theta,
-                        self.model.jacobian(q, self.theta) @ qd, self.theta[:2].copy())
+        return kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)[0]     # Eqs. 3-4
 
     def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
         xd, xd_d, _ = self.traj(t)

@@ -31,6 +31,12 @@ class StepResult:
     base: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
+def kinematic_estimate(model, arm: int, step: int, q, qd, theta):
+    """Eqs. 3-4: x_hat = Y(q) theta, x_hat_dot = J_hat(q) q_dot. Returns (Estimate, J_hat)."""
+    J = model.jacobian(q, theta)
+    return Estimate(arm, step, model.regressor(q) @ theta, J @ qd, theta[:2].copy()), J
+
+
 def peer_step_for(k: int) -> int:
     """Step of the peer estimate an arm uses at step k: its newest one that exists without
     waiting a round trip (docs/architecture.md, "timing"). Shared by the node and the batch runner."""
