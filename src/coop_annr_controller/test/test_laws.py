@@ -172,3 +172,18 @@ def test_pid_zero_error_at_believed_pose():
     assert np.allclose(r.e, 0, atol=1e-12)
     r = c.step(0.004, q_d + [0.001, 0, 0], np.zeros(3), own, None)
     assert np.isclose(r.tau[0], -3.0, atol=1e-9)                               # K_P q~ = 3000 * -0.001
+
+
+def test_nn_weight_law_sign_convention():
+    """Eq. 24: Theta_dot = -eta (psi s^T + |s| Theta + ...): weights move against s where psi > 0."""
+    c = make_controller(1, "annr", "working", {"rbf_width": 50.0, "nn_leak_term": False}, (-0.4, 0.0), "hold", psi=0.0)
+    q = _static_joint_states()[0]
+    qd = np.array([0.3, 0.0, 0.0])                      # moving: s != 0
+    own = c.estimate(0, q, qd)
+    peer = Estimate(2, 0, own.pose, own.pose_rate, np.zeros(2))
+    r = c.step(0.0, q, qd, own, peer)
+    psi = c.rbf(np.concatenate((q, qd, *tr.hold()(0.0), np.zeros(3), theta_B((-0.4, 0.0)))))
+    assert psi.min() > 0.1                              # a wide kernel, so the NN is alive in this test
+    expected = -c.g.eta * np.outer(psi, r.s) * c.dt     # from Theta = 0: the |s| Theta term vanishes
+    assert np.allclose(c.Theta, expected, rtol=1e-9, atol=1e-15)
+    assert np.all(np.sign(c.Theta[:, 0]) == -np.sign(r.s[0]))
