@@ -121,12 +121,12 @@ def mcap_path(bag: str) -> str:
 
 
 def read_raw(bag: str):
-    """Yield (topic, schema name, log_time_ns, cdr bytes) in log-time order; tolerates a bag whose
+    """Yield (topic, schema name, log_time_ns, cdr bytes) in file order (per topic: publish order); tolerates a bag whose
     writer was killed (no summary): it then reads chunks sequentially up to the damage."""
     with open(mcap_path(bag), "rb") as f:
         try:
             reader = make_reader(f)
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
+            for schema, channel, message in reader.iter_messages(log_time_order=False):   # file order; callers key by stamp
                 yield channel.topic, schema.name, message.log_time, message.data
             return
         except Exception:       # noqa: BLE001 - fall back to a sequential scan of what is intact
