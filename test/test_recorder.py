@@ -7,6 +7,7 @@ import subprocess
 import time
 
 import pytest
+import numpy as np
 import yaml
 from ament_index_python.packages import get_package_prefix
 
@@ -201,3 +202,18 @@ def test_unwritable_directory_check_in_process(tmp_path, monkeypatch):
     with pytest.raises(PermissionError, match="not writable"):
         bagio.BagWriter(str(tmp_path / "bag"))
     assert os.listdir(tmp_path) == []
+
+
+def test_killed_bag_still_loads_for_analysis(tmp_path):
+    """A bag whose writer died (no summary, no metadata.yaml) still loads through the analysis path."""
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.metrics import load_bag
+    _, _, rec = run(Scenario(law="annr", duration=3.0))                     # several 256 kB chunks
+    bag = write_bag(rec, str(tmp_path / "b"))
+    path = os.path.join(bag, "b_0.mcap")
+    data = open(path, "rb").read()
+    open(path, "wb").write(data[: int(len(data) * 0.5)])                    # chop the tail: no summary, no footer
+    r = load_bag(bag)
+    assert 0 < len(r.t) < 750 and r.t[0] == 0.0                             # the intact prefix is there
+    assert np.array_equal(r.t, np.arange(len(r.t)) / 250.0)                 # contiguous, no garbage

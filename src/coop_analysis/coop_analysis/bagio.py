@@ -134,6 +134,26 @@ def read_raw(bag: str):
     yield from _scan_damaged(bag)
 
 
+def read_schemas(bag: str) -> dict:
+    """Schema records by name: from the summary, or by a sequential scan when there is none."""
+    from mcap.records import Schema
+    from mcap.stream_reader import StreamReader
+    with open(mcap_path(bag), "rb") as f:
+        try:
+            return {s.name: s for s in make_reader(f).get_summary().schemas.values()}
+        except Exception:       # noqa: BLE001 - no summary (killed writer)
+            pass
+        f.seek(0)
+        out = {}
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Schema):
+                    out[rec.name] = rec
+        except Exception:       # noqa: BLE001 - truncated tail
+            pass
+        return out
+
+
 def _scan_damaged(bag: str):
     from mcap.stream_reader import StreamReader
     from mcap.records import Schema, Channel, Message

@@ -102,37 +102,14 @@ def summarize(run: Run, window=WINDOW) -> dict:
 
 
 def load_bag(bag: str) -> Run:
-    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run."""
+    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too."""
     from mcap_ros2.decoder import DecoderFactory
-    from mcap.reader import make_reader
-    from .bagio import mcap_path, read_raw
+    from .bagio import read_raw, read_schemas
 
     dec = DecoderFactory()
+    schemas = read_schemas(bag)
     cache = {}
     by_topic = {}
-
-    class _S:  # minimal schema stand-in for the damaged-bag path
-        def __init__(self, name, data):
-            self.name, self.data, self.encoding, self.id = name, data, "ros2msg", hash(name)
-
-    schemas = {}
-    with open(mcap_path(bag), "rb") as f:
-        try:
-            summ = make_reader(f).get_summary()
-            for s in summ.schemas.values():
-                schemas[s.name] = s
-        except Exception:   # noqa: BLE001
-            pass
-    if not schemas:
-        from mcap.stream_reader import StreamReader
-        from mcap.records import Schema
-        with open(mcap_path(bag), "rb") as f:
-            try:
-                for rec in StreamReader(f).records:
-                    if isinstance(rec, Schema):
-                        schemas[rec.name] = rec
-            except Exception:   # noqa: BLE001
-                pass
     for topic, sname, log_ns, data in read_raw(bag):
         if sname not in cache:
             cache[sname] = dec.decoder_for("cdr", schemas[sname])
