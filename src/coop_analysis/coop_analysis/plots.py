@@ -12,6 +12,17 @@ def _label(run, name):
     return f"{name} ({run.law}{'/' + run.variant if run.variant else ''})"
 
 
+def _save(fig, out, file_name):
+    """Grid on every axis, tight layout, write the PNG, free the figure; returns the path."""
+    for a in fig.axes:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    path = os.path.join(out, file_name)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def fig_errors(runs, names, out):
     """Fig. 2/5: (a) dX, (b) dY, (c) dR, (d) internal force."""
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
@@ -23,14 +34,9 @@ def fig_errors(runs, names, out):
         ax[3].plot(run.t, run.internal)
     for a, lab in zip(ax, ("(a) ΔX (mm)", "(b) ΔY (mm)", "(c) ΔR (mrad)", "(d) internal force |f_int| (N)")):
         a.set_ylabel(lab)
-        a.grid(True, alpha=0.3)
     ax[3].set_xlabel("time (s)")
     ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "fig2_5_errors.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "fig2_5_errors.png")
 
 
 def fig_joints(runs, names, out):
@@ -49,14 +55,8 @@ def fig_joints(runs, names, out):
         ax[0, col].set_ylabel("(a) joint angle (rad)")
         ax[1, col].set_ylabel("(b) joint velocity (rad/s)")
         ax[1, col].set_xlabel("time (s)")
-        for r in (0, 1):
-            ax[r, col].grid(True, alpha=0.3)
     ax[0, 0].legend(fontsize=6)
-    fig.tight_layout()
-    path = os.path.join(out, "fig3_4_joints.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "fig3_4_joints.png")
 
 
 def fig_base(runs, names, out):
@@ -76,14 +76,8 @@ def fig_base(runs, names, out):
     ax[0].set_ylabel("B2x - B1x (m)")
     ax[1].set_ylabel("B2y - B1y (m)")
     ax[1].set_xlabel("time (s)")
-    for a in ax:
-        a.grid(True, alpha=0.3)
     ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "fig6_base.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "fig6_base.png")
 
 
 def all_figures(runs, names, out):
