@@ -15,6 +15,7 @@ realtime (wall-clock steps, zero-order hold of the latest command, late/missing 
 """
 from __future__ import annotations
 
+import collections
 import math
 import sys
 import time
@@ -131,7 +132,7 @@ class SimNode(Node):
         self.next_deadline = None
         self.overruns = 0
         self.last_tick = None
-        self.tick_gaps = []
+        self.tick_gaps = collections.deque(maxlen=100_000)   # recent tick intervals (bounded for long runs)
         if self.mode == "lockstep":
             self.timer = self.create_timer(0.01, self.lockstep_tick)
         self.get_logger().info(f"plant sim: mode={self.mode} rate={rate} Hz duration={self.duration} s "
@@ -387,7 +388,7 @@ class SimNode(Node):
             f"overruns={self.overruns}")
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3
-            self.get_logger().info(f"realtime tick interval: p50 {np.percentile(g, 50):.3f} ms, p99 {np.percentile(g, 99):.3f} ms, "
+            self.get_logger().info(f"realtime tick interval (last {len(g)}): p50 {np.percentile(g, 50):.3f} ms, p99 {np.percentile(g, 99):.3f} ms, "
                                    f"max {g.max():.3f} ms (period {self.period_s * 1e3:.3f} ms)")
 
 
