@@ -217,3 +217,21 @@ def test_killed_bag_still_loads_for_analysis(tmp_path):
     r = load_bag(bag)
     assert 0 < len(r.t) < 750 and r.t[0] == 0.0                             # the intact prefix is there
     assert np.array_equal(r.t, np.arange(len(r.t)) / 250.0)                 # contiguous, no garbage
+
+
+@pytest.mark.parametrize("sig,rc", [(signal.SIGTERM, 130), (signal.SIGKILL, -9)])
+def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_path, sig, rc):
+    import sys
+    p = procs([sys.executable, "-m", "coop_analysis.graph", "--name", "intr", "--bag-root", str(tmp_path),
+               "--duration", "60"])
+    log = tmp_path / "intr.logs" / "sim.log"
+    end = time.time() + 60
+    while time.time() < end and not (log.exists() and "progress" in log.read_text()):
+        time.sleep(0.2)
+    assert "progress" in log.read_text()                                     # the run is under way
+    p.send_signal(sig)
+    assert p.wait(timeout=30) == rc
+    time.sleep(3)
+    alive = subprocess.run(["pgrep", "-f", f"run_name:=intr"], capture_output=True, text=True).stdout.split()
+    assert alive == []                                                       # nothing orphaned
+    assert os.path.exists(tmp_path / "intr" / "metadata.yaml")              # the recorder finalised

@@ -25,6 +25,15 @@ def config(pkg: str, name: str) -> str:
     return os.path.join(get_package_share_directory(pkg), "config", name)
 
 
+def _die_with_parent():
+    """Child pre-exec (Linux): get SIGTERM if the runner itself is killed, so no node is orphaned."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG = 1
+    except OSError:
+        pass
+
+
 class Graph:
     """Start/stop a set of processes; every one is stopped by PID, whatever happens."""
 
@@ -35,7 +44,8 @@ class Graph:
 
     def start(self, name, argv, env=None):
         log = open(os.path.join(self.log_dir, f"{name}.log"), "w")
-        p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        p = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                             preexec_fn=_die_with_parent)
         self.procs[name] = (p, log)
         return p
 
@@ -104,7 +114,15 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     return (bag_dir if record else None), codes, wall
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv=None):
+    # Ctrl-C and SIGTERM unwind through run()'s `finally`, which stops every node by PID (also when a
+    # non-interactive shell started us with SIGINT ignored).
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--law", default="annr", choices=("annr", "pid", "erc"))
     ap.add_argument("--variant", default="")
@@ -119,7 +137,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
           f"@ {a.rate} Hz; 4 processes; logs in {os.path.join(a.bag_root, a.name)}.logs/")
-    bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True, a.timeout)
+    try:
+        bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
+                               a.timeout)
+    except KeyboardInterrupt:
+        print(f"[graph] interrupted; all nodes stopped. Logs: {os.path.join(a.bag_root, a.name)}.logs/", file=sys.stderr)
+        return 130
     print(f"[graph] finished in {wall:.1f} s wall; exit codes {codes}")
     if any(c not in (0, None) for c in codes.values()) or not os.path.exists(os.path.join(bag, "metadata.yaml")):
         print(f"[graph] something failed; read the logs in {bag}.logs/", file=sys.stderr)
