@@ -219,6 +219,19 @@ def test_killed_bag_still_loads_for_analysis(tmp_path):
     assert np.array_equal(r.t, np.arange(len(r.t)) / 250.0)                 # contiguous, no garbage
 
 
+def _processes_with(text):
+    """PIDs whose command line contains `text` (a /proc scan; no pgrep needed)."""
+    out = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if text in cmd and int(pid) != os.getpid():
+            out.append(int(pid))
+    return out
+
+
 @pytest.mark.parametrize("sig,rc", [(signal.SIGTERM, 130), (signal.SIGKILL, -9)])
 def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_path, sig, rc):
     import sys
@@ -229,9 +242,9 @@ def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_
     while time.time() < end and not (log.exists() and "progress" in log.read_text()):
         time.sleep(0.2)
     assert "progress" in log.read_text()                                     # the run is under way
+    assert len(_processes_with(str(tmp_path))) >= 2                          # runner + recorder visible to the scan
     p.send_signal(sig)
     assert p.wait(timeout=30) == rc
     time.sleep(3)
-    alive = subprocess.run(["pgrep", "-f", f"run_name:=intr"], capture_output=True, text=True).stdout.split()
-    assert alive == []                                                       # nothing orphaned
+    assert _processes_with(str(tmp_path)) == []                              # nothing orphaned (recorder's bag_root)
     assert os.path.exists(tmp_path / "intr" / "metadata.yaml")              # the recorder finalised
