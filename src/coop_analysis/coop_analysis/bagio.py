@@ -120,53 +120,50 @@ def mcap_path(bag: str) -> str:
     return os.path.join(bag, files[0])
 
 
+def _summary(f):
+    """The file's MCAP summary, or None when the writer died before writing it."""
+    try:
+        return make_reader(f).get_summary()
+    except Exception:           # noqa: BLE001 - missing or truncated footer
+        return None
+    finally:
+        f.seek(0)
+
+
+def _intact_records(f):
+    """Every record of an MCAP file in file order, stopping quietly at a truncated tail."""
+    from mcap.stream_reader import StreamReader
+    try:
+        yield from StreamReader(f, skip_magic=False, emit_chunks=False).records
+    except Exception:           # noqa: BLE001 - truncated tail: stop at the last intact record
+        return
+
+
 def read_raw(bag: str):
-    """Yield (topic, schema name, log_time_ns, cdr bytes) in file order (per topic: publish order); tolerates a bag whose
-    writer was killed (no summary): it then reads chunks sequentially up to the damage."""
+    """Yield (topic, schema name, log_time_ns, cdr bytes) in file order (per topic: publish order); a bag
+    whose writer was killed (no summary) is read sequentially up to the damage."""
+    from mcap.records import Channel, Message, Schema
     with open(mcap_path(bag), "rb") as f:
-        try:
-            reader = make_reader(f)
-            for schema, channel, message in reader.iter_messages(log_time_order=False):   # file order; callers key by stamp
+        if _summary(f) is not None:
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):   # callers key by stamp
                 yield channel.topic, schema.name, message.log_time, message.data
             return
-        except Exception:       # noqa: BLE001 - fall back to a sequential scan of what is intact
-            pass
-    yield from _scan_damaged(bag)
+        schemas, channels = {}, {}
+        for rec in _intact_records(f):
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, Message):
+                ch = channels[rec.channel_id]
+                yield ch.topic, schemas[ch.schema_id].name, rec.log_time, rec.data
 
 
 def read_schemas(bag: str) -> dict:
     """Schema records by name: from the summary, or by a sequential scan when there is none."""
     from mcap.records import Schema
-    from mcap.stream_reader import StreamReader
     with open(mcap_path(bag), "rb") as f:
-        try:
-            return {s.name: s for s in make_reader(f).get_summary().schemas.values()}
-        except Exception:       # noqa: BLE001 - no summary (killed writer)
-            pass
-        f.seek(0)
-        out = {}
-        try:
-            for rec in StreamReader(f).records:
-                if isinstance(rec, Schema):
-                    out[rec.name] = rec
-        except Exception:       # noqa: BLE001 - truncated tail
-            pass
-        return out
-
-
-def _scan_damaged(bag: str):
-    from mcap.stream_reader import StreamReader
-    from mcap.records import Schema, Channel, Message
-    schemas, channels = {}, {}
-    with open(mcap_path(bag), "rb") as f:
-        try:
-            for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                elif isinstance(rec, Message):
-                    ch = channels[rec.channel_id]
-                    yield ch.topic, schemas[ch.schema_id].name, rec.log_time, rec.data
-        except Exception:       # noqa: BLE001 - truncated tail: stop at the last intact record
-            return
+        summary = _summary(f)
+        if summary is not None:
+            return {s.name: s for s in summary.schemas.values()}
+        return {rec.name: rec for rec in _intact_records(f) if isinstance(rec, Schema)}
