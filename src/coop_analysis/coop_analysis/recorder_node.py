@@ -81,7 +81,6 @@ class RecorderNode(Node):
             self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
                                                       QOS, raw=True))
         self.create_timer(self.flush_period, self.flush)
-        self.qos_set = set()
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
 
     def on_msg(self, topic, data):

@@ -192,12 +192,17 @@ class ControllerNode(Node):
         self.pub_status.publish(st)
         self.steps += 1
 
+    def report(self):
+        """On shutdown: what this controller did and what it rejected (realtime users need the stale count)."""
+        self.get_logger().info(f"arm {self.arm}: answered {self.steps} steps; rejected inputs {self.rejected}; "
+                               f"steps that used an older peer estimate {self.stale_peer}")
+
 
 def main(args=None):
     node = spin.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    return spin.spin_node(node)
+    return spin.spin_node(node, on_stop=node.report)
 
 
 if __name__ == "__main__":
