@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """make bench: every measure against its target, in one run; writes bench/results.json.
 
-  python bench/run_all.py            # full (about 6 min on 2 cores)
+  python bench/run_all.py            # full (about 10 min on 2 cores)
   python bench/run_all.py --smoke    # a few steps of each (what the test suite runs so this cannot rot)
 
 Medians and p99 over repeated samples; comparisons (EventsExecutor vs SingleThreadedExecutor, batch vs
@@ -74,7 +74,7 @@ def bench_batch(duration, repeats):
     return {"median_s": pct(walls, 50), "min_s": min(walls), "repeats": repeats, "sim_seconds": duration}
 
 
-def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
+def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, realtime_priority=0):
     from coop_analysis import graph
     from coop_analysis.metrics import load_bag
     env_old = os.environ.get("COOP_EXECUTOR")
@@ -82,7 +82,8 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
     try:
         with tempfile.TemporaryDirectory() as d:
             bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate, record=True,
-                                         timeout=duration * 20 + 60, progress=False)
+                                         timeout=duration * 20 + 60, progress=False,
+                                         realtime_priority=realtime_priority)
             t0 = time.perf_counter()
             from coop_analysis.metrics import summarize
             run = load_bag(bag)
@@ -95,11 +96,9 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
                    "late": run.timing.get("late_commands"), "missing": run.timing.get("missing_commands"),
                    "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values())),
                    "summary_s": summary_s}
+            out["realtime_priority"] = realtime_priority
             if mode == "realtime":
-                # deadline statistic: steps where both arms' commands answered the just-published state in time
-                n = max(run.timing.get("sim_steps", 0), 1)
-                miss = max(run.timing.get("missing_commands") or [0])
-                out["both_commands_in_time_pct"] = 100.0 * (1 - miss / n)
+                out.update(_in_time(bag))
                 lat = _command_latency(bag)
                 out.update(lat)
             return out
@@ -108,6 +107,48 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0):
             os.environ.pop("COOP_EXECUTOR", None)
         else:
             os.environ["COOP_EXECUTOR"] = env_old
+
+
+def _in_time(bag):
+    """Steps integrated with BOTH arms' fresh commands: a step misses when either arm's `missing`
+    counter in /sim/status rose at it (the union over the arms, not the worse arm alone)."""
+    from coop_analysis.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from coop_msgs.msg import SimStatus
+    miss = []
+    for topic, _, _, data in read_raw(bag):
+        if topic == "/sim/status":
+            miss.append(list(deserialize_message(data, SimStatus).missing_commands))
+    m = np.asarray(miss, dtype=np.int64).reshape(-1, 2)
+    if len(m) < 2:
+        return {}
+    union = int(np.any(np.diff(m, axis=0) > 0, axis=1).sum())
+    n = len(m) - 1
+    return {"both_commands_in_time_pct": 100.0 * (1 - union / n), "steps_missed_union": union,
+            "steps_missed_per_arm": m[-1].tolist()}
+
+
+def bench_floor(steps, repeats):
+    """The graph's lockstep message pattern without its work (bench/floor.py), same executor and QoS."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import floor
+    out = {}
+    for key, ex, sink in (("states_commands", False, False), ("with_estimate_exchange", True, False),
+                          ("with_exchange_and_sink", True, True)):
+        runs = [floor.run(steps, ex, sink) for _ in range(repeats)]
+        rates = [r.get("steps_per_s", 0.0) for r in runs]
+        out[key] = {"steps": steps, "repeats": repeats, "steps_per_s_median": float(np.median(rates)),
+                    "steps_per_s_all": rates, "completed": [r.get("steps", 0) for r in runs],
+                    "messages_per_step": runs[0].get("messages_per_step"),
+                    "wall_s_for_3750_steps": 3750.0 / max(float(np.median(rates)), 1e-9)}
+    return out
+
+
+def bench_probe(seconds):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import vcpu_probe
+    return {"one_busy_loop": vcpu_probe.probe(seconds, workers=1),
+            "one_busy_loop_per_cpu": vcpu_probe.probe(seconds)}
 
 
 def _command_latency(bag):
@@ -184,6 +225,31 @@ def bench_sweep(runs, duration):
                 "rms_dx_mm_max": float(rmsx.max())}
 
 
+RT_PRIORITY = 50          # SCHED_FIFO priority of the sim and controllers in the *_fifo runs
+
+
+def _rt_row(name, r, target):
+    ok = r.get("both_commands_in_time_pct", 0) >= target
+    res = (f"{r.get('both_commands_in_time_pct', 0):.2f} % in time ({r.get('steps_missed_union', '?')} missed); latency "
+           f"p50/p99/max {r.get('latency_ms_p50', float('nan')):.2f}/{r.get('latency_ms_p99', float('nan')):.2f}/"
+           f"{r.get('latency_ms_max', float('nan')):.2f} ms")
+    return (name, res, f"≥ {target} %", ok)
+
+
+def _floor_text(f):
+    return "; ".join(f"{v['messages_per_step']} msgs/step{' + sink' if 'sink' in k else ''}: "
+                     f"{v['steps_per_s_median']:.0f} steps/s ({v['wall_s_for_3750_steps']:.2f} s)" for k, v in f.items())
+
+
+def _probe_text(p):
+    one, two = p["one_busy_loop"], p["one_busy_loop_per_cpu"]
+    w1 = one["per_worker"][0]
+    return (f"1 loop: {w1['lost_pct']:.1f} % of time lost, {w1['gaps_over_4ms_per_s']:.1f}/s gaps > 4 ms, max "
+            f"{w1['max_gap_ms']:.0f} ms -> at most {one['best_in_time_pct_250hz']:.2f} % (250 Hz) / "
+            f"{one['best_in_time_pct_500hz']:.2f} % (500 Hz); {two['workers']} loops: at most "
+            f"{two['best_in_time_pct_250hz']:.2f} % / {two['best_in_time_pct_500hz']:.2f} %")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--smoke", action="store_true")
@@ -201,7 +267,14 @@ def main(argv=None):
     R["lockstep_dds_15s_single_executor"] = bench_dds(0.2 if sm else 15.0, "single")
     print("bench: realtime 250 / 500 Hz ...", flush=True)
     R["realtime_250hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=250.0)
+    R["realtime_250hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=250.0,
+                                             realtime_priority=RT_PRIORITY)
     R["realtime_500hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0)
+    R["realtime_500hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0,
+                                             realtime_priority=RT_PRIORITY)
+    print("bench: transport floor, CPU availability probe ...", flush=True)
+    R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3)
+    R["cpu_availability"] = bench_probe(0.3 if sm else 10.0)
     print("bench: recorder ...", flush=True)
     R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
     print("bench: sweep ...", flush=True)
@@ -212,9 +285,13 @@ def main(argv=None):
         ("batch 15 s scenario", f"{R['batch_15s']['median_s']:.2f} s median", "≤ 1 s", R["batch_15s"]["median_s"] <= 1.0),
         ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
         ("  same, SingleThreadedExecutor", f"{R['lockstep_dds_15s_single_executor']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s_single_executor']['steps_per_s'] or 0:.0f} steps/s)", "(comparison)", None),
+        ("  transport floor, same pattern, no work", _floor_text(R["transport_floor"]), "(bound)", None),
         ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
-        ("realtime 250 Hz 60 s", f"{R['realtime_250hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_250hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_250hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99.9 %", R["realtime_250hz_60s"].get("both_commands_in_time_pct", 0) >= 99.9),
-        ("realtime 500 Hz 60 s", f"{R['realtime_500hz_60s'].get('both_commands_in_time_pct', 0):.2f} % in time; latency p50/p99/max {R['realtime_500hz_60s'].get('latency_ms_p50', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_p99', float('nan')):.2f}/{R['realtime_500hz_60s'].get('latency_ms_max', float('nan')):.2f} ms", "≥ 99 %", R["realtime_500hz_60s"].get("both_commands_in_time_pct", 0) >= 99.0),
+        _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9),
+        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
+        _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
+        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
+        ("  ceiling: CPU availability (busy loop per CPU)", _probe_text(R["cpu_availability"]), "(bound)", None),
         ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
         ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
         ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),

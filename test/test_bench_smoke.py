@@ -19,4 +19,20 @@ def test_bench_smoke(tmp_path):
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
-    assert len(res["_table"]) == 11
+    for key in ("realtime_250hz_60s_fifo", "realtime_500hz_60s_fifo"):      # SCHED_FIFO refused = a warning, not a failure
+        assert set(res[key]["codes"].values()) == {0} and res[key]["realtime_priority"] == 50
+    for v in res["transport_floor"].values():                             # every floor run completed its steps
+        assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v
+    assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
+    assert res["cpu_availability"]["one_busy_loop"]["workers"] == 1
+    assert len(res["_table"]) == 15
+
+
+def test_cpu_probe_counts_the_periods_a_stall_hits():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import vcpu_probe
+    # 1 s of 4 ms periods (250). A 1 ms gap is within the 2 ms slack; a 3 ms gap from 10.5 ms hits
+    # periods 2 and 3; an 8.5 ms gap from 99 ms hits 24..26; the last one is clipped at the end of the run.
+    gaps = [(0.050, 0.001), (0.0105, 0.003), (0.099, 0.0085), (0.999, 0.010)]
+    assert vcpu_probe.windows_hit(gaps, 1.0, 4e-3, 2e-3) == (2 + 3 + 1) / 250
+    assert vcpu_probe.windows_hit([], 1.0, 4e-3, 2e-3) == 0.0

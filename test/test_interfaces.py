@@ -87,7 +87,8 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
 def test_installed_sim_rejects_invalid_parameters_with_exit_2(procs):
     exe = os.path.join(get_package_prefix("coop_plant_sim"), "lib", "coop_plant_sim", "sim")
     for arg, needle in (("object_mass:=-1.0", b"object_mass"), ("grasp_stiffness:=0.0", b"grasp_stiffness"),
-                        ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate")):
+                        ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate"),
+                        ("realtime_priority:=120", b"realtime_priority")):
         p = procs([exe, "--ros-args", "-p", arg])
         assert p.wait(timeout=30) == 2
         out = p.stdout.read()

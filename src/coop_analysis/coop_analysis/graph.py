@@ -66,28 +66,29 @@ class Graph:
 
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
-        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=()):
+        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), extra_rec_args=(), realtime_priority=0):
     """Returns (bag_dir or None, {node: exit code}, wall seconds)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     bag_dir = os.path.abspath(os.path.join(bag_root, name))
     g = Graph(bag_dir + ".logs")
     extra = "1" if record else "0"
+    rt = ("-p", f"realtime_priority:={int(realtime_priority)}") if realtime_priority else ()
     sim_cfg = config("coop_plant_sim", f"{trajectory}.yaml" if trajectory in ("circle", "straight") else "circle.yaml")
     t0 = time.monotonic()
     codes = {}
     try:
         if record:
             g.start("recorder", executable("coop_analysis", "recorder") + [
-                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}"], env)
+                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}", *extra_rec_args], env)
         for arm in (1, 2):
             g.start(f"controller_arm{arm}", executable("coop_annr_controller", "controller") + [
                 "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
                 "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), "-p", f"trajectory:={trajectory}",
-                "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *extra_ctrl_args], env)
+                "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt, *extra_ctrl_args], env)
         sim = g.start("sim", executable("coop_plant_sim", "sim") + [
             "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",
-            "-p", f"rate:={float(rate)}", "-p", f"extra_subscribers:={extra}", *extra_sim_args], env)
+            "-p", f"rate:={float(rate)}", "-p", f"extra_subscribers:={extra}", *rt, *extra_sim_args], env)
         deadline = None if timeout is None else t0 + timeout
         shown = 0
         sim_log = os.path.join(g.log_dir, "sim.log")
@@ -134,12 +135,14 @@ def main(argv=None):
     ap.add_argument("--bag-root", default="bags")
     ap.add_argument("--figures", action="store_true", help="write the paper-style figures next to the bag")
     ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--realtime-priority", type=int, default=0,
+                    help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
     a = ap.parse_args(argv)
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
           f"@ {a.rate} Hz; 4 processes; logs in {os.path.join(a.bag_root, a.name)}.logs/")
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
-                               a.timeout)
+                               a.timeout, realtime_priority=a.realtime_priority)
     except KeyboardInterrupt:
         print(f"[graph] interrupted; all nodes stopped. Logs: {os.path.join(a.bag_root, a.name)}.logs/", file=sys.stderr)
         return 130

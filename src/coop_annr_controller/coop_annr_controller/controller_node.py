@@ -49,9 +49,13 @@ class ControllerNode(Node):
                       "gripper angle minus disc angle (rad); NaN = 0 for arm 1, pi for arm 2")
         self.mode = declare(self, "mode", "lockstep", "lockstep (wait for the peer estimate) | realtime (use the newest)")
         peer_topic = declare(self, "peer_estimate_topic", "", "peer estimate topic; empty = /arm{peer}/estimate")
+        self.realtime_priority = declare(self, "realtime_priority", 0,
+                                         "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
         self.extra_subs = declare(self, "extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering")
         if self.arm not in (1, 2):
             raise ValueError(f"arm must be 1 or 2, got {self.arm}")
+        if not 0 <= self.realtime_priority <= 99:
+            raise ValueError(f"realtime_priority must be 0 (off) or 1-99, got {self.realtime_priority}")
         try:
             gains = json.loads(gains_json) if gains_json else {}
             traj_spec = json.loads(traj) if traj.strip().startswith("{") else traj
@@ -73,6 +77,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, "joint_states", self.on_state, QOS)
         self.sub_peer = self.create_subscription(ArmEstimate, peer_topic or f"/arm{self.peer}/estimate", self.on_peer, QOS)
         self.joint_names = [f"arm{self.arm}_joint{j}" for j in (1, 2, 3)]
+        self.msg_status = ControllerStatus(arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant)
         self.peer_est = {}            # step -> Estimate
         self.pending = None           # (k, stamp, q, qd, own) waiting for the peer
         self.last_answer = None       # (k, JointState) for idempotent re-answers
@@ -178,11 +183,10 @@ class ControllerNode(Node):
         self.publish_estimate()                                # then estimate k (the peer needs it at k+1)
         self.pending = None
         self.last_answer = (k, cmd)
-        st = ControllerStatus()
+        st = self.msg_status                                   # built once, refilled (rclpy converts on publish)
         st.header.stamp = stamp
-        st.arm, st.step = self.arm, k
+        st.step = k
         st.peer_step = peer.step if peer is not None else k
-        st.law, st.variant = self.ctrl.law, self.ctrl.variant
         st.x_desired, st.x_estimate = res.x_desired.tolist(), res.x_estimate.tolist()
         st.e, st.e_s, st.varsigma, st.s = res.e.tolist(), res.e_s.tolist(), res.varsigma.tolist(), res.s.tolist()
         st.effort = cmd.effort
@@ -202,7 +206,7 @@ def main(args=None):
     node = spin.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    return spin.spin_node(node, on_stop=node.report)
+    return spin.spin_node(node, on_stop=node.report, realtime_priority=node.realtime_priority)
 
 
 if __name__ == "__main__":

@@ -137,6 +137,11 @@ class Plant:
 
     # -- stepping ---------------------------------------------------------------------------
     def step(self, tau1, tau2) -> StepOutput:
+        self.advance(tau1, tau2)
+        return self.output()
+
+    def advance(self, tau1, tau2) -> None:
+        """`step` without computing the outputs (the sim node publishes joint states before them)."""
         tau1 = np.ascontiguousarray(tau1, dtype=float)
         tau2 = np.ascontiguousarray(tau2, dtype=float)
         self.y = dyn.rk4_step(self.y, tau1, tau2, self.t, self.dt, self.nsub,
@@ -144,7 +149,6 @@ class Plant:
         self.k += 1
         self.t = self.k * self.dt          # no accumulated round-off in time
         self.last_tau = (tau1.copy(), tau2.copy())
-        return self.output()
 
     def rhs(self, t, y, tau1, tau2):
         return dyn.rhs(t, np.asarray(y, float), np.asarray(tau1, float), np.asarray(tau2, float),

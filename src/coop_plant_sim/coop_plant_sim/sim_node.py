@@ -91,10 +91,14 @@ class SimNode(Node):
         self.resend_period = declare(self, "resend_period", 0.5,
                                      "lockstep: re-publish the current state after this long without both commands (s)")
         self.watchdog_periods = declare(self, "watchdog_periods", 3, "realtime: periods without commands before the safe hold")
+        self.realtime_priority = declare(self, "realtime_priority", 0,
+                                         "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
         self.hold_damping = declare(self, "hold_damping", (20.0, 20.0, 5.0), "realtime safe hold: joint damping (N m s/rad)")
         params = self._plant_params()
         if self.mode not in ("lockstep", "realtime"):
             raise ParameterError(f"mode must be 'lockstep' or 'realtime', got '{self.mode}'")
+        if not 0 <= self.realtime_priority <= 99:
+            raise ParameterError(f"realtime_priority must be 0 (off) or 1-99, got {self.realtime_priority}")
         if len(pose0) != 3:
             raise ParameterError(f"initial_pose needs 3 values, got {list(pose0)}")
         self.plant = Plant(params, tuple(pose0), rate)      # validates, raises ParameterError
@@ -109,6 +113,15 @@ class SimNode(Node):
         self.pub_fint = self.create_publisher(InternalForce, "/object/internal_force", STATE_QOS)
         self.pub_status = self.create_publisher(SimStatus, "/sim/status", STATE_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", 10) if self.publish_clock else None
+        self.msg_js = []
+        for a in (0, 1):
+            js = JointState()
+            js.name = self.joint_names[a]
+            self.msg_js.append(js)
+        self.msg_status = SimStatus()
+        self.msg_status.mode = self.mode
+        self.msg_status.true_base_1 = [float(v) for v in self.plant.params.arm1.base]
+        self.msg_status.true_base_2 = [float(v) for v in self.plant.params.arm2.base]
         self.subs = [self.create_subscription(JointState, f"/arm{i}/effort_command",
                                               lambda m, a=i - 1: self.on_command(a, m), STATE_QOS) for i in (1, 2)]
 
@@ -317,7 +330,7 @@ class SimNode(Node):
                 taus.append(self.cmd[a])
         t0 = time.perf_counter()
         try:
-            self.plant.step(taus[0], taus[1])
+            self.plant.advance(taus[0], taus[1])
         except np.linalg.LinAlgError:
             self.plant.y[:] = np.nan
         self.last_wall = time.perf_counter() - t0
@@ -329,18 +342,21 @@ class SimNode(Node):
 
     def publish_state(self):
         self.last_pub_wall = time.monotonic()
-        out = self.plant.output()
         ns = self.plant.k * self.period_ns
-        st = stamp_of(ns)
-        # Joint states first: they are the controllers' critical path; the rest follows.
+        sec, nsec = divmod(ns, 1_000_000_000)
+        # Joint states first, straight from the state vector: they are the controllers' critical path.
+        # Their messages are built once and refilled (rclpy converts on publish).
+        y = self.plant.y
         for a in (0, 1):
-            js = JointState()
-            js.header.stamp = st
-            js.name = self.joint_names[a]
-            js.position = out.q[a].tolist()
-            js.velocity = out.qd[a].tolist()
-            js.effort = np.asarray(out.effort[a], float).tolist()
+            js = self.msg_js[a]
+            js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
+            js.position = y[3 * a:3 * a + 3].tolist()
+            js.velocity = y[9 + 3 * a:12 + 3 * a].tolist()
+            js.effort = self.plant.last_tau[a].tolist()
             self.pub_js[a].publish(js)
+        # Ground truth for the record (nothing waits for it).
+        out = self.plant.output()
+        st = Time(sec=sec, nanosec=nsec)
         for a in (0, 1):
             w = WrenchStamped()
             w.header.stamp = st
@@ -361,12 +377,9 @@ class SimNode(Node):
         fi.step = self.plant.k
         fi.squeeze, fi.shear, fi.moment, fi.magnitude = (float(v) for v in out.internal)
         self.pub_fint.publish(fi)
-        s = SimStatus()
+        s = self.msg_status
         s.header.stamp = st
         s.step = self.plant.k
-        s.mode = self.mode
-        s.true_base_1 = [float(v) for v in self.plant.params.arm1.base]
-        s.true_base_2 = [float(v) for v in self.plant.params.arm2.base]
         s.object_twist = np.concatenate((out.object_pose, out.object_twist)).tolist()
         s.rejected_commands = list(self.rejected)
         s.late_commands = list(self.late)
@@ -404,7 +417,7 @@ def main(args=None):
             done_at.append(time.monotonic())
         return bool(done_at) and time.monotonic() - done_at[0] > 0.5
 
-    spin.spin_node(node, stop_when=stop_when, poll=node.poll)
+    spin.spin_node(node, stop_when=stop_when, poll=node.poll, realtime_priority=node.realtime_priority)
     return 3 if node.diverged else 0
 
 

@@ -42,11 +42,30 @@ def make_executor():
     return EventsExecutor()
 
 
-def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None) -> int:
+def set_realtime_priority(node, priority: int) -> bool:
+    """SCHED_FIFO at `priority` (1-99) for every thread of this process, the DDS threads included
+    (call it after the executor exists). 0 = leave the scheduling alone. Without the privilege
+    (CAP_SYS_NICE or an rtprio limit) it logs one warning and the node runs on as before."""
+    if priority <= 0:
+        return False
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (OSError, ValueError) as exc:
+        node.get_logger().warning(f"realtime_priority {priority}: not applied ({exc}); running with normal scheduling")
+        return False
+    node.get_logger().info(f"realtime_priority: SCHED_FIFO {priority} on {len(tids)} threads")
+    return True
+
+
+def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
+              realtime_priority: int = 0) -> int:
     """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
-    deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine."""
+    deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine.
+    `realtime_priority` > 0 puts the process under SCHED_FIFO (see `set_realtime_priority`)."""
     stop = threading.Event()
 
     def _handler(signum, frame):
@@ -60,6 +79,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     gc.set_threshold(700, 10, 1000)         # young collections stay small; full ones become rare
     executor = make_executor()
     executor.add_node(node)
+    set_realtime_priority(node, realtime_priority)
     try:
         while rclpy.ok() and not stop.is_set() and not stop_when():
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
