@@ -81,6 +81,12 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
     os.environ["COOP_EXECUTOR"] = executor
     try:
         with tempfile.TemporaryDirectory() as d:
+            canary = None
+            if mode == "realtime":      # a SCHED_FIFO 99 sleeper beside the graph: when did the host take the CPU?
+                canary_out = os.path.join(d, "canary.json")
+                canary = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                                        "canary.py"), "--seconds", str(duration * 3 + 120),
+                                           "--out", canary_out])
             bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate, record=True,
                                          timeout=duration * 20 + 60, progress=False,
                                          realtime_priority=realtime_priority)
@@ -98,7 +104,13 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "summary_s": summary_s}
             out["realtime_priority"] = realtime_priority
             if mode == "realtime":
-                out.update(_in_time(bag))
+                timing = _in_time(bag)
+                windows = timing.pop("_windows")
+                out.update(timing)
+                if canary is not None:
+                    canary.terminate()
+                    canary.wait(30)
+                    out["canary"] = _attribute(json.load(open(canary_out)), windows)
                 lat = _command_latency(bag)
                 out.update(lat)
             return out
@@ -115,17 +127,35 @@ def _in_time(bag):
     from coop_analysis.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import SimStatus
-    miss = []
+    miss, wall = [], []
     for topic, _, _, data in read_raw(bag):
         if topic == "/sim/status":
-            miss.append(list(deserialize_message(data, SimStatus).missing_commands))
+            st = deserialize_message(data, SimStatus)
+            miss.append(list(st.missing_commands))
+            wall.append(st.publish_wall_ns)
     m = np.asarray(miss, dtype=np.int64).reshape(-1, 2)
     if len(m) < 2:
-        return {}
-    union = int(np.any(np.diff(m, axis=0) > 0, axis=1).sum())
+        return {"_windows": ([], [])}
+    missed = np.any(np.diff(m, axis=0) > 0, axis=1)
+    union = int(missed.sum())
     n = len(m) - 1
+    # the window an arm had to answer step k-1: from publishing state k-1 to the tick that integrated it
+    win = list(zip(wall[:-1], wall[1:]))
     return {"both_commands_in_time_pct": 100.0 * (1 - union / n), "steps_missed_union": union,
-            "steps_missed_per_arm": m[-1].tolist()}
+            "steps_missed_per_arm": m[-1].tolist(),
+            "_windows": ([w for w, x in zip(win, missed) if x], [w for w, x in zip(win, missed) if not x])}
+
+
+def _attribute(canary_raw, windows):
+    """How many missed steps coincide with a canary stall (> 1 ms), against the in-time steps' base rate."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import canary
+    missed, ok = windows
+    s = canary.summarize(canary_raw)
+    s.pop("ceiling_in_time_pct_250hz", None), s.pop("ceiling_in_time_pct_500hz", None)
+    s["missed_steps_with_a_stall_pct"] = 100.0 * canary.coincidence(canary_raw["stalls"], missed)
+    s["in_time_steps_with_a_stall_pct"] = 100.0 * canary.coincidence(canary_raw["stalls"], ok)
+    return s
 
 
 def bench_floor(steps, repeats):
@@ -144,11 +174,10 @@ def bench_floor(steps, repeats):
     return out
 
 
-def bench_probe(seconds):
+def bench_canary(seconds):
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import vcpu_probe
-    return {"one_busy_loop": vcpu_probe.probe(seconds, workers=1),
-            "one_busy_loop_per_cpu": vcpu_probe.probe(seconds)}
+    import canary
+    return canary.alone(seconds)
 
 
 def _command_latency(bag):
@@ -230,9 +259,12 @@ RT_PRIORITY = 50          # SCHED_FIFO priority of the sim and controllers in th
 
 def _rt_row(name, r, target):
     ok = r.get("both_commands_in_time_pct", 0) >= target
+    c = r.get("canary", {})
     res = (f"{r.get('both_commands_in_time_pct', 0):.2f} % in time ({r.get('steps_missed_union', '?')} missed); latency "
            f"p50/p99/max {r.get('latency_ms_p50', float('nan')):.2f}/{r.get('latency_ms_p99', float('nan')):.2f}/"
-           f"{r.get('latency_ms_max', float('nan')):.2f} ms")
+           f"{r.get('latency_ms_max', float('nan')):.2f} ms; host stall (> 1 ms) during "
+           f"{c.get('missed_steps_with_a_stall_pct', float('nan')):.0f} % of missed vs "
+           f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps")
     return (name, res, f"≥ {target} %", ok)
 
 
@@ -241,13 +273,9 @@ def _floor_text(f):
                      f"{v['steps_per_s_median']:.0f} steps/s ({v['wall_s_for_3750_steps']:.2f} s)" for k, v in f.items())
 
 
-def _probe_text(p):
-    one, two = p["one_busy_loop"], p["one_busy_loop_per_cpu"]
-    w1 = one["per_worker"][0]
-    return (f"1 loop: {w1['lost_pct']:.1f} % of time lost, {w1['gaps_over_4ms_per_s']:.1f}/s gaps > 4 ms, max "
-            f"{w1['max_gap_ms']:.0f} ms -> at most {one['best_in_time_pct_250hz']:.2f} % (250 Hz) / "
-            f"{one['best_in_time_pct_500hz']:.2f} % (500 Hz); {two['workers']} loops: at most "
-            f"{two['best_in_time_pct_250hz']:.2f} % / {two['best_in_time_pct_500hz']:.2f} %")
+def _canary_text(c):
+    return (f"FIFO-99 1 kHz sleeper alone ({'FIFO' if c['fifo'] else 'no FIFO'}): late > 2 ms {c['stalls_over_2ms_per_s']:.1f}/s, "
+            f"> 4 ms {c['stalls_over_4ms_per_s']:.1f}/s, max {c['max_stall_ms']:.0f} ms, {c['stalled_pct']:.1f} % of the time")
 
 
 def main(argv=None):
@@ -274,7 +302,7 @@ def main(argv=None):
                                              realtime_priority=RT_PRIORITY)
     print("bench: transport floor, CPU availability probe ...", flush=True)
     R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3)
-    R["cpu_availability"] = bench_probe(0.3 if sm else 10.0)
+    R["cpu_availability"] = bench_canary(0.3 if sm else 20.0)
     print("bench: recorder ...", flush=True)
     R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
     print("bench: sweep ...", flush=True)
@@ -291,7 +319,7 @@ def main(argv=None):
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
         _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
-        ("  ceiling: CPU availability (busy loop per CPU)", _probe_text(R["cpu_availability"]), "(bound)", None),
+        ("  CPU availability (host stalls)", _canary_text(R["cpu_availability"]), "(machine)", None),
         ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
         ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
         ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),

@@ -24,15 +24,18 @@ def test_bench_smoke(tmp_path):
     for v in res["transport_floor"].values():                             # every floor run completed its steps
         assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v
     assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
-    assert res["cpu_availability"]["one_busy_loop"]["workers"] == 1
+    assert res["cpu_availability"]["wakeups"] > 0
+    assert "missed_steps_with_a_stall_pct" in res["realtime_250hz_60s_fifo"]["canary"]
     assert len(res["_table"]) == 15
 
 
-def test_cpu_probe_counts_the_periods_a_stall_hits():
+def test_canary_coincidence_counts_windows_that_overlap_a_stall():
     sys.path.insert(0, os.path.join(ROOT, "bench"))
-    import vcpu_probe
-    # 1 s of 4 ms periods (250). A 1 ms gap is within the 2 ms slack; a 3 ms gap from 10.5 ms hits
-    # periods 2 and 3; an 8.5 ms gap from 99 ms hits 24..26; the last one is clipped at the end of the run.
-    gaps = [(0.050, 0.001), (0.0105, 0.003), (0.099, 0.0085), (0.999, 0.010)]
-    assert vcpu_probe.windows_hit(gaps, 1.0, 4e-3, 2e-3) == (2 + 3 + 1) / 250
-    assert vcpu_probe.windows_hit([], 1.0, 4e-3, 2e-3) == 0.0
+    import canary
+    ms = 1_000_000
+    # stalls as (wake-up ns, lateness s): [8, 10] ms (2 ms) and [50, 50.5] ms (0.5 ms: below the 1 ms cut)
+    stalls = [(10 * ms, 2e-3), (int(50.5 * ms), 0.5e-3)]
+    windows = [(0, 4 * ms), (4 * ms, 8 * ms), (9 * ms, 12 * ms), (48 * ms, 52 * ms)]
+    assert canary.coincidence(stalls, windows) == 2 / 4          # the touching one at 8 ms and the one inside
+    assert canary.coincidence(stalls, windows, min_late_s=0.1e-3) == 3 / 4
+    assert canary.coincidence([], windows) == 0.0 and canary.coincidence(stalls, []) == 0.0

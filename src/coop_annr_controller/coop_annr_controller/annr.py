@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .kinematics import ArmModel, ADAPTED, theta_B
+from .kinematics import ArmModel, ADAPTED, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate, smooth_sign
 
 # RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
@@ -95,13 +95,13 @@ class AnnrController:
         est, J = kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)   # Eqs. 3-4
         self._J = (step, J)                                                # reused by step() (same q, theta)
         self._own[step] = est
-        for old in [k for k in self._own if k < step - OWN_HISTORY]:
-            del self._own[old]
+        while next(iter(self._own)) < step - OWN_HISTORY:                   # steps arrive in order: drop the oldest
+            del self._own[next(iter(self._own))]
         return est
 
     # -- Eqs. 6-8 ---------------------------------------------------------------------------
     def rbf(self, xi):
-        d2 = np.sum((xi[:, None] - self.centres) ** 2, axis=0)             # ||Xi - c_j||^2, j = 1..5
+        d2 = ((xi[:, None] - self.centres) ** 2).sum(axis=0)               # ||Xi - c_j||^2, j = 1..5
         return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
 
     # -- Eqs. 11-25 -------------------------------------------------------------------------
@@ -123,7 +123,7 @@ class AnnrController:
         vs_d = e_d + g.beta * (e_s_d + self.KI * e)
         xr_d = xd_d - g.alpha * vs                                         # Eq. 14
         s_x = x_hat_d - xr_d                                               # Eq. 15 (velocity, gap G3)
-        s = np.linalg.solve(J, s_x)                                        # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
+        s = solve3(J, s_x)                                                 # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
         E = self.KV * vs_d + self.KP * vs                                  # E_i (Eq. 21)
         # NN input Xi (gap G1): [q, q_d, x_d, x_d_dot, x_d_ddot, e_s, theta_hat_B] (27)
         xi = np.concatenate((q, qd, xd, xd_d, xd_dd, e_s, self.theta))
@@ -156,6 +156,6 @@ class AnnrController:
         self.Theta = self.Theta + self.dt * dTheta                           # needed if lengths are adapted
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
-        self._theta_F = math.sqrt(float(np.sum(self.Theta * self.Theta)))
+        self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
                           nn_weight_norm=self._theta_F, base=self.theta[:2].copy())

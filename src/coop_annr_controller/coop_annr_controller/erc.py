@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import ArmModel, theta_B
+from .kinematics import ArmModel, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate
 
 
@@ -51,7 +51,7 @@ class ErcController:
         xd, xd_d, _ = self.traj(t)
         J = self.model.jacobian(q, self.theta)
         xe = own.pose - xd
-        s = np.linalg.solve(J, own.pose_rate - xd_d + self.gamma * xe)
+        s = solve3(J, own.pose_rate - xd_d + self.gamma * xe)
         if self.s0 is None:
             self.s0 = (t, s.copy())
         t0, s_init = self.s0

@@ -20,6 +20,23 @@ import numpy as np
 ADAPTED = np.array([True, True, False, False, False, False, False, False, False])  # only B_x, B_y (Assumption 2)
 
 
+def solve3(A, b) -> np.ndarray:
+    """x with A x = b for a 3 x 3 A, by Cramer's rule on Python floats: the same answer as
+    np.linalg.solve to round-off at a fifth of its call overhead (this runs every control step).
+    Raises np.linalg.LinAlgError when A is singular to working precision, as np.linalg.solve does."""
+    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
+    x, y, z = (float(v) for v in b)
+    m1, m2, m3 = e * i - f * h, f * g - d * i, d * h - e * g          # cofactors of the first row
+    det = a * m1 + b_ * m2 + c * m3
+    scale = max(abs(a), abs(b_), abs(c), abs(d), abs(e), abs(f), abs(g), abs(h), abs(i))
+    if not math.isfinite(det) or abs(det) <= 1e-14 * scale ** 3:
+        raise np.linalg.LinAlgError("Singular matrix")
+    inv = 1.0 / det
+    return np.array([(m1 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
+                     (m2 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
+                     (m3 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv])
+
+
 def theta_B(base, lengths=(0.6, 0.6, 0.2)) -> np.ndarray:
     return np.array([base[0], base[1], lengths[0], lengths[1], lengths[2], 1.0, 1.0, 1.0, 1.0])
 

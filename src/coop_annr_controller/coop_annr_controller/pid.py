@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import ArmModel, theta_B
+from .kinematics import ArmModel, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate
 
 
@@ -39,7 +39,7 @@ class PidController:
     def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
         xd, xd_d, _ = self.traj(t)
         q_d = self.model.inverse(xd, self.theta, self.elbow)            # IK with the believed base
-        qd_d = np.linalg.solve(self.model.jacobian(q_d, self.theta), xd_d)
+        qd_d = solve3(self.model.jacobian(q_d, self.theta), xd_d)
         qe = q_d - q
         tau = self.KP * qe + self.KI * self.int_q + self.KD * (qd_d - qd)  # Eq. 39
         self.int_q = self.int_q + self.dt * qe

@@ -7,7 +7,7 @@ import pytest
 from coop_annr_controller import trajectory as tr
 from coop_annr_controller.annr import AnnrGains, Y_B
 from coop_annr_controller.factory import make_controller
-from coop_annr_controller.kinematics import ADAPTED, ArmModel, theta_B
+from coop_annr_controller.kinematics import ADAPTED, ArmModel, solve3, theta_B
 from coop_annr_controller.laws import Estimate, peer_step_for
 
 RNG = np.random.default_rng(3)
@@ -41,6 +41,22 @@ def test_velocity_regressor_and_jacobian():
         assert np.allclose(m.jacobian(q, th) @ qd, num, atol=1e-8)
         assert np.all(m.velocity_regressor(q, qd)[:, :2] == 0)                       # base has no velocity
     assert ADAPTED.tolist() == [True, True] + [False] * 7
+
+
+def test_solve3_matches_numpy_and_refuses_singular_matrices():
+    m = ArmModel(0.2, 0.0)
+    for _ in range(200):
+        A = RNG.normal(size=(3, 3)) * 10.0 ** RNG.uniform(-3, 3)
+        b = RNG.normal(size=3)
+        x = solve3(A, b)
+        assert np.allclose(A @ x, b, rtol=1e-9, atol=1e-9 * np.abs(A).max() * np.abs(x).max())
+        assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-7, atol=1e-12)
+    J = m.jacobian(np.array([0.3, 0.0, 0.2]), theta_B((0.0, 0.0)))          # elbow straight: rank 2 in xy
+    J[2] = J[0] + J[1]                                                        # make it exactly singular
+    with pytest.raises(np.linalg.LinAlgError):
+        solve3(J, np.ones(3))
+    with pytest.raises(np.linalg.LinAlgError):
+        solve3(np.full((3, 3), np.nan), np.ones(3))
 
 
 def test_trajectories_match_paper_and_derivatives():

@@ -12,3 +12,4 @@ uint64[2] late_commands       # per arm (realtime): commands that arrived after 
 uint64[2] missing_commands    # per arm (realtime): steps integrated without a fresh command
 bool[2] watchdog_hold         # per arm (realtime): true while the safe joint-damping hold is active
 float64 step_wall_time        # wall time of the last integration step (s)
+int64 publish_wall_ns         # wall clock (CLOCK_REALTIME, ns since the epoch) when this state was published

@@ -342,6 +342,7 @@ class SimNode(Node):
 
     def publish_state(self):
         self.last_pub_wall = time.monotonic()
+        self.last_pub_wall_ns = time.time_ns()
         ns = self.plant.k * self.period_ns
         sec, nsec = divmod(ns, 1_000_000_000)
         # Joint states first, straight from the state vector: they are the controllers' critical path.
@@ -386,6 +387,7 @@ class SimNode(Node):
         s.missing_commands = list(self.missing)
         s.watchdog_hold = list(self.hold)
         s.step_wall_time = float(self.last_wall)
+        s.publish_wall_ns = self.last_pub_wall_ns
         self.pub_status.publish(s)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=st))

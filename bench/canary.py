@@ -1,0 +1,101 @@
+"""A canary for CPU availability: a process at the highest real-time priority that asks to wake every
+millisecond and logs how late it woke.
+
+Nothing else in the guest can keep a SCHED_FIFO 99 sleeper from running, so a late wake-up of several
+milliseconds means its virtual CPU was gone (the host took it). Run alone it says how often that
+happens on an idle machine; run beside the graph (bench/run_all.py) it says how many missed deadlines
+coincide with such a stall, against the same rate for the deadlines that were met. Without the privilege it runs at normal priority and says so (`fifo: false`).
+
+  python bench/canary.py --seconds 10            # alone; prints JSON
+"""
+from __future__ import annotations
+
+import argparse
+import bisect
+import itertools
+import json
+import os
+import signal
+import sys
+import time
+
+STALL_S = 0.5e-3           # wake-ups later than this are logged
+
+
+def run(seconds: float, period_s: float = 1e-3, priority: int = 99, out=None) -> dict:
+    """Sleep-wake every `period_s` for `seconds` (or until SIGTERM). Returns {fifo, wakeups, stalls}, stalls
+    as (wall-clock ns at wake-up, lateness s)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        fifo = True
+    except OSError:
+        fifo = False
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    t0 = time.monotonic()
+    target = t0
+    stalls, n = [], 0
+    while not stop and time.monotonic() - t0 < seconds:
+        target += period_s
+        d = target - time.monotonic()
+        if d > 0:
+            time.sleep(d)
+        now = time.monotonic()
+        late = now - target
+        n += 1
+        if late > STALL_S:
+            stalls.append((time.time_ns(), late))
+            target = now                          # re-phase: one stall is one event, not a burst of them
+    res = {"fifo": fifo, "priority": priority if fifo else 0, "seconds": time.monotonic() - t0, "wakeups": n,
+           "stalls": stalls}
+    if out:
+        with open(out, "w") as f:
+            json.dump(res, f)
+    return res
+
+
+def coincidence(stalls, windows, min_late_s: float = 1e-3) -> float:
+    """Fraction of wall-clock windows [(start_ns, end_ns)] that overlap a stall longer than `min_late_s`
+    (a stall occupies [wake-up - lateness, wake-up])."""
+    iv = sorted((t - int(l * 1e9), t) for t, l in stalls if l > min_late_s)
+    if not windows:
+        return 0.0
+    starts = [a for a, _ in iv]
+    reach = list(itertools.accumulate((b for _, b in iv), max))   # latest end among stalls started so far
+    hit = 0
+    for a, b in windows:
+        i = bisect.bisect_right(starts, b)          # stalls that start before the window ends ...
+        if i and reach[i - 1] >= a:                 # ... and one of them ends after it starts
+            hit += 1
+    return hit / len(windows)
+
+
+def summarize(res: dict) -> dict:
+    secs = max(res["seconds"], 1e-9)
+    late = [l for _, l in res["stalls"]]
+    out = {"fifo": res["fifo"], "seconds": secs, "wakeups": res["wakeups"],
+           "stalls_over_2ms_per_s": sum(1 for l in late if l > 2e-3) / secs,
+           "stalls_over_4ms_per_s": sum(1 for l in late if l > 4e-3) / secs,
+           "max_stall_ms": 1e3 * max(late, default=0.0),
+           "stalled_pct": 100.0 * sum(late) / secs}
+    return out
+
+
+def alone(seconds: float) -> dict:
+    return summarize(run(seconds))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--out", default=None, help="write the raw stalls here (JSON) instead of a summary")
+    a = ap.parse_args(argv)
+    if a.out:
+        run(a.seconds, out=a.out)
+        return 0
+    print(json.dumps(alone(a.seconds), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
