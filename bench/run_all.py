@@ -158,18 +158,21 @@ def _attribute(canary_raw, windows):
     return s
 
 
-def bench_floor(steps, repeats):
-    """The graph's lockstep message pattern without its work (bench/floor.py), same executor and QoS."""
+def bench_floor(steps, repeats, plant_us, law_us):
+    """The graph's lockstep message pattern without its work (bench/floor.py), same executor and QoS;
+    last, all 14 topics of the graph with busy waits as long as the measured plant and control steps."""
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     import floor
     out = {}
-    for key, ex, sink in (("states_commands", False, False), ("with_estimate_exchange", True, False),
-                          ("with_exchange_and_sink", True, True)):
-        runs = [floor.run(steps, ex, sink) for _ in range(repeats)]
+    for key, ex, sink, hub_us, echo_us, tel in (("states_commands", False, False, 0, 0, 0),
+                                                ("with_estimate_exchange", True, False, 0, 0, 0),
+                                                ("with_exchange_and_sink", True, True, 0, 0, 0),
+                                                ("all_14_topics_sink_and_work", True, True, plant_us, law_us, 6)):
+        runs = [floor.run(steps, ex, sink, hub_us=hub_us, echo_us=echo_us, telemetry=tel) for _ in range(repeats)]
         rates = [r.get("steps_per_s", 0.0) for r in runs]
         out[key] = {"steps": steps, "repeats": repeats, "steps_per_s_median": float(np.median(rates)),
                     "steps_per_s_all": rates, "completed": [r.get("steps", 0) for r in runs],
-                    "messages_per_step": runs[0].get("messages_per_step"),
+                    "messages_per_step": runs[0].get("messages_per_step"), "hub_us": hub_us, "echo_us": echo_us,
                     "wall_s_for_3750_steps": 3750.0 / max(float(np.median(rates)), 1e-9)}
     return out
 
@@ -269,7 +272,8 @@ def _rt_row(name, r, target):
 
 
 def _floor_text(f):
-    return "; ".join(f"{v['messages_per_step']} msgs/step{' + sink' if 'sink' in k else ''}: "
+    return "; ".join(f"{v['messages_per_step']} msgs/step{' + sink' if 'sink' in k else ''}"
+                     f"{' + plant/law busy waits' if v.get('hub_us') else ''}: "
                      f"{v['steps_per_s_median']:.0f} steps/s ({v['wall_s_for_3750_steps']:.2f} s)" for k, v in f.items())
 
 
@@ -301,7 +305,8 @@ def main(argv=None):
     R["realtime_500hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0,
                                              realtime_priority=RT_PRIORITY)
     print("bench: transport floor, CPU availability probe ...", flush=True)
-    R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3)
+    R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3, R["plant_step"]["median_us"],
+                                       R["annr_step"]["median_us"])
     R["cpu_availability"] = bench_canary(0.3 if sm else 20.0)
     print("bench: recorder ...", flush=True)
     R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
