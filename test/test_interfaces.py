@@ -3,6 +3,8 @@ executable as a separate OS process over DDS."""
 import math
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -93,3 +95,34 @@ def test_installed_sim_rejects_invalid_parameters_with_exit_2(procs):
         assert p.wait(timeout=30) == 2
         out = p.stdout.read()
         assert needle in out and b"Traceback" not in out, out
+
+
+def test_realtime_priority_puts_the_node_and_its_dds_threads_under_sched_fifo(procs):
+    exe = os.path.join(get_package_prefix("coop_plant_sim"), "lib", "coop_plant_sim", "sim")
+    p = procs([exe, "--ros-args", "-p", "realtime_priority:=7"])      # no controllers: it waits for the graph
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(7))"   # may this user do it?
+    permitted = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+    def policies():
+        out = {}
+        for tid in os.listdir(f"/proc/{p.pid}/task"):
+            try:
+                out[int(tid)] = (os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority)
+            except OSError:
+                pass
+        return out
+
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and p.poll() is None and policies().get(p.pid, (0,))[0] != os.SCHED_FIFO:
+        time.sleep(0.1)
+    pol = policies()
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=15) == 0
+    log = p.stdout.read()
+    if not permitted:                                   # without the privilege: one warning, normal scheduling
+        assert b"realtime_priority 7: not applied" in log, log
+        return
+    assert pol[p.pid] == (os.SCHED_FIFO, 7), pol
+    others = [v for t, v in pol.items() if t != p.pid]
+    assert sum(v == (os.SCHED_FIFO, 7) for v in others) >= 2, pol            # the DDS threads too
+    assert b"realtime_priority: SCHED_FIFO 7 on" in log
