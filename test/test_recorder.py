@@ -248,3 +248,66 @@ def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_
     time.sleep(3)
     assert _processes_with(str(tmp_path)) == []                              # nothing orphaned (recorder's bag_root)
     assert os.path.exists(tmp_path / "intr" / "metadata.yaml")              # the recorder finalised
+
+
+def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
+    """ENOSPC while recording: the recorder stops writing, says so, never raises into the executor, and
+    every message flushed before the disk filled stays readable, in order and complete."""
+    import errno
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from coop_analysis.bagio import read_raw
+    from coop_analysis.recorder_node import RecorderNode
+    from coop_plant_sim.spin import make_executor
+    from rclpy.serialization import deserialize_message
+
+    class FullDisk:                          # the bag file, until the disk "fills up"
+        def __init__(self, f):
+            self.f, self.full = f, False
+
+        def write(self, b):
+            if self.full:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            return self.f.write(b)
+
+        def __getattr__(self, name):
+            return getattr(self.f, name)
+
+    topic = "/enospc/js"
+    rec = RecorderNode(parameter_overrides=[
+        Parameter("bag_root", value=str(tmp_path)), Parameter("run_name", value="full"),
+        Parameter("topics", value=[f"{topic}|sensor_msgs/msg/JointState"]), Parameter("flush_period", value=0.1),
+        Parameter("niceness", value=0)])
+    disk = FullDisk(rec.bag.f)
+    rec.bag.f = disk
+    rec.bag.w._Writer__stream = disk
+    feeder = rclpy_ctx.create_node("enospc_feeder")
+    pub = feeder.create_publisher(JointState, topic, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    ex = make_executor()
+    ex.add_node(rec)
+    ex.add_node(feeder)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, 10.0)
+
+        def send(lo, hi):
+            for i in range(lo, hi):
+                pub.publish(JointState(name=["a"], position=[float(i)]))
+
+        send(0, 100)
+        assert spin_until(ex, lambda: rec.bag.counts.get(topic, 0) == 100, 10.0)
+        rec.flush()                                                 # 0..99 are on disk
+        disk.full = True
+        send(100, 150)
+        assert spin_until(ex, lambda: rec.failed is not None, 10.0)  # the next flush hits ENOSPC
+        assert rec.failed.errno == errno.ENOSPC
+        send(150, 200)                                              # ignored now, without an exception
+        for _ in range(20):
+            ex.spin_once(timeout_sec=0.01)
+        rec.finalize()                                              # cannot write the summary: logged, not raised
+    finally:
+        ex.shutdown()
+        rec.destroy_node()
+        feeder.destroy_node()
+    got = [deserialize_message(data, JointState).position[0] for t, _, _, data in read_raw(str(tmp_path / "full"))]
+    assert got == [float(i) for i in range(100)]

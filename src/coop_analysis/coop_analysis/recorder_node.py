@@ -4,7 +4,9 @@
 
 On SIGINT/SIGTERM it finalises the bag (summary, index, metadata.yaml) and exits 0. Chunks are
 flushed every `flush_period` seconds, so a kill -9 keeps everything up to then. An existing bag,
-an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched.
+an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched. If the disk
+fills up during a run, recording stops with one error line, the node keeps running (exit 1 at the
+end), and everything flushed before stays readable (test_disk_full_mid_run_keeps_what_was_flushed).
 """
 from __future__ import annotations
 
