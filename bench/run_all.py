@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """make bench: every measure against its target, in one run; writes bench/results.json.
 
-  python bench/run_all.py            # full (about 10 min on 2 cores)
+  python bench/run_all.py            # full (about 12 min on 2 cores)
   python bench/run_all.py --smoke    # a few steps of each (what the test suite runs so this cannot rot)
 
 Medians and p99 over repeated samples; comparisons (EventsExecutor vs SingleThreadedExecutor, batch vs
-DDS) are measured in the same run. No timing here is asserted by the tests.
+DDS, SCHED_FIFO vs normal scheduling, the graph vs its transport floor in bench/floor.py) are measured
+in the same run, and a FIFO-99 canary (bench/canary.py) beside each real-time run tells which missed
+steps coincide with the host taking the CPU. No timing here is asserted by the tests.
 """
 from __future__ import annotations
 
