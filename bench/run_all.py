@@ -25,6 +25,9 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))      # bench/ (when imported, not run)
+import canary  # noqa: E402  (bench/canary.py)
+import floor  # noqa: E402  (bench/floor.py)
 
 
 def pct(a, q):
@@ -83,15 +86,19 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
     os.environ["COOP_EXECUTOR"] = executor
     try:
         with tempfile.TemporaryDirectory() as d:
-            canary = None
+            sleeper = None
+            canary_out = os.path.join(d, "canary.json")
             if mode == "realtime":      # a SCHED_FIFO 99 sleeper beside the graph: when did the host take the CPU?
-                canary_out = os.path.join(d, "canary.json")
-                canary = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                                                        "canary.py"), "--seconds", str(duration * 3 + 120),
-                                           "--out", canary_out])
-            bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate, record=True,
-                                         timeout=duration * 20 + 60, progress=False,
-                                         realtime_priority=realtime_priority)
+                sleeper = subprocess.Popen([sys.executable, canary.__file__, "--seconds", str(duration * 3 + 120),
+                                            "--out", canary_out])
+            try:
+                bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate,
+                                             record=True, timeout=duration * 20 + 60, progress=False,
+                                             realtime_priority=realtime_priority)
+            finally:
+                if sleeper is not None:                 # it writes its stalls on SIGTERM
+                    sleeper.terminate()
+                    sleeper.wait(30)
             t0 = time.perf_counter()
             from coop_analysis.metrics import summarize
             run = load_bag(bag)
@@ -109,10 +116,7 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                 timing = _in_time(bag)
                 windows = timing.pop("_windows")
                 out.update(timing)
-                if canary is not None:
-                    canary.terminate()
-                    canary.wait(30)
-                    out["canary"] = _attribute(json.load(open(canary_out)), windows)
+                out["canary"] = _attribute(json.load(open(canary_out)), windows)
                 lat = _command_latency(bag)
                 out.update(lat)
             return out
@@ -150,11 +154,8 @@ def _in_time(bag):
 
 def _attribute(canary_raw, windows):
     """How many missed steps coincide with a canary stall (> 1 ms), against the in-time steps' base rate."""
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import canary
     missed, ok = windows
     s = canary.summarize(canary_raw)
-    s.pop("ceiling_in_time_pct_250hz", None), s.pop("ceiling_in_time_pct_500hz", None)
     s["missed_steps_with_a_stall_pct"] = 100.0 * canary.coincidence(canary_raw["stalls"], missed)
     s["in_time_steps_with_a_stall_pct"] = 100.0 * canary.coincidence(canary_raw["stalls"], ok)
     return s
@@ -163,8 +164,6 @@ def _attribute(canary_raw, windows):
 def bench_floor(steps, repeats, plant_us, law_us):
     """The graph's lockstep message pattern without its work (bench/floor.py), same executor and QoS;
     last, all 14 topics of the graph with busy waits as long as the measured plant and control steps."""
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import floor
     out = {}
     for key, ex, sink, hub_us, echo_us, tel in (("states_commands", False, False, 0, 0, 0),
                                                 ("with_estimate_exchange", True, False, 0, 0, 0),
@@ -180,8 +179,6 @@ def bench_floor(steps, repeats, plant_us, law_us):
 
 
 def bench_canary(seconds):
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import canary
     return canary.alone(seconds)
 
 

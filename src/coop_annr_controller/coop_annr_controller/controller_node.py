@@ -49,13 +49,10 @@ class ControllerNode(Node):
                       "gripper angle minus disc angle (rad); NaN = 0 for arm 1, pi for arm 2")
         self.mode = declare(self, "mode", "lockstep", "lockstep (wait for the peer estimate) | realtime (use the newest)")
         peer_topic = declare(self, "peer_estimate_topic", "", "peer estimate topic; empty = /arm{peer}/estimate")
-        self.realtime_priority = declare(self, "realtime_priority", 0,
-                                         "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
+        self.realtime_priority = spin.declare_realtime_priority(self)
         self.extra_subs = declare(self, "extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering")
         if self.arm not in (1, 2):
             raise ValueError(f"arm must be 1 or 2, got {self.arm}")
-        if not 0 <= self.realtime_priority <= 99:
-            raise ValueError(f"realtime_priority must be 0 (off) or 1-99, got {self.realtime_priority}")
         try:
             gains = json.loads(gains_json) if gains_json else {}
             traj_spec = json.loads(traj) if traj.strip().startswith("{") else traj

@@ -91,14 +91,11 @@ class SimNode(Node):
         self.resend_period = declare(self, "resend_period", 0.5,
                                      "lockstep: re-publish the current state after this long without both commands (s)")
         self.watchdog_periods = declare(self, "watchdog_periods", 3, "realtime: periods without commands before the safe hold")
-        self.realtime_priority = declare(self, "realtime_priority", 0,
-                                         "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
+        self.realtime_priority = spin.declare_realtime_priority(self)
         self.hold_damping = declare(self, "hold_damping", (20.0, 20.0, 5.0), "realtime safe hold: joint damping (N m s/rad)")
         params = self._plant_params()
         if self.mode not in ("lockstep", "realtime"):
             raise ParameterError(f"mode must be 'lockstep' or 'realtime', got '{self.mode}'")
-        if not 0 <= self.realtime_priority <= 99:
-            raise ParameterError(f"realtime_priority must be 0 (off) or 1-99, got {self.realtime_priority}")
         if len(pose0) != 3:
             raise ParameterError(f"initial_pose needs 3 values, got {list(pose0)}")
         self.plant = Plant(params, tuple(pose0), rate)      # validates, raises ParameterError

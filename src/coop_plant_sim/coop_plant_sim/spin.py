@@ -42,6 +42,16 @@ def make_executor():
     return EventsExecutor()
 
 
+def declare_realtime_priority(node) -> int:
+    """The `realtime_priority` parameter every node that `spin_node` runs in real time shares; 0-99."""
+    from .ros_params import declare
+    prio = declare(node, "realtime_priority", 0,
+                   "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
+    if not 0 <= prio <= 99:
+        raise ValueError(f"realtime_priority must be 0 (off) or 1-99, got {prio}")
+    return prio
+
+
 def set_realtime_priority(node, priority: int) -> bool:
     """SCHED_FIFO at `priority` (1-99) for every thread of this process, the DDS threads included
     (call it after the executor exists). 0 = leave the scheduling alone. Without the privilege
