@@ -66,7 +66,7 @@ class Graph:
 
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
-        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), extra_rec_args=(), realtime_priority=0):
+        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0):
     """Returns (bag_dir or None, {node: exit code}, wall seconds)."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -80,7 +80,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     try:
         if record:
             g.start("recorder", executable("coop_analysis", "recorder") + [
-                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}", *extra_rec_args], env)
+                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}"], env)
         for arm in (1, 2):
             g.start(f"controller_arm{arm}", executable("coop_annr_controller", "controller") + [
                 "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),

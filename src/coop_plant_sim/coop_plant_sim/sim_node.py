@@ -339,22 +339,20 @@ class SimNode(Node):
 
     def publish_state(self):
         self.last_pub_wall = time.monotonic()
-        self.last_pub_wall_ns = time.time_ns()
-        ns = self.plant.k * self.period_ns
-        sec, nsec = divmod(ns, 1_000_000_000)
+        wall_ns = time.time_ns()
+        st = stamp_of(self.plant.k * self.period_ns)
         # Joint states first, straight from the state vector: they are the controllers' critical path.
         # Their messages are built once and refilled (rclpy converts on publish).
         y = self.plant.y
         for a in (0, 1):
             js = self.msg_js[a]
-            js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
+            js.header.stamp = st
             js.position = y[3 * a:3 * a + 3].tolist()
             js.velocity = y[9 + 3 * a:12 + 3 * a].tolist()
             js.effort = self.plant.last_tau[a].tolist()
             self.pub_js[a].publish(js)
         # Ground truth for the record (nothing waits for it).
         out = self.plant.output()
-        st = Time(sec=sec, nanosec=nsec)
         for a in (0, 1):
             w = WrenchStamped()
             w.header.stamp = st
@@ -384,7 +382,7 @@ class SimNode(Node):
         s.missing_commands = list(self.missing)
         s.watchdog_hold = list(self.hold)
         s.step_wall_time = float(self.last_wall)
-        s.publish_wall_ns = self.last_pub_wall_ns
+        s.publish_wall_ns = wall_ns
         self.pub_status.publish(s)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=st))
