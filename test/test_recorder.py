@@ -165,6 +165,28 @@ def test_signal_finalises_bag_and_exits_0(rclpy_ctx, procs, tmp_path, sig):
     node.destroy_node()
 
 
+def test_signal_right_after_a_burst_still_records_every_message(rclpy_ctx, procs, tmp_path):
+    """SIGINT while messages are still queued for the recorder (a burst, no grace period): it drains what
+    the middleware already delivered before it finalises, so the tail of a run is not lost."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState as JS
+    node = rclpy_ctx.create_node("burst_feeder")
+    n = 800                                    # within both histories (ours 1000, the recorder's 1000)
+    pub = node.create_publisher(JS, "/feed/burst", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=burst",
+               "-p", "topics:=['/feed/burst|sensor_msgs/msg/JointState']"])
+    assert _wait_matched(rclpy_ctx, node, pub)
+    for i in range(n):
+        m = JS(position=[float(i), 0.0, 0.0])
+        m.header.stamp.sec = i
+        pub.publish(m)
+    assert pub.wait_for_all_acked(rclpy_ctx.duration.Duration(seconds=10))   # all of it reached the recorder
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=30) == 0
+    assert _recorded_positions(os.path.join(tmp_path, "burst")) == [float(i) for i in range(n)]
+    node.destroy_node()
+
+
 def test_existing_bag_is_never_overwritten(procs, tmp_path):
     bag = tmp_path / "taken"
     bag.mkdir()

@@ -2,7 +2,8 @@
 
   recorder --ros-args -p run_name:=demo -p bag_root:=bags
 
-On SIGINT/SIGTERM it finalises the bag (summary, index, metadata.yaml) and exits 0. Chunks are
+On SIGINT/SIGTERM it first writes what the middleware already delivered (until 0.1 s pass without a
+message, at most 2 s), then finalises the bag (summary, index, metadata.yaml) and exits 0. Chunks are
 flushed every `flush_period` seconds, so a kill -9 keeps everything up to then. An existing bag,
 an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched. If the disk
 fills up during a run, recording stops with one error line, the node keeps running (exit 1 at the
@@ -74,6 +75,8 @@ class RecorderNode(Node):
         self.subs = []
         self.pending = {}
         self.failed = None
+        self.last_rx_ns = 0
+        self.drain_from_ns = None
         for spec in topics:
             topic, _, typ = spec.partition("|")
             if not typ:
@@ -92,9 +95,18 @@ class RecorderNode(Node):
         try:
             if topic in self.pending:
                 self.register(topic)
-            self.bag.write(topic, data, time.time_ns())
+            self.last_rx_ns = time.time_ns()
+            self.bag.write(topic, data, self.last_rx_ns)
         except OSError as exc:
             self.fail(exc)
+
+    def still_receiving(self, quiet_s: float = 0.1) -> bool:
+        """After SIGINT/SIGTERM: true until no message has come for `quiet_s` since the stop, so what the
+        middleware already delivered (a lagging recorder's queue) is written before the bag is closed."""
+        now = time.time_ns()
+        if self.drain_from_ns is None:
+            self.drain_from_ns = now
+        return now - max(self.last_rx_ns, self.drain_from_ns) < quiet_s * 1e9
 
     def register(self, topic):
         """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml)."""
@@ -134,7 +146,7 @@ def main(args=None):
     node = spin.make_node(RecorderNode, "coop_analysis recorder", args)
     if node is None:
         return 2
-    spin.spin_node(node, on_stop=node.finalize)
+    spin.spin_node(node, on_stop=node.finalize, drain_while=node.still_receiving)
     return 1 if node.failed else 0
 
 

@@ -11,6 +11,7 @@ import gc
 import os
 import signal
 import threading
+import time
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -70,12 +71,14 @@ def set_realtime_priority(node, priority: int) -> bool:
 
 
 def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
-              realtime_priority: int = 0) -> int:
+              realtime_priority: int = 0, drain_while=None, drain_timeout: float = 2.0) -> int:
     """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
     deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine.
-    `realtime_priority` > 0 puts the process under SCHED_FIFO (see `set_realtime_priority`)."""
+    `realtime_priority` > 0 puts the process under SCHED_FIFO (see `set_realtime_priority`).
+    `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
+    `drain_timeout` s), so callbacks for messages the middleware already delivered still run."""
     stop = threading.Event()
 
     def _handler(signum, frame):
@@ -94,6 +97,10 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
         while rclpy.ok() and not stop.is_set() and not stop_when():
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
             executor.spin_once(timeout_sec=wait)
+        if drain_while is not None:
+            end = time.monotonic() + drain_timeout
+            while rclpy.ok() and drain_while() and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.02)
     finally:
         if on_stop is not None:
             on_stop()
