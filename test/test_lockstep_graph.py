@@ -206,10 +206,17 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     spin_until(ex, lambda: len(status) >= sim.plant.k + 1, 3.0)
     ex.shutdown()
     held = {m.step: m.watchdog_hold[0] for m in status}
+    # A host stall that freezes this whole process (the sim, the stubs and DDS share it) makes both arms
+    # silent for 3 periods, and the watchdog then rightly holds both. The healthy arm 2 shows where that
+    # happened (one CI run: both held at step 39, released at 40), and only there is arm 1 excused.
+    stall = {m.step for m in status if m.watchdog_hold[1]}
+    near_stall = {k + d for k in stall for d in range(-3, 4)}
     assert all(held[k] for k in range(50, 80))            # held during the silence (after 3 periods + slack)
-    assert not any(held[k] for k in range(100, 150) if k in held)   # released once commands resume
-    first = min(k for k, h in held.items() if h)
-    assert 40 <= first <= 48                              # engaged within a few periods of the silence
+    assert not any(held[k] for k in range(100, 150) if k in held and k not in near_stall)  # released
+    first = 60
+    while held.get(first - 1):                            # start of the hold that covers the silence
+        first -= 1
+    assert 40 <= first <= 48 or first in near_stall       # engaged within a few periods of the silence
     assert sum(m.watchdog_hold[1] for m in status) < 10   # the healthy arm is (essentially) never held
     assert status[-1].missing_commands[0] >= 40           # the silent steps were counted
     assert np.all(np.isfinite(sim.plant.y))
