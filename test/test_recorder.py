@@ -35,6 +35,9 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert len(counts) == 14
     # lockstep: the sim published states 0..250 on each topic, the controllers answered each one
     assert set(counts.values()) == {251}, counts
+    for node in codes:                    # every node's last messages were acknowledged before it exited
+        log = open(f"{bag}.logs/{node}.log").read()
+        assert "not acknowledged" not in log, log
     out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
     import json
     s = json.loads(out.stdout)
@@ -184,6 +187,30 @@ def test_signal_right_after_a_burst_still_records_every_message(rclpy_ctx, procs
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=30) == 0
     assert _recorded_positions(os.path.join(tmp_path, "burst")) == [float(i) for i in range(n)]
+    node.destroy_node()
+
+
+def test_flush_publishers_waits_for_a_frozen_subscriber(rclpy_ctx, procs, tmp_path):
+    """What every node does before it exits (spin.flush_publishers): a subscriber that cannot acknowledge
+    (its process is stopped) is reported by topic; once it runs again, all of it arrives and is acked."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState as JS
+    from coop_plant_sim.spin import flush_publishers
+    node = rclpy_ctx.create_node("flush_feeder")
+    pub = node.create_publisher(JS, "/feed/flush", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=flush",
+               "-p", "topics:=['/feed/flush|sensor_msgs/msg/JointState']"])
+    assert _wait_matched(rclpy_ctx, node, pub)
+    assert flush_publishers(node, 5.0) == []                # nothing published yet: nothing pending
+    os.kill(p.pid, signal.SIGSTOP)
+    for i in range(20):
+        pub.publish(JS(position=[float(i), 0.0, 0.0]))
+    assert flush_publishers(node, 0.5) == ["/feed/flush"]   # frozen reader: named, bounded wait
+    os.kill(p.pid, signal.SIGCONT)
+    assert flush_publishers(node, 10.0) == []               # it resumes and acknowledges everything
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=30) == 0
+    assert _recorded_positions(os.path.join(tmp_path, "flush")) == [float(i) for i in range(20)]
     node.destroy_node()
 
 

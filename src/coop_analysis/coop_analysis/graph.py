@@ -108,8 +108,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                 shown = len(lines)
             time.sleep(0.2)
     finally:
-        codes["sim"] = g.stop("sim")
-        for n in [n for n in g.procs if n != "sim"]:
+        # publishers first, the recorder last: it must still be there to take the controllers' final messages
+        for n in sorted(g.procs, key=lambda n: (n == "recorder", n != "sim")):
             codes[n] = g.stop(n)
     wall = time.monotonic() - t0
     return (bag_dir if record else None), codes, wall

@@ -406,15 +406,8 @@ def main(args=None):
     node = spin.make_node(SimNode, "coop_plant_sim: invalid parameters", args)
     if node is None:
         return 2
-    # Linger briefly after the run so the last messages reach reliable subscribers.
-    done_at = []
-
-    def stop_when():
-        if node.done and not done_at:
-            done_at.append(time.monotonic())
-        return bool(done_at) and time.monotonic() - done_at[0] > 0.5
-
-    spin.spin_node(node, stop_when=stop_when, poll=node.poll, realtime_priority=node.realtime_priority)
+    # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
+    spin.spin_node(node, stop_when=lambda: node.done, poll=node.poll, realtime_priority=node.realtime_priority)
     return 3 if node.diverged else 0
 
 

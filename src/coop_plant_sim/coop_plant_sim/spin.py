@@ -60,7 +60,8 @@ def set_realtime_priority(node, priority: int) -> bool:
     if priority <= 0:
         return False
     try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
+        # the main thread last: once it reports SCHED_FIFO, every thread that existed before does too
+        tids = sorted((int(t) for t in os.listdir("/proc/self/task")), key=lambda t: t == os.getpid())
         for tid in tids:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
     except (OSError, ValueError) as exc:
@@ -70,15 +71,36 @@ def set_realtime_priority(node, priority: int) -> bool:
     return True
 
 
+def flush_publishers(node, timeout_sec: float = 4.0) -> list:
+    """Wait until every reliable subscriber has acknowledged everything `node` published, at most
+    `timeout_sec` in all; return the topics still unacknowledged (logged as one warning). A process
+    that exits before this loses what the middleware had not delivered yet: its writers' history
+    dies with it (the tail of a run, for a recorder that is a few messages behind). Readers acknowledge
+    only on a writer heartbeat: every 3 s by Fast DDS's default (hence the 4 s bound), 0.1 s with the
+    workspace's config/fastdds.xml."""
+    from rclpy.duration import Duration
+    end = time.monotonic() + timeout_sec
+    pending = []
+    for pub in list(node.publishers):
+        left = max(0.0, end - time.monotonic())
+        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            pending.append(pub.topic_name)
+    if pending:
+        node.get_logger().warning(f"exiting with messages not acknowledged within {timeout_sec} s on {pending}")
+    return pending
+
+
 def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
-              realtime_priority: int = 0, drain_while=None, drain_timeout: float = 2.0) -> int:
+              realtime_priority: int = 0, drain_while=None, drain_timeout: float = 2.0,
+              flush_timeout: float = 4.0) -> int:
     """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
     deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine.
     `realtime_priority` > 0 puts the process under SCHED_FIFO (see `set_realtime_priority`).
     `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
-    `drain_timeout` s), so callbacks for messages the middleware already delivered still run."""
+    `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
+    Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s)."""
     stop = threading.Event()
 
     def _handler(signum, frame):
@@ -104,6 +126,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     finally:
         if on_stop is not None:
             on_stop()
+        flush_publishers(node, flush_timeout)
         executor.remove_node(node)
         executor.shutdown(timeout_sec=1.0) if hasattr(executor, "shutdown") else None
         node.destroy_node()

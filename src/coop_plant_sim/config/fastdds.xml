@@ -1,0 +1,15 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile for the coop_annr graph (scripts/env.sh exports it as FASTRTPS_DEFAULT_PROFILES_FILE
+  unless you already set one). It changes one thing: reliable writers send a heartbeat every 100 ms
+  instead of every 3 s. Subscribers acknowledge only on a heartbeat, so every node, which waits at
+  exit until its last messages are acknowledged (coop_plant_sim.spin.flush_publishers), exits in
+  ~0.1 s instead of up to 3 s. Lost samples are also repaired sooner. Delivery itself is unchanged.
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <publisher profile_name="coop_default_publisher" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </publisher>
+</profiles>
