@@ -294,7 +294,9 @@ def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_
     assert len(_processes_with(str(tmp_path))) >= 2                          # runner + recorder visible to the scan
     p.send_signal(sig)
     assert p.wait(timeout=30) == rc
-    time.sleep(3)
+    end = time.time() + 15                 # the nodes flush (<= 4 s) and the recorder drains (<= 2 s) first
+    while time.time() < end and _processes_with(str(tmp_path)):
+        time.sleep(0.2)
     assert _processes_with(str(tmp_path)) == []                              # nothing orphaned (recorder's bag_root)
     assert os.path.exists(tmp_path / "intr" / "metadata.yaml")              # the recorder finalised
 

@@ -83,7 +83,12 @@ def flush_publishers(node, timeout_sec: float = 4.0) -> list:
     pending = []
     for pub in list(node.publishers):
         left = max(0.0, end - time.monotonic())
-        if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+        try:
+            acked = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except Exception as exc:             # e.g. the context is already gone: report, never block the exit
+            node.get_logger().warning(f"flush of {pub.topic_name} failed: {exc}")
+            acked = False
+        if not acked:
             pending.append(pub.topic_name)
     if pending:
         node.get_logger().warning(f"exiting with messages not acknowledged within {timeout_sec} s on {pending}")
