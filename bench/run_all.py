@@ -178,10 +178,6 @@ def bench_floor(steps, repeats, plant_us, law_us):
     return out
 
 
-def bench_canary(seconds):
-    return canary.alone(seconds)
-
-
 def _command_latency(bag):
     """Latency from the sim publishing state k to the recorder seeing the command for k (log times)."""
     from coop_analysis.bagio import read_raw
@@ -306,7 +302,7 @@ def main(argv=None):
     print("bench: transport floor, CPU availability probe ...", flush=True)
     R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3, R["plant_step"]["median_us"],
                                        R["annr_step"]["median_us"])
-    R["cpu_availability"] = bench_canary(0.3 if sm else 20.0)
+    R["cpu_availability"] = canary.alone(0.3 if sm else 20.0)
     print("bench: recorder ...", flush=True)
     R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
     print("bench: sweep ...", flush=True)

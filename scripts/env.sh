@@ -12,15 +12,11 @@ export PATH="$_COOP_ROOT/.venv/bin:$PATH"
 if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
   source "$_COOP_ROOT/install/setup.bash"
 fi
-unset _COOP_ROOT
 # The analysis CLIs (coop_bag, batch) are ament_python executables in lib/<pkg>; put them on PATH.
-_COOP_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$PATH"
-unset _COOP_ROOT
 # Fast DDS: 100 ms writer heartbeats (src/coop_plant_sim/config/fastdds.xml), so nodes exit as soon as their
 # last messages are acknowledged instead of after up to 3 s. A profile you set yourself is left alone.
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
-  _COOP_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_plant_sim/config/fastdds.xml"
-  unset _COOP_ROOT
 fi
+unset _COOP_ROOT

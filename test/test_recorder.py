@@ -86,12 +86,18 @@ def test_three_independent_readers_agree(e2e_bag):
     assert a[0][1] == "annr" and abs(a[0][3][0] - (-0.39 - 0.004 * 0.05 * 1200 * 0.02)) < 1e-9
 
 
-def _publisher_node(rclpy, topic):
+def _publisher_node(rclpy, topic, depth=100):
     from sensor_msgs.msg import JointState
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     n = rclpy.create_node("feeder")
-    pub = n.create_publisher(JointState, topic, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    pub = n.create_publisher(JointState, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
     return n, pub, JointState
+
+
+def _record(procs, tmp_path, name, topic):
+    """The installed recorder, recording one JointState topic into tmp_path/name."""
+    return procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}",
+                  "-p", f"topics:=['{topic}|sensor_msgs/msg/JointState']"])
 
 
 def _feed(rclpy, pub, JS, node, seconds, rate=200.0):
@@ -130,8 +136,7 @@ def _recorded_positions(bag):
 
 def test_kill_9_keeps_what_was_recorded_up_to_a_second_before(rclpy_ctx, procs, tmp_path):
     node, pub, JS = _publisher_node(rclpy_ctx, "/feed/js")
-    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=killed",
-               "-p", "topics:=['/feed/js|sensor_msgs/msg/JointState']"])
+    p = _record(procs, tmp_path, "killed", "/feed/js")
     assert _wait_matched(rclpy_ctx, node, pub)
     sent = _feed(rclpy_ctx, pub, JS, node, 2.5)
     t_kill = time.time_ns()
@@ -149,8 +154,7 @@ def test_kill_9_keeps_what_was_recorded_up_to_a_second_before(rclpy_ctx, procs, 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_finalises_bag_and_exits_0(rclpy_ctx, procs, tmp_path, sig):
     node, pub, JS = _publisher_node(rclpy_ctx, "/feed/js")
-    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=clean",
-               "-p", "topics:=['/feed/js|sensor_msgs/msg/JointState']"])
+    p = _record(procs, tmp_path, "clean", "/feed/js")
     assert _wait_matched(rclpy_ctx, node, pub)
     sent = _feed(rclpy_ctx, pub, JS, node, 0.5)
     time.sleep(0.3)
@@ -171,13 +175,9 @@ def test_signal_finalises_bag_and_exits_0(rclpy_ctx, procs, tmp_path, sig):
 def test_signal_right_after_a_burst_still_records_every_message(rclpy_ctx, procs, tmp_path):
     """SIGINT while messages are still queued for the recorder (a burst, no grace period): it drains what
     the middleware already delivered before it finalises, so the tail of a run is not lost."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState as JS
-    node = rclpy_ctx.create_node("burst_feeder")
     n = 800                                    # within both histories (ours 1000, the recorder's 1000)
-    pub = node.create_publisher(JS, "/feed/burst", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=burst",
-               "-p", "topics:=['/feed/burst|sensor_msgs/msg/JointState']"])
+    node, pub, JS = _publisher_node(rclpy_ctx, "/feed/burst", depth=1000)
+    p = _record(procs, tmp_path, "burst", "/feed/burst")
     assert _wait_matched(rclpy_ctx, node, pub)
     for i in range(n):
         m = JS(position=[float(i), 0.0, 0.0])
@@ -193,13 +193,9 @@ def test_signal_right_after_a_burst_still_records_every_message(rclpy_ctx, procs
 def test_flush_publishers_waits_for_a_frozen_subscriber(rclpy_ctx, procs, tmp_path):
     """What every node does before it exits (spin.flush_publishers): a subscriber that cannot acknowledge
     (its process is stopped) is reported by topic; once it runs again, all of it arrives and is acked."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState as JS
     from coop_plant_sim.spin import flush_publishers
-    node = rclpy_ctx.create_node("flush_feeder")
-    pub = node.create_publisher(JS, "/feed/flush", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    p = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=flush",
-               "-p", "topics:=['/feed/flush|sensor_msgs/msg/JointState']"])
+    node, pub, JS = _publisher_node(rclpy_ctx, "/feed/flush")
+    p = _record(procs, tmp_path, "flush", "/feed/flush")
     assert _wait_matched(rclpy_ctx, node, pub)
     assert flush_publishers(node, 5.0) == []                # nothing published yet: nothing pending
     os.kill(p.pid, signal.SIGSTOP)

@@ -77,6 +77,7 @@ class ControllerNode(Node):
         self.msg_status = ControllerStatus(arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant)
         self.peer_est = {}            # step -> Estimate
         self.pending = None           # (k, stamp, q, qd, own) waiting for the peer
+        self.unsent_est = None        # ArmEstimate of the pending step, until it is published
         self.last_answer = None       # (k, JointState) for idempotent re-answers
         self.rejected = 0
         self.steps = 0
@@ -119,15 +120,15 @@ class ControllerNode(Node):
         e.arm, e.step = self.arm, k
         e.pose, e.pose_rate, e.base_estimate = own.pose.tolist(), own.pose_rate.tolist(), own.base.tolist()
         self.publish_estimate()                                # realtime: never drop an unsent estimate
-        self.pending = (k, msg.header.stamp, q, qd, own, e)
+        self.pending, self.unsent_est = (k, msg.header.stamp, q, qd, own), e
         if k == 0 or not self.ctrl.needs_peer:
             self.publish_estimate()                            # step 0: the peer waits for this one
         self.try_answer()
 
     def publish_estimate(self):
-        if self.pending is not None and self.pending[5] is not None:
-            self.pub_est.publish(self.pending[5])
-            self.pending = self.pending[:5] + (None,)
+        if self.unsent_est is not None:
+            self.pub_est.publish(self.unsent_est)
+            self.unsent_est = None
 
     def on_peer(self, msg: ArmEstimate):
         if msg.arm != self.peer or not (np.all(np.isfinite(msg.pose)) and np.all(np.isfinite(msg.pose_rate))):
@@ -157,7 +158,7 @@ class ControllerNode(Node):
     def try_answer(self):
         if self.pending is None:
             return
-        k, stamp, q, qd, own, _ = self.pending
+        k, stamp, q, qd, own = self.pending
         peer = self.pick_peer(k)
         if peer is None and self.ctrl.needs_peer:
             self.publish_estimate()                            # never hold ours back while we wait
@@ -166,7 +167,7 @@ class ControllerNode(Node):
         try:
             res = self.ctrl.step(step_time(k, self.rate), q, qd, own, peer)
         except (ValueError, np.linalg.LinAlgError) as exc:      # never take the graph down with us
-            self.pending = None
+            self.pending = self.unsent_est = None
             self.rejected += 1
             self.get_logger().error(f"step {k}: control law failed ({exc}); not answering this state",
                                     throttle_duration_sec=1.0)
