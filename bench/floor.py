@@ -4,7 +4,7 @@ A hub (the sim's role) publishes a JointState per arm and waits for both answers
 (the controllers' role) answer each state with a JointState, optionally after exchanging an estimate
 (coop_msgs/ArmEstimate) with the peer exactly as the controllers do (estimate k-1 is needed to answer
 k). An optional sink (the recorder's role) subscribes, raw, to every topic. The executor comes from
-coop_plant_sim.spin, the QoS is the graph's, so the only thing missing is the work.
+coop_common.runtime, the QoS is the graph's, so the only thing missing is the work.
 
   python bench/floor.py run --steps 3000 [--exchange] [--sink] [--hub-us 70 --echo-us 50]   # prints JSON
 
@@ -37,7 +37,7 @@ def _busy(us: float):
 def hub(steps: int, sink: bool, work_us: float = 0.0, telemetry: int = 0) -> int:
     import rclpy
     from sensor_msgs.msg import JointState
-    from coop_plant_sim import spin
+    from coop_common import runtime as spin
     spin.init()
     node = rclpy.create_node("floor_hub")
     pubs = [node.create_publisher(JointState, f"/floor/arm{i}/joint_states", _qos()) for i in (1, 2)]
@@ -95,7 +95,7 @@ def echo(arm: int, exchange: bool, work_us: float = 0.0, telemetry: int = 0) -> 
     import rclpy
     from sensor_msgs.msg import JointState
     from coop_msgs.msg import ArmEstimate
-    from coop_plant_sim import spin
+    from coop_common import runtime as spin
     spin.init()
     node = rclpy.create_node(f"floor_echo{arm}")
     peer = 3 - arm
@@ -145,7 +145,7 @@ def sink(telemetry: int = 0) -> int:
     import rclpy
     from sensor_msgs.msg import JointState
     from coop_msgs.msg import ArmEstimate
-    from coop_plant_sim import spin
+    from coop_common import runtime as spin
     spin.init()
     node = rclpy.create_node("floor_sink")
     n = [0]

@@ -201,7 +201,7 @@ def bench_recorder(rate_hz, seconds):
     from ament_index_python.packages import get_package_prefix
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     from coop_analysis.bagio import read_raw
     exe = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
     with tempfile.TemporaryDirectory() as d:

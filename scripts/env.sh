@@ -14,9 +14,9 @@ if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
 fi
 # The analysis CLIs (coop_bag, batch) are ament_python executables in lib/<pkg>; put them on PATH.
 export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$PATH"
-# Fast DDS: 100 ms writer heartbeats (src/coop_plant_sim/config/fastdds.xml), so nodes exit as soon as their
+# Fast DDS: 100 ms writer heartbeats (src/coop_common/config/fastdds.xml), so nodes exit as soon as their
 # last messages are acknowledged instead of after up to 3 s. A profile you set yourself is left alone.
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
-  export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_plant_sim/config/fastdds.xml"
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_common/config/fastdds.xml"
 fi
 unset _COOP_ROOT

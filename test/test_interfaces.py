@@ -17,7 +17,7 @@ def test_two_nodes_exchange_coop_msgs_and_joint_state(rclpy_ctx):
     rclpy = rclpy_ctx
     from coop_msgs.msg import ArmEstimate, ControllerStatus
     from sensor_msgs.msg import JointState
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     a = rclpy.create_node("sender")
     b = rclpy.create_node("receiver")
     got = {}
@@ -54,7 +54,7 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     rclpy = rclpy_ctx
     from sensor_msgs.msg import JointState
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     exe = os.path.join(get_package_prefix("coop_annr_controller"), "lib", "coop_annr_controller", "controller")
     assert os.access(exe, os.X_OK)
     p = procs([exe, "--ros-args", "-r", "__ns:=/arm1", "-p", "arm:=1", "-p", "law:=pid", "-p", "trajectory:=hold"])

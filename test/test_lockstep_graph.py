@@ -51,7 +51,7 @@ class Stub:
 def run_stub_graph(rclpy, duration=0.2, bad_first=None):
     from rosgraph_msgs.msg import Clock
     from coop_plant_sim.sim_node import SimNode
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     sim = SimNode(parameter_overrides=params(duration=duration, friction_on=True))
     stubs = [Stub(rclpy, 1, bad_first), Stub(rclpy, 2)]
     probe = rclpy.create_node("clock_probe")
@@ -115,9 +115,9 @@ def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle"):
     from coop_msgs.msg import ArmEstimate, ControllerStatus
     from geometry_msgs.msg import PoseStamped
     from coop_plant_sim.sim_node import SimNode
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     sim = SimNode(parameter_overrides=params(duration=duration))
-    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a, law=law, trajectory=trajectory))
+    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a, law=law, **{"trajectory.type": trajectory}))
              for a in (1, 2)]
     probe = rclpy.create_node("probe")
     rec = {"est1": [], "est2": [], "st1": [], "st2": [], "pose": []}
@@ -169,7 +169,7 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
 def test_sim_survives_a_diverging_controller(rclpy_ctx):
     """Finite but absurd torques blow the plant up; the sim stops cleanly instead of crashing."""
     from coop_plant_sim.sim_node import SimNode
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     from sensor_msgs.msg import JointState
     sim = SimNode(parameter_overrides=params(duration=1.0))
     stub2 = Stub(rclpy_ctx, 2)
@@ -190,7 +190,7 @@ def test_sim_survives_a_diverging_controller(rclpy_ctx):
 def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     from coop_msgs.msg import SimStatus
     from coop_plant_sim.sim_node import SimNode
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     # 100 Hz so that the 3-period watchdog (30 ms) is well above scheduling hiccups of a loaded CI machine
     sim = SimNode(parameter_overrides=params(mode="realtime", duration=1.5, rate=100.0))
     # (the PD gains are lowered too: K_D T / I must stay < 2 at T = 10 ms, docs/physics.md)
@@ -228,8 +228,8 @@ def test_parameters_accept_integers_for_floats_and_reject_garbage(rclpy_ctx):
     from coop_annr_controller.controller_node import ControllerNode
     from coop_plant_sim.sim_node import SimNode
     sim = SimNode(parameter_overrides=params(duration=2, rate=250))          # integers where floats are declared
-    assert sim.n_steps == 500 and sim.period_ns == 4_000_000
+    assert sim.stepper.n_steps == 500 and sim.stepper.period_ns == 4_000_000
     sim.destroy_node()
-    for bad in (dict(rate="fast"), dict(law="lqr"), dict(arm=3), dict(gains="{not json"), dict(believed_base=[0.1])):
+    for bad in (dict(rate="fast"), dict(law="lqr"), dict(arm=3), {"gains.K_P": [1.0, 2.0]}, dict(believed_base=[0.1])):
         with pytest.raises(ValueError):
             ControllerNode(namespace="/arm1", parameter_overrides=params(**{"arm": 1, **bad}))

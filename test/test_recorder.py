@@ -101,7 +101,7 @@ def _record(procs, tmp_path, name, topic):
 
 
 def _feed(rclpy, pub, JS, node, seconds, rate=200.0):
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     ex = make_executor()
     ex.add_node(node)
     sent = []
@@ -119,7 +119,7 @@ def _feed(rclpy, pub, JS, node, seconds, rate=200.0):
 
 
 def _wait_matched(rclpy, node, pub, timeout=20.0):
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     ex = make_executor()
     ex.add_node(node)
     ok = spin_until(ex, lambda: pub.get_subscription_count() >= 1, timeout)
@@ -191,9 +191,9 @@ def test_signal_right_after_a_burst_still_records_every_message(rclpy_ctx, procs
 
 
 def test_flush_publishers_waits_for_a_frozen_subscriber(rclpy_ctx, procs, tmp_path):
-    """What every node does before it exits (spin.flush_publishers): a subscriber that cannot acknowledge
+    """What every node does before it exits (runtime.flush_publishers): a subscriber that cannot acknowledge
     (its process is stopped) is reported by topic; once it runs again, all of it arrives and is acked."""
-    from coop_plant_sim.spin import flush_publishers
+    from coop_common.runtime import flush_publishers
     node, pub, JS = _publisher_node(rclpy_ctx, "/feed/flush")
     p = _record(procs, tmp_path, "flush", "/feed/flush")
     assert _wait_matched(rclpy_ctx, node, pub)
@@ -306,7 +306,7 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     from sensor_msgs.msg import JointState
     from coop_analysis.bagio import read_raw
     from coop_analysis.recorder_node import RecorderNode
-    from coop_plant_sim.spin import make_executor
+    from coop_common.runtime import make_executor
     from rclpy.serialization import deserialize_message
 
     class FullDisk:                          # the bag file, until the disk "fills up"

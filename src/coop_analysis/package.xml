@@ -15,6 +15,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>coop_msgs</exec_depend>
+  <exec_depend>coop_common</exec_depend>
   <exec_depend>coop_plant_sim</exec_depend>
   <exec_depend>coop_annr_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -11,11 +11,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coop_common import defaults as D
+from coop_common.contract import step_time
+from coop_common.exchange import PeerExchange, peer_step_for
 from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
-from coop_annr_controller.laws import peer_step_for, step_time
 
 
 @dataclass
@@ -23,11 +25,11 @@ class Scenario:
     trajectory: str | dict = "circle"
     law: str = "annr"
     variant: str = ""
-    duration: float = 15.0
-    rate_hz: float = 250.0
+    duration: float = D.DURATION_S
+    rate_hz: float = D.RATE_HZ
     gains: dict = field(default_factory=dict)
-    believed_base_1: tuple = (-0.39, 0.01)
-    believed_base_2: tuple = (0.39, 0.0)
+    believed_base_1: tuple = D.BELIEVED_BASE[1]
+    believed_base_2: tuple = D.BELIEVED_BASE[2]
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
 
@@ -47,13 +49,17 @@ def run(sc: Scenario, record: bool = True):
     keys = ("t", "pose", "twist", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "applied1", "applied2", "internal",
             "base1", "base2", "res1", "res2", "est1", "est2", "peer_step", "wrench1", "wrench2")
     rec = {k: [] for k in keys} if record else None
-    prev = [None, None]
+    arms = [c.arm for c in ctrls]
+    exchanges = [PeerExchange(D.peers(a)) for a in arms]       # the controller node's exchange, no DDS
     for k in range(n):
         t = step_time(k, sc.rate_hz)
         states = [plant.joint_state(1), plant.joint_state(2)]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
+        for ex in exchanges:                                   # every arm publishes estimate k first
+            for o in own:
+                ex.put(o)
         j = peer_step_for(k)
-        peers = [own[1] if j == k else prev[1], own[0] if j == k else prev[0]]
+        peers = [ex.pick(k)[D.peers(a)[0]] for ex, a in zip(exchanges, arms)]
         res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
         out0 = plant.output() if record else None
         taus = [r.tau for r in res]
@@ -74,7 +80,6 @@ def run(sc: Scenario, record: bool = True):
             plant.step(taus[0], taus[1])
         except np.linalg.LinAlgError:
             break
-        prev = own
     if record:
         rec = {k: (v if k in ("res1", "res2", "est1", "est2") else np.asarray(v)) for k, v in rec.items()}
         rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant

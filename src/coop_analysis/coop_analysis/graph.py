@@ -14,6 +14,8 @@ import subprocess
 import sys
 import time
 
+from coop_common import defaults as D
+
 
 def executable(pkg: str, exe: str) -> list:
     from ament_index_python.packages import get_package_prefix
@@ -65,30 +67,106 @@ class Graph:
         return {n: self.stop(n) for n in list(self.procs)}
 
 
+class GraphConfigError(ValueError):
+    """Settings that must agree across nodes do not (refused before any node starts)."""
+
+
+def _yaml_value(v) -> str:
+    """A parameter value as one `-p name:=value` token (YAML; no shell quoting involved)."""
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_yaml_value(x) for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v) if not isinstance(v, str) else (v if v else '""')
+
+
+def _flatten(d: dict, prefix="") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def node_params(argv) -> dict:
+    """The parameters a node's command line gives it: its --params-file(s) (the `/**` section and any
+    node-named one), then every `-p name:=value`, later ones winning, as rcl does."""
+    import yaml
+    out = {}
+    args = list(argv)
+    for i, a in enumerate(args):
+        if a == "--params-file" and i + 1 < len(args):
+            with open(args[i + 1]) as f:
+                doc = yaml.safe_load(f) or {}
+            for section in doc.values():
+                out.update(_flatten((section or {}).get("ros__parameters", {})))
+        elif a == "-p" and i + 1 < len(args) and ":=" in args[i + 1]:
+            name, _, value = args[i + 1].partition(":=")
+            out[name] = yaml.safe_load(value)
+    return out
+
+
+def check_consistency(sim: dict, controllers: dict) -> None:
+    """Refuse a graph whose nodes disagree on the rate or the trajectory, or whose sim does not start the disc
+    where the trajectory starts (`controllers`: {name: params}). Raises GraphConfigError naming both sides."""
+    from coop_annr_controller import trajectory as tr
+    rate = float(sim.get("rate", D.RATE_HZ))
+    trajs = {}
+    for name, p in controllers.items():
+        r = float(p.get("rate", D.RATE_HZ))
+        if r != rate:
+            raise GraphConfigError(f"rate: the sim runs at {rate} Hz but {name} at {r} Hz; give every node the same rate")
+        trajs[name] = tr.from_params({k: v for k, v in p.items() if k.startswith("trajectory.")})
+    first = next(iter(trajs), None)
+    for name, t in trajs.items():
+        if t != trajs[first]:
+            raise GraphConfigError(f"trajectory: {first} follows {trajs[first]} but {name} follows {t}")
+    if first is not None:
+        x0 = tr.make(trajs[first])(0.0)[0]
+        pose = [float(v) for v in sim.get("initial_pose", D.INITIAL_POSE)]
+        err = max(abs(a - b) for a, b in zip(pose, x0))
+        if err > 1e-9:
+            raise GraphConfigError(f"initial_pose: the sim starts the disc at {pose} but the trajectory starts at "
+                                   f"{[float(v) for v in x0]} ({err:.3g} off); derive it from the trajectory")
+
+
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0):
-    """Returns (bag_dir or None, {node: exit code}, wall seconds)."""
+    """Returns (bag_dir or None, {node: exit code}, wall seconds). `trajectory`: a name or a dict
+    (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it."""
+    from coop_annr_controller import trajectory as tr
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     bag_dir = os.path.abspath(os.path.join(bag_root, name))
-    g = Graph(bag_dir + ".logs")
     extra = "1" if record else "0"
     rt = ("-p", f"realtime_priority:={int(realtime_priority)}") if realtime_priority else ()
-    sim_cfg = config("coop_plant_sim", f"{trajectory}.yaml" if trajectory in ("circle", "straight") else "circle.yaml")
+    traj_args = [a for k, v in tr.to_params(trajectory).items() for a in ("-p", f"{k}:={_yaml_value(v)}")]
+    pose0 = [float(v) for v in tr.make(trajectory)(0.0)[0]]
+    sim_cfg = config("coop_plant_sim", "straight.yaml" if trajectory == "straight" else "circle.yaml")
+    ctrl_argv = {f"controller_arm{arm}": executable("coop_annr_controller", "controller") + [
+        "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
+        "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
+        "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt, *extra_ctrl_args]
+        for arm in D.ARMS}
+    sim_argv = executable("coop_plant_sim", "sim") + [
+        "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",
+        "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
+        *rt, *extra_sim_args]
+    check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
+    g = Graph(bag_dir + ".logs")
     t0 = time.monotonic()
     codes = {}
     try:
         if record:
             g.start("recorder", executable("coop_analysis", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}"], env)
-        for arm in (1, 2):
-            g.start(f"controller_arm{arm}", executable("coop_annr_controller", "controller") + [
-                "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
-                "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), "-p", f"trajectory:={trajectory}",
-                "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt, *extra_ctrl_args], env)
-        sim = g.start("sim", executable("coop_plant_sim", "sim") + [
-            "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",
-            "-p", f"rate:={float(rate)}", "-p", f"extra_subscribers:={extra}", *rt, *extra_sim_args], env)
+        for n, argv in ctrl_argv.items():
+            g.start(n, argv, env)
+        sim = g.start("sim", sim_argv, env)
         deadline = None if timeout is None else t0 + timeout
         shown = 0
         sim_log = os.path.join(g.log_dir, "sim.log")
@@ -127,7 +205,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--law", default="annr", choices=("annr", "pid", "erc"))
     ap.add_argument("--variant", default="")
-    ap.add_argument("--trajectory", default="circle")
+    ap.add_argument("--trajectory", default="circle",
+                    help="circle | straight | hold, or a JSON object such as '{\"type\": \"sinusoid\", \"offset\": "
+                         "[0, 0.7, 0], \"amplitude\": [0.1, 0, 0], \"frequency\": [1, 0, 0]}'")
     ap.add_argument("--duration", type=float, default=15.0)
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
@@ -138,11 +218,20 @@ def main(argv=None):
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
     a = ap.parse_args(argv)
+    if a.trajectory.strip().startswith("{"):
+        import json
+        try:
+            a.trajectory = json.loads(a.trajectory)
+        except json.JSONDecodeError as exc:
+            ap.error(f"--trajectory: invalid JSON: {exc}")
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
           f"@ {a.rate} Hz; 4 processes; logs in {os.path.join(a.bag_root, a.name)}.logs/")
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority)
+    except (GraphConfigError, ValueError) as exc:
+        print(f"[graph] refused: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"[graph] interrupted; all nodes stopped. Logs: {os.path.join(a.bag_root, a.name)}.logs/", file=sys.stderr)
         return 130

@@ -17,6 +17,10 @@ import math
 
 import numpy as np
 
+from coop_common import contract as C
+
+ARMS = (1, 2)     # the analysed graph's arm ids (N arms: issue 13)
+
 WINDOW = (2.0, 15.0)
 SCHEMA_VERSION = 1
 
@@ -123,9 +127,9 @@ def _step_of(stamp, period_ns):
 
 def run_from_messages(by_topic: dict) -> Run:
     """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}."""
-    status = {a: by_topic.get(f"/arm{a}/status", []) for a in (1, 2)}
-    poses = by_topic.get("/object/pose", [])
-    sims = by_topic.get("/sim/status", [])
+    status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in ARMS}
+    poses = by_topic.get(C.OBJECT_POSE, [])
+    sims = by_topic.get(C.SIM_STATUS, [])
     # The step grid: the controller status carries the step; period from two consecutive stamps.
     ref = status[1] or status[2]
     if not ref or not poses:
@@ -139,15 +143,15 @@ def run_from_messages(by_topic: dict) -> Run:
         k = _step_of(m.header.stamp, period)
         pose[k] = np.array([m.pose.position.x, m.pose.position.y,
                             2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)])
-    fint = {m.step: m.magnitude for _, m in by_topic.get("/object/internal_force", [])}
+    fint = {m.step: m.magnitude for _, m in by_topic.get(C.OBJECT_INTERNAL_FORCE, [])}
     ks = sorted(set(xd) & set(pose))
     run = Run(t=np.array([k * period for k in ks], dtype=float) / 1e9, pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
               internal=np.array([fint.get(k, np.nan) for k in ks]))
-    for a in (1, 2):
+    for a in ARMS:
         st = {m.step: m for _, m in status[a]}
         js = {}
-        for _, m in by_topic.get(f"/arm{a}/joint_states", []):
+        for _, m in by_topic.get(C.arm_topic(a, C.JOINT_STATES), []):
             js[_step_of(m.header.stamp, period)] = m
         kk = [k for k in ks if k in st]
         run.base[a] = np.array([st[k].base_estimate for k in kk]).reshape(-1, 2)
@@ -166,14 +170,14 @@ def run_from_messages(by_topic: dict) -> Run:
                       "wall_time": dur, "steps_per_second": (len(sims) - 1) / dur if dur > 0 else None,
                       "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
                       "missing_commands": list(last.missing_commands)}
-        ct = np.array([m.compute_time for a in (1, 2) for _, m in status[a]])
+        ct = np.array([m.compute_time for a in ARMS for _, m in status[a]])
         if len(ct):
             run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
             run.timing["controller_compute_p99_us"] = float(np.percentile(ct, 99) * 1e6)
         run.timing["messages"] = {t: len(v) for t, v in by_topic.items()}
         # Losses: every per-step topic should carry one message per published state (steps 0..sim_steps).
-        per_step = ("/arm1/joint_states", "/arm2/joint_states", "/object/pose", "/object/internal_force", "/sim/status",
-                    "/arm1/grasp_wrench", "/arm2/grasp_wrench")
+        per_step = ([C.arm_topic(a, C.JOINT_STATES) for a in ARMS] + [C.OBJECT_POSE, C.OBJECT_INTERNAL_FORCE, C.SIM_STATUS]
+                    + [C.arm_topic(a, C.GRASP_WRENCH) for a in ARMS])
         expected = int(last.step) + 1
         run.timing["lost_messages"] = {t: expected - len(by_topic.get(t, [])) for t in per_step if t in by_topic}
     return run

@@ -20,20 +20,16 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 import importlib
 
-from coop_plant_sim import spin
+from coop_common import contract as C, defaults as D, runtime
+from coop_common.params import declare
+from coop_common.spec import Spec
 
 from .bagio import BagWriter, DEFAULT_QOS_YAML
 from .schema import full_text
 
-DEFAULT_TOPICS = [
-    "/arm1/joint_states|sensor_msgs/msg/JointState", "/arm2/joint_states|sensor_msgs/msg/JointState",
-    "/arm1/effort_command|sensor_msgs/msg/JointState", "/arm2/effort_command|sensor_msgs/msg/JointState",
-    "/arm1/estimate|coop_msgs/msg/ArmEstimate", "/arm2/estimate|coop_msgs/msg/ArmEstimate",
-    "/arm1/status|coop_msgs/msg/ControllerStatus", "/arm2/status|coop_msgs/msg/ControllerStatus",
-    "/arm1/grasp_wrench|geometry_msgs/msg/WrenchStamped", "/arm2/grasp_wrench|geometry_msgs/msg/WrenchStamped",
-    "/object/pose|geometry_msgs/msg/PoseStamped", "/object/internal_force|coop_msgs/msg/InternalForce",
-    "/sim/status|coop_msgs/msg/SimStatus", "/clock|rosgraph_msgs/msg/Clock",
-]
+DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.topic_types(D.ARMS).items()]
+
+
 def get_message(type_name: str):
     """'pkg/msg/Type' -> the generated Python class."""
     parts = type_name.split("/")
@@ -45,6 +41,14 @@ def get_message(type_name: str):
         raise ValueError(f"unknown message type '{type_name}'") from None
 
 
+SPECS = [
+    Spec("bag_root", "bags", "directory the bag directory is created in"),
+    Spec("run_name", "", "bag directory name; empty = coop_<UTC timestamp>"),
+    Spec("topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'", length=-1),
+    Spec("flush_period", 0.5, "close and flush the open chunk this often", "s", lo=0.01, hi=60.0),
+    Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
+         "absorb the lag)", lo=0, hi=19),
+]
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
@@ -61,13 +65,9 @@ def qos_yaml(q) -> str:
 class RecorderNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("recorder", **node_kwargs)
-        from coop_plant_sim.ros_params import declare
-        root = declare(self, "bag_root", "bags", "directory the bag directory is created in")
-        name = declare(self, "run_name", "", "bag directory name; empty = coop_<UTC timestamp>")
-        topics = declare(self, "topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'")
-        self.flush_period = declare(self, "flush_period", 0.5, "close and flush the open chunk this often (s)")
-        niceness = declare(self, "niceness", 5, "os.nice increment: the recorder yields CPU to the control loop "
-                                                "(its reliable queues absorb the lag)")
+        p = declare(self, SPECS)
+        root, name, topics, niceness = p["bag_root"], p["run_name"], p["topics"], p["niceness"]
+        self.flush_period = p["flush_period"]
         if niceness:
             os.nice(int(niceness))
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
@@ -143,10 +143,10 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    node = spin.make_node(RecorderNode, "coop_analysis recorder", args)
+    node = runtime.make_node(RecorderNode, "coop_analysis recorder", args)
     if node is None:
         return 2
-    spin.spin_node(node, on_stop=node.finalize, drain_while=node.still_receiving)
+    runtime.spin_node(node, on_stop=node.finalize, drain_while=node.still_receiving)
     return 1 if node.failed else 0
 
 

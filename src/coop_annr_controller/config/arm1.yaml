@@ -1,13 +1,17 @@
 # Controller of arm 1, paper settings (Sec. 4.2). Run in namespace /arm1:
 #   ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file arm1.yaml
-# Override e.g. -p law:=pid  -p trajectory:=straight  -p variant:=literal
+# Override e.g. -p law:=pid  -p trajectory.type:=straight  -p variant:=literal  -p gains.kappa:=0.1
+# Every parameter, its unit and range: see docs/architecture.md ("Parameters"); all are read-only.
 /**:
   ros__parameters:
     arm: 1
-    law: annr            # annr | pid | erc
-    variant: ""          # annr: working (default) | literal
-    believed_base: [-0.39, 0.01]   # nominal (inaccurate) base; the truth is (±0.4, 0)
-    trajectory: circle   # circle | straight | hold | JSON object
+    peers: [2]                    # arms whose estimates enter e_s (Eq. 12)
+    law: annr                      # annr | pid | erc
+    variant: ""                    # annr: working (default) | literal; pid, erc: paper
+    believed_base: [-0.39, 0.01]   # nominal (inaccurate) base [m]; the truth is (±0.4, 0)
+    trajectory:
+      type: circle                 # circle | straight | hold | sinusoid (then offset, amplitude, frequency, phase)
     rate: 250.0
     mode: lockstep
-    gains: "{}"          # JSON overrides, e.g. '{"K_P": [8000, 8000, 3000]}'
+    # gains:                       # per-law gains (Eq. 21-25 for annr), e.g.
+    #   K_P: [8000.0, 8000.0, 3000.0]

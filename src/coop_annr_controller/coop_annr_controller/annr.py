@@ -7,10 +7,13 @@ Two variants share this one implementation (docs/control.md lists every differen
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 import math
 
 import numpy as np
+
+from coop_common.exchange import OWN_HISTORY
+from coop_common.spec import doc
 
 from .kinematics import ArmModel, ADAPTED, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate, smooth_sign
@@ -22,7 +25,6 @@ PRINTED_CENTRES = np.array(
     + [_R(-0.4, -0.2, 0, 0.2, 0.4), _R(-0.6, -0.3, 0, 0.3, 0.6), _R(-0.4, -0.2, 0, 0.2, 1)]
     + [_R(-1, -0.5, 0, 0.5, 1)] * 6, dtype=float)
 N_INPUTS = 27
-OWN_HISTORY = 64     # own estimates kept for time-aligned e_s (realtime may pair with an older peer step)
 Y_B = np.zeros((3, 9))
 Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
 
@@ -30,22 +32,28 @@ Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
 @dataclass
 class AnnrGains:
     """Paper gains (Sec. 4.2) and the switches of the working variant (docs/control.md, table D)."""
-    K_I: tuple = (0.005, 0.005, 0.005)
-    K_V: tuple = (80.0, 80.0, 20.0)
-    K_P: tuple = (8000.0, 8000.0, 3000.0)
-    alpha: float = 0.1
-    beta: float = 0.5
-    kappa: float = 0.05
-    eta: float = 0.2
-    b0: float = 0.1
-    b1: float = 0.5
-    rbf_width: float = 0.2
+    K_I: tuple = field(default=(0.005, 0.005, 0.005), metadata=doc("integral weight K_I in varsigma (Eq. 13)",
+                                                                    "1/s", lo=0.0))
+    K_V: tuple = field(default=(80.0, 80.0, 20.0), metadata=doc("velocity gain K_V in E (Eq. 21)", "N m s/m", lo=0.0))
+    K_P: tuple = field(default=(8000.0, 8000.0, 3000.0), metadata=doc("position gain K_P in E (Eq. 21)", "N m/m",
+                                                                       lo=0.0))
+    alpha: float = field(default=0.1, metadata=doc("reference-velocity gain alpha (Eq. 14)", "1/s", lo=0.0))
+    beta: float = field(default=0.5, metadata=doc("synchronisation weight beta (Eq. 13)", lo=0.0))
+    kappa: float = field(default=0.05, metadata=doc("base-estimate adaptation rate kappa (Eq. 25)", lo=0.0))
+    eta: float = field(default=0.2, metadata=doc("NN weight adaptation rate eta (Eq. 24)", lo=0.0))
+    b0: float = field(default=0.1, metadata=doc("robust gain b0 (Eq. 23)", lo=0.0))
+    b1: float = field(default=0.5, metadata=doc("robust gain b1 (Eq. 23)", lo=0.0))
+    rbf_width: float = field(default=0.2, metadata=doc("RBF width b (Eq. 8)", lo=0.0, lo_open=True))
     # --- variant switches (literal values first in each comment) ---
-    base_law_uses_e_s: bool = True     # Eq. 25: literal uses e_s_dot * (s^T sgn s); working uses e_s
-    w1_damping: float = 0.0            # Eq. 22: (s^T)^+ = s / (|s|^2 + w1_damping^2); literal 0
-    w1_enabled: bool = True            # Eq. 22: working may drop w1 (see docs/control.md D3)
-    sign_width: float = 0.0            # Eqs. 23-25: sgn(s) -> tanh(s / width); literal 0 (= sgn)
-    nn_leak_term: bool = True          # Eq. 24 last term ||theta_B|| s^T sgn(s) (broadcast); working drops it
+    base_law_uses_e_s: bool = field(default=True, metadata=doc(     # Eq. 25: literal uses e_s_dot * (s^T sgn s)
+        "Eq. 25 driven by e_s (working, D1) instead of e_s_dot s^T sgn(s) (literal)"))
+    w1_damping: float = field(default=0.0, metadata=doc(            # Eq. 22: (s^T)^+ = s / (|s|^2 + w1_damping^2)
+        "Eq. 22 damped pseudo-inverse (s^T)^+ = s / (|s|^2 + d^2); literal 0", lo=0.0))
+    w1_enabled: bool = field(default=True, metadata=doc("apply w1 (Eq. 22; docs/control.md D3)"))
+    sign_width: float = field(default=0.0, metadata=doc(            # Eqs. 23-25: sgn(s) -> tanh(s / width)
+        "boundary layer of sgn in Eqs. 23-25: tanh(s / width); 0 = sgn (literal)", "rad/s", lo=0.0))
+    nn_leak_term: bool = field(default=True, metadata=doc(          # Eq. 24 last term ||theta_B|| s^T sgn(s)
+        "Eq. 24 last term ||theta_B|| s^T sgn(s) (broadcast, gap G4)"))
 
     @classmethod
     def variant(cls, name: str, **overrides) -> "AnnrGains":

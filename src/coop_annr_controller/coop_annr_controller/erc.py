@@ -10,9 +10,12 @@ the reaction on the arm, [0, -m_o g / 2, 0]; with K_f = 0 the force error f~ is 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from coop_common.defaults import load_share
+from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate
@@ -20,12 +23,14 @@ from .laws import Estimate, StepResult, kinematic_estimate
 
 @dataclass
 class ErcGains:
-    K_d: float = 2.0
-    K_f: float = 0.0
-    alpha: float = 10.0
-    gamma: tuple = (70.0, 70.0, 70.0)
-    k: float = 5.0
-    f_d: tuple = (0.0, -0.5 * 1.5 * 9.8, 0.0)
+    K_d: float = field(default=2.0, metadata=doc("sliding gain K_d (Eq. 40)", "N m s/rad", lo=0.0))
+    K_f: float = field(default=0.0, metadata=doc("force-error gain K_f (Eq. 40); needs a force sensor, so only 0",
+                                                 lo=0.0, hi=0.0))
+    alpha: float = field(default=10.0, metadata=doc("weight of the sliding integral sigma in s_r", "1/s", lo=0.0))
+    gamma: tuple = field(default=(70.0, 70.0, 70.0), metadata=doc("task-space error gain in s", "1/s", lo=0.0))
+    k: float = field(default=5.0, metadata=doc("decay rate of s_d = s(t0) exp(-k (t - t0))", "1/s", lo=0.0))
+    f_d: tuple = field(default=load_share(), metadata=doc("desired force on the arm: its share of the disc weight",
+                                                          "N, N, N m"))
 
 
 class ErcController:

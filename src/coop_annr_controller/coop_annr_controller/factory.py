@@ -1,7 +1,11 @@
-"""Build a controller core from plain parameters (shared by the ROS node and the batch runner)."""
+"""Build a controller core from plain parameters (shared by the ROS node and the batch runner), and
+the gain parameter specs of each law (`gain_specs`: one per field of the law's gains dataclass)."""
 from __future__ import annotations
 
 import math
+
+from coop_common import defaults as D
+from coop_common.spec import ParameterError, specs_of
 
 from . import trajectory as trajectories
 from .annr import AnnrController, AnnrGains
@@ -9,39 +13,55 @@ from .erc import ErcController, ErcGains
 from .pid import PidController, PidGains
 
 LAWS = ("annr", "pid", "erc")
-DEFAULT_BELIEVED_BASE = {1: (-0.39, 0.01), 2: (0.39, 0.0)}   # paper Sec. 4.1
-DEFAULT_PSI = {1: 0.0, 2: math.pi}                              # gripper angle - disc angle
-DEFAULT_ELBOW = {1: -1, 2: 1}
+VARIANTS = {"annr": ("working", "literal"), "pid": ("paper",), "erc": ("paper",)}
+
+
+def check_variant(law: str, variant: str) -> str:
+    if law not in LAWS:
+        raise ParameterError(f"unknown law '{law}', expected one of {LAWS}")
+    variant = variant or VARIANTS[law][0]
+    if variant not in VARIANTS[law]:
+        raise ParameterError(f"law '{law}' has variants {VARIANTS[law]}, got '{variant}'")
+    return variant
+
+
+def default_gains(law: str, variant: str = ""):
+    variant = check_variant(law, variant)
+    return AnnrGains.variant(variant) if law == "annr" else {"pid": PidGains, "erc": ErcGains}[law]()
+
+
+def gain_specs(law: str, variant: str = "", prefix: str = "gains."):
+    """The `gains.*` parameters of a law/variant, defaults from its gains dataclass."""
+    return specs_of(default_gains(law, variant), prefix)
 
 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
-                    believed_base=None, trajectory="circle", rate_hz: float = 250.0,
-                    radius: float = 0.2, psi: float | None = None, lengths=(0.6, 0.6, 0.2), elbow: int | None = None):
-    if arm not in (1, 2):
-        raise ValueError(f"arm must be 1 or 2, got {arm}")
+                    believed_base=None, trajectory="circle", rate_hz: float = D.RATE_HZ,
+                    radius: float = D.OBJECT_RADIUS, psi: float | None = None, lengths=D.LINK_LENGTHS,
+                    elbow: int | None = None):
+    """`gains`: overrides by field name, validated against the law's gain specs."""
+    variant = check_variant(law, variant)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be > 0, got {rate_hz}")
+    specs = {s.name: s for s in gain_specs(law, variant, prefix="")}
     gains = dict(gains or {})
-    base = tuple(believed_base) if believed_base is not None else DEFAULT_BELIEVED_BASE[arm]
+    bad = sorted(set(gains) - set(specs))
+    if bad:
+        raise ParameterError(f"unknown {law} gain(s) {bad}; valid: {sorted(specs)}")
+    gains = {k: specs[k].check(v) for k, v in gains.items()}
+    base = tuple(believed_base) if believed_base is not None else D.believed_base(arm)
     if len(base) != 2 or not all(math.isfinite(b) for b in base):
         raise ValueError(f"believed base must be 2 finite numbers, got {base}")
-    psi = DEFAULT_PSI[arm] if psi is None else float(psi)
-    elbow = DEFAULT_ELBOW[arm] if elbow is None else int(elbow)
+    psi = D.grasp_angle_offset(arm) if psi is None else float(psi)
+    elbow = D.elbow(arm) if elbow is None else int(elbow)
     traj = trajectory if callable(trajectory) else trajectories.make(trajectory)
     dt = 1.0 / rate_hz
     common = dict(radius=radius, psi=psi, lengths=lengths)
+    g = default_gains(law, variant)
+    for k, v in gains.items():
+        setattr(g, k, v)
     if law == "annr":
-        variant = variant or "working"
-        return AnnrController(arm, base, AnnrGains.variant(variant, **gains), traj, dt, variant=variant, **common)
+        return AnnrController(arm, base, g, traj, dt, variant=variant, **common)
     if law == "pid":
-        return PidController(arm, base, _dataclass(PidGains, gains), traj, dt, elbow=elbow, variant=variant or "paper", **common)
-    if law == "erc":
-        return ErcController(arm, base, _dataclass(ErcGains, gains), traj, dt, variant=variant or "paper", **common)
-    raise ValueError(f"unknown law '{law}', expected one of {LAWS}")
-
-
-def _dataclass(cls, overrides: dict):
-    try:
-        return cls(**overrides)
-    except TypeError as exc:
-        raise ValueError(f"bad {cls.__name__} gains {sorted(overrides)}: {exc}") from None
+        return PidController(arm, base, g, traj, dt, elbow=elbow, variant=variant, **common)
+    return ErcController(arm, base, g, traj, dt, variant=variant, **common)

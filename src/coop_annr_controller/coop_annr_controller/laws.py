@@ -37,17 +37,6 @@ def kinematic_estimate(model, arm: int, step: int, q, qd, theta):
     return Estimate(arm, step, model.regressor(q) @ theta, J @ qd, theta[:2].copy()), J
 
 
-def peer_step_for(k: int) -> int:
-    """Step of the peer estimate an arm uses at step k: its newest one that exists without
-    waiting a round trip (docs/architecture.md, "timing"). Shared by the node and the batch runner."""
-    return max(k - 1, 0)
-
-
-def step_time(k: int, rate_hz: float) -> float:
-    """Sim time of step k (s); the one formula for the node and the batch runner."""
-    return k / rate_hz
-
-
 def smooth_sign(x, width: float):
     """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
     x = np.asarray(x, float)

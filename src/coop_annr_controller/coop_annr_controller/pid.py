@@ -5,9 +5,11 @@ q_d_dot = J_hat(q_d)^-1 x_d_dot. No gravity model: the integral carries the load
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
 from .laws import Estimate, StepResult, kinematic_estimate
@@ -15,9 +17,9 @@ from .laws import Estimate, StepResult, kinematic_estimate
 
 @dataclass
 class PidGains:
-    K_P: tuple = (3000.0, 3000.0, 3000.0)
-    K_I: tuple = (190.0, 190.0, 190.0)
-    K_D: tuple = (80.0, 80.0, 80.0)
+    K_P: tuple = field(default=(3000.0, 3000.0, 3000.0), metadata=doc("proportional gain (Eq. 39)", "N m/rad", lo=0.0))
+    K_I: tuple = field(default=(190.0, 190.0, 190.0), metadata=doc("integral gain (Eq. 39)", "N m/(rad s)", lo=0.0))
+    K_D: tuple = field(default=(80.0, 80.0, 80.0), metadata=doc("derivative gain (Eq. 39)", "N m s/rad", lo=0.0))
 
 
 class PidController:

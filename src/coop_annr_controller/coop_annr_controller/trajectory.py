@@ -2,14 +2,18 @@
 
 Paper Sec. 4.1/4.2: circle X_d = 0.2 cos(0.2 pi t), Y_d = 0.2 sin(0.2 pi t) + 0.8, R_d = 0;
 straight X_d = 0, Y_d = 0.8 - 0.2 cos(0.2 pi t), R_d = 0. Plus `hold` and a user-defined
-sum-of-sinusoids form loadable from YAML:
+sinusoid per axis, given as nested parameters (SPECS; YAML form):
     trajectory: {type: sinusoid, offset: [x, y, R], amplitude: [..], frequency: [..] (rad/s), phase: [..] (rad)}
+`hold` holds `offset`. The same dict (or a name) is what `make` takes.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from coop_common.defaults import INITIAL_POSE
+from coop_common.spec import ParameterError, Spec
 
 
 class Sinusoid:
@@ -41,8 +45,20 @@ def straight():
     return Sinusoid((0.0, 0.8, 0.0), (0.0, 0.2, 0.0), (0.0, W_PAPER, 0.0), (0.0, -math.pi / 2, 0.0), "straight")
 
 
-def hold(pose=(0.2, 0.8, 0.0)):
+def hold(pose=INITIAL_POSE):
     return Sinusoid(pose, name="hold")
+
+
+TYPES = ("circle", "straight", "hold", "sinusoid")
+SPECS = [
+    Spec("trajectory.type", "circle", "desired object trajectory: circle, straight (the paper's), hold (offset), "
+         "sinusoid", choices=TYPES),
+    Spec("trajectory.offset", list(INITIAL_POSE), "sinusoid: offset o per axis; hold: the pose held", "m, m, rad"),
+    Spec("trajectory.amplitude", [0.0, 0.0, 0.0], "sinusoid: amplitude a per axis", "m, m, rad"),
+    Spec("trajectory.frequency", [0.0, 0.0, 0.0], "sinusoid: angular frequency w per axis", "rad/s"),
+    Spec("trajectory.phase", [0.0, 0.0, 0.0], "sinusoid: phase p per axis", "rad"),
+]
+_FIELDS = ("offset", "amplitude", "frequency", "phase")
 
 
 def make(spec) -> Sinusoid:
@@ -54,8 +70,46 @@ def make(spec) -> Sinusoid:
         return table[spec]()
     spec = dict(spec)
     kind = spec.pop("type", "sinusoid")
+    if kind in ("circle", "straight"):
+        if spec:
+            raise ValueError(f"trajectory '{kind}' takes no {sorted(spec)}: they are for sinusoid and hold")
+        return make(kind)
     if kind == "hold":
-        return hold(spec.get("pose", (0.2, 0.8, 0.0)))
+        extra = set(spec) - {"pose", "offset"}
+        if extra:
+            raise ValueError(f"trajectory 'hold' takes only offset (the pose), not {sorted(extra)}")
+        return hold(spec.get("offset", spec.get("pose", INITIAL_POSE)))
     if kind != "sinusoid":
-        raise ValueError(f"unknown trajectory type '{kind}'")
+        raise ValueError(f"unknown trajectory type '{kind}', expected one of {TYPES}")
+    bad = set(spec) - set(_FIELDS)
+    if bad:
+        raise ValueError(f"sinusoid trajectory: unknown field(s) {sorted(bad)}, expected {list(_FIELDS)}")
     return Sinusoid(**spec)
+
+
+def from_params(values: dict) -> dict:
+    """The nested `trajectory.*` parameters (validated by SPECS) -> the dict `make` takes. Fields left at
+    their defaults are dropped, so a field set for the wrong type is refused instead of ignored."""
+    defaults = {s.name: tuple(s.default) if isinstance(s.default, list) else s.default for s in SPECS}
+    out = {"type": values.get("trajectory.type", "circle")}
+    for f in _FIELDS:
+        v = values.get(f"trajectory.{f}")
+        if v is not None and tuple(v) != defaults[f"trajectory.{f}"]:
+            out[f] = list(v)
+    if out["type"] == "hold":
+        out.setdefault("offset", list(INITIAL_POSE))
+    try:
+        make(out)
+    except ValueError as exc:
+        raise ParameterError(f"trajectory parameters: {exc}") from None
+    return out
+
+
+def to_params(spec) -> dict:
+    """A name or dict -> the nested `trajectory.*` parameters (what the graph runner passes each node)."""
+    d = {"type": spec} if isinstance(spec, str) else dict(spec)
+    d.setdefault("type", "sinusoid")
+    if "pose" in d:
+        d["offset"] = d.pop("pose")
+    make(d)
+    return {f"trajectory.{k}": (list(map(float, v)) if k != "type" else v) for k, v in d.items()}

@@ -1,9 +1,9 @@
-"""Physical parameters of the two-arm / disc plant, with validation.
+"""Physical parameters of the two-arm / disc plant: one spec per field (default, range, unit,
+description), validated by coop_common.spec.
 
-Every constant of the simulator lives here, with its SI unit. The values the paper gives
-(Section 4.1 of Xu et al. 2018) are used as printed; the ones it omits (link masses, inertias,
-reflected rotor inertias, grasp rotational stiffness and damping) are our choice, documented in
-docs/physics.md, and every one is a parameter.
+The values the paper gives (Section 4.1 of Xu et al. 2018) come from coop_common.defaults; the ones it
+omits (link masses, inertias, reflected rotor inertias, grasp rotational stiffness and damping) are our
+choice, documented in docs/physics.md, and every one is a parameter.
 """
 from __future__ import annotations
 
@@ -12,94 +12,92 @@ import math
 
 import numpy as np
 
+from coop_common import defaults as D
+from coop_common.spec import ParameterError, check_all, doc, specs_of
 
-class ParameterError(ValueError):
-    """A physical parameter is invalid (raised at start-up, before anything runs)."""
+__all__ = ["ArmParams", "PlantParams", "ParameterError"]
 
-
-def _vec(x, n, name):
-    a = np.asarray(x, dtype=float).reshape(-1)
-    if a.shape != (n,):
-        raise ParameterError(f"{name}: expected {n} values, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name}: values must be finite, got {a.tolist()}")
-    return a
+_POS = dict(lo=0.0, lo_open=True)
+_NONNEG = dict(lo=0.0)
 
 
 @dataclass
 class ArmParams:
     """One planar 3R arm (links in a vertical plane, gravity along -y)."""
-    base: tuple = (-0.4, 0.0)                 # true base position [m] (world frame)
-    lengths: tuple = (0.6, 0.6, 0.2)          # link lengths l1..l3 [m] (paper Sec. 4.1)
-    masses: tuple = (1.2, 1.0, 0.4)           # link masses [kg] (our choice)
-    com: tuple = (0.3, 0.3, 0.1)              # COM distance from the proximal joint [m] (uniform links)
-    inertias: tuple = (0.036, 0.0833333333333, 0.00133333333333)  # link inertia about COM [kg m^2] (m l^2/12)
-    rotor_inertias: tuple = (0.5, 0.5, 0.3)   # reflected actuator inertia per joint [kg m^2] (our choice)
-    viscous_friction: tuple = (0.15, 0.05, 0.01)   # [N m s/rad] (paper)
-    coulomb_friction: tuple = (0.02, 0.01, 0.005)  # [N m] (paper)
-    elbow: int = -1                           # IK branch: sign of q2 (-1: elbow out for the left arm)
+    base: tuple = field(default=D.TRUE_BASE[1], metadata=doc("true base position [x, y]; the controllers never see it",
+                                                             "m"))
+    lengths: tuple = field(default=D.LINK_LENGTHS, metadata=doc("link lengths l1..l3 (paper)", "m", **_POS))
+    masses: tuple = field(default=(1.2, 1.0, 0.4), metadata=doc("link masses (our choice)", "kg", **_POS))
+    com: tuple = field(default=(0.3, 0.3, 0.1), metadata=doc("centre of mass of each link from its proximal joint",
+                                                             "m", **_NONNEG))
+    inertias: tuple = field(default=(0.036, 0.0833333333333, 0.00133333333333),
+                            metadata=doc("link inertia about its centre of mass (m l^2 / 12)", "kg m^2", **_POS))
+    rotor_inertias: tuple = field(default=(0.5, 0.5, 0.3),
+                                  metadata=doc("reflected actuator (rotor) inertia per joint (our choice)", "kg m^2",
+                                               **_NONNEG))
+    viscous_friction: tuple = field(default=(0.15, 0.05, 0.01),
+                                    metadata=doc("viscous joint friction coefficients (paper)", "N m s/rad", **_NONNEG))
+    coulomb_friction: tuple = field(default=(0.02, 0.01, 0.005),
+                                    metadata=doc("Coulomb joint friction levels (paper)", "N m", **_NONNEG))
+    elbow: int = field(default=D.ELBOW[1], metadata=doc("inverse-kinematics branch: sign of q2", choices=(-1, 1)))
+
+    @classmethod
+    def for_arm(cls, arm: int, **overrides) -> "ArmParams":
+        """The paper's arm `arm` (its true base and elbow branch from coop_common.defaults)."""
+        return cls(**{"base": D.true_base(arm), "elbow": D.elbow(arm), **overrides})
 
     def arrays(self):
         return {f.name: (np.asarray(getattr(self, f.name), float) if f.name != "elbow" else int(self.elbow))
                 for f in fields(self)}
 
     def validate(self, name="arm"):
-        _vec(self.base, 2, f"{name}.base")
-        for key in ("lengths", "masses", "inertias"):
-            v = _vec(getattr(self, key), 3, f"{name}.{key}")
-            if np.any(v <= 0):
-                raise ParameterError(f"{name}.{key}: must be > 0, got {v.tolist()}")
-        com = _vec(self.com, 3, f"{name}.com")
-        if np.any(com < 0) or np.any(com > np.asarray(self.lengths)):
+        check_all(specs_of(self, f"{name}."), {f"{name}.{k}": v for k, v in asdict(self).items()})
+        com = np.asarray(self.com, float)
+        if np.any(com > np.asarray(self.lengths)):
             raise ParameterError(f"{name}.com: must lie on the link (0 <= com <= length), got {com.tolist()}")
-        for key in ("rotor_inertias", "viscous_friction", "coulomb_friction"):
-            v = _vec(getattr(self, key), 3, f"{name}.{key}")
-            if np.any(v < 0):
-                raise ParameterError(f"{name}.{key}: must be >= 0, got {v.tolist()}")
-        if self.elbow not in (-1, 1):
-            raise ParameterError(f"{name}.elbow: must be -1 or +1, got {self.elbow}")
 
 
 @dataclass
 class PlantParams:
-    arm1: ArmParams = field(default_factory=lambda: ArmParams(base=(-0.4, 0.0), elbow=-1))
-    arm2: ArmParams = field(default_factory=lambda: ArmParams(base=(0.4, 0.0), elbow=1))
-    gravity: float = 9.8                 # [m/s^2] along -y (paper)
-    object_mass: float = 1.5             # [kg] (paper)
-    object_inertia: float = 0.3          # [kg m^2] (paper)
-    object_radius: float = 0.2           # [m] (paper)
-    grasp_stiffness: float = 3.0e5       # translational grasp spring [N/m] (paper: 300 kN/m)
-    grasp_rot_stiffness: float = 1.2e4   # rotational grasp spring [N m/rad] (= k r^2, our choice)
-    grasp_damping: float = 600.0         # translational grasp damper [N s/m] (our choice, zeta ~ 0.5)
-    grasp_rot_damping: float = 60.0      # rotational grasp damper [N m s/rad] (our choice, zeta ~ 0.5)
-    friction_smoothing: float = 1e-3     # sgn(v) ~ tanh(v / eps), eps [rad/s]
-    disturbance_amplitude: tuple = (0.1, 0.1, 0.04)   # d(t) = a sin(w t) + o [N m] (paper)
-    disturbance_offset: tuple = (0.2, 0.2, 0.1)       # [N m] (paper)
-    disturbance_frequency: float = 0.2 * math.pi      # w [rad/s] (paper)
-    friction_on: bool = True
-    disturbance_on: bool = True
-    grasp_damping_on: bool = True
-    substeps: int = 4                    # RK4 sub-steps per control period (docs/physics.md: h = 1 ms at 250 Hz)
+    arm1: ArmParams = field(default_factory=lambda: ArmParams.for_arm(1))
+    arm2: ArmParams = field(default_factory=lambda: ArmParams.for_arm(2))
+    gravity: float = field(default=D.GRAVITY, metadata=doc("gravitational acceleration along -y (paper)", "m/s^2",
+                                                           **_NONNEG))
+    object_mass: float = field(default=D.OBJECT_MASS, metadata=doc("disc mass (paper)", "kg", **_POS))
+    object_inertia: float = field(default=D.OBJECT_INERTIA, metadata=doc("disc rotational inertia (paper)", "kg m^2",
+                                                                         **_POS))
+    object_radius: float = field(default=D.OBJECT_RADIUS, metadata=doc("disc radius (paper)", "m", **_POS))
+    grasp_stiffness: float = field(default=D.GRASP_STIFFNESS,
+                                   metadata=doc("translational grasp spring stiffness (paper: 300 kN/m)", "N/m", **_POS))
+    grasp_rot_stiffness: float = field(default=1.2e4, metadata=doc("rotational grasp spring stiffness (= k r^2, our "
+                                                                   "choice)", "N m/rad", **_POS))
+    grasp_damping: float = field(default=600.0, metadata=doc("translational grasp damping (zeta ~ 0.5, our choice)",
+                                                             "N s/m", **_NONNEG))
+    grasp_rot_damping: float = field(default=60.0, metadata=doc("rotational grasp damping (zeta ~ 0.5, our choice)",
+                                                                "N m s/rad", **_NONNEG))
+    friction_smoothing: float = field(default=1e-3, metadata=doc("sgn(v) is replaced by tanh(v / eps); eps",
+                                                                 "rad/s", **_POS))
+    disturbance_amplitude: tuple = field(default=(0.1, 0.1, 0.04),
+                                         metadata=doc("joint disturbance amplitude a in d = a sin(w t) + o (paper)", "N m"))
+    disturbance_offset: tuple = field(default=(0.2, 0.2, 0.1), metadata=doc("joint disturbance offset o (paper)", "N m"))
+    disturbance_frequency: float = field(default=0.2 * math.pi,
+                                         metadata=doc("joint disturbance angular frequency w (paper)", "rad/s"))
+    friction_on: bool = field(default=True, metadata=doc("apply joint friction"))
+    disturbance_on: bool = field(default=True, metadata=doc("apply the joint disturbance"))
+    grasp_damping_on: bool = field(default=True, metadata=doc("apply grasp damping"))
+    substeps: int = field(default=4, metadata=doc("RK4 sub-steps per control period (h = 1 ms at 250 Hz, "
+                                                  "docs/physics.md)", lo=1, hi=1000))
+
+    @property
+    def arms(self) -> tuple:
+        """(arm id, ArmParams) in order; arm ids are data (coop_common.contract)."""
+        return ((1, self.arm1), (2, self.arm2))
 
     def validate(self):
-        self.arm1.validate("arm1")
-        self.arm2.validate("arm2")
-        for key in ("gravity",):
-            if not math.isfinite(getattr(self, key)) or getattr(self, key) < 0:
-                raise ParameterError(f"{key}: must be finite and >= 0, got {getattr(self, key)}")
-        for key in ("object_mass", "object_inertia", "object_radius", "grasp_stiffness",
-                    "grasp_rot_stiffness", "friction_smoothing"):
-            v = getattr(self, key)
-            if not math.isfinite(v) or v <= 0:
-                raise ParameterError(f"{key}: must be finite and > 0, got {v}")
-        for key in ("grasp_damping", "grasp_rot_damping"):
-            v = getattr(self, key)
-            if not math.isfinite(v) or v < 0:
-                raise ParameterError(f"{key}: must be finite and >= 0, got {v}")
-        _vec(self.disturbance_amplitude, 3, "disturbance_amplitude")
-        _vec(self.disturbance_offset, 3, "disturbance_offset")
-        if int(self.substeps) < 1:
-            raise ParameterError(f"substeps: must be >= 1, got {self.substeps}")
+        for name, arm in (("arm1", self.arm1), ("arm2", self.arm2)):
+            arm.validate(name)
+        top = {k: v for k, v in asdict(self).items() if k not in ("arm1", "arm2")}
+        check_all([s for s in specs_of(self) if "." not in s.name], top)
         return self
 
     def to_dict(self):
@@ -108,9 +106,15 @@ class PlantParams:
     @classmethod
     def from_dict(cls, d: dict) -> "PlantParams":
         d = dict(d)
-        arm1 = ArmParams(**{**asdict(ArmParams(base=(-0.4, 0.0), elbow=-1)), **d.pop("arm1", {})})
-        arm2 = ArmParams(**{**asdict(ArmParams(base=(0.4, 0.0), elbow=1)), **d.pop("arm2", {})})
+        arms = {}
+        for arm, name in ((1, "arm1"), (2, "arm2")):
+            sub = dict(d.pop(name, {}))
+            unknown = set(sub) - {f.name for f in fields(ArmParams)}
+            if unknown:
+                raise ParameterError(f"unknown {name} parameter(s): {sorted(unknown)}")
+            arms[name] = ArmParams.for_arm(arm, **sub)
         unknown = set(d) - {f.name for f in fields(cls)}
         if unknown:
-            raise ParameterError(f"unknown plant parameter(s): {sorted(unknown)}")
-        return cls(arm1=arm1, arm2=arm2, **d)
+            raise ParameterError(f"unknown plant parameter(s): {sorted(unknown)}; valid: "
+                                 f"{sorted(f.name for f in fields(cls))}")
+        return cls(**arms, **d)

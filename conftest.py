@@ -1,4 +1,4 @@
-"""Graph-level test fixtures: an isolated DDS domain per test session, and process cleanup by PID."""
+"""Fixtures for every test path (repo root): an isolated DDS domain per test session, rclpy, and process cleanup by PID."""
 import os
 import signal
 import subprocess

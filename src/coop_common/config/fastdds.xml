@@ -3,7 +3,7 @@
   Fast DDS profile for the coop_annr graph (scripts/env.sh exports it as FASTRTPS_DEFAULT_PROFILES_FILE
   unless you already set one). It changes one thing: reliable writers send a heartbeat every 100 ms
   instead of every 3 s. Subscribers acknowledge only on a heartbeat, so every node, which waits at
-  exit until its last messages are acknowledged (coop_plant_sim.spin.flush_publishers), exits in
+  exit until its last messages are acknowledged (coop_common.runtime.flush_publishers), exits in
   ~0.1 s instead of up to 3 s. Lost samples are also repaired sooner. Delivery itself is unchanged.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">

@@ -1,4 +1,5 @@
-"""How every coop_annr node is spun: the one place the executor is chosen.
+"""The node runtime: how every coop_annr node is started, spun and stopped; the one place the executor
+is chosen.
 
 Measured on these 2-core machines (docs/architecture.md): SingleThreadedExecutor burns ~90 % of a
 core and misses most 1 kHz deadlines; rclpy.experimental.EventsExecutor is about twice as fast at
@@ -16,6 +17,8 @@ import time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from .spec import Spec
+
 
 def init(args=None):
     """rclpy.init without rclpy's own signal handlers: SIGINT/SIGTERM go to `spin_node`."""
@@ -23,10 +26,15 @@ def init(args=None):
 
 
 def make_node(cls, what: str, args=None):
-    """rclpy.init + construct the node; a bad parameter or path is one clear line on stderr and None
-    (the caller exits 2) instead of a traceback."""
+    """rclpy.init + construct the node; a bad parameter, a missing or malformed params file or a bad
+    path is one clear line on stderr and None (the caller exits 2) instead of a traceback."""
     import sys
-    init(args)
+    from rclpy._rclpy_pybind11 import RCLError
+    try:
+        init(args)
+    except RCLError as exc:                    # e.g. --params-file that does not exist or is not YAML
+        print(f"{what}: cannot start: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return None
     try:
         return cls()
     except (ValueError, OSError) as exc:       # ParameterError is a ValueError
@@ -43,14 +51,8 @@ def make_executor():
     return EventsExecutor()
 
 
-def declare_realtime_priority(node) -> int:
-    """The `realtime_priority` parameter every node that `spin_node` runs in real time shares; 0-99."""
-    from .ros_params import declare
-    prio = declare(node, "realtime_priority", 0,
-                   "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); 0 = normal")
-    if not 0 <= prio <= 99:
-        raise ValueError(f"realtime_priority must be 0 (off) or 1-99, got {prio}")
-    return prio
+REALTIME_PRIORITY = Spec("realtime_priority", 0, "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); "
+                         "0 = normal scheduling", lo=0, hi=99)
 
 
 def set_realtime_priority(node, priority: int) -> bool:
@@ -77,7 +79,7 @@ def flush_publishers(node, timeout_sec: float = 4.0) -> list:
     that exits before this loses what the middleware had not delivered yet: its writers' history
     dies with it (the tail of a run, for a recorder that is a few messages behind). Readers acknowledge
     only on a writer heartbeat: every 3 s by Fast DDS's default (hence the 4 s bound), 0.1 s with the
-    workspace's config/fastdds.xml."""
+    profile coop_common installs (config/fastdds.xml)."""
     from rclpy.duration import Duration
     end = time.monotonic() + timeout_sec
     pending = []

@@ -1,0 +1,203 @@
+"""annr.py, Eqs. 11-25: golden one-step tests against an independent evaluation of the printed
+equations, plus the closed-chain properties (e_s antisymmetry, base calibration, sign conventions)."""
+import math
+
+import numpy as np
+import pytest
+
+from coop_annr_controller.annr import AnnrGains
+from coop_annr_controller.factory import make_controller
+from coop_annr_controller.laws import Estimate
+from coop_common.exchange import peer_step_for
+
+DT = 1 / 250
+
+
+def expected_step(ref, g, q, qd, q_prev, qd_prev, peer, t, base, Theta, int_e, variant):
+    """Eqs. 11-25 evaluated from the paper, for arm 1 (psi = 0). `peer` = (pose, rate) of step k-1;
+    e_s uses this arm's own estimate of that same step (docs/control.md D5)."""
+    KI, KV, KP = (np.array(v, float) for v in (g["K_I"], g["K_V"], g["K_P"]))
+    x, xdot = ref.fk(q, base), ref.jac(q) @ qd                        # Eqs. 3-4
+    xp, xpdot = ref.fk(q_prev, base), ref.jac(q_prev) @ qd_prev
+    xd, xd_d, xd_dd = ref.circle(t)
+    e, edot = x - xd, xdot - xd_d                                     # Eq. 11
+    es, esdot = xp - peer[0], xpdot - peer[1]                         # Eq. 12
+    vs = e + g["beta"] * (es + KI * int_e)                            # Eq. 13
+    vsdot = edot + g["beta"] * (esdot + KI * e)
+    s = np.linalg.inv(ref.jac(q)) @ (xdot - (xd_d - g["alpha"] * vs))  # Eqs. 14-16
+    E = KV * vsdot + KP * vs                                          # Eq. 21
+    xi = np.concatenate([q, qd, xd, xd_d, xd_dd, es, ref.theta(base)])
+    psi = np.array([math.exp(-sum((xi[i] - ref.CENTRES[i, j]) ** 2 for i in range(27)) / g["rbf_width"] ** 2)
+                    for j in range(5)])                               # Eq. 8
+    sg = np.sign(s)
+    v = g["beta"] * esdot + g["beta"] * KI * e
+    w1 = s / (np.dot(s, s) + g["w1_damping"] ** 2) * np.dot(v, E)    # Eq. 22
+    w2 = -(g["b0"] * np.linalg.norm(Theta) * np.linalg.norm(ref.YB.T @ esdot) + g["b1"] * np.linalg.norm(s)) * sg
+    tau = Theta.T @ psi - ref.jac(q).T @ E - w1 + w2                  # Eq. 21, with w2 of Eq. 23
+    dTheta = -g["eta"] * (np.outer(psi, s) + np.linalg.norm(s) * Theta
+                          + np.linalg.norm(ref.theta(base)) * np.dot(s, sg))   # Eq. 24
+    if variant == "working":
+        dbase = -g["kappa"] * (ref.YB.T @ es)[:2]                     # Eq. 25, working (D1)
+    else:
+        dbase = -g["kappa"] * (ref.YB.T @ esdot)[:2] * np.dot(s, sg)  # Eq. 25 as printed
+    return dict(tau=tau, e=e, e_s=es, varsigma=vs, s=s, x=x, Theta=Theta + DT * dTheta,
+                base=np.array(base) + DT * dbase, int_e=int_e + DT * e)
+
+
+CASES = {"working": {}, "literal": {}, "working-live-nn": {"rbf_width": 30.0}}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_one_step_matches_the_equations(ref, case):
+    variant = case.split("-")[0]
+    base = (-0.39, 0.01)
+    c = make_controller(1, "annr", variant, CASES[case], base, "circle", psi=0.0)
+    g = {f: getattr(c.g, f) for f in ("K_I", "K_V", "K_P", "alpha", "beta", "kappa", "eta", "b0", "b1",
+                                       "rbf_width", "w1_damping")}
+    rng = np.random.default_rng(7)
+    q0 = ref.static_grasp()[0]
+    q_prev, qd_prev = q0 + rng.normal(0, 0.01, 3), rng.normal(0, 0.2, 3)
+    q, qd = q0 + rng.normal(0, 0.01, 3), rng.normal(0, 0.2, 3)
+    Theta0 = rng.normal(0, 0.5, (5, 3))
+    int_e0 = np.array([0.3, -0.2, 0.1])
+    c.Theta, c.int_e, c._theta_F = Theta0.copy(), int_e0.copy(), float(np.linalg.norm(Theta0))
+    peer = (ref.fk(q_prev, base) - [0.004, -0.003, 0.002], np.array([0.01, 0.02, -0.03]))
+    c.estimate(0, q_prev, qd_prev)
+    own = c.estimate(1, q, qd)
+    t = 1.3
+    r = c.step(t, q, qd, own, Estimate(2, 0, peer[0], peer[1], np.zeros(2)))
+    want = expected_step(ref, g, q, qd, q_prev, qd_prev, peer, t, base, Theta0, int_e0, variant)
+    assert np.max(np.abs(want["s"])) > 0.05 and np.max(np.abs(want["tau"])) > 10   # every term is exercised
+    for key in ("e", "e_s", "varsigma", "s"):
+        assert np.allclose(getattr(r, key), want[key], rtol=1e-9, atol=1e-12), key
+    assert np.allclose(own.pose, want["x"], atol=1e-13)
+    assert np.allclose(r.tau, want["tau"], rtol=1e-9, atol=1e-9), (r.tau, want["tau"])
+    assert np.allclose(c.Theta, want["Theta"], rtol=1e-9, atol=1e-13)
+    assert np.allclose(c.theta[:2], want["base"], rtol=0, atol=1e-14)
+    assert np.allclose(c.theta[2:], ref.theta(base)[2:])                  # only B_x, B_y adapt (Assumption 2)
+    assert np.allclose(c.int_e, want["int_e"], atol=1e-15)
+    if case == "working-live-nn":
+        assert np.abs(c.Theta - Theta0).max() > 1e-4                      # the network really learned
+
+
+def _pair(variant, base1=(-0.39, 0.01), base2=(0.39, 0.0)):
+    return [make_controller(i, "annr", variant, {}, b, "hold", psi=(0.0, math.pi)[i - 1])
+            for i, b in ((1, base1), (2, base2))]
+
+
+def test_sync_error_is_antisymmetric_bit_exactly(ref):
+    ctrls = _pair("working")
+    qs = ref.static_grasp()
+    prev = None
+    for k in range(5):
+        own = [c.estimate(k, q, np.zeros(3)) for c, q in zip(ctrls, qs)]
+        j = peer_step_for(k)
+        peers = [own[1], own[0]] if j == k else [prev[1], prev[0]]
+        r = [c.step(k / 250, q, np.zeros(3), o, p) for c, q, o, p in zip(ctrls, qs, own, peers)]
+        assert np.array_equal(r[0].e_s, -r[1].e_s)                                  # Eq. 12
+        prev = own
+
+
+def _run_static(ref, variant, steps=250):
+    """Toy closed chain: both arms frozen at a consistent grasp; only the estimators/adaptation run."""
+    ctrls = _pair(variant)
+    qs = ref.static_grasp()
+    prev = None
+    rel = []
+    for k in range(steps):
+        own = [c.estimate(k, q, np.zeros(3)) for c, q in zip(ctrls, qs)]
+        peers = [own[1], own[0]] if k == 0 else [prev[1], prev[0]]
+        for c, q, o, p in zip(ctrls, qs, own, peers):
+            c.step(k / 250, q, np.zeros(3), o, p)
+        prev = own
+        rel.append(ctrls[1].theta[:2] - ctrls[0].theta[:2])
+    return np.array(rel), ctrls
+
+
+def test_working_base_law_reduces_relative_base_error(ref):
+    rel, ctrls = _run_static(ref, "working")
+    err = np.abs(rel - [0.8, 0.0])
+    assert err[0].max() > 0.009                    # starts at (0.78, 0.01): 2 cm / 1 cm off
+    assert err[-1].max() < 1e-6                    # Eq. 25 (working): converges on e_s
+    common = ctrls[0].theta[:2] + ctrls[1].theta[:2]
+    assert np.allclose(common, [0.0, 0.01], atol=1e-12)   # common mode is unobservable and untouched
+
+
+def test_literal_base_law_cannot_calibrate_a_static_error(ref):
+    rel, _ = _run_static(ref, "literal")
+    # Eq. 25 as printed is driven by e_s_dot * (s^T sgn s): zero for a static relative error
+    assert np.allclose(rel[-1], [0.78, -0.01], atol=1e-9)
+
+
+def test_base_law_sign_convention(ref):
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    own = c.estimate(0, q, np.zeros(3))
+    peer = Estimate(2, 0, own.pose - np.array([0.01, 0.0, 0.0]), np.zeros(3), np.zeros(2))   # e_s = +1 cm in x
+    b0 = c.theta[0]
+    c.step(0.0, q, np.zeros(3), own, peer)
+    assert c.theta[0] < b0                                                     # B_hat_1x moves to cut e_s
+    assert np.isclose(b0 - c.theta[0], c.dt * c.g.kappa * 1200.0 * 0.01)      # Y_b[0, 0] = 1200 (Sec. 4.2)
+
+
+def test_w1_cancels_the_cross_term_and_is_damped_near_s_zero(ref):
+    """Eq. 22 through annr.py: s^T w1 E = (beta e_s_dot + beta K_I e)^T E when undamped; the working
+    damping d bounds it as s -> 0. Read off tau with and without w1 (everything else identical)."""
+    def w1_term(damping, qd):
+        out = []
+        for enabled in (True, False):
+            c = make_controller(1, "annr", "literal", {"w1_damping": damping, "w1_enabled": enabled}, None, "circle")
+            q = ref.static_grasp()[0]
+            own = c.estimate(0, q, qd)
+            peer = Estimate(2, 0, own.pose - [0.002, 0.001, 0.0], own.pose_rate - [0.01, -0.02, 0.0], np.zeros(2))
+            r = c.step(0.0, q, qd, own, peer)
+            out.append((r, own, peer, c))
+        (r1, own, peer, c), (r0, _, _, _) = out
+        return r0.tau - r1.tau, r1, own, peer, c          # = w1 E (tau has -w1 E)
+    w1E, r, own, peer, c = w1_term(0.0, np.array([0.2, -0.1, 0.05]))
+    e_s_dot = own.pose_rate - peer.pose_rate
+    vs_d = (own.pose_rate - ref.circle(0.0)[1]) + c.g.beta * (e_s_dot + c.KI * r.e)
+    E = c.KV * vs_d + c.KP * r.varsigma
+    assert np.isclose(r.s @ w1E, (c.g.beta * e_s_dot + c.g.beta * c.KI * r.e) @ E, rtol=1e-9)
+    assert np.isclose(abs(w1E @ r.s), np.linalg.norm(w1E) * np.linalg.norm(r.s), rtol=1e-12)   # along s
+    damped, r_d, *_ = w1_term(0.05, np.zeros(3))
+    undamped, *_ = w1_term(0.0, np.zeros(3))
+    s2 = r_d.s @ r_d.s                                    # the damped inverse s / (|s|^2 + d^2)
+    assert np.allclose(damped, undamped * s2 / (s2 + 0.05 ** 2), rtol=1e-9)
+
+
+def test_printed_rbf_activations_underflow(ref):
+    """With 27 inputs and width 0.2 the printed RBF network is numerically silent (docs/control.md G1)."""
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    xi = np.concatenate((q, np.zeros(3), [0.2, 0.8, 0], np.zeros(3), np.zeros(3), np.zeros(3), c.theta))
+    assert c.rbf(xi).max() < 1e-30
+    assert np.array_equal(c.centres, ref.CENTRES)
+
+
+def test_nn_weight_law_sign_convention(ref):
+    """Eq. 24: Theta_dot = -eta (psi s^T + |s| Theta + ...): weights move against s where psi > 0."""
+    c = make_controller(1, "annr", "working", {"rbf_width": 50.0, "nn_leak_term": False}, (-0.4, 0.0), "hold", psi=0.0)
+    q = ref.static_grasp()[0]
+    qd = np.array([0.3, 0.0, 0.0])                      # moving: s != 0
+    own = c.estimate(0, q, qd)
+    peer = Estimate(2, 0, own.pose, own.pose_rate, np.zeros(2))
+    r = c.step(0.0, q, qd, own, peer)
+    assert np.all(np.sign(c.Theta[:, 0]) == -np.sign(r.s[0]))
+    assert np.abs(c.Theta).max() > 0
+
+
+def test_variants():
+    assert AnnrGains.variant("literal").base_law_uses_e_s is False
+    assert AnnrGains.variant("working").base_law_uses_e_s is True
+    assert AnnrGains.variant("working").w1_damping == 0.05 and AnnrGains.variant("literal").w1_damping == 0.0
+    with pytest.raises(ValueError):
+        AnnrGains.variant("magic")
+
+
+def test_missing_own_estimate_for_the_peer_step_is_an_error(ref):
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    own = c.estimate(10, q, np.zeros(3))
+    with pytest.raises(ValueError, match="no own estimate"):
+        c.step(0.04, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))

@@ -1,0 +1,96 @@
+"""Names and the time grid every node agrees on. No rclpy.
+
+Arm ids are data (any positive int), never "1 or 2": N arms and a communication graph build on this.
+A step k of a run at period T (integer ns) has the stamp k*T; a stamp off that grid answers no step.
+"""
+from __future__ import annotations
+
+OBJECT_POSE = "/object/pose"
+OBJECT_INTERNAL_FORCE = "/object/internal_force"
+SIM_STATUS = "/sim/status"
+CLOCK = "/clock"
+
+# per-arm topics, relative to the arm's namespace /arm<i>
+JOINT_STATES = "joint_states"
+EFFORT_COMMAND = "effort_command"
+ESTIMATE = "estimate"
+STATUS = "status"
+GRASP_WRENCH = "grasp_wrench"
+
+ARM_TOPIC_TYPES = {
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    EFFORT_COMMAND: "sensor_msgs/msg/JointState",
+    ESTIMATE: "coop_msgs/msg/ArmEstimate",
+    STATUS: "coop_msgs/msg/ControllerStatus",
+    GRASP_WRENCH: "geometry_msgs/msg/WrenchStamped",
+}
+GLOBAL_TOPIC_TYPES = {
+    OBJECT_POSE: "geometry_msgs/msg/PoseStamped",
+    OBJECT_INTERNAL_FORCE: "coop_msgs/msg/InternalForce",
+    SIM_STATUS: "coop_msgs/msg/SimStatus",
+    CLOCK: "rosgraph_msgs/msg/Clock",
+}
+WORLD_FRAME = "world"
+
+
+def check_arm(arm) -> int:
+    if isinstance(arm, bool) or not isinstance(arm, int) or arm < 1:
+        raise ValueError(f"arm id must be a positive integer, got {arm!r}")
+    return arm
+
+
+def arm_namespace(arm: int) -> str:
+    return f"/arm{check_arm(arm)}"
+
+
+def arm_topic(arm: int, name: str) -> str:
+    """Absolute name of a per-arm topic, e.g. arm_topic(2, ESTIMATE) == '/arm2/estimate'."""
+    if name not in ARM_TOPIC_TYPES:
+        raise ValueError(f"unknown per-arm topic '{name}', expected one of {sorted(ARM_TOPIC_TYPES)}")
+    return f"{arm_namespace(arm)}/{name}"
+
+
+def joint_names(arm: int, n_joints: int = 3) -> list:
+    return [f"arm{check_arm(arm)}_joint{j}" for j in range(1, n_joints + 1)]
+
+
+def topic_types(arms) -> dict:
+    """Every topic of a graph with these arm ids -> its 'pkg/msg/Type' (what the recorder records)."""
+    out = {}
+    for name in (JOINT_STATES, EFFORT_COMMAND, ESTIMATE, STATUS, GRASP_WRENCH):
+        for a in arms:
+            out[arm_topic(a, name)] = ARM_TOPIC_TYPES[name]
+    out.update(GLOBAL_TOPIC_TYPES)
+    return out
+
+
+def period_ns(rate_hz: float) -> int:
+    """The step period in integer nanoseconds (the grid all stamps lie on)."""
+    if not (isinstance(rate_hz, (int, float)) and rate_hz > 0 and rate_hz < float("inf")):
+        raise ValueError(f"rate must be a finite number > 0 Hz, got {rate_hz!r}")
+    return int(round(1e9 / rate_hz))
+
+
+def step_ns(k: int, period: int) -> int:
+    return k * period
+
+
+def step_of_ns(ns: int, period: int):
+    """The step a stamp names, or None if the stamp is off the grid (not an answer to any step)."""
+    if ns < 0 or ns % period:
+        return None
+    return ns // period
+
+
+def split_ns(ns: int) -> tuple:
+    """(sec, nanosec) of a stamp, as builtin_interfaces/Time holds it."""
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def join_ns(sec: int, nanosec: int) -> int:
+    return sec * 1_000_000_000 + nanosec
+
+
+def step_time(k: int, rate_hz: float) -> float:
+    """Sim time of step k (s); the one formula for the nodes and the batch runner."""
+    return k / rate_hz

@@ -1,0 +1,61 @@
+"""The estimate-exchange timing rule and the peer store, shared by the controller node and the batch
+runner (docs/architecture.md, "timing"). No rclpy.
+
+At step k an arm publishes its own estimate k, then computes its torque with each peer's estimate of
+step `peer_step_for(k)` = max(k-1, 0): the newest one that exists without waiting a round trip.
+Lockstep waits for exactly that step. Realtime takes the newest older one within `STALE_WINDOW`
+steps and counts it as stale.
+"""
+from __future__ import annotations
+
+PEER_HISTORY = 50      # peer estimates kept per peer (steps behind the newest)
+STALE_WINDOW = 40      # realtime: the oldest peer estimate still usable, in steps before peer_step_for(k)
+OWN_HISTORY = PEER_HISTORY + 14   # own estimates a law keeps to time-align e_s with any usable peer step
+assert OWN_HISTORY > STALE_WINDOW + 1, "a law must still hold its own estimate of every usable peer step"
+
+
+def peer_step_for(k: int) -> int:
+    """Step of the peer estimate an arm uses at step k."""
+    return max(k - 1, 0)
+
+
+class PeerExchange:
+    """Peer estimates by arm id and step; `pick(k)` applies the timing rule. Anything with `.arm` and
+    `.step` can be stored (the controller's Estimate)."""
+
+    def __init__(self, peers, realtime: bool = False):
+        self.peers = tuple(int(p) for p in peers)
+        if len(set(self.peers)) != len(self.peers):
+            raise ValueError(f"peer list has duplicates: {list(self.peers)}")
+        self.realtime = bool(realtime)
+        self.store = {p: {} for p in self.peers}
+        self.stale = 0                # steps answered with an older peer estimate (realtime)
+
+    def accepts(self, arm: int) -> bool:
+        return arm in self.store
+
+    def put(self, est) -> bool:
+        """Store a peer estimate; False (not stored) if it is not from one of our peers."""
+        table = self.store.get(est.arm)
+        if table is None:
+            return False
+        table[est.step] = est
+        for old in [s for s in table if s < est.step - PEER_HISTORY]:
+            del table[old]
+        return True
+
+    def pick(self, k: int):
+        """{peer: estimate} for step k, or None while one is missing (lockstep: wait for it)."""
+        j = peer_step_for(k)
+        out = {}
+        for p, table in self.store.items():
+            est = table.get(j)
+            if est is None and self.realtime:
+                older = [s for s in table if j - STALE_WINDOW <= s < j]
+                if older:
+                    est = table[max(older)]
+                    self.stale += 1
+            if est is None:
+                return None
+            out[p] = est
+        return out

@@ -1,0 +1,106 @@
+"""Message builders shared by the nodes and the batch bag writer, so a bag written by the batch runner
+and one recorded from the DDS graph hold the same messages, field for field."""
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from coop_msgs.msg import ArmEstimate, ControllerStatus, InternalForce, SimStatus
+
+from .contract import WORLD_FRAME, split_ns
+
+
+def stamp(ns: int) -> Time:
+    sec, nanosec = split_ns(ns)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def ns_of(t: Time) -> int:
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def joint_state(msg: JointState, st: Time, position, velocity, effort) -> JointState:
+    """Refill a JointState (built once with its names; rclpy converts on publish)."""
+    msg.header.stamp = st
+    msg.position = list(position)
+    msg.velocity = list(velocity)
+    msg.effort = list(effort)
+    return msg
+
+
+def effort_command(names, st: Time, tau) -> JointState:
+    """The command answering the state stamped `st` (the stamp names the step, docs/architecture.md)."""
+    cmd = JointState(name=list(names), effort=[float(v) for v in tau])
+    cmd.header.stamp = st
+    return cmd
+
+
+def arm_estimate(arm: int, step: int, st: Time, est) -> ArmEstimate:
+    """`est`: pose, pose_rate, base (coop_annr_controller.laws.Estimate)."""
+    m = ArmEstimate(arm=arm, step=step, pose=est.pose.tolist(), pose_rate=est.pose_rate.tolist(),
+                    base_estimate=est.base.tolist())
+    m.header.stamp = st
+    m.header.frame_id = WORLD_FRAME
+    return m
+
+
+def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int, res, compute_time: float = 0.0):
+    """Refill a ControllerStatus from a law's StepResult `res`."""
+    msg.header.stamp = st
+    msg.header.frame_id = WORLD_FRAME
+    msg.step = step
+    msg.peer_step = peer_step
+    msg.x_desired, msg.x_estimate = res.x_desired.tolist(), res.x_estimate.tolist()
+    msg.e, msg.e_s, msg.varsigma, msg.s = res.e.tolist(), res.e_s.tolist(), res.varsigma.tolist(), res.s.tolist()
+    msg.effort = [float(v) for v in res.tau]
+    msg.nn_weight_norm = float(res.nn_weight_norm)
+    msg.base_estimate = [float(v) for v in res.base]
+    msg.compute_time = float(compute_time)
+    return msg
+
+
+def wrench(st: Time, f) -> WrenchStamped:
+    """Planar wrench [f_x, f_y, m_z] in the world frame."""
+    w = WrenchStamped()
+    w.header.stamp, w.header.frame_id = st, WORLD_FRAME
+    w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z = float(f[0]), float(f[1]), float(f[2])
+    return w
+
+
+def object_pose(st: Time, x) -> PoseStamped:
+    """Planar pose [x, y, R] as a PoseStamped (yaw R as a quaternion about z)."""
+    p = PoseStamped()
+    p.header.stamp, p.header.frame_id = st, WORLD_FRAME
+    p.pose.position.x, p.pose.position.y = float(x[0]), float(x[1])
+    p.pose.orientation.z, p.pose.orientation.w = math.sin(x[2] / 2), math.cos(x[2] / 2)
+    return p
+
+
+def internal_force(st: Time, step: int, fi) -> InternalForce:
+    m = InternalForce(step=step, squeeze=float(fi[0]), shear=float(fi[1]), moment=float(fi[2]), magnitude=float(fi[3]))
+    m.header.stamp, m.header.frame_id = st, WORLD_FRAME
+    return m
+
+
+def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, step_wall_time=0.0, wall_ns=0):
+    """Refill a SimStatus (mode and true bases are set once by the caller). `counters`: a dict with
+    rejected, late, missing (lists per arm) and hold (bools per arm), or None for the batch runner."""
+    msg.header.stamp = st
+    msg.step = step
+    msg.object_twist = [float(v) for v in pose] + [float(v) for v in twist]
+    if counters is not None:
+        msg.rejected_commands = list(counters["rejected"])
+        msg.late_commands = list(counters["late"])
+        msg.missing_commands = list(counters["missing"])
+        msg.watchdog_hold = list(counters["hold"])
+    msg.step_wall_time = float(step_wall_time)
+    msg.publish_wall_ns = int(wall_ns)
+    return msg
+
+
+def clock(st: Time) -> Clock:
+    return Clock(clock=st)

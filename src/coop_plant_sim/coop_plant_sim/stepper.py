@@ -1,0 +1,236 @@
+"""The sim's stepping policy, without ROS: the command gate, the lockstep and realtime schedulers and
+the realtime watchdog, around one Plant. The clock is injected, so every policy is unit-tested with a
+fake clock (test_stepper.py); the sim node only feeds it commands and publishes what it asks for.
+
+Lockstep: state k is published; the plant integrates k -> k+1 only when every arm's command answering
+k is in; after `resend_period` s without them the state is published again.
+Realtime: every period the plant integrates with the latest valid command of each arm (zero-order
+hold); a command that answers an older step is late, a period without one is missing, and after
+`watchdog_periods` missing periods in a row the arm is put in the safe hold until commands resume.
+"""
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+
+from coop_common.contract import step_of_ns
+from coop_common.spec import Spec
+
+REJECT_KINDS = ("non_finite", "wrong_length", "unknown_arm", "stale", "future")
+MODES = ("lockstep", "realtime")
+
+# the stepping policy's parameters (the sim node declares them; the last three can change at run time)
+SPECS = [
+    Spec("mode", "lockstep", "lockstep (deterministic, waits for every command) | realtime (wall clock)",
+         choices=MODES),
+    Spec("resend_period", 0.5, "lockstep: re-publish the current state after this long without every command", "s",
+         lo=0.0, lo_open=True, read_only=False),
+    Spec("watchdog_periods", 3, "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000,
+         read_only=False),
+    Spec("hold_damping", [20.0, 20.0, 5.0], "realtime safe hold: joint damping", "N m s/rad", lo=0.0, read_only=False),
+]
+
+
+class Stepper:
+    """`publish()` is called whenever a state must go out; `ready()` says whether the graph is up;
+    `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
+
+    def __init__(self, plant, joint_names, mode, period_ns, n_steps, publish, ready, log, *, resend_period=0.5,
+                 watchdog_periods=3, hold_damping=(20.0, 20.0, 5.0), clock=time.monotonic):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
+        self.plant, self.names, self.mode = plant, [list(n) for n in joint_names], mode
+        self.labels = [n[0].rsplit("_", 1)[0] if n else f"arm index {i}" for i, n in enumerate(self.names)]
+        self.period_ns, self.period_s, self.n_steps = int(period_ns), period_ns * 1e-9, int(n_steps)
+        self.publish, self.ready, self.log, self.clock = publish, ready, log, clock
+        self.resend_period, self.watchdog_periods = float(resend_period), int(watchdog_periods)
+        self.hold_damping = np.asarray(hold_damping, float)
+        n = len(self.names)
+        self.cmd = [np.zeros(3) for _ in range(n)]     # last valid command per arm (zero-order hold)
+        self.cmd_step = [-1] * n                        # step answered by that command
+        self.rejected, self.late, self.missing, self.silent = [0] * n, [0] * n, [0] * n, [0] * n
+        self.fresh, self.hold = [False] * n, [False] * n
+        self.reject_kinds = {}
+        self.started = self.done = self.diverged = False
+        self.resends = self.overruns = 0
+        self.last_wall = 0.0
+        self.wall_start = self.next_deadline = self.last_tick = None
+        self.last_pub = clock()
+        self.tick_gaps = collections.deque(maxlen=100_000)   # recent realtime tick intervals (bounded)
+
+    def set(self, name: str, value):
+        """Apply an accepted run-time parameter change (coop_common.params.watch)."""
+        setattr(self, name, np.asarray(value, float) if name == "hold_damping" else value)
+
+    def counters(self) -> dict:
+        return dict(rejected=self.rejected, late=self.late, missing=self.missing, hold=self.hold)
+
+    # -- command gate (the boundary) --------------------------------------------------------
+    def reject(self, a: int, kind: str, detail: str):
+        self.rejected[a] += 1
+        n = self.reject_kinds.get((a, kind), 0) + 1
+        self.reject_kinds[(a, kind)] = n
+        if n == 1 or n % 1000 == 0:
+            self.log.warning(f"{self.labels[a]}: rejected effort command ({kind}, {n} so far): {detail}")
+
+    def validate(self, a: int, stamp_ns: int, effort, names):
+        """(step, effort or None), or None to ignore. Effort None: the stamp answers `step` but the content is
+        garbage (rejected; in lockstep the arm is then held at its last valid command)."""
+        step = step_of_ns(stamp_ns, self.period_ns)
+        k = self.plant.k
+        if step is None:
+            self.reject(a, "future", f"stamp {stamp_ns} ns is not on the {self.period_ns} ns step grid")
+            return None
+        if step < k and self.mode == "lockstep":
+            self.reject(a, "stale", f"answers step {step}, current step {k}")
+            return None
+        if step > k:
+            self.reject(a, "future", f"answers step {step}, current step {k}")
+            return None
+        if self.mode == "realtime" and step <= self.cmd_step[a]:
+            self.reject(a, "stale", f"answers step {step}, already have {self.cmd_step[a]}")
+            return None
+        eff = np.asarray(effort, float)
+        if eff.shape != (3,):
+            self.reject(a, "wrong_length", f"{eff.size} efforts, expected 3")
+            return step, None
+        if not np.all(np.isfinite(eff)):
+            self.reject(a, "non_finite", f"effort {eff.tolist()}")
+            return step, None
+        if names and list(names) != self.names[a]:
+            self.reject(a, "unknown_arm", f"joint names {list(names)}, expected {self.names[a]}")
+            return step, None
+        return step, eff
+
+    def command(self, a: int, stamp_ns: int, effort, names=()):
+        v = self.validate(a, stamp_ns, effort, names)
+        if v is None or self.done:
+            return
+        step, eff = v
+        if eff is None:
+            if self.mode == "realtime" or self.cmd_step[a] == step:
+                return                       # zero-order hold / a valid answer for this step is already in
+            eff = self.cmd[a]                # lockstep: answered, but held at the last valid command
+        if self.mode == "realtime" and step < self.plant.k:
+            self.late[a] += 1
+        self.cmd[a], self.cmd_step[a], self.fresh[a] = eff, step, True
+        if self.mode == "lockstep" and self.started and all(s == self.plant.k for s in self.cmd_step):
+            self.advance()
+
+    # -- schedulers -------------------------------------------------------------------------
+    def _start(self) -> bool:
+        if self.started:
+            return True
+        if not self.ready():
+            return False
+        self.started, self.wall_start = True, self.clock()
+        self._publish()
+        return True
+
+    def _publish(self):
+        self.last_pub = self.clock()
+        self.publish()
+
+    def lockstep_tick(self):
+        """Every few ms in lockstep: start when the graph is ready; re-send a state nobody answered."""
+        if self.done:
+            return
+        if not self.started:
+            if self._start():
+                self.log.info("lockstep: graph ready, publishing step 0")
+            return
+        if self.clock() - self.last_pub > self.resend_period:
+            self.resends += 1
+            self.log.warning(f"lockstep: no commands for step {self.plant.k} yet, re-publishing its state "
+                             f"(commands seen for steps {self.cmd_step})")
+            self._publish()
+
+    def poll(self) -> float:
+        """Realtime deadline scheduler: tick when due; return the time until the next deadline (s)."""
+        if self.mode != "realtime" or self.done:
+            return 0.05
+        now = self.clock()
+        if self.next_deadline is None:
+            self.realtime_tick()
+            if self.started:
+                self.next_deadline = now + self.period_s
+            return 0.005
+        if now >= self.next_deadline:
+            self.realtime_tick()
+            self.next_deadline += self.period_s
+            if now - self.next_deadline > self.period_s:       # fell a whole period behind: count, re-phase
+                self.overruns += 1
+                self.next_deadline = now + self.period_s
+        return self.next_deadline - self.clock()
+
+    def realtime_tick(self):
+        if self.done:
+            return
+        now = self.clock()
+        if self.last_tick is not None:
+            self.tick_gaps.append(now - self.last_tick)
+        self.last_tick = now
+        if not self.started:
+            self._start()
+            return
+        for a in range(len(self.names)):                      # the watchdog
+            if self.fresh[a]:
+                if self.hold[a]:
+                    self.log.info(f"{self.labels[a]}: commands resumed, watchdog hold released")
+                self.silent[a], self.hold[a] = 0, False
+            else:
+                self.missing[a] += 1
+                self.silent[a] += 1
+                if self.silent[a] >= self.watchdog_periods and not self.hold[a]:
+                    self.hold[a] = True
+                    self.log.warning(f"{self.labels[a]}: no commands for {self.silent[a]} periods, safe hold")
+            self.fresh[a] = False
+        self.advance()
+
+    # -- shared -----------------------------------------------------------------------------
+    def torques(self) -> list:
+        out = []
+        for a in range(len(self.names)):
+            if self.hold[a]:
+                _, qd = self.plant.joint_state(a + 1)
+                out.append(-self.hold_damping * qd)            # the safe hold: joint damping
+            else:
+                out.append(self.cmd[a])
+        return out
+
+    def advance(self):
+        """Integrate one period with the held commands, publish the new state (both modes)."""
+        taus = self.torques()
+        t0 = time.perf_counter()
+        try:
+            self.plant.advance(*taus)
+        except np.linalg.LinAlgError:
+            self.plant.y[:] = np.nan
+        self.last_wall = time.perf_counter() - t0
+        if not np.all(np.isfinite(self.plant.y)):
+            self.diverged = True
+            self.log.error(f"plant diverged at step {self.plant.k} (t = {self.plant.t:.3f} s) under torques "
+                           f"{[np.round(t, 1).tolist() for t in taus]} N m; stopping the run")
+            self.finish()
+            return
+        self._publish()
+        if self.plant.k % max(1, int(round(1.0 / self.period_s))) == 0:   # once per simulated second
+            self.log.info(f"progress: t = {self.plant.t:.1f} s"
+                          + (f" / {self.n_steps * self.period_s:.1f} s" if self.n_steps > 0 else ""))
+        if self.n_steps >= 0 and self.plant.k >= self.n_steps:
+            self.finish()
+
+    def finish(self):
+        if self.done:
+            return
+        self.done = True
+        wall = self.clock() - (self.wall_start if self.wall_start is not None else self.clock())
+        self.log.info(f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "
+                      f"rejected={self.rejected} late={self.late} missing={self.missing} resends={self.resends} "
+                      f"overruns={self.overruns}")
+        if self.tick_gaps:
+            g = np.asarray(self.tick_gaps) * 1e3
+            self.log.info(f"realtime tick interval (last {len(g)}): p50 {np.percentile(g, 50):.3f} ms, "
+                          f"p99 {np.percentile(g, 99):.3f} ms, max {g.max():.3f} ms (period {self.period_s * 1e3:.3f} ms)")

@@ -1,0 +1,201 @@
+"""stepper.py without DDS: the command gate, the lockstep and realtime schedulers and the watchdog,
+driven by a fake clock and a fake plant that records every torque it was asked to integrate."""
+import numpy as np
+import pytest
+
+from coop_plant_sim.stepper import Stepper
+
+P = 4_000_000          # 250 Hz
+NAMES = [[f"arm{a}_joint{j}" for j in (1, 2, 3)] for a in (1, 2)]
+
+
+class FakePlant:
+    def __init__(self):
+        self.k, self.t, self.y = 0, 0.0, np.zeros(18)
+        self.y[9:15] = [0.1, -0.2, 0.3, 0.4, 0.5, -0.6]        # joint velocities of both arms
+        self.applied, self.blow_up_at = [], None
+
+    def joint_state(self, i):
+        o = 3 * (i - 1)
+        return self.y[o:o + 3].copy(), self.y[9 + o:12 + o].copy()
+
+    def advance(self, *taus):
+        self.applied.append([np.array(t) for t in taus])
+        self.k += 1
+        self.t = self.k * P * 1e-9
+        if self.blow_up_at == self.k:
+            self.y[0] = np.nan
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+class Log:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, m, **kw):
+        self.lines.append(("info", m))
+
+    def warning(self, m, **kw):
+        self.lines.append(("warning", m))
+
+    def error(self, m, **kw):
+        self.lines.append(("error", m))
+
+
+def make(mode="lockstep", n_steps=10, ready=True, **kw):
+    plant, clock, log, pubs = FakePlant(), Clock(), Log(), []
+    st = Stepper(plant, NAMES, mode, P, n_steps, lambda: pubs.append(plant.k), lambda: ready, log, clock=clock, **kw)
+    return st, plant, clock, log, pubs
+
+
+def cmd(st, a, k, eff=(1.0, 2.0, 3.0), names=None):
+    st.command(a, k * P, list(eff), NAMES[a] if names is None else names)
+
+
+def test_lockstep_waits_for_every_arm_then_advances_once():
+    st, plant, clock, log, pubs = make()
+    st.lockstep_tick()
+    assert pubs == [0] and st.started                      # step 0 published once the graph is ready
+    cmd(st, 0, 0)
+    assert plant.k == 0                                     # arm 2 has not answered
+    cmd(st, 1, 0, (4.0, 5.0, 6.0))
+    assert plant.k == 1 and pubs == [0, 1]
+    assert [t.tolist() for t in plant.applied[0]] == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
+    cmd(st, 1, 1)
+    cmd(st, 1, 1)                                           # a duplicate answer is not a second step
+    assert plant.k == 1
+
+
+def test_lockstep_does_not_start_before_the_graph_is_ready():
+    st, plant, clock, log, pubs = make(ready=False)
+    for _ in range(5):
+        st.lockstep_tick()
+    assert pubs == [] and not st.started
+    cmd(st, 0, 0)
+    cmd(st, 1, 0)
+    assert plant.k == 0                                     # commands before the start do not step the plant
+
+
+def test_lockstep_resends_an_unanswered_state_after_the_resend_period():
+    st, plant, clock, log, pubs = make(resend_period=0.5)
+    st.lockstep_tick()
+    clock.t += 0.4
+    st.lockstep_tick()
+    assert pubs == [0]
+    clock.t += 0.2
+    st.lockstep_tick()
+    assert pubs == [0, 0] and st.resends == 1
+    st.set("resend_period", 2.0)                            # a run-time change takes effect
+    clock.t += 1.0
+    st.lockstep_tick()
+    assert st.resends == 1
+
+
+def test_lockstep_finishes_after_n_steps():
+    st, plant, clock, log, pubs = make(n_steps=3)
+    st.lockstep_tick()
+    for k in range(5):
+        cmd(st, 0, k)
+        cmd(st, 1, k)
+    assert plant.k == 3 and st.done and pubs == [0, 1, 2, 3]
+    assert any("done: 3 steps" in m for _, m in log.lines)
+
+
+@pytest.mark.parametrize("stamp,kind", [(P // 2, "future"), (2 * P, "future")])
+def test_gate_refuses_off_grid_and_future_stamps(stamp, kind):
+    st, plant, *_ = make()
+    st.lockstep_tick()
+    st.command(0, stamp, [0.0, 0.0, 0.0], NAMES[0])
+    assert st.reject_kinds == {(0, kind): 1} and st.cmd_step[0] == -1
+
+
+def test_gate_refuses_stale_commands_in_lockstep():
+    st, plant, *_ = make()
+    st.lockstep_tick()
+    cmd(st, 0, 0)
+    cmd(st, 1, 0)
+    cmd(st, 0, 0)                                           # answers step 0 again, now at step 1
+    assert st.reject_kinds == {(0, "stale"): 1}
+
+
+@pytest.mark.parametrize("eff,names,kind", [((np.nan, 0.0, 0.0), None, "non_finite"), ((1.0, 2.0), None, "wrong_length"),
+                                            ((0.0, 0.0, 0.0), NAMES[1], "unknown_arm")])
+def test_lockstep_garbage_answer_holds_the_last_valid_command(eff, names, kind):
+    st, plant, *_ = make()
+    st.lockstep_tick()
+    cmd(st, 0, 0, (7.0, 8.0, 9.0))
+    cmd(st, 1, 0)
+    cmd(st, 0, 1, eff, names)                               # garbage, but it does answer step 1
+    cmd(st, 1, 1)
+    assert st.reject_kinds == {(0, kind): 1} and st.rejected == [1, 0]
+    assert plant.k == 2 and plant.applied[1][0].tolist() == [7.0, 8.0, 9.0]
+
+
+def test_realtime_deadlines_and_overruns():
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1)
+    assert st.poll() == 0.005 and st.started and pubs == [0]   # first tick starts the run
+    clock.t += 0.001
+    assert st.poll() == pytest.approx(0.003)               # next deadline at +4 ms
+    clock.t += 0.003
+    st.poll()
+    assert plant.k == 1                                     # a period passed: one step, zero-order hold
+    clock.t += 0.1                                          # a 100 ms stall: one step, counted, re-phased
+    st.poll()
+    assert plant.k == 2 and st.overruns == 1
+    assert st.poll() == pytest.approx(0.004)
+
+
+def test_watchdog_holds_a_silent_arm_with_damping_and_releases_it():
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_damping=(20.0, 20.0, 5.0))
+    st.realtime_tick()                                      # start
+    for k in range(8):
+        if k < 2 or k >= 6:
+            cmd(st, 0, plant.k)
+        cmd(st, 1, plant.k)
+        st.realtime_tick()
+    holds = [bool(h) for h in st.hold]
+    assert holds == [False, False] and st.missing == [4, 0]
+    held = [tau[0].tolist() for tau in plant.applied]
+    hold_tau = (-np.array([20.0, 20.0, 5.0]) * [0.1, -0.2, 0.3]).tolist()
+    assert held[:4] == [[1.0, 2.0, 3.0]] * 4                # silent for 1, 2 periods: zero-order hold
+    assert held[4:6] == [hold_tau] * 2                      # 3rd and 4th silent period: safe hold
+    assert held[6] == [1.0, 2.0, 3.0] and all(t[1].tolist() == [1.0, 2.0, 3.0] for t in plant.applied)
+    assert [m for lvl, m in log.lines if "safe hold" in m or "released" in m] == [
+        "arm1: no commands for 3 periods, safe hold", "arm1: commands resumed, watchdog hold released"]
+
+
+def test_watchdog_periods_change_at_run_time():
+    st, plant, *_ = make("realtime", n_steps=-1, watchdog_periods=3)
+    st.set("watchdog_periods", 1)
+    st.realtime_tick()
+    cmd(st, 1, plant.k)
+    st.realtime_tick()
+    assert st.hold == [True, False]
+
+
+def test_realtime_late_and_stale_commands():
+    st, plant, *_ = make("realtime", n_steps=-1)
+    st.realtime_tick()
+    st.realtime_tick()                                      # now at step 1
+    cmd(st, 0, 0)                                           # answers step 0: late, still used
+    assert st.late == [1, 0] and st.cmd_step[0] == 0
+    cmd(st, 0, 0)                                           # again: stale
+    assert st.reject_kinds == {(0, "stale"): 1}
+
+
+def test_divergence_stops_the_run():
+    st, plant, clock, log, pubs = make(n_steps=100)
+    plant.blow_up_at = 2
+    st.lockstep_tick()
+    for k in range(5):
+        cmd(st, 0, k)
+        cmd(st, 1, k)
+    assert st.diverged and st.done and plant.k == 2 and pubs == [0, 1]
+    assert any(lvl == "error" and "diverged at step 2" in m for lvl, m in log.lines)
