@@ -19,7 +19,8 @@ def test_bench_smoke(tmp_path):
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
-    for key in ("realtime_250hz_60s_fifo", "realtime_500hz_60s_fifo"):      # SCHED_FIFO refused = a warning, not a failure
+    # SCHED_FIFO refused = a warning, not a failure
+    for key in ("realtime_250hz_60s_fifo", "realtime_500hz_60s_fifo"):
         assert set(res[key]["codes"].values()) == {0} and res[key]["realtime_priority"] == 50
     for v in res["transport_floor"].values():                             # every floor run completed its steps
         assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v

@@ -1,6 +1,8 @@
 """coop_msgs and standard messages between two real nodes in one rclpy executor, and an installed
 executable as a separate OS process over DDS."""
 import math
+
+import pytest
 import os
 import signal
 import subprocess
@@ -86,15 +88,34 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     n.destroy_node()
 
 
-def test_installed_sim_rejects_invalid_parameters_with_exit_2(procs):
-    exe = os.path.join(get_package_prefix("coop_plant_sim"), "lib", "coop_plant_sim", "sim")
-    for arg, needle in (("object_mass:=-1.0", b"object_mass"), ("grasp_stiffness:=0.0", b"grasp_stiffness"),
-                        ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate"),
-                        ("realtime_priority:=120", b"realtime_priority")):
-        p = procs([exe, "--ros-args", "-p", arg])
-        assert p.wait(timeout=30) == 2
+INVALID = {
+    ("coop_plant_sim", "sim"): [("object_mass:=-1.0", b"object_mass"), ("grasp_stiffness:=0.0", b"grasp_stiffness"),
+                                ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate"),
+                                ("rate:=-5.0", b"rate"), ("duration:=.nan", b"finite"), ("mode:=fast", b"one of"),
+                                ("watchdog_periods:=0", b"watchdog_periods"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
+                                ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority")],
+    ("coop_annr_controller", "controller"): [("law:=lqr", b"one of"), ("gains.K_P:=[1.0, .nan, 1.0]", b"finite"),
+                                             ("gains.eta:=-1.0", b">= 0"), ("rate:=-1", b"> 0"), ("arm:=3", b"arm 3"),
+                                             ("trajectory.type:=spiral", b"one of"), ("variant:=magic", b"variants"),
+                                             ("gains.K_P:=fast", b"gains.K_P")],
+    ("coop_analysis", "recorder"): [("flush_period:=0.0", b"flush_period")],
+}
+
+
+@pytest.mark.parametrize("pkg,exe", sorted(INVALID))
+def test_installed_nodes_reject_invalid_parameters_with_one_line_and_exit_2(procs, tmp_path, pkg, exe):
+    path = os.path.join(get_package_prefix(pkg), "lib", pkg, exe)
+    missing, broken = str(tmp_path / "nope.yaml"), tmp_path / "broken.yaml"
+    broken.write_text("/**:\n  ros__parameters: [unclosed\n")
+    cases = [(["-p", a], n) for a, n in INVALID[(pkg, exe)]] + [(["--params-file", missing], b"nope.yaml"),
+                                                                   (["--params-file", str(broken)], b"cannot start")]
+    started = [(procs([path, "--ros-args", *args, "-p", f"bag_root:={tmp_path}"] if exe == "recorder"
+                      else [path, "--ros-args", *args]), args, needle) for args, needle in cases]
+    for p, args, needle in started:
+        assert p.wait(timeout=60) == 2, args
         out = p.stdout.read()
-        assert needle in out and b"Traceback" not in out, out
+        assert needle in out and b"Traceback" not in out, (args, out)
+        assert len([ln for ln in out.splitlines() if ln.strip()]) <= 2, (args, out)     # one clear line (plus rcl's)
 
 
 def test_realtime_priority_puts_the_node_and_its_dds_threads_under_sched_fifo(procs):

@@ -117,7 +117,8 @@ def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle"):
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
     sim = SimNode(parameter_overrides=params(duration=duration))
-    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a, law=law, **{"trajectory.type": trajectory}))
+    ctrls = [ControllerNode(namespace=f"/arm{a}",
+                            parameter_overrides=params(arm=a, law=law, **{"trajectory.type": trajectory}))
              for a in (1, 2)]
     probe = rclpy.create_node("probe")
     rec = {"est1": [], "est2": [], "st1": [], "st2": [], "pose": []}
@@ -233,3 +234,41 @@ def test_parameters_accept_integers_for_floats_and_reject_garbage(rclpy_ctx):
     for bad in (dict(rate="fast"), dict(law="lqr"), dict(arm=3), {"gains.K_P": [1.0, 2.0]}, dict(believed_base=[0.1])):
         with pytest.raises(ValueError):
             ControllerNode(namespace="/arm1", parameter_overrides=params(**{"arm": 1, **bad}))
+
+
+def test_running_nodes_refuse_changes_they_cannot_apply_and_apply_the_others(rclpy_ctx):
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_plant_sim.sim_node import SimNode
+    sim = SimNode(parameter_overrides=params(duration=0.1))
+    ctrl = ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1))
+    r = ctrl.set_parameters([Parameter("law", value="pid")])[0]
+    assert not r.successful and "read-only" in r.reason and ctrl.ctrl.law == "annr"
+    r = ctrl.set_parameters([Parameter("gains.K_P", value=[1.0, 1.0, 1.0])])[0]
+    assert not r.successful and ctrl.ctrl.KP.tolist() == [8000.0, 8000.0, 3000.0]
+    for name, value in (("rate", -5.0), ("rate", 500.0), ("mode", "realtime")):
+        r = sim.set_parameters([Parameter(name, value=value)])[0]
+        assert not r.successful and "read-only" in r.reason, (name, r.reason)
+    assert sim.stepper.period_ns == 4_000_000 and sim.stepper.mode == "lockstep"
+    r = sim.set_parameters([Parameter("watchdog_periods", value=0)])[0]           # rclpy's IntegerRange
+    assert not r.successful and "watchdog_periods" in r.reason and sim.stepper.watchdog_periods == 3
+    r = sim.set_parameters([Parameter("hold_damping", value=[1.0, -2.0, 3.0])])[0]  # the spec's own check
+    assert not r.successful and "hold_damping" in r.reason and ">= 0" in r.reason
+    assert sim.stepper.hold_damping.tolist() == [20.0, 20.0, 5.0]
+    r = sim.set_parameters([Parameter("watchdog_periods", value=5), Parameter("hold_damping", value=[1.0, 2.0, 3.0])])
+    assert all(x.successful for x in r)
+    assert sim.stepper.watchdog_periods == 5 and sim.stepper.hold_damping.tolist() == [1.0, 2.0, 3.0]
+    for n in (sim, ctrl):
+        n.destroy_node()
+
+
+def test_controller_refuses_a_sim_on_another_rate(rclpy_ctx):
+    """A joint state off the controller's step grid (sim at 200 Hz, controller at 250 Hz) is refused with a
+    reason that names the rate, never answered as if it were some step."""
+    from sensor_msgs.msg import JointState
+    from coop_annr_controller.controller_node import ControllerNode
+    ctrl = ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1))
+    msg = JointState(position=[0.1, 0.2, 0.3], velocity=[0.0, 0.0, 0.0])
+    msg.header.stamp.nanosec = 5_000_000                    # step 1 at 200 Hz
+    ctrl.on_state(msg)
+    assert ctrl.rejected == 1 and ctrl.pending is None and ctrl.steps == 0
+    ctrl.destroy_node()

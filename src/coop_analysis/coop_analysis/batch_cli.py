@@ -93,14 +93,17 @@ def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out,
         w.writeheader()
         w.writerows(rows)
     ok = [r for r in rows if r["status"] == "ok"]
-    md = [f"# Sweep: {n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, base errors U(±{base_error} m) per axis",
+    md = [f"# Sweep: {n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, "
+          f"base errors U(±{base_error} m) per axis",
           "", f"wall time {time.perf_counter() - t0:.1f} s on {workers} workers; {len(ok)} ok, "
-          f"{sum(r['status'] == 'diverged' for r in rows)} diverged, {sum(r['status'].startswith('failed') for r in rows)} failed", "",
+          f"{sum(r['status'] == 'diverged' for r in rows)} diverged, "
+          f"{sum(r['status'].startswith('failed') for r in rows)} failed", "",
           "| metric | p5 | median | p95 | max |", "|---|---|---|---|---|"]
     for key in ("rel_base_err_x_mm", "rel_base_err_y_mm", "rms_dx_mm", "rms_dy_mm", "rms_dR_mrad", "fint_mean_N"):
         v = np.array([abs(r[key]) for r in ok if r.get(key) is not None], float)
         if len(v):
-            md.append(f"| |{key}| | {np.percentile(v, 5):.4g} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} | {v.max():.4g} |")
+            md.append(f"| |{key}| | {np.percentile(v, 5):.4g} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} "
+                      f"| {v.max():.4g} |")
     open(out + ".md", "w").write("\n".join(md) + "\n")
     return rows, out + ".csv", out + ".md"
 
@@ -143,7 +146,8 @@ def main(argv=None):
             print(summary_text(f"batch {sc.law}/{rec['variant']} {sc.trajectory}", s))
             print(f"wall: {wall:.2f} s for {len(rec['t'])} steps" + (f"; bag: {a.bag}" if a.bag else ""))
         return 0 if not diverged(rec, sc) else 3
-    rows, csv_path, md_path = sweep(a.runs, a.base_error, a.law, a.variant, a.trajectory, a.duration, a.workers, a.seed, a.out)
+    rows, csv_path, md_path = sweep(a.runs, a.base_error, a.law, a.variant, a.trajectory, a.duration, a.workers, a.seed,
+                                    a.out)
     print(open(md_path).read())
     print(f"table: {csv_path}")
     return 0

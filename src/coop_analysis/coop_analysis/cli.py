@@ -39,13 +39,16 @@ def summary_text(name, s) -> str:
         lines.append(f"relative base within 1 mm of truth from t = {_fmt(rel['within_1mm_time'], 1, 3)} s; "
                      f"error at 2 s: {_fmt(rel.get('error_at_2s'), 1e3, 4)} mm")
     lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms 2nd difference): "
-                 + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3g}'} rad/s" for k, v in s["joint_velocity_chatter"].items()))
+                 + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3g}'} rad/s"
+                             for k, v in s["joint_velocity_chatter"].items()))
     tm = s.get("timing") or {}
     if tm:
-        lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in {_fmt(tm.get('wall_time'), 1, 2)} s wall "
+        lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in "
+                     f"{_fmt(tm.get('wall_time'), 1, 2)} s wall "
                      f"({_fmt(tm.get('steps_per_second'), 1, 0)} steps/s); rejected {tm.get('rejected_commands')}, "
                      f"late {tm.get('late_commands')}, missing {tm.get('missing_commands')}; controller compute "
-                     f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
+                     f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, "
+                     f"p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
                      f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
     return "\n".join(lines)
 
@@ -59,7 +62,8 @@ def compare_table(names, sums) -> str:
         rel = s["base"].get("relative", {}).get("error")
         relmm = "n/a" if rel is None else f"{max(abs(v) for v in rel) * 1e3:.3f}"
         ch = max((v for v in s["joint_velocity_chatter"].values() if v is not None), default=None)
-        rows.append(f"| {n} | {s['law']}/{s['variant']} | {_fmt(tr['x']['rms_window'], 1e3)} | {_fmt(tr['y']['rms_window'], 1e3)} "
+        rows.append(f"| {n} | {s['law']}/{s['variant']} | {_fmt(tr['x']['rms_window'], 1e3)} "
+                    f"| {_fmt(tr['y']['rms_window'], 1e3)} "
                     f"| {_fmt(tr['R']['rms_window'], 1e3)} | {_fmt(tr['x']['max_window'], 1e3)} "
                     f"| {_fmt(s['internal_force']['mean_window'], 1, 2)} | {_fmt(s['internal_force']['max_window'], 1, 2)} "
                     f"| {relmm} | {'n/a' if ch is None else f'{ch:.3g}'} | {s['max_abs_torque']:.3g} |")
@@ -81,7 +85,8 @@ def main(argv=None):
     try:
         if a.cmd == "summary":
             s = summarize(load_bag(a.bag))
-            print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(os.path.basename(a.bag.rstrip("/")), s))
+            name = os.path.basename(a.bag.rstrip("/"))
+            print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(name, s))
         elif a.cmd == "plot":
             from .plots import all_figures
             runs = [load_bag(b) for b in a.bags]

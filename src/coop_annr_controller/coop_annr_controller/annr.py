@@ -7,7 +7,7 @@ Two variants share this one implementation (docs/control.md lists every differen
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
@@ -56,19 +56,14 @@ class AnnrGains:
         "Eq. 24 last term ||theta_B|| s^T sgn(s) (broadcast, gap G4)"))
 
     @classmethod
-    def variant(cls, name: str, **overrides) -> "AnnrGains":
+    def variant(cls, name: str) -> "AnnrGains":
+        """The variant's gains; overrides are applied (and validated) by factory.make_controller."""
         if name == "literal":
             g = cls(base_law_uses_e_s=False, w1_damping=0.0, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
         elif name == "working":
             g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
         else:
             raise ValueError(f"unknown ANNR variant '{name}', expected 'literal' or 'working'")
-        names = {f.name for f in fields(cls)}
-        bad = set(overrides) - names
-        if bad:
-            raise ValueError(f"unknown ANNR gain(s): {sorted(bad)}")
-        for k, v in overrides.items():
-            setattr(g, k, v)
         return g
 
 
@@ -95,7 +90,6 @@ class AnnrController:
         self.last_psi_max = 0.0
         self._own = {}                                         # own estimates by step (last OWN_HISTORY)
         self._J = None
-        self._adapt_kinematics = bool(ADAPTED[2:].any())     # Assumption 2: False (only B_x, B_y adapted)
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
@@ -159,9 +153,9 @@ class AnnrController:
             dtheta = -g.kappa * (Y_B.T @ e_s)                                # Eq. 25, working (D1)
         else:
             dtheta = -g.kappa * YbT_esd * sTsgn                              # Eq. 25 as printed
-        if self._adapt_kinematics:                                           # Eq. 25 kappa Y_k^T E: zero in the
-            dtheta = dtheta + g.kappa * (self.model.velocity_regressor(q, qd).T @ E)   # base columns, so only
-        self.Theta = self.Theta + self.dt * dTheta                           # needed if lengths are adapted
+        # Eq. 25's kappa Y_k^T E term is zero in the base columns (Y_k = dY/dt, test_kinematics), and only the
+        # base is adapted (Assumption 2, ADAPTED), so it drops out exactly.
+        self.Theta = self.Theta + self.dt * dTheta
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
         self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))

@@ -201,3 +201,12 @@ def test_missing_own_estimate_for_the_peer_step_is_an_error(ref):
     own = c.estimate(10, q, np.zeros(3))
     with pytest.raises(ValueError, match="no own estimate"):
         c.step(0.04, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
+
+
+def test_own_history_is_bounded_to_what_a_usable_peer_step_needs(ref):
+    from coop_common.exchange import OWN_HISTORY
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    for k in range(300):
+        c.estimate(k, q, np.zeros(3))
+    assert sorted(c._own) == list(range(299 - OWN_HISTORY, 300))

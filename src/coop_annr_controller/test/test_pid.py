@@ -39,3 +39,13 @@ def test_zero_error_at_believed_pose():
     assert np.allclose(r.e, 0, atol=1e-12)
     r = c.step(0.004, q_d + [0.001, 0, 0], np.zeros(3), own, None)
     assert np.isclose(r.tau[0], -3.0, atol=1e-9)                               # K_P q~ = 3000 * -0.001
+
+
+def test_e_s_is_reported_against_the_peer(ref):
+    from coop_annr_controller.laws import Estimate
+    for law in ("pid", "erc"):
+        c = make_controller(1, law, "", {}, (-0.39, 0.01), "circle")
+        q = ref.static_grasp()[0]
+        own = c.estimate(0, q, np.zeros(3))
+        r = c.step(0.0, q, np.zeros(3), own, Estimate(2, 0, own.pose - [0.01, -0.02, 0.03], np.zeros(3), np.zeros(2)))
+        assert np.allclose(r.e_s, [0.01, -0.02, 0.03], atol=1e-15), law

@@ -55,6 +55,7 @@ def test_tip_jacobian_matches_finite_differences(plant):
     for _ in range(20):
         q = RNG.uniform(-np.pi, np.pi, 3)
         _, J, _ = dyn.arm_tip(q, np.zeros(3), plant.ap2)
-        num = np.column_stack([(dyn.arm_tip(q + e, np.zeros(3), plant.ap2)[0] - dyn.arm_tip(q - e, np.zeros(3), plant.ap2)[0]) / 2e-7
+        tip = lambda x: dyn.arm_tip(x, np.zeros(3), plant.ap2)[0]   # noqa: E731
+        num = np.column_stack([(tip(q + e) - tip(q - e)) / 2e-7
                                for e in np.eye(3) * 1e-7])
         assert np.allclose(J, num, atol=1e-6)

@@ -1,5 +1,4 @@
 """params.py: every field is a documented, ranged parameter spec; bad values are refused."""
-import numpy as np
 import pytest
 
 from coop_common import defaults as D

@@ -1,0 +1,59 @@
+"""graph.py: settings that must agree across nodes are checked before anything starts, and a JSON
+trajectory reaches every node as nested parameters with the sim started where the trajectory starts."""
+import json
+
+import pytest
+
+from coop_analysis import graph
+from coop_annr_controller import trajectory as tr
+
+SINE = {"type": "sinusoid", "offset": [0.0, 0.7, 0.0], "amplitude": [0.1, 0.0, 0.0], "frequency": [1.0, 0.0, 0.0]}
+
+
+def _ctrl(**p):
+    return {"rate": 250.0, **{k: v for k, v in tr.to_params("circle").items()}, **p}
+
+
+def test_node_params_reads_params_files_then_overrides(tmp_path):
+    f = tmp_path / "a.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    rate: 100.0\n    trajectory:\n      type: straight\n    gains:\n"
+                 "      K_P: [1.0, 2.0, 3.0]\n")
+    p = graph.node_params(["exe", "--ros-args", "--params-file", str(f), "-p", "rate:=250.0",
+                           "-p", "trajectory.offset:=[0.0, 0.7, 0.0]"])
+    assert p == {"rate": 250.0, "trajectory.type": "straight", "gains.K_P": [1.0, 2.0, 3.0],
+                 "trajectory.offset": [0.0, 0.7, 0.0]}
+
+
+def test_consistent_graph_passes():
+    graph.check_consistency({"rate": 250.0, "initial_pose": [0.2, 0.8, 0.0]}, {"a": _ctrl(), "b": _ctrl()})
+
+
+@pytest.mark.parametrize("sim,ctrls,match", [
+    ({"rate": 500.0, "initial_pose": [0.2, 0.8, 0.0]}, {"a": _ctrl(), "b": _ctrl()}, "rate"),
+    ({"rate": 250.0, "initial_pose": [0.2, 0.8, 0.0]}, {"a": _ctrl(), "b": _ctrl(**{"trajectory.type": "straight"})},
+     "trajectory"),
+    ({"rate": 250.0, "initial_pose": [0.2, 0.8, 0.0]}, {"a": _ctrl(**tr.to_params(SINE)), "b": _ctrl(**tr.to_params(SINE))},
+     "initial_pose"),
+])
+def test_inconsistent_graphs_are_refused(sim, ctrls, match):
+    with pytest.raises(graph.GraphConfigError, match=match):
+        graph.check_consistency(sim, ctrls)
+
+
+def test_cli_refuses_bad_json_and_inconsistent_settings(capsys):
+    with pytest.raises(SystemExit):
+        graph.main(["--trajectory", "{not json", "--duration", "0.1"])
+    assert "invalid JSON" in capsys.readouterr().err
+    assert graph.main(["--trajectory", json.dumps({"type": "spiral"}), "--duration", "0.1"]) == 2
+    assert "refused" in capsys.readouterr().err
+
+
+def test_json_trajectory_runs_the_graph_from_its_start(tmp_path):
+    bag, codes, _ = graph.run(trajectory=SINE, duration=0.2, name="sine", bag_root=str(tmp_path), timeout=120,
+                              progress=False)
+    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}, codes
+    assert "initial pose=[0.0, 0.7, 0.0]" in open(f"{bag}.logs/sim.log").read()
+    from coop_analysis.metrics import load_bag
+    run = load_bag(bag)
+    assert len(run.t) == 51 and abs(run.xd[10, 0] - 0.1 * __import__("math").sin(10 * 0.004)) < 1e-12
+    assert abs(run.pose[-1] - run.xd[-1]).max() < 0.02                                # it tracks the sinusoid

@@ -1,0 +1,89 @@
+"""The package graph the design promises (docs/architecture.md): the contract depends on no node
+package, the controller and the recorder never on the simulator, the cores import without rclpy, and
+node files stay thin shells."""
+import ast
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SRC = os.path.join(ROOT, "src")
+NODE_PKGS = ("coop_plant_sim", "coop_annr_controller", "coop_analysis")
+
+
+def imports_of(path):
+    out = set()
+    for node in ast.walk(ast.parse(open(path).read())):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def py_files(*parts):
+    base = os.path.join(SRC, *parts)
+    return [os.path.join(d, f) for d, _, fs in os.walk(base) for f in fs if f.endswith(".py")]
+
+
+def exec_depends(pkg):
+    return {e.text for e in ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot().iter("exec_depend")}
+
+
+@pytest.mark.parametrize("files,forbidden", [
+    (py_files("coop_common"), set(NODE_PKGS)),
+    (py_files("coop_annr_controller"), {"coop_plant_sim", "coop_analysis"}),
+    ([os.path.join(SRC, "coop_analysis", "coop_analysis", "recorder_node.py")], {"coop_plant_sim", "coop_annr_controller"}),
+    (py_files("coop_plant_sim"), {"coop_annr_controller", "coop_analysis"}),
+])
+def test_dependency_rule(files, forbidden):
+    assert files
+    bad = {os.path.relpath(f, SRC): sorted(imports_of(f) & forbidden) for f in files if imports_of(f) & forbidden}
+    assert not bad
+
+
+def test_package_xml_declares_the_graph():
+    assert not exec_depends("coop_common") & set(NODE_PKGS)
+    assert "coop_plant_sim" not in exec_depends("coop_annr_controller")
+    for pkg in NODE_PKGS:
+        assert "coop_common" in exec_depends(pkg), pkg
+
+
+CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange", "coop_common.spec",
+         "coop_plant_sim.dynamics", "coop_plant_sim.params", "coop_plant_sim.plant", "coop_plant_sim.stepper",
+         "coop_plant_sim.linear", "coop_annr_controller.annr", "coop_annr_controller.pid", "coop_annr_controller.erc",
+         "coop_annr_controller.kinematics", "coop_annr_controller.trajectory", "coop_annr_controller.factory",
+         "coop_annr_controller.laws", "coop_analysis.metrics"]
+BLOCK = """
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split('.')[0] in {'rclpy', 'rcl_interfaces', 'sensor_msgs', 'geometry_msgs', 'coop_msgs',
+                                  'builtin_interfaces', 'std_msgs'}:
+            raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+import importlib
+for m in sys.argv[1:]:
+    importlib.import_module(m)
+print('ok', len(sys.argv) - 1)
+"""
+
+
+def test_cores_import_without_rclpy():
+    p = subprocess.run([sys.executable, "-c", BLOCK, *CORES], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.strip() == f"ok {len(CORES)}", p.stderr[-2000:]
+
+
+def test_the_block_is_real():
+    p = subprocess.run([sys.executable, "-c", BLOCK, "coop_common.messages"], capture_output=True, text=True, timeout=60)
+    assert p.returncode != 0 and "blocked" in p.stderr
+
+
+def test_node_files_are_thin_shells():
+    nodes = [f for f in py_files() if f.endswith("_node.py")]
+    assert len(nodes) == 3
+    sizes = {os.path.relpath(f, SRC): sum(1 for _ in open(f)) for f in nodes}
+    assert max(sizes.values()) <= 200, sizes
