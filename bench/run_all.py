@@ -102,7 +102,11 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             t0 = time.perf_counter()
             from coop_analysis.metrics import summarize
             run = load_bag(bag)
-            summarize(run)
+            try:
+                summarize(run)
+                summary_error = None
+            except Exception as exc:          # e.g. a bag the recorder could not keep up with (1 kHz)
+                summary_error = f"{type(exc).__name__}: {exc}"
             summary_s = time.perf_counter() - t0
             counts = run.timing.get("messages", {})
             out = {"wall_s": wall, "codes": codes, "steps": int(len(run.t)), "executor": executor, "mode": mode,
@@ -110,8 +114,17 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "sim_loop_wall_s": run.timing.get("wall_time"),
                    "late": run.timing.get("late_commands"), "missing": run.timing.get("missing_commands"),
                    "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values())),
-                   "summary_s": summary_s}
+                   "summary_s": summary_s, "summary_error": summary_error}
             out["realtime_priority"] = realtime_priority
+            last = _last_sim_status(bag)
+            if last is not None:              # the sim's own counters: exact even when the bag lost messages
+                out["sim_steps"] = int(last.step)
+                out["sim_missing_per_arm"] = list(last.missing_commands)
+                out["sim_late_per_arm"] = list(last.late_commands)
+                out["sim_in_time_pct_bounds"] = [
+                    100.0 * (1 - sum(last.missing_commands) / max(last.step, 1)),     # every miss on a different step
+                    100.0 * (1 - max(last.missing_commands) / max(last.step, 1))]     # all misses on the same steps
+            out["bag_sim_status_messages"] = int(counts.get("/sim/status", 0))
             if mode == "realtime":
                 timing = _in_time(bag)
                 windows = timing.pop("_windows")
@@ -125,6 +138,19 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             os.environ.pop("COOP_EXECUTOR", None)
         else:
             os.environ["COOP_EXECUTOR"] = env_old
+
+
+def _last_sim_status(bag):
+    from coop_analysis.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from coop_msgs.msg import SimStatus
+    last = None
+    for topic, _, _, data in read_raw(bag):
+        if topic == "/sim/status":
+            st = deserialize_message(data, SimStatus)
+            if last is None or st.step > last.step:
+                last = st
+    return last
 
 
 def _in_time(bag):
@@ -255,14 +281,33 @@ def bench_sweep(runs, duration):
 RT_PRIORITY = 50          # SCHED_FIFO priority of the sim and controllers in the *_fifo runs
 
 
-def _rt_row(name, r, target):
+def _floor_ratio_row(R, sm):
+    """The lockstep loop as a multiple of the same run's 14-topic transport floor (goal <= 1.5x)."""
+    loop = R["lockstep_dds_15s"]["sim_loop_wall_s"] or float("nan")
+    fl = R["transport_floor"]["all_14_topics_sink_and_work"]
+    floor_s = fl["steps"] / max(fl["steps_per_s_median"], 1e-9)
+    steps = R["lockstep_dds_15s"]["steps"] or 1
+    ratio = (loop / steps) / (floor_s / fl["steps"])
+    R["lockstep_over_floor"] = ratio
+    return ("  lockstep loop / 14-topic floor", f"{ratio:.2f}× ({loop / steps * 1e3:.3f} vs {floor_s / fl['steps'] * 1e3:.3f}"
+            " ms per step)", "≤ 1.5×", ratio <= 1.5)
+
+
+def _rt_row(name, r, target, sim_counters=False):
     ok = r.get("both_commands_in_time_pct", 0) >= target
     c = r.get("canary", {})
+    extra = ""
+    if sim_counters and r.get("sim_in_time_pct_bounds"):
+        lo, hi = r["sim_in_time_pct_bounds"]
+        ok = lo >= target
+        extra = (f"; sim counters: {lo:.2f}-{hi:.2f} % in time over {r['sim_steps']} steps (missing per arm "
+                 f"{r['sim_missing_per_arm']}); bag kept {r['bag_sim_status_messages']} of {r['sim_steps'] + 1} states"
+                 + (f"; summary failed: {r['summary_error']}" if r.get("summary_error") else ""))
     res = (f"{r.get('both_commands_in_time_pct', 0):.2f} % in time ({r.get('steps_missed_union', '?')} missed); latency "
            f"p50/p99/max {r.get('latency_ms_p50', float('nan')):.2f}/{r.get('latency_ms_p99', float('nan')):.2f}/"
            f"{r.get('latency_ms_max', float('nan')):.2f} ms; host stall (> 1 ms) during "
            f"{c.get('missed_steps_with_a_stall_pct', float('nan')):.0f} % of missed vs "
-           f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps")
+           f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps" + extra)
     return (name, res, f"≥ {target} %", ok)
 
 
@@ -299,6 +344,9 @@ def main(argv=None):
     R["realtime_500hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0)
     R["realtime_500hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0,
                                              realtime_priority=RT_PRIORITY)
+    print("bench: realtime 1 kHz, SCHED_FIFO ...", flush=True)     # ros2_control's usual rate
+    R["realtime_1khz_20s_fifo"] = bench_dds(0.3 if sm else 20.0, "events", mode="realtime", rate=1000.0,
+                                            realtime_priority=RT_PRIORITY)
     print("bench: transport floor, CPU availability probe ...", flush=True)
     R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3, R["plant_step"]["median_us"],
                                        R["annr_step"]["median_us"])
@@ -314,11 +362,13 @@ def main(argv=None):
         ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
         ("  same, SingleThreadedExecutor", f"{R['lockstep_dds_15s_single_executor']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s_single_executor']['steps_per_s'] or 0:.0f} steps/s)", "(comparison)", None),
         ("  transport floor, same pattern, no work", _floor_text(R["transport_floor"]), "(bound)", None),
+        _floor_ratio_row(R, sm),
         ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
         _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
         _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
+        _rt_row(f"realtime 1 kHz 20 s, SCHED_FIFO {RT_PRIORITY}", R["realtime_1khz_20s_fifo"], 99.0, sim_counters=True),
         ("  CPU availability (host stalls)", _canary_text(R["cpu_availability"]), "(machine)", None),
         ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
         ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),

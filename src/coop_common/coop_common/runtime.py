@@ -20,8 +20,21 @@ from rclpy.signals import SignalHandlerOptions
 from .spec import Spec
 
 
+STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
+_OLD_HANDLERS = {}
+
+
+def _on_signal(signum, frame):
+    STOP.set()
+
+
 def init(args=None):
-    """rclpy.init without rclpy's own signal handlers: SIGINT/SIGTERM go to `spin_node`."""
+    """rclpy.init without rclpy's own signal handlers. SIGINT/SIGTERM are caught from here on, so a
+    Ctrl-C while the node is still starting (discovery, numba warm-up) is a clean stop, not a
+    KeyboardInterrupt: `spin_node` sees it and runs the node's normal shutdown."""
+    STOP.clear()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        _OLD_HANDLERS.setdefault(s, signal.signal(s, _on_signal))
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
@@ -108,12 +121,10 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
     `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
     Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s)."""
-    stop = threading.Event()
-
-    def _handler(signum, frame):
-        stop.set()
-
-    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    if not _OLD_HANDLERS:                                     # `init` was not used: catch from now on
+        STOP.clear()
+        for s in (signal.SIGINT, signal.SIGTERM):
+            _OLD_HANDLERS[s] = signal.signal(s, _on_signal)
     # Real-time hygiene: move start-up objects out of the collector's reach and make the cyclic GC rare,
     # so that no multi-millisecond gen-2 pause lands inside a control period.
     gc.collect()
@@ -123,7 +134,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     executor.add_node(node)
     set_realtime_priority(node, realtime_priority)
     try:
-        while rclpy.ok() and not stop.is_set() and not stop_when():
+        while rclpy.ok() and not STOP.is_set() and not stop_when():
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
             executor.spin_once(timeout_sec=wait)
         if drain_while is not None:
@@ -138,6 +149,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
         executor.shutdown(timeout_sec=1.0) if hasattr(executor, "shutdown") else None
         node.destroy_node()
         rclpy.try_shutdown()
-        for s, h in old.items():
+        for s, h in _OLD_HANDLERS.items():
             signal.signal(s, h)
+        _OLD_HANDLERS.clear()
     return 0
