@@ -119,8 +119,8 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
                 out["sim_steps"] = int(last.step)
-                out["sim_missing_per_arm"] = list(last.missing_commands)
-                out["sim_late_per_arm"] = list(last.late_commands)
+                out["sim_missing_per_arm"] = [int(v) for v in last.missing_commands]
+                out["sim_late_per_arm"] = [int(v) for v in last.late_commands]
                 out["sim_in_time_pct_bounds"] = [
                     100.0 * (1 - sum(last.missing_commands) / max(last.step, 1)),     # every miss on a different step
                     100.0 * (1 - max(last.missing_commands) / max(last.step, 1))]     # all misses on the same steps

@@ -262,6 +262,38 @@ def test_killed_bag_still_loads_for_analysis(tmp_path):
     r = load_bag(bag)
     assert 0 < len(r.t) < 750 and r.t[0] == 0.0                             # the intact prefix is there
     assert np.array_equal(r.t, np.arange(len(r.t)) / 250.0)                 # contiguous, no garbage
+    assert any("incomplete bag" in w for w in r.warnings)                   # and the summary says so
+
+
+def test_reindex_makes_a_killed_bag_complete_for_every_reader(tmp_path):
+    """`coop_bag reindex`, like `ros2 bag reindex`: rosbags' AnyReader cannot open a killed bag; after the
+    reindex it can, with every intact message, and the damaged file is kept."""
+    from rosbags.highlevel import AnyReader
+    from pathlib import Path
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.bagio import is_complete, read_raw
+    from coop_analysis.metrics import load_bag
+    _, _, rec = run(Scenario(law="annr", duration=2.0))
+    bag = write_bag(rec, str(tmp_path / "k"))
+    path = os.path.join(bag, "k_0.mcap")
+    data = open(path, "rb").read()
+    open(path, "wb").write(data[: int(len(data) * 0.6)])
+    os.remove(os.path.join(bag, "metadata.yaml"))                          # what a kill -9 leaves
+    before = list(read_raw(bag))
+    with pytest.raises(Exception):
+        with AnyReader([Path(bag)]) as r:
+            list(r.messages())
+    out = subprocess.run([COOP_BAG, "reindex", bag], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and f"{len(before)} messages" in out.stdout, out.stdout + out.stderr
+    assert is_complete(bag) and os.path.exists(path + ".damaged")
+    with AnyReader([Path(bag)]) as r:
+        n = sum(1 for _ in r.messages())
+        assert n == len(before) == r.message_count
+    assert [d for *_, d in read_raw(bag)] == [d for *_, d in before]        # the same bytes, in the same order
+    assert load_bag(bag).warnings == []
+    again = subprocess.run([COOP_BAG, "reindex", bag], capture_output=True, text=True, timeout=60)
+    assert again.returncode == 2 and "nothing to reindex" in again.stderr
 
 
 def _processes_with(text):

@@ -167,3 +167,59 @@ def read_schemas(bag: str) -> dict:
         if summary is not None:
             return {s.name: s for s in summary.schemas.values()}
         return {rec.name: rec for rec in _intact_records(f) if isinstance(rec, Schema)}
+
+
+def is_complete(bag: str) -> bool:
+    """A bag whose recorder finished: metadata.yaml written and the MCAP summary (index) present."""
+    if os.path.isdir(bag) and not os.path.exists(os.path.join(bag, "metadata.yaml")):
+        return False
+    with open(mcap_path(bag), "rb") as f:
+        return _summary(f) is not None
+
+
+def reindex(bag: str) -> dict:
+    """Rewrite a crashed bag (recorder killed: no MCAP summary, no metadata.yaml) into a complete one, like
+    `ros2 bag reindex`: every intact message, in file order, into a new indexed MCAP with metadata.yaml, so every
+    reader (rosbags, mcap, ros2 bag) opens it. The damaged file is kept beside it as `<file>.damaged`; nothing is
+    deleted. Returns {"messages": n, "topics": {...}, "kept": path of the damaged file}."""
+    from mcap.records import Channel, Message, Schema
+    bag = os.path.abspath(bag.rstrip("/"))
+    src = mcap_path(bag)
+    if is_complete(bag):
+        raise ValueError(f"bag '{bag}' is complete (summary and metadata.yaml present); nothing to reindex")
+    tmp = bag + ".reindex.tmp"
+    if os.path.exists(tmp):
+        shutil.rmtree(tmp)
+    out = BagWriter(tmp, min_free_bytes=0)
+    schemas, channels, n = {}, {}, 0
+    try:
+        with open(src, "rb") as f:
+            for rec in _intact_records(f):
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    ch = channels[rec.channel_id]
+                    sc = schemas[ch.schema_id]
+                    out.add_topic(ch.topic, sc.name, sc.data.decode(),
+                                  ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML))
+                    out.write(ch.topic, rec.data, rec.log_time, rec.publish_time)
+                    n += 1
+        for ch in channels.values():                              # topics that never carried a message
+            sc = schemas[ch.schema_id]
+            out.add_topic(ch.topic, sc.name, sc.data.decode(), ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML))
+        out.close({"reindexed_from": os.path.basename(src)})
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    kept = src + ".damaged"
+    os.replace(src, kept)
+    os.replace(os.path.join(tmp, out.file_name), os.path.join(bag, os.path.basename(src)))
+    name = os.path.basename(src)
+    meta = open(os.path.join(tmp, "metadata.yaml")).read().replace(out.file_name, name)
+    with open(os.path.join(bag, "metadata.yaml.tmp"), "w") as f:
+        f.write(meta)
+    os.replace(os.path.join(bag, "metadata.yaml.tmp"), os.path.join(bag, "metadata.yaml"))
+    shutil.rmtree(tmp, ignore_errors=True)
+    return {"messages": n, "topics": dict(out.counts), "kept": kept}

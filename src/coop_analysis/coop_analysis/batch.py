@@ -7,6 +7,7 @@ same order and exchange timing as the lockstep DDS graph (docs/architecture.md, 
 """
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,7 @@ class Scenario:
     believed_base_2: tuple = D.BELIEVED_BASE[2]
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
+    command_delay: int = 0          # extra periods between a command and the state it is applied to (delay margin)
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -50,6 +52,7 @@ def run(sc: Scenario, record: bool = True):
             "base1", "base2", "res1", "res2", "est1", "est2", "peer_step", "wrench1", "wrench2")
     rec = {k: [] for k in keys} if record else None
     arms = [c.arm for c in ctrls]
+    late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
     exchanges = [PeerExchange(D.peers(a)) for a in arms]       # the controller node's exchange, no DDS
     for k in range(n):
         t = step_time(k, sc.rate_hz)
@@ -77,6 +80,10 @@ def run(sc: Scenario, record: bool = True):
             rec["res1"].append(res[0]); rec["res2"].append(res[1]); rec["est1"].append(own[0]); rec["est2"].append(own[1])
             rec["peer_step"].append(j)
         try:
+            if sc.command_delay:                       # what a late graph does: the command of step k lands at k+d
+                for q, tau in zip(late, taus):
+                    q.append(tau)
+                taus = [q.popleft() for q in late]
             plant.step(taus[0], taus[1])
         except np.linalg.LinAlgError:
             break

@@ -3,6 +3,7 @@
   coop_bag summary BAG [--json]      metrics of one run (docs/analysis.md documents the JSON)
   coop_bag plot BAG... --out DIR     paper-style figures (Figs. 2-6), bags overlaid
   coop_bag compare BAG...            markdown table across runs
+  coop_bag reindex BAG               rewrite a crashed bag (recorder killed) into a complete, indexed one
 """
 from __future__ import annotations
 
@@ -46,10 +47,12 @@ def summary_text(name, s) -> str:
         lines.append(f"timing: mode {tm.get('mode')}, {tm.get('sim_steps')} sim steps in "
                      f"{_fmt(tm.get('wall_time'), 1, 2)} s wall "
                      f"({_fmt(tm.get('steps_per_second'), 1, 0)} steps/s); rejected {tm.get('rejected_commands')}, "
-                     f"late {tm.get('late_commands')}, missing {tm.get('missing_commands')}; controller compute "
+                     f"late {tm.get('late_commands')}, missing {tm.get('missing_commands')}, "
+                     f"saturated {tm.get('saturated_commands')}; controller compute "
                      f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, "
                      f"p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
                      f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
+    lines += [f"WARNING: {w}" for w in s.get("warnings") or []]
     return "\n".join(lines)
 
 
@@ -81,12 +84,19 @@ def main(argv=None):
     p.add_argument("--out", required=True, help="output directory")
     p = sub.add_parser("compare", help="markdown table across bags")
     p.add_argument("bags", nargs="+")
+    p = sub.add_parser("reindex", help="rewrite a crashed bag (recorder killed) into a complete one")
+    p.add_argument("bag")
     a = ap.parse_args(argv)
     try:
         if a.cmd == "summary":
             s = summarize(load_bag(a.bag))
             name = os.path.basename(a.bag.rstrip("/"))
             print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(name, s))
+        elif a.cmd == "reindex":
+            from .bagio import reindex
+            r = reindex(a.bag)
+            print(f"reindexed {a.bag}: {r['messages']} messages on {len(r['topics'])} topics; the damaged file is "
+                  f"kept as {r['kept']}")
         elif a.cmd == "plot":
             from .plots import all_figures
             runs = [load_bag(b) for b in a.bags]

@@ -136,12 +136,16 @@ def check_consistency(sim: dict, controllers: dict) -> None:
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0):
-    """Returns (bag_dir or None, {node: exit code}, wall seconds). `trajectory`: a name or a dict
+    """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
+    short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it."""
     from coop_annr_controller import trajectory as tr
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     bag_dir = os.path.abspath(os.path.join(bag_root, name))
+    for taken in (bag_dir, bag_dir + ".logs"):          # never overwrite an earlier run's bag or logs
+        if os.path.exists(taken):
+            raise GraphConfigError(f"run name '{name}' is taken: {taken} exists; choose another --name")
     extra = "1" if record else "0"
     rt = ("-p", f"realtime_priority:={int(realtime_priority)}") if realtime_priority else ()
     traj_args = [a for k, v in tr.to_params(trajectory).items() for a in ("-p", f"{k}:={_yaml_value(v)}")]
@@ -173,10 +177,12 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         while sim.poll() is None:
             if deadline and time.monotonic() > deadline:
                 print(f"[graph] timeout after {timeout} s; stopping", file=sys.stderr)
+                codes["graph"] = f"timeout after {timeout} s"
                 break
             dead = [n for n, (p, _) in g.procs.items() if n != "sim" and p.poll() is not None]
             if dead:
                 print(f"[graph] {', '.join(dead)} exited early; see {g.log_dir}", file=sys.stderr)
+                codes["graph"] = f"{', '.join(dead)} exited early"
                 break
             if progress:
                 lines = open(sim_log).read().splitlines()
@@ -236,18 +242,27 @@ def main(argv=None):
         print(f"[graph] interrupted; all nodes stopped. Logs: {os.path.join(a.bag_root, a.name)}.logs/", file=sys.stderr)
         return 130
     print(f"[graph] finished in {wall:.1f} s wall; exit codes {codes}")
-    if any(c not in (0, None) for c in codes.values()) or not os.path.exists(os.path.join(bag, "metadata.yaml")):
-        print(f"[graph] something failed; read the logs in {bag}.logs/", file=sys.stderr)
+    if not os.path.exists(os.path.join(bag, "metadata.yaml")):
+        print(f"[graph] no complete bag; read the logs in {bag}.logs/", file=sys.stderr)
         return 1
     from .cli import summary_text
     from .metrics import load_bag, summarize
-    print(summary_text(a.name, summarize(load_bag(bag))))
+    s = summarize(load_bag(bag))
+    expected = int(round(a.duration * a.rate))
+    steps = (s.get("timing") or {}).get("sim_steps")
+    problems = [f"{n} exited with {c}" for n, c in codes.items() if n != "graph" and c not in (0, None)]
+    problems += [codes["graph"]] if "graph" in codes else []
+    problems += [f"the sim ran {steps} of {expected} steps"] if steps is not None and steps < expected else []
+    if problems:
+        print(f"[graph] INCOMPLETE RUN ({'; '.join(problems)}): the summary below covers only what was recorded; "
+              f"logs in {bag}.logs/", file=sys.stderr)
+    print(summary_text(a.name + (" (INCOMPLETE)" if problems else ""), s))
     print(f"bag: {bag}")
     if a.figures:
         from .plots import all_figures
         for p in all_figures([load_bag(bag)], [a.name], bag + ".figures"):
             print(f"figure: {p}")
-    return 0
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":

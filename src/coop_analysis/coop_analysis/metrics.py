@@ -39,6 +39,7 @@ class Run:
     law: str = ""
     variant: str = ""
     timing: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
 
 def _rms(x):
@@ -102,13 +103,14 @@ def summarize(run: Run, window=WINDOW) -> dict:
     return {"schema_version": SCHEMA_VERSION, "law": run.law, "variant": run.variant,
             "steps": int(len(run.t)), "duration": float(run.t[-1]) if len(run.t) else 0.0,
             "window": list(window), "bounded": bounded, "tracking": tracking, "internal_force": internal,
-            "base": base, "max_abs_torque": max_tau, "joint_velocity_chatter": chatter, "timing": run.timing}
+            "base": base, "max_abs_torque": max_tau, "joint_velocity_chatter": chatter, "timing": run.timing,
+            "warnings": list(run.warnings)}
 
 
 def load_bag(bag: str) -> Run:
     """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too."""
     from mcap_ros2.decoder import DecoderFactory
-    from .bagio import read_raw, read_schemas
+    from .bagio import is_complete, read_raw, read_schemas
 
     dec = DecoderFactory()
     schemas = read_schemas(bag)
@@ -118,7 +120,11 @@ def load_bag(bag: str) -> Run:
         if sname not in cache:
             cache[sname] = dec.decoder_for("cdr", schemas[sname])
         by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
-    return run_from_messages(by_topic)
+    run = run_from_messages(by_topic)
+    if not is_complete(bag):
+        run.warnings.append("incomplete bag: the recorder did not finish it (killed?); what it flushed is analysed "
+                            "here; `coop_bag reindex` makes it complete")
+    return run
 
 
 def _step_of(stamp, period_ns):
@@ -169,7 +175,8 @@ def run_from_messages(by_topic: dict) -> Run:
         run.timing = {"mode": last.mode, "sim_steps": int(last.step),
                       "wall_time": dur, "steps_per_second": (len(sims) - 1) / dur if dur > 0 else None,
                       "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
-                      "missing_commands": list(last.missing_commands)}
+                      "missing_commands": list(last.missing_commands),
+                      "saturated_commands": list(getattr(last, "saturated_commands", [0, 0]))}
         ct = np.array([m.compute_time for a in ARMS for _, m in status[a]])
         if len(ct):
             run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
@@ -179,5 +186,14 @@ def run_from_messages(by_topic: dict) -> Run:
         per_step = ([C.arm_topic(a, C.JOINT_STATES) for a in ARMS] + [C.OBJECT_POSE, C.OBJECT_INTERNAL_FORCE, C.SIM_STATUS]
                     + [C.arm_topic(a, C.GRASP_WRENCH) for a in ARMS])
         expected = int(last.step) + 1
-        run.timing["lost_messages"] = {t: expected - len(by_topic.get(t, [])) for t in per_step if t in by_topic}
+        got = {t: len(by_topic[t]) for t in per_step if t in by_topic}
+        run.timing["lost_messages"] = {t: max(0, expected - n) for t, n in got.items()}     # never negative
+        dup = {t: n - len({_step_of(m.header.stamp, period) for _, m in by_topic[t]}) for t, n in got.items()}
+        dup = {t: d for t, d in dup.items() if d}
+        if dup:
+            run.warnings.append(f"the same step twice on {sorted(dup)} (up to {max(dup.values())} times): states the "
+                                "sim re-sent (lockstep resend_period), or another graph on this ROS domain")
+        if any(run.timing["lost_messages"].values()):
+            run.warnings.append(f"the recorder lost {sum(run.timing['lost_messages'].values())} messages; "
+                                "metrics cover only what it kept")
     return run

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 import importlib
 
-from coop_common import contract as C, defaults as D, runtime
+from coop_common import contract as C, defaults as D, liveness, runtime
 from coop_common.params import declare
 from coop_common.spec import Spec
 
@@ -46,6 +46,7 @@ SPECS = [
     Spec("run_name", "", "bag directory name; empty = coop_<UTC timestamp>"),
     Spec("topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'", length=-1),
     Spec("flush_period", 0.5, "close and flush the open chunk this often", "s", lo=0.01, hi=60.0),
+    *liveness.specs("graph", 10.0),
     Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
          "absorb the lag)", lo=0, hi=19),
 ]
@@ -71,21 +72,25 @@ class RecorderNode(Node):
         if niceness:
             os.nice(int(niceness))
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
+        wanted = []                                             # validate every topic before touching the disk,
+        for spec in topics:                                     # so a bad one leaves no empty bag folder behind
+            topic, _, typ = spec.partition("|")
+            if not typ:
+                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
+            wanted.append((topic, typ, get_message(typ), full_text(typ)))
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
         self.pending = {}
         self.failed = None
         self.last_rx_ns = 0
         self.drain_from_ns = None
-        for spec in topics:
-            topic, _, typ = spec.partition("|")
-            if not typ:
-                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
-            cls = get_message(typ)
-            self.pending[topic] = (typ, full_text(typ))     # channel registered on the first message
+        for topic, typ, cls, text in wanted:
+            self.pending[topic] = (typ, text)                   # channel registered on the first message
             self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
                                                       QOS, raw=True))
         self.create_timer(self.flush_period, self.flush)
+        self.beat, self.on_lost, self.lost = liveness.Heartbeat(p["graph_timeout"]), p["on_graph_lost"], False
+        self.create_timer(0.5, self.check_graph)
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
 
     def on_msg(self, topic, data):
@@ -96,9 +101,18 @@ class RecorderNode(Node):
             if topic in self.pending:
                 self.register(topic)
             self.last_rx_ns = time.time_ns()
+            self.beat.beat()
             self.bag.write(topic, data, self.last_rx_ns)
         except OSError as exc:
             self.fail(exc)
+
+    def check_graph(self):
+        """Liveness: one clear line when every topic has gone quiet; finalise and exit (4) or wait, by parameter."""
+        if self.beat.check():
+            self.get_logger().error(f"no message on any recorded topic for {self.beat.timeout:g} s: the sim stopped or "
+                                    f"died; {'finalising the bag and exiting' if self.on_lost == 'exit' else 'waiting'} "
+                                    f"(on_graph_lost: {self.on_lost})")
+            self.lost = self.on_lost == "exit"
 
     def still_receiving(self, quiet_s: float = 0.1) -> bool:
         """After SIGINT/SIGTERM: true until no message has come for `quiet_s` since the stop, so what the
@@ -146,8 +160,8 @@ def main(args=None):
     node = runtime.make_node(RecorderNode, "coop_analysis recorder", args)
     if node is None:
         return 2
-    runtime.spin_node(node, on_stop=node.finalize, drain_while=node.still_receiving)
-    return 1 if node.failed else 0
+    runtime.spin_node(node, stop_when=lambda: node.lost, on_stop=node.finalize, drain_while=node.still_receiving)
+    return 1 if node.failed else 4 if node.lost else 0
 
 
 if __name__ == "__main__":

@@ -7,13 +7,16 @@ from coop_analysis.batch_cli import run_to_metrics
 
 def metrics(variant, duration=3.0, **gains):
     sc = Scenario(law="annr", variant=variant, duration=duration, gains=gains)
-    _, _, rec = run(sc)
+    plant, _, rec = run(sc)
+    rec["saturated"] = plant.saturated
     return rec, sc
 
 
 def test_literal_law_diverges_and_d1_alone_rescues_it():
     rec, sc = metrics("literal", 1.0)
-    assert diverged(rec, sc) and len(rec["t"]) < 50                     # Eq. 25 as printed blows up
+    # Eq. 25 as printed blows up: the law's own torque goes non-finite within 0.7 s (the drives clip it to their
+    # limits first, so the plant stays bounded until then; without limits the plant diverged by step 50)
+    assert diverged(rec, sc) and len(rec["t"]) < 175 and min(rec["saturated"]) > 0
     rec, sc = metrics("literal", 3.0, base_law_uses_e_s=True)          # + D1 only
     assert not diverged(rec, sc)
     rel = rec["base2"][-1] - rec["base1"][-1]

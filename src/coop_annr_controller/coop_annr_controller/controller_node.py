@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, defaults as D, messages as M, runtime
+from coop_common import contract as C, defaults as D, liveness, messages as M, runtime
 from coop_common.exchange import PeerExchange
 from coop_common.params import declare
 from coop_common.spec import ParameterError, Spec
@@ -40,6 +40,7 @@ HEAD_SPECS = [
     Spec("object_radius", D.OBJECT_RADIUS, "disc radius known to the controller", "m", lo=0.0, lo_open=True),
     Spec("extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering", lo=0, hi=1000),
     runtime.REALTIME_PRIORITY,
+    *liveness.specs("sim", 5.0),
 ]
 
 
@@ -85,6 +86,8 @@ class ControllerNode(Node):
         self.last_answer = None       # (k, JointState) for idempotent re-answers
         self.rejected = self.steps = 0
         self.started = False          # graph readiness is checked before the first answer only
+        self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
+        self.create_timer(0.5, self.check_sim)
         self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} "
                                f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()}")
 
@@ -96,12 +99,24 @@ class ControllerNode(Node):
             ok = ok and all(s.get_publisher_count() >= 1 for s in self.sub_peer)
         return ok
 
+    def check_sim(self):
+        """Liveness of the sim: one clear line when its joint states stop; exit (code 4) or wait, by parameter."""
+        if self.sim_beat.beats == 0:
+            self.get_logger().info("no joint state from the sim yet; waiting", throttle_duration_sec=10.0)
+        elif self.sim_beat.check():
+            last = self.last_answer[0] if self.last_answer else None
+            self.get_logger().error(f"no joint state for {self.sim_beat.timeout:g} s after step {last}: the sim stopped "
+                                    f"or died; {'exiting' if self.on_sim_lost == 'exit' else 'waiting for it'} "
+                                    f"(on_sim_lost: {self.on_sim_lost})")
+            self.sim_lost = self.on_sim_lost == "exit"
+
     def reject(self, what: str):
         self.rejected += 1
         self.get_logger().warning(f"rejected {what}", throttle_duration_sec=5.0)
 
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg: JointState):
+        self.sim_beat.beat()
         q, qd = np.asarray(msg.position, float), np.asarray(msg.velocity, float)
         if q.shape != (3,) or qd.shape != (3,) or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             return self.reject(f"joint state: position {list(msg.position)}, velocity {list(msg.velocity)}")
@@ -176,7 +191,8 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    return runtime.spin_node(node, on_stop=node.report, realtime_priority=node.realtime_priority)
+    runtime.spin_node(node, stop_when=lambda: node.sim_lost, on_stop=node.report, realtime_priority=node.realtime_priority)
+    return 4 if node.sim_lost else 0
 
 
 if __name__ == "__main__":

@@ -88,7 +88,7 @@ def internal_force(st: Time, step: int, fi) -> InternalForce:
 
 def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, step_wall_time=0.0, wall_ns=0):
     """Refill a SimStatus (mode and true bases are set once by the caller). `counters`: a dict with
-    rejected, late, missing (lists per arm) and hold (bools per arm), or None for the batch runner."""
+    rejected, late, missing, saturated (lists per arm) and hold (bools per arm), or None for the batch runner."""
     msg.header.stamp = st
     msg.step = step
     msg.object_twist = [float(v) for v in pose] + [float(v) for v in twist]
@@ -97,6 +97,7 @@ def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, 
         msg.late_commands = list(counters["late"])
         msg.missing_commands = list(counters["missing"])
         msg.watchdog_hold = list(counters["hold"])
+        msg.saturated_commands = list(counters["saturated"])
     msg.step_wall_time = float(step_wall_time)
     msg.publish_wall_ns = int(wall_ns)
     return msg

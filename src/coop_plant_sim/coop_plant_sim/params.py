@@ -40,6 +40,11 @@ class ArmParams:
     coulomb_friction: tuple = field(default=(0.02, 0.01, 0.005),
                                     metadata=doc("Coulomb joint friction levels (paper)", "N m", **_NONNEG))
     elbow: int = field(default=D.ELBOW[1], metadata=doc("inverse-kinematics branch: sign of q2", choices=(-1, 1)))
+    torque_limit: tuple = field(default=(300.0, 300.0, 150.0), metadata=doc(
+        "drive saturation |tau_j| <= limit; commands beyond it are clipped and counted (docs/physics.md)", "N m",
+        lo=0.0, lo_open=True))
+    torque_rate_limit: tuple = field(default=(0.0, 0.0, 0.0), metadata=doc(
+        "drive slew limit |d tau_j / dt| <= limit per control period; 0 = none", "N m/s", lo=0.0))
 
     @classmethod
     def for_arm(cls, arm: int, **overrides) -> "ArmParams":

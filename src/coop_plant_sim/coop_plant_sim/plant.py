@@ -118,6 +118,10 @@ class Plant:
         self.t = 0.0
         self.k = 0
         self.last_tau = (np.zeros(3), np.zeros(3))
+        arms = (params.arm1, params.arm2)
+        self.tau_max = [np.asarray(a.torque_limit, float) for a in arms]
+        self.dtau_max = [np.asarray(a.torque_rate_limit, float) * self.dt for a in arms]
+        self.saturated = [0, 0]            # per arm: steps whose command was clipped by a drive limit
 
     def warm_up(self):
         """Load/compile the numba kernels now (a throwaway step on a copy), not inside the first period."""
@@ -140,10 +144,24 @@ class Plant:
         self.advance(tau1, tau2)
         return self.output()
 
+    def saturate(self, a: int, tau) -> np.ndarray:
+        """The torque drive `a` (0-based) really applies: clipped to +-torque_limit and, if a slew limit is set,
+        to within torque_rate_limit * dt of the last applied torque. A command that is clipped is counted."""
+        tau = np.asarray(tau, dtype=float)
+        out = np.clip(tau, -self.tau_max[a], self.tau_max[a])
+        slew = self.dtau_max[a]
+        if np.any(slew > 0):
+            prev = self.last_tau[a]
+            out = np.where(slew > 0, np.clip(out, prev - slew, prev + slew), out)
+        if not np.array_equal(out, tau):
+            self.saturated[a] += 1
+        return np.ascontiguousarray(out)
+
     def advance(self, tau1, tau2) -> None:
-        """`step` without computing the outputs (the sim node publishes joint states before them)."""
-        tau1 = np.ascontiguousarray(tau1, dtype=float)
-        tau2 = np.ascontiguousarray(tau2, dtype=float)
+        """`step` without computing the outputs (the sim node publishes joint states before them). The drives
+        saturate first (`saturate`): a finite command beyond the limits is never integrated."""
+        tau1 = self.saturate(0, tau1)
+        tau2 = self.saturate(1, tau2)
         self.y = dyn.rk4_step(self.y, tau1, tau2, self.t, self.dt, self.nsub,
                               self.ap1, self.ap2, self.gp, self.damping_on)
         self.k += 1
@@ -184,6 +202,18 @@ class Plant:
             grasp_points=rims,
             internal=internal_force(on_obj[0], on_obj[1], rims[0], rims[1]),
         )
+
+    def hold_torque(self, a: int, q_hold, kp, kd) -> np.ndarray:
+        """The safe hold of drive `a` (0-based), what a real drive does on a fault: a stiff joint-space PD about
+        the pose `q_hold` it had then, plus gravity feed-forward of its links and of its share of the disc
+        weight (1/n of m_o g, carried through the tip Jacobian). It keeps the load where it was."""
+        p, ap = self.params, (self.ap1, self.ap2)[a]
+        o = 3 * a
+        q, qd = self.y[o:o + 3], self.y[9 + o:12 + o]
+        _, _, G = dyn.arm_dynamics(q, np.zeros(3), ap, p.gravity)
+        _, J, _ = dyn.arm_tip(q, np.zeros(3), ap)
+        share = np.array([0.0, p.object_mass * p.gravity / 2.0, 0.0])       # the grasp pushes the disc up
+        return np.asarray(kp, float) * (np.asarray(q_hold, float) - q) - np.asarray(kd, float) * qd + G + J.T @ share
 
     # -- static equilibrium -------------------------------------------------------------------
     def static_hold(self):

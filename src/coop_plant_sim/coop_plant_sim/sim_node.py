@@ -67,7 +67,9 @@ class SimNode(Node):
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
                                self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
-                               watchdog_periods=p["watchdog_periods"], hold_damping=p["hold_damping"])
+                               watchdog_periods=p["watchdog_periods"], silence_timeout=p["silence_timeout"],
+                               on_silence=p["on_silence"], hold_stiffness=p["hold_stiffness"],
+                               hold_damping=p["hold_damping"])
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), STATE_QOS) for a in self.arms]
         self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS)
@@ -138,7 +140,7 @@ def main(args=None):
         return 2
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
     runtime.spin_node(node, stop_when=lambda: node.done, poll=node.poll, realtime_priority=node.realtime_priority)
-    return 3 if node.diverged else 0
+    return 3 if node.diverged else 4 if node.stepper.lost else 0
 
 
 if __name__ == "__main__":

@@ -7,6 +7,9 @@ k is in; after `resend_period` s without them the state is published again.
 Realtime: every period the plant integrates with the latest valid command of each arm (zero-order
 hold); a command that answers an older step is late, a period without one is missing, and after
 `watchdog_periods` missing periods in a row the arm is put in the safe hold until commands resume.
+The safe hold is what a drive does on a fault (Plant.hold_torque): a stiff joint PD about the pose at the
+moment of the fault plus gravity feed-forward, so the load stays where it is. It is coordinated: while any
+arm is held, every arm is held about its own pose then (no arm keeps moving against a held one).
 """
 from __future__ import annotations
 
@@ -29,7 +32,14 @@ SPECS = [
          lo=0.0, lo_open=True, read_only=False),
     Spec("watchdog_periods", 3, "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000,
          read_only=False),
-    Spec("hold_damping", [20.0, 20.0, 5.0], "realtime safe hold: joint damping", "N m s/rad", lo=0.0, read_only=False),
+    Spec("silence_timeout", 10.0, "an arm with no valid command for this long is lost; 0 = never", "s", lo=0.0,
+         read_only=False),
+    Spec("on_silence", "wait", "when an arm is lost: wait (hold, log once, go on when it is back) | stop (end the run, "
+         "exit code 4)", choices=("wait", "stop"), read_only=False),
+    Spec("hold_stiffness", [3000.0, 3000.0, 1000.0], "safe hold: joint stiffness about the pose at the fault",
+         "N m/rad", lo=0.0, read_only=False),
+    Spec("hold_damping", [60.0, 60.0, 30.0], "safe hold: joint damping (stable down to 100 Hz, test_linear)",
+         "N m s/rad", lo=0.0, read_only=False),
 ]
 
 
@@ -38,7 +48,8 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, mode, period_ns, n_steps, publish, ready, log, *, resend_period=0.5,
-                 watchdog_periods=3, hold_damping=(20.0, 20.0, 5.0), clock=time.monotonic):
+                 watchdog_periods=3, silence_timeout=10.0, on_silence="wait", hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
+                 clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
         self.plant, self.names, self.mode = plant, [list(n) for n in joint_names], mode
@@ -46,7 +57,11 @@ class Stepper:
         self.period_ns, self.period_s, self.n_steps = int(period_ns), period_ns * 1e-9, int(n_steps)
         self.publish, self.ready, self.log, self.clock = publish, ready, log, clock
         self.resend_period, self.watchdog_periods = float(resend_period), int(watchdog_periods)
-        self.hold_damping = np.asarray(hold_damping, float)
+        self.silence_timeout, self.on_silence = float(silence_timeout), on_silence
+        self.lost = False                               # the run was stopped because an arm went silent
+        self.silence_reported = set()
+        self.hold_stiffness, self.hold_damping = np.asarray(hold_stiffness, float), np.asarray(hold_damping, float)
+        self.q_hold = None                              # per arm: the pose the safe hold keeps (None: not holding)
         n = len(self.names)
         self.cmd = [np.zeros(3) for _ in range(n)]     # last valid command per arm (zero-order hold)
         self.cmd_step = [-1] * n                        # step answered by that command
@@ -58,14 +73,17 @@ class Stepper:
         self.last_wall = 0.0
         self.wall_start = self.next_deadline = self.last_tick = None
         self.last_pub = clock()
+        self.heard = [clock()] * len(self.names)        # wall time of each arm's last valid command
+        self.step_pub = clock()                         # wall time the current state first went out
         self.tick_gaps = collections.deque(maxlen=100_000)   # recent realtime tick intervals (bounded)
 
     def set(self, name: str, value):
         """Apply an accepted run-time parameter change (coop_common.params.watch)."""
-        setattr(self, name, np.asarray(value, float) if name == "hold_damping" else value)
+        setattr(self, name, np.asarray(value, float) if name.startswith("hold_") else value)
 
     def counters(self) -> dict:
-        return dict(rejected=self.rejected, late=self.late, missing=self.missing, hold=self.hold)
+        return dict(rejected=self.rejected, late=self.late, missing=self.missing, hold=self.hold,
+                    saturated=self.plant.saturated)
 
     # -- command gate (the boundary) --------------------------------------------------------
     def reject(self, a: int, kind: str, detail: str):
@@ -116,6 +134,7 @@ class Stepper:
         if self.mode == "realtime" and step < self.plant.k:
             self.late[a] += 1
         self.cmd[a], self.cmd_step[a], self.fresh[a] = eff, step, True
+        self.heard[a] = self.clock()
         if self.mode == "lockstep" and self.started and all(s == self.plant.k for s in self.cmd_step):
             self.advance()
 
@@ -126,8 +145,36 @@ class Stepper:
         if not self.ready():
             return False
         self.started, self.wall_start = True, self.clock()
+        self.heard = [self.wall_start] * len(self.names)
+        self.step_pub = self.wall_start
         self._publish()
         return True
+
+    def check_silence(self):
+        """Liveness: an arm without a valid command for `silence_timeout` s is lost. `stop` ends the run (the node
+        exits 4); `wait` logs once and keeps the graph as it is (lockstep: frozen; realtime: the safe hold)."""
+        if not self.started or self.done or self.silence_timeout <= 0:
+            return
+        now = self.clock()
+        if self.mode == "lockstep":      # only an arm that owes the current step can be silent, since it was published
+            owe = [a for a in range(len(self.names)) if self.cmd_step[a] != self.plant.k]
+            silent = [a for a in owe if now - max(self.heard[a], self.step_pub) > self.silence_timeout]
+        else:
+            silent = [a for a in range(len(self.names)) if now - self.heard[a] > self.silence_timeout]
+        self.silence_reported &= set(silent)
+        new = [a for a in silent if a not in self.silence_reported]
+        if not new:
+            return
+        who = ", ".join(self.labels[a] for a in silent)
+        if self.on_silence == "stop":
+            self.log.error(f"{who}: no valid command for {self.silence_timeout:g} s (at step {self.plant.k}); "
+                           "stopping the run (on_silence: stop)")
+            self.lost = True
+            self.finish()
+        else:
+            self.log.warning(f"{who}: no valid command for {self.silence_timeout:g} s (at step {self.plant.k}); "
+                             "waiting for it (on_silence: wait)")
+            self.silence_reported |= set(new)
 
     def _publish(self):
         self.last_pub = self.clock()
@@ -140,6 +187,9 @@ class Stepper:
         if not self.started:
             if self._start():
                 self.log.info("lockstep: graph ready, publishing step 0")
+            return
+        self.check_silence()
+        if self.done:
             return
         if self.clock() - self.last_pub > self.resend_period:
             self.resends += 1
@@ -175,6 +225,9 @@ class Stepper:
         if not self.started:
             self._start()
             return
+        self.check_silence()
+        if self.done:
+            return
         for a in range(len(self.names)):                      # the watchdog
             if self.fresh[a]:
                 if self.hold[a]:
@@ -191,14 +244,14 @@ class Stepper:
 
     # -- shared -----------------------------------------------------------------------------
     def torques(self) -> list:
-        out = []
-        for a in range(len(self.names)):
-            if self.hold[a]:
-                _, qd = self.plant.joint_state(a + 1)
-                out.append(-self.hold_damping * qd)            # the safe hold: joint damping
-            else:
-                out.append(self.cmd[a])
-        return out
+        """The commands, or, while any arm is held, the coordinated safe hold of every arm."""
+        if not any(self.hold):
+            self.q_hold = None
+            return list(self.cmd)
+        if self.q_hold is None:                                # the fault just happened: keep this pose
+            self.q_hold = [self.plant.joint_state(a + 1)[0] for a in range(len(self.names))]
+        return [self.plant.hold_torque(a, self.q_hold[a], self.hold_stiffness, self.hold_damping)
+                for a in range(len(self.names))]
 
     def advance(self):
         """Integrate one period with the held commands, publish the new state (both modes)."""
@@ -215,6 +268,7 @@ class Stepper:
                            f"{[np.round(t, 1).tolist() for t in taus]} N m; stopping the run")
             self.finish()
             return
+        self.step_pub = self.clock()                          # state k+1 goes out now: every arm owes it
         self._publish()
         if self.plant.k % max(1, int(round(1.0 / self.period_s))) == 0:   # once per simulated second
             self.log.info(f"progress: t = {self.plant.t:.1f} s"
@@ -228,7 +282,8 @@ class Stepper:
         self.done = True
         wall = self.clock() - (self.wall_start if self.wall_start is not None else self.clock())
         self.log.info(f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "
-                      f"rejected={self.rejected} late={self.late} missing={self.missing} resends={self.resends} "
+                      f"rejected={self.rejected} late={self.late} missing={self.missing} "
+                      f"saturated={self.plant.saturated} resends={self.resends} "
                       f"overruns={self.overruns}")
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3

@@ -13,11 +13,15 @@ class FakePlant:
     def __init__(self):
         self.k, self.t, self.y = 0, 0.0, np.zeros(18)
         self.y[9:15] = [0.1, -0.2, 0.3, 0.4, 0.5, -0.6]        # joint velocities of both arms
-        self.applied, self.blow_up_at = [], None
+        self.applied, self.blow_up_at, self.saturated = [], None, [0, 0]
 
     def joint_state(self, i):
         o = 3 * (i - 1)
         return self.y[o:o + 3].copy(), self.y[9 + o:12 + o].copy()
+
+    def hold_torque(self, a, q_hold, kp, kd):
+        q, qd = self.joint_state(a + 1)
+        return np.asarray(kp) * (np.asarray(q_hold) - q) - np.asarray(kd) * qd + 100.0     # + a "gravity" marker
 
     def advance(self, *taus):
         self.applied.append([np.array(t) for t in taus])
@@ -152,21 +156,27 @@ def test_realtime_deadlines_and_overruns():
     assert st.poll() == pytest.approx(0.004)
 
 
-def test_watchdog_holds_a_silent_arm_with_damping_and_releases_it():
-    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_damping=(20.0, 20.0, 5.0))
+def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them():
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_stiffness=(10.0, 10.0, 10.0),
+                                       hold_damping=(20.0, 20.0, 5.0))
     st.realtime_tick()                                      # start
     for k in range(8):
         if k < 2 or k >= 6:
             cmd(st, 0, plant.k)
         cmd(st, 1, plant.k)
+        if k == 5:
+            plant.y[0] += 0.01                              # the held arm is pushed after the fault
         st.realtime_tick()
-    holds = [bool(h) for h in st.hold]
-    assert holds == [False, False] and st.missing == [4, 0]
-    held = [tau[0].tolist() for tau in plant.applied]
-    hold_tau = (-np.array([20.0, 20.0, 5.0]) * [0.1, -0.2, 0.3]).tolist()
-    assert held[:4] == [[1.0, 2.0, 3.0]] * 4                # silent for 1, 2 periods: zero-order hold
-    assert held[4:6] == [hold_tau] * 2                      # 3rd and 4th silent period: safe hold
-    assert held[6] == [1.0, 2.0, 3.0] and all(t[1].tolist() == [1.0, 2.0, 3.0] for t in plant.applied)
+    assert st.hold == [False, False] and st.missing == [4, 0] and st.q_hold is None
+    arm1 = [tau[0].tolist() for tau in plant.applied]
+    arm2 = [tau[1].tolist() for tau in plant.applied]
+    assert arm1[:4] == [[1.0, 2.0, 3.0]] * 4                # silent for 1, 2 periods: zero-order hold
+    hold1 = (-np.array([20.0, 20.0, 5.0]) * [0.1, -0.2, 0.3] + 100.0).tolist()
+    hold2 = (-np.array([20.0, 20.0, 5.0]) * [0.4, 0.5, -0.6] + 100.0).tolist()
+    assert arm1[4] == hold1                                  # 3rd silent period: held about its pose then
+    assert np.allclose(arm1[5], np.array(hold1) + [-0.1, 0.0, 0.0])   # the push is resisted by the stiffness
+    assert arm2[4:6] == [hold2] * 2                          # coordinated: the healthy arm is held too
+    assert arm1[6] == [1.0, 2.0, 3.0] and arm2[6] == [1.0, 2.0, 3.0]  # commands again once arm 1 is back
     assert [m for lvl, m in log.lines if "safe hold" in m or "released" in m] == [
         "arm1: no commands for 3 periods, safe hold", "arm1: commands resumed, watchdog hold released"]
 
@@ -199,3 +209,40 @@ def test_divergence_stops_the_run():
         cmd(st, 1, k)
     assert st.diverged and st.done and plant.k == 2 and pubs == [0, 1]
     assert any(lvl == "error" and "diverged at step 2" in m for lvl, m in log.lines)
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_silent_arm_stops_the_run_with_on_silence_stop(mode):
+    st, plant, clock, log, pubs = make(mode, n_steps=-1, silence_timeout=2.0, on_silence="stop")
+    tick = st.lockstep_tick if mode == "lockstep" else st.realtime_tick
+    tick()
+    t0, stopped_at = clock.t, None
+    for _ in range(30):                                    # arm 2 answers, arm 1 is dead
+        clock.t += 0.1
+        cmd(st, 1, plant.k)
+        tick()
+        if st.done and stopped_at is None:
+            stopped_at = clock.t - t0
+    assert st.lost and st.done and 2.0 < stopped_at < 2.15
+    assert [m for lvl, m in log.lines if lvl == "error"] == [
+        f"arm1: no valid command for 2 s (at step {plant.k}); stopping the run (on_silence: stop)"]
+
+
+def test_a_silent_arm_is_reported_once_with_on_silence_wait_and_the_run_goes_on():
+    st, plant, clock, log, pubs = make(n_steps=-1, silence_timeout=2.0, on_silence="wait")
+    st.lockstep_tick()
+    cmd(st, 1, 0)
+    for _ in range(50):
+        clock.t += 0.1
+        st.lockstep_tick()
+    warn = [m for lvl, m in log.lines if "no valid command" in m]
+    assert warn == ["arm1: no valid command for 2 s (at step 0); waiting for it (on_silence: wait)"]
+    assert not st.done and not st.lost
+    cmd(st, 0, 0)                                          # it is back: the run goes on
+    assert plant.k == 1
+    st.set("on_silence", "stop")                           # a run-time change takes effect
+    for _ in range(25):
+        clock.t += 0.1
+        cmd(st, 0, plant.k)
+        st.lockstep_tick()
+    assert st.lost and "arm2" in [m for lvl, m in log.lines if lvl == "error"][0]

@@ -1,0 +1,68 @@
+#!/usr/bin/env python3
+"""Delay margin of each law on this plant: at what constant extra command delay (in control periods) does the
+closed loop go unstable? (issue 11; docs/control.md, "Late commands")
+
+  scripts/with_env.sh python scripts/delay_margin.py [--duration 5] [--max-delay 8]
+
+Two views: the linearised sampled-data loop of the joint PID (Eq. 39) and of the safe-hold PD
+(coop_plant_sim.linear, exact ZOH, spectral radius), and the nonlinear batch runner (all three laws on the
+coupled plant, the command of step k applied at step k + d). A nonlinear run counts as unstable when it diverges,
+saturates a drive, or lets the disc error exceed 5 cm.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from coop_analysis.batch import Scenario, run
+from coop_plant_sim.linear import pid_spectral_radius
+from coop_plant_sim.params import PlantParams
+from coop_plant_sim.plant import Plant
+from coop_plant_sim.stepper import SPECS
+
+
+def nonlinear(law, variant, d, duration):
+    sc = Scenario(law=law, variant=variant, duration=duration, command_delay=d)
+    plant, _, rec = run(sc)
+    n = len(rec["t"])
+    err = float(np.abs(rec["pose"][:, :2] - rec["xd"][:, :2]).max()) if n else float("inf")
+    if n < int(round(duration * sc.rate_hz)):
+        return "diverged", err, plant.saturated
+    if sum(plant.saturated):
+        return "saturated", err, plant.saturated
+    return ("unstable" if err > 0.05 else "stable"), err, plant.saturated
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--max-delay", type=int, default=8)
+    a = ap.parse_args(argv)
+    plant = Plant(PlantParams(friction_on=False, disturbance_on=False))
+    hold = {s.name: np.array(s.default * 2, float).reshape(6, 1) for s in SPECS if s.name.startswith("hold_")}
+    print("## Linearised loop, 250 Hz (spectral radius; >= 1 is unstable)\n")
+    print("| extra delay (periods) | " + " | ".join(str(d) for d in range(a.max_delay + 1)) + " |")
+    print("|---" * (a.max_delay + 2) + "|")
+    for name, g in (("joint PID (Eq. 39)", {}), ("safe hold PD", dict(kp=hold["hold_stiffness"], ki=0.0,
+                                                                         kd=hold["hold_damping"]))):
+        rho = [pid_spectral_radius(plant, delay=d, **g) for d in range(a.max_delay + 1)]
+        print(f"| {name} | " + " | ".join(f"{r:.4f}" for r in rho) + " |")
+    print(f"\n## Nonlinear batch, circle, {a.duration:g} s (max disc error [mm], outcome)\n")
+    print("| law | " + " | ".join(str(d) for d in range(a.max_delay + 1)) + " | margin |")
+    print("|---" * (a.max_delay + 3) + "|")
+    for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
+        cells, margin = [], None
+        for d in range(a.max_delay + 1):
+            out, err, _ = nonlinear(law, variant, d, a.duration)
+            cells.append(f"{err * 1e3:.3g} {out}" if np.isfinite(err) else out)
+            if out != "stable" and margin is None:
+                margin = d
+        print(f"| {law}{'/' + variant if variant else ''} | " + " | ".join(cells) +
+              f" | {'> ' + str(a.max_delay) if margin is None else margin} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
