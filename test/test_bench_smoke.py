@@ -27,7 +27,7 @@ def test_bench_smoke(tmp_path):
     assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
     assert res["cpu_availability"]["wakeups"] > 0
     assert "missed_steps_with_a_stall_pct" in res["realtime_250hz_60s_fifo"]["canary"]
-    assert len(res["_table"]) == 15
+    assert len(res["_table"]) == 17
     full = res["transport_floor"]["all_14_topics_sink_and_work"]
     assert full["hub_us"] == res["plant_step"]["median_us"] and full["messages_per_step"] == 14
 

@@ -167,12 +167,12 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
     assert np.max(np.abs(tau - b["tau1"])) <= 1e-9
 
 
-def test_sim_survives_a_diverging_controller(rclpy_ctx):
-    """Finite but absurd torques blow the plant up; the sim stops cleanly instead of crashing."""
+def _absurd_torque_graph(rclpy_ctx, **sim_params):
+    """Arm 1 answers every state with +-1e12 N m (finite, absurd); arm 2 is a sane stub."""
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
     from sensor_msgs.msg import JointState
-    sim = SimNode(parameter_overrides=params(duration=1.0))
+    sim = SimNode(parameter_overrides=params(duration=1.0, **sim_params))
     stub2 = Stub(rclpy_ctx, 2)
     n = rclpy_ctx.create_node("big")
     pub = n.create_publisher(JointState, "/arm1/effort_command", QOS)
@@ -182,10 +182,25 @@ def test_sim_survives_a_diverging_controller(rclpy_ctx):
     for node in (sim, n, stub2.node):
         ex.add_node(node)
     assert spin_until(ex, lambda: sim.done, 60.0)
-    assert sim.diverged and sim.plant.k < 250
     ex.shutdown()
+    out = dict(diverged=sim.diverged, k=sim.plant.k, saturated=list(sim.plant.saturated), y=sim.plant.y.copy(),
+               tau=sim.plant.last_tau[0].tolist())
     for node in (sim, n, stub2.node):
         node.destroy_node()
+    return out
+
+
+def test_absurd_finite_torques_are_clipped_by_the_drives_and_the_run_completes(rclpy_ctx):
+    out = _absurd_torque_graph(rclpy_ctx)
+    assert not out["diverged"] and out["k"] == 250 and np.all(np.isfinite(out["y"]))
+    assert out["saturated"][0] == 250                            # every arm-1 command was clipped
+    assert out["tau"] == [300.0, -300.0, 150.0]                  # what the drive applied
+
+
+def test_sim_stops_cleanly_when_the_plant_diverges(rclpy_ctx):
+    """With the drive limits lifted, the same torques blow the plant up; the sim stops instead of crashing."""
+    out = _absurd_torque_graph(rclpy_ctx, **{"arm1.torque_limit": [1e15, 1e15, 1e15]})
+    assert out["diverged"] and out["k"] < 250
 
 
 def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
@@ -208,17 +223,20 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     ex.shutdown()
     held = {m.step: m.watchdog_hold[0] for m in status}
     # A host stall that freezes this whole process (the sim, the stubs and DDS share it) makes both arms
-    # silent for 3 periods, and the watchdog then rightly holds both. The healthy arm 2 shows where that
-    # happened (one CI run: both held at step 39, released at 40), and only there is arm 1 excused.
-    stall = {m.step for m in status if m.watchdog_hold[1]}
+    # silent for 3 periods, and the watchdog then rightly holds. The healthy arm 2's missing counter shows where
+    # that happened (one CI run: both held at step 39, released at 40), and only there is arm 1 excused. (The
+    # hold flags themselves are coordinated: every arm is flagged while any is held.)
+    miss2 = {m.step: m.missing_commands[1] for m in status}
+    stall = {k for k in miss2 if k - 1 in miss2 and miss2[k] > miss2[k - 1]}
     near_stall = {k + d for k in stall for d in range(-3, 4)}
     assert all(held[k] for k in range(50, 80))            # held during the silence (after 3 periods + slack)
+    assert all(m.watchdog_hold[1] for m in status if 50 <= m.step < 80)   # coordinated: the healthy arm too
     assert not any(held[k] for k in range(100, 150) if k in held and k not in near_stall)  # released
     first = 60
     while held.get(first - 1):                            # start of the hold that covers the silence
         first -= 1
     assert 40 <= first <= 48 or first in near_stall       # engaged within a few periods of the silence
-    assert sum(m.watchdog_hold[1] for m in status) < 10   # the healthy arm is (essentially) never held
+    assert len(stall) < 10                                # the healthy arm is (essentially) never silent
     assert status[-1].missing_commands[0] >= 40           # the silent steps were counted
     assert np.all(np.isfinite(sim.plant.y))
     for node in (sim, probe, *[st.node for st in stubs]):
@@ -253,7 +271,7 @@ def test_running_nodes_refuse_changes_they_cannot_apply_and_apply_the_others(rcl
     assert not r.successful and "watchdog_periods" in r.reason and sim.stepper.watchdog_periods == 3
     r = sim.set_parameters([Parameter("hold_damping", value=[1.0, -2.0, 3.0])])[0]  # the spec's own check
     assert not r.successful and "hold_damping" in r.reason and ">= 0" in r.reason
-    assert sim.stepper.hold_damping.tolist() == [20.0, 20.0, 5.0]
+    assert sim.stepper.hold_damping.tolist() == [60.0, 60.0, 30.0]
     r = sim.set_parameters([Parameter("watchdog_periods", value=5), Parameter("hold_damping", value=[1.0, 2.0, 3.0])])
     assert all(x.successful for x in r)
     assert sim.stepper.watchdog_periods == 5 and sim.stepper.hold_damping.tolist() == [1.0, 2.0, 3.0]

@@ -11,6 +11,6 @@ uint64[2] rejected_commands   # per arm: commands rejected by validation so far
 uint64[2] late_commands       # per arm (realtime): commands that arrived after their deadline
 uint64[2] missing_commands    # per arm (realtime): steps integrated without a fresh command
 uint64[2] saturated_commands  # per arm: commands clipped by a drive torque or slew limit so far
-bool[2] watchdog_hold         # per arm (realtime): true while the safe joint-damping hold is active
+bool[2] watchdog_hold         # per arm (realtime): true while the safe hold is applied (coordinated: all arms or none)
 float64 step_wall_time        # wall time of the last integration step (s)
 int64 publish_wall_ns         # wall clock (CLOCK_REALTIME, ns since the epoch) when this state was published

@@ -48,7 +48,8 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, mode, period_ns, n_steps, publish, ready, log, *, resend_period=0.5,
-                 watchdog_periods=3, silence_timeout=10.0, on_silence="wait", hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
+                 watchdog_periods=3, silence_timeout=10.0, on_silence="wait",
+                 hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
                  clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
@@ -82,7 +83,8 @@ class Stepper:
         setattr(self, name, np.asarray(value, float) if name.startswith("hold_") else value)
 
     def counters(self) -> dict:
-        return dict(rejected=self.rejected, late=self.late, missing=self.missing, hold=self.hold,
+        held = any(self.hold)                           # the hold is coordinated: every arm is held, or none
+        return dict(rejected=self.rejected, late=self.late, missing=self.missing, hold=[held] * len(self.hold),
                     saturated=self.plant.saturated)
 
     # -- command gate (the boundary) --------------------------------------------------------
@@ -238,7 +240,9 @@ class Stepper:
                 self.silent[a] += 1
                 if self.silent[a] >= self.watchdog_periods and not self.hold[a]:
                     self.hold[a] = True
-                    self.log.warning(f"{self.labels[a]}: no commands for {self.silent[a]} periods, safe hold")
+                    self.log.warning(f"{self.labels[a]}: no commands for {self.silent[a]} periods, safe hold"
+                                     + ("" if any(self.hold[:a] + self.hold[a + 1:]) else
+                                        " (every arm holds its pose at this moment)"))
             self.fresh[a] = False
         self.advance()
 

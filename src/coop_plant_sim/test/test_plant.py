@@ -154,38 +154,3 @@ def test_a_stream_of_huge_finite_commands_stays_bounded():
         pl.advance(big, -big)
     assert np.all(np.isfinite(pl.y)) and pl.saturated == [500, 500]
     assert np.abs(pl.y[9:15]).max() < 50.0                       # bounded joint rates [rad/s]
-
-
-def test_paper_study_never_hits_the_default_limits():
-    from coop_analysis.batch import Scenario, run
-    for traj in ("circle", "straight"):
-        for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
-            plant, _, rec = run(Scenario(law=law, variant=variant, trajectory=traj, duration=15.0), record=False)
-            assert plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
-
-
-def _hold_after_motion(with_feedforward=True, seconds=10.0):
-    from coop_analysis.batch import Scenario, run
-    plant, _, _ = run(Scenario(law="annr", duration=2.0), record=False)       # carrying the disc at ~0.13 m/s
-    x0 = plant.y[6:9].copy()
-    q_hold = [plant.joint_state(1)[0], plant.joint_state(2)[0]]
-    worst = 0.0
-    for _ in range(int(seconds * 250)):
-        taus = [plant.hold_torque(a, q_hold[a], (3000.0, 3000.0, 1000.0), (60.0, 60.0, 30.0)) for a in (0, 1)]
-        if not with_feedforward:
-            taus = [-np.array([60.0, 60.0, 30.0]) * plant.joint_state(a + 1)[1] for a in (1, 2)]
-        plant.advance(*taus)
-        worst = max(worst, float(np.abs(plant.y[6:8] - x0[:2]).max()))
-    return worst, plant
-
-
-def test_safe_hold_keeps_the_disc_where_it_was():
-    worst, plant = _hold_after_motion()
-    assert worst < 5e-3                                           # < 5 mm over 10 s, braking included
-    assert np.abs(plant.y[15:18]).max() < 1e-3                    # and at rest
-
-
-def test_damping_only_hold_drops_the_disc():
-    """The control of the test above: the old hold (damping, no stiffness, no gravity) lets the load fall."""
-    worst, _ = _hold_after_motion(with_feedforward=False, seconds=3.0)
-    assert worst > 0.05

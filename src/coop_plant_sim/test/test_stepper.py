@@ -178,7 +178,8 @@ def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them(
     assert arm2[4:6] == [hold2] * 2                          # coordinated: the healthy arm is held too
     assert arm1[6] == [1.0, 2.0, 3.0] and arm2[6] == [1.0, 2.0, 3.0]  # commands again once arm 1 is back
     assert [m for lvl, m in log.lines if "safe hold" in m or "released" in m] == [
-        "arm1: no commands for 3 periods, safe hold", "arm1: commands resumed, watchdog hold released"]
+        "arm1: no commands for 3 periods, safe hold (every arm holds its pose at this moment)",
+        "arm1: commands resumed, watchdog hold released"]
 
 
 def test_watchdog_periods_change_at_run_time():
