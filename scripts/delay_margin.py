@@ -7,7 +7,7 @@ closed loop go unstable? (issue 11; docs/control.md, "Late commands")
 Two views: the linearised sampled-data loop of the joint PID (Eq. 39) and of the safe-hold PD
 (coop_plant_sim.linear, exact ZOH, spectral radius), and the nonlinear batch runner (all three laws on the
 coupled plant, the command of step k applied at step k + d). A nonlinear run counts as unstable when it diverges,
-saturates a drive, or lets the disc error exceed 5 cm.
+saturates a drive, or more than doubles its undelayed disc error (+ 5 mm).
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from coop_plant_sim.plant import Plant
 from coop_plant_sim.stepper import SPECS
 
 
-def nonlinear(law, variant, d, duration):
+def nonlinear(law, variant, d, duration, base_err=None):
     sc = Scenario(law=law, variant=variant, duration=duration, command_delay=d)
     plant, _, rec = run(sc)
     n = len(rec["t"])
@@ -32,7 +32,8 @@ def nonlinear(law, variant, d, duration):
         return "diverged", err, plant.saturated
     if sum(plant.saturated):
         return "saturated", err, plant.saturated
-    return ("unstable" if err > 0.05 else "stable"), err, plant.saturated
+    worse = base_err is not None and err > 2 * base_err + 5e-3      # twice the undelayed error, plus 5 mm
+    return ("unstable" if worse else "stable"), err, plant.saturated
 
 
 def main(argv=None):
@@ -53,9 +54,10 @@ def main(argv=None):
     print("| law | " + " | ".join(str(d) for d in range(a.max_delay + 1)) + " | margin |")
     print("|---" * (a.max_delay + 3) + "|")
     for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
-        cells, margin = [], None
+        cells, margin, base = [], None, None
         for d in range(a.max_delay + 1):
-            out, err, _ = nonlinear(law, variant, d, a.duration)
+            out, err, _ = nonlinear(law, variant, d, a.duration, base)
+            base = err if d == 0 else base
             cells.append(f"{err * 1e3:.3g} {out}" if np.isfinite(err) else out)
             if out != "stable" and margin is None:
                 margin = d

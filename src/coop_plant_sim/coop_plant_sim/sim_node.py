@@ -67,7 +67,9 @@ class SimNode(Node):
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
                                self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
-                               watchdog_periods=p["watchdog_periods"], silence_timeout=p["silence_timeout"],
+                               watchdog_periods=p["watchdog_periods"], max_command_age=p["max_command_age"],
+                               late_periods=p["late_periods"], release_periods=p["release_periods"],
+                               silence_timeout=p["silence_timeout"],
                                on_silence=p["on_silence"], hold_stiffness=p["hold_stiffness"],
                                hold_damping=p["hold_damping"])
         watch(self, STEPPER_SPECS, self.stepper.set)

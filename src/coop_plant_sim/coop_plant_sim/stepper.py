@@ -32,6 +32,12 @@ SPECS = [
          lo=0.0, lo_open=True, read_only=False),
     Spec("watchdog_periods", 3, "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000,
          read_only=False),
+    Spec("max_command_age", 2, "realtime: a command answering a state this many periods old or older is beyond the "
+         "delay margin (2 periods for ANNR and PID, scripts/delay_margin.py)", lo=1, hi=1000, read_only=False),
+    Spec("late_periods", 5, "realtime: that many periods in a row beyond max_command_age put the graph in the safe hold",
+         lo=1, hi=1_000_000, read_only=False),
+    Spec("release_periods", 10, "realtime: periods of fresh, in-margin commands before a hold is released", lo=1,
+         hi=1_000_000, read_only=False),
     Spec("silence_timeout", 10.0, "an arm with no valid command for this long is lost; 0 = never", "s", lo=0.0,
          read_only=False),
     Spec("on_silence", "wait", "when an arm is lost: wait (hold, log once, go on when it is back) | stop (end the run, "
@@ -48,7 +54,8 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, mode, period_ns, n_steps, publish, ready, log, *, resend_period=0.5,
-                 watchdog_periods=3, silence_timeout=10.0, on_silence="wait",
+                 watchdog_periods=3, max_command_age=2, late_periods=5, release_periods=10,
+                 silence_timeout=10.0, on_silence="wait",
                  hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
                  clock=time.monotonic):
         if mode not in MODES:
@@ -59,6 +66,8 @@ class Stepper:
         self.publish, self.ready, self.log, self.clock = publish, ready, log, clock
         self.resend_period, self.watchdog_periods = float(resend_period), int(watchdog_periods)
         self.silence_timeout, self.on_silence = float(silence_timeout), on_silence
+        self.max_command_age, self.late_periods = int(max_command_age), int(late_periods)
+        self.release_periods = int(release_periods)
         self.lost = False                               # the run was stopped because an arm went silent
         self.silence_reported = set()
         self.hold_stiffness, self.hold_damping = np.asarray(hold_stiffness, float), np.asarray(hold_damping, float)
@@ -68,6 +77,8 @@ class Stepper:
         self.cmd_step = [-1] * n                        # step answered by that command
         self.rejected, self.late, self.missing, self.silent = [0] * n, [0] * n, [0] * n, [0] * n
         self.fresh, self.hold = [False] * n, [False] * n
+        self.late_run, self.ok_run = [0] * n, [0] * n   # realtime: periods in a row beyond / within the delay margin
+        self.holds = 0                                  # safe holds engaged so far
         self.reject_kinds = {}
         self.started = self.done = self.diverged = False
         self.resends = self.overruns = 0
@@ -230,19 +241,29 @@ class Stepper:
         self.check_silence()
         if self.done:
             return
-        for a in range(len(self.names)):                      # the watchdog
+        k = self.plant.k
+        for a in range(len(self.names)):                      # the watchdog and the delay-margin guard
             if self.fresh[a]:
-                if self.hold[a]:
-                    self.log.info(f"{self.labels[a]}: commands resumed, watchdog hold released")
-                self.silent[a], self.hold[a] = 0, False
+                self.silent[a] = 0
             else:
                 self.missing[a] += 1
                 self.silent[a] += 1
-                if self.silent[a] >= self.watchdog_periods and not self.hold[a]:
+            in_margin = self.fresh[a] and k - self.cmd_step[a] < self.max_command_age
+            self.late_run[a] = 0 if in_margin else self.late_run[a] + (k - self.cmd_step[a] >= self.max_command_age)
+            self.ok_run[a] = self.ok_run[a] + 1 if in_margin else 0
+            if not self.hold[a]:
+                why = (f"no commands for {self.silent[a]} periods" if self.silent[a] >= self.watchdog_periods else
+                       f"commands {self.max_command_age}+ periods old for {self.late_run[a]} periods (beyond the "
+                       "delay margin)" if self.late_run[a] >= self.late_periods else None)
+                if why:
+                    others = any(self.hold)
                     self.hold[a] = True
-                    self.log.warning(f"{self.labels[a]}: no commands for {self.silent[a]} periods, safe hold"
-                                     + ("" if any(self.hold[:a] + self.hold[a + 1:]) else
-                                        " (every arm holds its pose at this moment)"))
+                    self.holds += 1
+                    self.log.warning(f"{self.labels[a]}: {why}, safe hold"
+                                     + ("" if others else " (every arm holds its pose at this moment)"))
+            elif self.ok_run[a] >= self.release_periods or (self.fresh[a] and self.release_periods <= 1):
+                self.hold[a] = False
+                self.log.info(f"{self.labels[a]}: commands resumed, watchdog hold released")
             self.fresh[a] = False
         self.advance()
 

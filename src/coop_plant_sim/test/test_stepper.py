@@ -158,7 +158,7 @@ def test_realtime_deadlines_and_overruns():
 
 def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them():
     st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_stiffness=(10.0, 10.0, 10.0),
-                                       hold_damping=(20.0, 20.0, 5.0))
+                                       hold_damping=(20.0, 20.0, 5.0), release_periods=1)
     st.realtime_tick()                                      # start
     for k in range(8):
         if k < 2 or k >= 6:
@@ -247,3 +247,45 @@ def test_a_silent_arm_is_reported_once_with_on_silence_wait_and_the_run_goes_on(
         cmd(st, 0, plant.k)
         st.lockstep_tick()
     assert st.lost and "arm2" in [m for lvl, m in log.lines if lvl == "error"][0]
+
+
+def _late_run(age, periods, **kw):
+    """Realtime ticks where arm 1 always answers the state `age` periods old; arm 2 is on time."""
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, **kw)
+    st.realtime_tick()
+    held = []
+    for _ in range(periods):
+        if plant.k - age >= 0:
+            cmd(st, 0, plant.k - age)
+        cmd(st, 1, plant.k)
+        st.realtime_tick()
+        held.append(st.hold[0])
+    return st, held, log
+
+
+def test_commands_one_period_late_are_within_the_delay_margin():
+    st, held, log = _late_run(1, 100)
+    assert not any(held) and st.late[0] == 99 and st.holds == 0     # (the first period has nothing to be late for)
+
+
+def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
+    st, held, log = _late_run(2, 30, late_periods=5)
+    first = held.index(True)
+    assert first == 5                           # age >= 2 from the 2nd tick on (nothing yet, then 2 old): 5 in a row
+    assert all(held[first:]) and st.holds == 1
+    assert any("commands 2+ periods old for 5 periods (beyond the delay margin), safe hold" in m for _, m in log.lines)
+
+
+def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, release_periods=10)
+    st.realtime_tick()
+    for k in range(30):
+        if not 3 <= k < 8:
+            cmd(st, 0, plant.k)
+        cmd(st, 1, plant.k)
+        st.realtime_tick()
+        if k == 8 + 8:
+            assert st.hold[0]                   # 9 fresh periods: still held
+    assert not st.hold[0]
+    rel = [m for _, m in log.lines if "released" in m]
+    assert rel == ["arm1: commands resumed, watchdog hold released"]
