@@ -125,3 +125,47 @@ def test_sim_killed_every_node_says_so_and_exits(procs, tmp_path):
     out = rec.stdout.read()
     assert b"finalising the bag and exiting" in out and b"bag finalised" in out, out[-2000:]
     assert os.path.exists(os.path.join(tmp_path, "r", "metadata.yaml"))
+
+
+def _type_of(topic):
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from sensor_msgs.msg import JointState
+    from coop_msgs.msg import InternalForce
+    return {"joint_states": JointState, "grasp_wrench": WrenchStamped, "pose": PoseStamped,
+            "internal_force": InternalForce}[topic.rsplit("/", 1)[1]]
+
+
+def test_a_controller_restarted_in_lockstep_rejoins_and_the_run_completes(rclpy_ctx, procs):
+    """Lockstep: kill arm 1's controller mid-run, start a new one; the sim re-sends the unanswered state, the
+    healthy peer re-sends its last estimates with its cached answer, and the new controller (believed base,
+    fresh integrators) takes over at that step. Time stands still meanwhile, so the disc does not move."""
+    probe = Probe(rclpy_ctx)                                               # before the sim: it must see step 0
+    c1, c2 = controller(procs, 1), controller(procs, 2)
+    s = sim(procs, "-p", "duration:=4.0", "-p", "extra_subscribers:=1")
+    for topic in ("/arm1/joint_states", "/arm2/joint_states", "/arm1/grasp_wrench", "/arm2/grasp_wrench",
+                  "/object/pose", "/object/internal_force"):                # what extra_subscribers waits for
+        probe.node.create_subscription(_type_of(topic), topic, lambda m: None, QOS)
+    try:
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 300, 60.0)
+        c1.send_signal(signal.SIGKILL)
+        c1.wait()
+        assert probe.until(lambda: False, 1.0) is False                    # dead for a second
+        k_dead = probe.status[-1].step
+        time.sleep(0.5)
+        c1b = controller(procs, 1)
+        assert probe.until(lambda: probe.status[-1].step >= 1000, 60.0), "the run did not resume"
+    finally:
+        probe.close()
+    assert s.wait(timeout=30) == 0
+    st = {m.step: m for m in probe.status}
+    assert sorted(st)[-1] == 1000
+    w = 0.2 * np.pi
+    err = {k: np.hypot(m.object_twist[0] - 0.2 * np.cos(w * k / 250), m.object_twist[1] - 0.2 * np.sin(w * k / 250) - 0.8)
+           for k, m in st.items()}
+    before = max(err[k] for k in range(k_dead - 50, k_dead) if k in err)
+    after = max(err[k] for k in range(k_dead, 1001) if k in err)
+    assert after < 0.05, (before, after)                                   # bounded through the restart
+    print(f"restart at step {k_dead}: |x - x_d| max {before * 1e3:.2f} mm before, {after * 1e3:.2f} mm after")
+    for c in (c1b, c2):
+        c.send_signal(signal.SIGINT)
+        assert c.wait(timeout=30) == 0

@@ -117,6 +117,8 @@ class AnnrController:
         # Eq. 12, time-aligned: both estimates of the peer's step j, so e_s1 = -e_s2 bit-exactly
         # (docs/control.md D5). j = k at step 0, k - 1 afterwards (the peer's newest estimate).
         mine = self._own.get(peer.step)
+        if mine is None and len(self._own) == 1:
+            mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
         if mine is None:
             raise ValueError(f"arm {self.arm}: no own estimate for peer step {peer.step} (own step {own.step})")
         e_s = mine.pose - peer.pose

@@ -11,6 +11,7 @@ Timing: coop_common.exchange (the rule the batch runner uses too).
 """
 from __future__ import annotations
 
+import collections
 import sys
 import time
 
@@ -19,41 +20,18 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, defaults as D, liveness, messages as M, runtime
+from coop_common import contract as C, liveness, messages as M, runtime
 from coop_common.exchange import PeerExchange
 from coop_common.params import declare
-from coop_common.spec import ParameterError, Spec
+from coop_common.spec import ParameterError
 from coop_msgs.msg import ArmEstimate, ControllerStatus
 
 from . import trajectory
-from .factory import LAWS, gain_specs, make_controller
+from .factory import gain_specs, make_controller
 from .laws import Estimate
+from .node_params import HEAD_SPECS, arm_specs
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
-HEAD_SPECS = [
-    Spec("arm", 1, "this arm's id (its namespace is /arm<id>)", lo=1, hi=255),
-    Spec("law", "annr", "control law", choices=LAWS),
-    Spec("variant", "", "law variant: annr: working (default) | literal; pid, erc: paper"),
-    Spec("mode", "lockstep", "lockstep (wait for the peer estimate) | realtime (use the newest)",
-         choices=("lockstep", "realtime")),
-    Spec("rate", D.RATE_HZ, "control rate; must match the sim", "Hz", lo=0.0, lo_open=True, hi=10_000.0),
-    Spec("object_radius", D.OBJECT_RADIUS, "disc radius known to the controller", "m", lo=0.0, lo_open=True),
-    Spec("extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering", lo=0, hi=1000),
-    runtime.REALTIME_PRIORITY,
-    *liveness.specs("sim", 5.0),
-]
-
-
-def arm_specs(arm: int):
-    """Per-arm settings; their defaults are the paper's for arms 1 and 2 (coop_common.defaults)."""
-    if arm not in D.ARMS:
-        raise ParameterError(f"arm {arm}: the two-arm plant and laws know arms {list(D.ARMS)}")
-    return [Spec("peers", list(D.peers(arm)), "ids of the arms whose estimates this arm uses for e_s (Eq. 12)",
-                 length=-1, elem="int"),
-            Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m"),
-            Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad")]
-
-
 class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("controller", **node_kwargs)
@@ -83,6 +61,7 @@ class ControllerNode(Node):
         self.msg_status = ControllerStatus(arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant)
         self.pending = None           # (k, stamp, q, qd, own) waiting for the peer
         self.unsent_est = None        # ArmEstimate of the pending step, until it is published
+        self.sent_est = collections.deque(maxlen=2)   # the last two published (k-1, k): a restarted peer needs them
         self.last_answer = None       # (k, JointState) for idempotent re-answers
         self.rejected = self.steps = 0
         self.started = False          # graph readiness is checked before the first answer only
@@ -125,8 +104,10 @@ class ControllerNode(Node):
             return self.reject(f"joint state stamped {M.ns_of(msg.header.stamp)} ns: not on this controller's "
                                f"{self.period_ns} ns grid (is the sim's rate {self.rate} Hz too?)")
         if self.last_answer is not None and k <= self.last_answer[0]:
-            if k == self.last_answer[0]:
-                self.pub_cmd.publish(self.last_answer[1])     # the sim re-sent state k: answer again
+            if k == self.last_answer[0]:                      # the sim re-sent state k: answer again, and re-send
+                self.pub_cmd.publish(self.last_answer[1])     # our last estimates for a peer that (re)started
+                for e in self.sent_est:
+                    self.pub_est.publish(e)
             return
         self.started = self.started or self.ready()
         if not self.started:
@@ -144,6 +125,7 @@ class ControllerNode(Node):
     def publish_estimate(self):
         if self.unsent_est is not None:
             self.pub_est.publish(self.unsent_est)
+            self.sent_est.append(self.unsent_est)
             self.unsent_est = None
 
     def on_peer(self, msg: ArmEstimate):
