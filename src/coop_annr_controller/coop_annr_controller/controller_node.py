@@ -66,6 +66,7 @@ class ControllerNode(Node):
         self.rejected = self.steps = 0
         self.started = False          # graph readiness is checked before the first answer only
         self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
+        self.law_failures, self.max_law_failures, self.diverged = 0, p["max_law_failures"], False
         self.create_timer(0.5, self.check_sim)
         self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} "
                                f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()}")
@@ -148,12 +149,19 @@ class ControllerNode(Node):
         t0 = time.perf_counter()
         try:
             res = self.ctrl.step(C.step_time(k, self.rate), q, qd, own, peer)
-        except (ValueError, np.linalg.LinAlgError) as exc:      # never take the graph down with us
+            if not np.all(np.isfinite(res.tau)):
+                raise ValueError(f"non-finite torque {res.tau.tolist()}")
+        except (ValueError, np.linalg.LinAlgError) as exc:      # never send garbage, never crash the graph
             self.pending = self.unsent_est = None
-            self.rejected += 1
-            self.get_logger().error(f"step {k}: control law failed ({exc}); not answering this state",
-                                    throttle_duration_sec=1.0)
+            self.law_failures += 1
+            self.get_logger().error(f"step {k}: control law failed ({exc}); not answering this state "
+                                    f"({self.law_failures} in a row)", throttle_duration_sec=1.0)
+            if self.law_failures >= self.max_law_failures:
+                self.get_logger().error(f"the control law has failed {self.law_failures} times in a row: it has "
+                                        "diverged; exiting (code 3) so that the sim holds the arm")
+                self.diverged = True
             return
+        self.law_failures = 0
         dt = time.perf_counter() - t0
         cmd = M.effort_command(self.joint_names, stamp, res.tau)
         self.pub_cmd.publish(cmd)                              # the sim's critical path first,
@@ -173,8 +181,9 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.sim_lost, on_stop=node.report, realtime_priority=node.realtime_priority)
-    return 4 if node.sim_lost else 0
+    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged, on_stop=node.report,
+                      realtime_priority=node.realtime_priority)
+    return 3 if node.diverged else 4 if node.sim_lost else 0
 
 
 if __name__ == "__main__":
