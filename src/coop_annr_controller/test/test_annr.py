@@ -198,15 +198,18 @@ def test_variants():
 def test_missing_own_estimate_for_the_peer_step_is_an_error(ref):
     c = _pair("working")[0]
     q = ref.static_grasp()[0]
+    c.estimate(9, q, np.zeros(3))
     own = c.estimate(10, q, np.zeros(3))
     with pytest.raises(ValueError, match="no own estimate"):
         c.step(0.04, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
 
 
-def test_own_history_is_bounded_to_what_a_usable_peer_step_needs(ref):
-    from coop_common.exchange import OWN_HISTORY
+def test_first_step_after_a_restart_uses_the_current_estimate_for_e_s(ref):
+    """A controller (re)started at step k > 0 has no own estimate of k - 1: for that one step e_s is taken
+    against its estimate k (docs/architecture.md, "Restart")."""
     c = _pair("working")[0]
     q = ref.static_grasp()[0]
-    for k in range(300):
-        c.estimate(k, q, np.zeros(3))
-    assert sorted(c._own) == list(range(299 - OWN_HISTORY, 300))
+    own = c.estimate(300, q, np.zeros(3))
+    peer = Estimate(2, 299, own.pose - [0.003, 0.0, 0.0], np.zeros(3), np.zeros(2))
+    r = c.step(1.2, q, np.zeros(3), own, peer)
+    assert np.allclose(r.e_s, [0.003, 0.0, 0.0], atol=1e-15)
