@@ -1,6 +1,6 @@
 # coop_annr: the two quick-start commands, plus helpers. Every target bootstraps first (idempotent).
 SHELL := /bin/bash
-.PHONY: bootstrap demo test reproduce bench mutate lint clean
+.PHONY: bootstrap demo test reproduce bench soak mutate lint clean
 
 bootstrap:
 	@bash scripts/bootstrap.sh
@@ -23,3 +23,5 @@ mutate: bootstrap
 	@scripts/with_env.sh python scripts/mutate.py --json bench/mutants.json
 lint: bootstrap
 	@scripts/with_env.sh ruff check .
+soak: bootstrap
+	@scripts/with_env.sh python bench/soak.py

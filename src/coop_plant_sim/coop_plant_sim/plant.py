@@ -122,6 +122,8 @@ class Plant:
         self.tau_max = [np.asarray(a.torque_limit, float) for a in arms]
         self.dtau_max = [np.asarray(a.torque_rate_limit, float) * self.dt for a in arms]
         self.saturated = [0, 0]            # per arm: steps whose command was clipped by a drive limit
+        self._tau_max_f = [tuple(m.tolist()) for m in self.tau_max]
+        self._no_slew = [not np.any(s > 0) for s in self.dtau_max]
 
     def warm_up(self):
         """Load/compile the numba kernels now (a throwaway step on a copy), not inside the first period."""
@@ -147,7 +149,12 @@ class Plant:
     def saturate(self, a: int, tau) -> np.ndarray:
         """The torque drive `a` (0-based) really applies: clipped to +-torque_limit and, if a slew limit is set,
         to within torque_rate_limit * dt of the last applied torque. A command that is clipped is counted."""
-        tau = np.asarray(tau, dtype=float)
+        tau = np.ascontiguousarray(tau, dtype=float)
+        if self._no_slew[a]:                                       # the fast path: within limits, no slew limit
+            t0, t1, t2 = tau.tolist()
+            m0, m1, m2 = self._tau_max_f[a]
+            if -m0 <= t0 <= m0 and -m1 <= t1 <= m1 and -m2 <= t2 <= m2:
+                return tau
         out = np.clip(tau, -self.tau_max[a], self.tau_max[a])
         slew = self.dtau_max[a]
         if np.any(slew > 0):

@@ -1,0 +1,153 @@
+#!/usr/bin/env python3
+"""make soak: long realtime runs beside CPU-bound load; writes bench/soak.json (about an hour).
+
+  python bench/soak.py                       # 6 x 5 min at 250 Hz beside 2 busy loops, then one 30 min run
+  python bench/soak.py --runs 2 --minutes 1 --long-minutes 0     # a short version
+
+Per run: did the plant diverge (sim exit 3, or a non-finite pose), ΔX / ΔR rms over the run after 2 s, the share of
+steps integrated with both arms' fresh commands (from the sim's own counters), the safe holds engaged, and the
+resident memory of every node, sampled every 10 s (growth per minute by a least-squares line).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NODES = {"sim": "coop_plant_sim/sim", "controller_arm1": "__ns:=/arm1", "controller_arm2": "__ns:=/arm2",
+         "recorder": "coop_analysis/recorder"}
+
+
+def _rss_mb(pid):
+    try:
+        for line in open(f"/proc/{pid}/status"):
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _find(name_part):
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if "lib/coop_" in cmd and name_part in cmd and int(pid) != os.getpid():
+            return int(pid)
+    return None
+
+
+class MemorySampler(threading.Thread):
+    def __init__(self, period=10.0):
+        super().__init__(daemon=True)
+        self.period, self.samples, self.stop = period, {n: [] for n in NODES}, threading.Event()
+
+    def run(self):
+        t0 = time.monotonic()
+        while not self.stop.wait(self.period):
+            for n, part in NODES.items():
+                pid = _find(part)
+                mb = _rss_mb(pid) if pid else None
+                if mb is not None:
+                    self.samples[n].append((time.monotonic() - t0, mb))
+
+    def growth(self):
+        out = {}
+        for n, s in self.samples.items():
+            if len(s) >= 3:
+                t, m = np.array(s).T
+                out[n] = {"mb_per_min": float(np.polyfit(t / 60.0, m, 1)[0]), "first_mb": float(m[0]),
+                          "last_mb": float(m[-1]), "samples": len(s)}
+        return out
+
+
+def one_run(minutes, name, root):
+    from coop_analysis import graph
+    from coop_analysis.metrics import load_bag, summarize
+    from coop_analysis.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from coop_msgs.msg import SimStatus
+    mem = MemorySampler()
+    mem.start()
+    bag, codes, wall = graph.run("annr", "", "circle", minutes * 60.0, name, root, mode="realtime", rate=250.0,
+                                 record=True, timeout=minutes * 60.0 * 3 + 120, progress=False)
+    mem.stop.set()
+    last, holds, prev = None, 0, False
+    for topic, _, _, data in read_raw(bag):
+        if topic == "/sim/status":
+            st = deserialize_message(data, SimStatus)
+            holds += bool(st.watchdog_hold[0]) and not prev
+            prev = bool(st.watchdog_hold[0])
+            last = st if last is None or st.step > last.step else last
+    run = load_bag(bag)
+    m = run.t >= 2.0
+    err = run.pose[m] - run.xd[m]
+    finite = bool(np.all(np.isfinite(run.pose)))
+    out = {"minutes": minutes, "codes": codes, "wall_s": wall, "diverged": codes.get("sim") == 3 or not finite,
+           "dx_rms_mm": float(np.sqrt(np.mean(err[:, 0] ** 2)) * 1e3) if m.any() else None,
+           "dR_rms_mrad": float(np.sqrt(np.mean(err[:, 2] ** 2)) * 1e3) if m.any() else None,
+           "holds": int(holds), "memory": mem.growth()}
+    if last is not None:
+        steps = max(int(last.step), 1)
+        miss = [int(v) for v in last.missing_commands]
+        out.update(sim_steps=steps, missing_per_arm=miss, late_per_arm=[int(v) for v in last.late_commands],
+                   saturated_per_arm=[int(v) for v in last.saturated_commands],
+                   in_time_pct_bounds=[100.0 * (1 - sum(miss) / steps), 100.0 * (1 - max(miss) / steps)])
+    try:
+        out["summary_warnings"] = summarize(run).get("warnings")
+    except Exception as exc:                      # noqa: BLE001 - report, never lose the soak
+        out["summary_error"] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--minutes", type=float, default=5.0)
+    ap.add_argument("--long-minutes", type=float, default=30.0)
+    ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside every run")
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "soak.json"))
+    a = ap.parse_args(argv)
+    hogs = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(a.hogs)]
+    R = {"loaded": [], "long": None}
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            for i in range(a.runs):
+                print(f"soak: run {i + 1}/{a.runs}, {a.minutes} min beside {a.hogs} busy loops ...", flush=True)
+                R["loaded"].append(one_run(a.minutes, f"soak{i}", d))
+                print("  ", {k: R["loaded"][-1].get(k) for k in ("diverged", "dx_rms_mm", "holds", "in_time_pct_bounds")},
+                      flush=True)
+            if a.long_minutes > 0:
+                for h in hogs:
+                    h.kill()
+                hogs = []
+                print(f"soak: one {a.long_minutes} min run ...", flush=True)
+                R["long"] = one_run(a.long_minutes, "soak_long", d)
+    finally:
+        for h in hogs:
+            h.kill()
+    runs = R["loaded"]
+    R["verdict"] = {"divergences": sum(r["diverged"] for r in runs) + bool(R["long"] and R["long"]["diverged"]),
+                    "dx_rms_mm": [r["dx_rms_mm"] for r in runs], "dR_rms_mrad": [r["dR_rms_mrad"] for r in runs],
+                    "in_time_pct_bounds": [r.get("in_time_pct_bounds") for r in runs]}
+    R["_machine"] = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(), "cpus": os.cpu_count(),
+                     "args": vars(a)}
+    json.dump(R, open(a.out, "w"), indent=2, default=str)
+    print(json.dumps(R["verdict"], indent=1))
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
