@@ -213,3 +213,12 @@ def test_first_step_after_a_restart_uses_the_current_estimate_for_e_s(ref):
     peer = Estimate(2, 299, own.pose - [0.003, 0.0, 0.0], np.zeros(3), np.zeros(2))
     r = c.step(1.2, q, np.zeros(3), own, peer)
     assert np.allclose(r.e_s, [0.003, 0.0, 0.0], atol=1e-15)
+
+
+def test_own_history_is_bounded_to_what_a_usable_peer_step_needs(ref):
+    from coop_common.exchange import OWN_HISTORY
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    for k in range(300):
+        c.estimate(k, q, np.zeros(3))
+    assert sorted(c._own) == list(range(299 - OWN_HISTORY, 300))
