@@ -281,7 +281,7 @@ def bench_sweep(runs, duration):
 RT_PRIORITY = 50          # SCHED_FIFO priority of the sim and controllers in the *_fifo runs
 
 
-def _floor_ratio_row(R, sm):
+def _floor_ratio_row(R):
     """The lockstep loop as a multiple of the same run's 14-topic transport floor (goal <= 1.5x)."""
     loop = R["lockstep_dds_15s"]["sim_loop_wall_s"] or float("nan")
     fl = R["transport_floor"]["all_14_topics_sink_and_work"]
@@ -362,7 +362,7 @@ def main(argv=None):
         ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
         ("  same, SingleThreadedExecutor", f"{R['lockstep_dds_15s_single_executor']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s_single_executor']['steps_per_s'] or 0:.0f} steps/s)", "(comparison)", None),
         ("  transport floor, same pattern, no work", _floor_text(R["transport_floor"]), "(bound)", None),
-        _floor_ratio_row(R, sm),
+        _floor_ratio_row(R),
         ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
         _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),

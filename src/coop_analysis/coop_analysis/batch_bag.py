@@ -28,7 +28,7 @@ def write_bag(rec: dict, bag_dir: str) -> str:
                     true_base_2=list(map(float, rec["true_base"][1])))
     try:
         for k in range(len(rec["t"])):
-            ns = k * period_ns
+            ns = C.step_ns(k, period_ns)
             st = M.stamp(ns)
             w = lambda topic, msg: bag.write(topic, serialize_message(msg), ns)   # noqa: E731 (log time = sim time)
             for a in ARMS:

@@ -128,7 +128,7 @@ def load_bag(bag: str) -> Run:
 
 
 def _step_of(stamp, period_ns):
-    return (stamp.sec * 1_000_000_000 + stamp.nanosec) // period_ns
+    return C.join_ns(stamp.sec, stamp.nanosec) // period_ns
 
 
 def run_from_messages(by_topic: dict) -> Run:
@@ -140,7 +140,7 @@ def run_from_messages(by_topic: dict) -> Run:
     ref = status[1] or status[2]
     if not ref or not poses:
         raise ValueError("bag lacks /arm*/status or /object/pose: not a coop_annr run")
-    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in ref]
+    stamps = [C.join_ns(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in ref]
     steps = [m.step for _, m in ref]
     period = (stamps[1] - stamps[0]) // max(steps[1] - steps[0], 1) if len(ref) > 1 else 4_000_000
     xd = {m.step: np.asarray(m.x_desired) for _, m in ref}

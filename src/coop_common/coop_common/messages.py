@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 
 from coop_msgs.msg import ArmEstimate, ControllerStatus, InternalForce, SimStatus
 
-from .contract import WORLD_FRAME, split_ns
+from .contract import WORLD_FRAME, join_ns, split_ns
 
 
 def stamp(ns: int) -> Time:
@@ -20,7 +20,7 @@ def stamp(ns: int) -> Time:
 
 
 def ns_of(t: Time) -> int:
-    return t.sec * 1_000_000_000 + t.nanosec
+    return join_ns(t.sec, t.nanosec)
 
 
 def joint_state(msg: JointState, st: Time, position, velocity, effort) -> JointState:

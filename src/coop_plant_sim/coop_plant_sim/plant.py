@@ -156,9 +156,8 @@ class Plant:
             if -m0 <= t0 <= m0 and -m1 <= t1 <= m1 and -m2 <= t2 <= m2:
                 return tau
         out = np.clip(tau, -self.tau_max[a], self.tau_max[a])
-        slew = self.dtau_max[a]
-        if np.any(slew > 0):
-            prev = self.last_tau[a]
+        if not self._no_slew[a]:
+            slew, prev = self.dtau_max[a], self.last_tau[a]
             out = np.where(slew > 0, np.clip(out, prev - slew, prev + slew), out)
         if not np.array_equal(out, tau):
             self.saturated[a] += 1

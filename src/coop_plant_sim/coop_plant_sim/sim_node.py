@@ -119,7 +119,7 @@ class SimNode(Node):
     def publish_state(self):
         wall_ns = time.time_ns()
         k, y = self.plant.k, self.plant.y
-        st = M.stamp(k * self.stepper.period_ns)
+        st = M.stamp(C.step_ns(k, self.stepper.period_ns))
         # Joint states first, straight from the state vector: they are the controllers' critical path.
         for i, pub in enumerate(self.pub_js):
             o = 3 * i

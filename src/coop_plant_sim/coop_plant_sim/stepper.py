@@ -261,7 +261,7 @@ class Stepper:
                     self.holds += 1
                     self.log.warning(f"{self.labels[a]}: {why}, safe hold"
                                      + ("" if others else " (every arm holds its pose at this moment)"))
-            elif self.ok_run[a] >= self.release_periods or (self.fresh[a] and self.release_periods <= 1):
+            elif self.ok_run[a] >= self.release_periods:
                 self.hold[a] = False
                 self.log.info(f"{self.labels[a]}: commands resumed, watchdog hold released")
             self.fresh[a] = False
