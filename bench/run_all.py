@@ -209,10 +209,11 @@ def _command_latency(bag):
     from coop_analysis.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
+    from coop_msgs.msg import EffortCommand
     pub, cmd = {}, {}
     for topic, _, ns, data in read_raw(bag):
         if topic in ("/arm1/joint_states", "/arm1/effort_command"):
-            m = deserialize_message(data, JointState)
+            m = deserialize_message(data, JointState if topic.endswith("joint_states") else EffortCommand)
             key = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
             (pub if topic.endswith("joint_states") else cmd).setdefault(key, ns)
     lat = np.array([cmd[k] - pub[k] for k in pub if k in cmd]) * 1e-6

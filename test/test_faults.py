@@ -1,11 +1,14 @@
 """Fault injection over real processes and DDS (issue 11), each bounded in time: a controller killed in
-realtime (the coordinated safe hold keeps the disc), a controller dead in lockstep (the sim stops with exit 4),
-and a sim killed under its controllers and recorder (each says so and exits 4; the bag is finalised)."""
+realtime (the coordinated safe hold keeps the disc) and restarted (it resumes from its checkpoint along the
+re-timed trajectory), the same in lockstep, a controller dead in lockstep (the sim stops with exit 4), a sim
+killed under its controllers and recorder (each says so and exits 4; the bag is finalised), a second sim on the
+domain (refused), a stray publisher (never the answer) and a flood of bad and huge commands (bounded)."""
 import os
 import signal
 import time
 
 import numpy as np
+import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -33,12 +36,26 @@ def sim(procs, *extra):
 
 
 class Probe:
-    def __init__(self, rclpy):
-        from coop_common.runtime import make_executor
-        from coop_msgs.msg import SimStatus
+    """Records /sim/status, the latched /sim/run and /sim/run_state, and the applied torques (joint_states)."""
+
+    def __init__(self, rclpy, full=False):
+        """`full`: also subscribe to what a sim with extra_subscribers:=1 waits for, so it waits for this probe."""
+        from coop_common.runtime import LATCHED_QOS, make_executor
+        from coop_msgs.msg import InternalForce, RunInfo, RunState, SimStatus
+        from geometry_msgs.msg import PoseStamped, WrenchStamped
+        from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("fault_probe")
-        self.status = []
+        self.status, self.run, self.run_state, self.effort = [], [], [], {1: {}, 2: {}}
         self.node.create_subscription(SimStatus, "/sim/status", self.status.append, QOS)
+        self.node.create_subscription(RunInfo, "/sim/run", self.run.append, LATCHED_QOS)
+        self.node.create_subscription(RunState, "/sim/run_state", self.run_state.append, LATCHED_QOS)
+        for a in (1, 2):
+            self.node.create_subscription(JointState, f"/arm{a}/joint_states", lambda m, a=a: self.effort[a].__setitem__(
+                (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
+        if full:
+            for typ, topic in ((WrenchStamped, "/arm1/grasp_wrench"), (WrenchStamped, "/arm2/grasp_wrench"),
+                               (PoseStamped, "/object/pose"), (InternalForce, "/object/internal_force")):
+                self.node.create_subscription(typ, topic, lambda m: None, QOS)
         self.ex = make_executor()
         self.ex.add_node(self.node)
 
@@ -127,45 +144,241 @@ def test_sim_killed_every_node_says_so_and_exits(procs, tmp_path):
     assert os.path.exists(os.path.join(tmp_path, "r", "metadata.yaml"))
 
 
-def _type_of(topic):
-    from geometry_msgs.msg import PoseStamped, WrenchStamped
-    from sensor_msgs.msg import JointState
-    from coop_msgs.msg import InternalForce
-    return {"joint_states": JointState, "grasp_wrench": WrenchStamped, "pose": PoseStamped,
-            "internal_force": InternalForce}[topic.rsplit("/", 1)[1]]
+W = 0.2 * np.pi                                       # the paper's circle: x_d = (0.2 cos wt, 0.8 + 0.2 sin wt)
 
 
-def test_a_controller_restarted_in_lockstep_rejoins_and_the_run_completes(rclpy_ctx, procs):
-    """Lockstep: kill arm 1's controller mid-run, start a new one; the sim re-sends the unanswered state, the
-    healthy peer re-sends its last estimates with its cached answer, and the new controller (believed base,
-    fresh integrators) takes over at that step. Time stands still meanwhile, so the disc does not move."""
-    probe = Probe(rclpy_ctx)                                               # before the sim: it must see step 0
-    c1, c2 = controller(procs, 1), controller(procs, 2)
-    s = sim(procs, "-p", "duration:=4.0", "-p", "extra_subscribers:=1")
-    for topic in ("/arm1/joint_states", "/arm2/joint_states", "/arm1/grasp_wrench", "/arm2/grasp_wrench",
-                  "/object/pose", "/object/internal_force"):                # what extra_subscribers waits for
-        probe.node.create_subscription(_type_of(topic), topic, lambda m: None, QOS)
+def tracking_error(probe):
+    """{step: |x - x_d(t_traj)|} from the true pose, against the re-timed trajectory: t_traj = t - held_time, frozen
+    at the hold's first step while held (RunState, the same rule the controllers follow)."""
+    states = sorted(probe.run_state, key=lambda m: m.step)
+    out = {}
+    for m in probe.status:
+        k = m.step
+        rs = [r for r in states if r.step <= k]
+        t = k / 250.0
+        if rs:
+            r = rs[-1]
+            t = (min(k, r.step) / 250.0 if r.hold else t) - r.held_time
+        out[k] = float(np.hypot(m.object_twist[0] - 0.2 * np.cos(W * t), m.object_twist[1] - 0.8 - 0.2 * np.sin(W * t)))
+    return out
+
+
+def max_torque_step(probe, k0, k1):
+    """Largest per-period change of any applied joint torque between steps k0 and k1 (N m)."""
+    worst = 0.0
+    for eff in probe.effort.values():
+        for k in range(k0 + 1, k1):
+            if k in eff and k - 1 in eff and len(eff[k]) == 3 and len(eff[k - 1]) == 3:
+                worst = max(worst, float(np.abs(eff[k] - eff[k - 1]).max()))
+    return worst
+
+
+def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
+    """Kill arm 1's controller after 6 s of tracking, start a new one 3 s later with the same checkpoint file;
+    return the probe, the step of the kill and the step at which the new controller took over."""
+    args = ("-p", f"mode:={mode}")
+    ck = lambda a: ("-p", f"checkpoint_file:={tmp_path}/arm{a}.npz")    # noqa: E731
+    probe = Probe(rclpy_ctx)
+    c1, c2 = controller(procs, 1, *args, *ck(1)), controller(procs, 2, *args, *ck(2))
+    s = sim(procs, *args, "-p", f"duration:={duration}")
     try:
-        assert probe.until(lambda: probe.status and probe.status[-1].step >= 300, 60.0)
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 1500, 90.0), "the run did not start"
         c1.send_signal(signal.SIGKILL)
         c1.wait()
-        assert probe.until(lambda: False, 1.0) is False                    # dead for a second
-        k_dead = probe.status[-1].step
-        time.sleep(0.5)
-        c1b = controller(procs, 1)
-        assert probe.until(lambda: probe.status[-1].step >= 1000, 60.0), "the run did not resume"
+        k_kill = probe.status[-1].step
+        probe.until(lambda: False, 3.0)
+        c1b = controller(procs, 1, *args, *ck(1))
+        if mode == "realtime":                      # taken over = the hold released after the kill
+            assert probe.until(lambda: any(not r.hold and r.step > k_kill for r in probe.run_state), 60.0), \
+                "the hold was never released"
+            k_back = min(r.step for r in probe.run_state if not r.hold and r.step > k_kill)
+        else:                                       # lockstep: time stood still; taken over = the next step
+            assert probe.until(lambda: probe.status[-1].step > k_kill + 1, 60.0), "the run did not resume"
+            k_back = k_kill
+        assert probe.until(lambda: probe.status[-1].step >= k_back + 600, 60.0), "no 2.4 s after the restart"
+    finally:
+        probe.close()
+    for c in (s, c1b, c2):
+        c.send_signal(signal.SIGINT)
+    for c in (s, c1b, c2):
+        assert c.wait(timeout=30) == 0
+    out = c1b.stdout.read()
+    assert b"resumed the law's state from checkpoint" in out, out[-3000:]
+    return probe, k_kill, k_back
+
+
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory(rclpy_ctx, procs, tmp_path, mode):
+    """Issue 11's acceptance: the disc stays within 5 mm during the hold, and within 2 s of the restart the tracking
+    error (against the re-timed trajectory) is back within 1 mm of its value before the fault, with no torque step
+    beyond the normal tracking ones (the release is blended over `release_ramp` periods)."""
+    probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
+    err = tracking_error(probe)
+    before = np.mean([err[k] for k in range(k_kill - 250, k_kill - 25) if k in err])
+    after = np.mean([err[k] for k in range(k_back + 375, k_back + 500) if k in err])   # 1.5-2 s after
+    pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
+    held = [k for k in range(k_kill, k_back) if k in pose]
+    drift = max((np.abs(pose[k] - pose[held[0]]).max() for k in held), default=0.0)
+    jump = max_torque_step(probe, k_back - 5, k_back + 50)
+    normal = max_torque_step(probe, k_kill - 250, k_kill - 25)
+    print(f"{mode}: kill at step {k_kill}, back at {k_back}; |x - x_d| {before * 1e3:.3f} mm before, "
+          f"{after * 1e3:.3f} mm 1.5-2 s after; drift in the hold {drift * 1e3:.3f} mm; largest torque step at the "
+          f"release {jump:.2f} N m (normal tracking: {normal:.2f} N m)")
+    assert drift < 5e-3
+    assert abs(after - before) < 1e-3, (before, after)
+    assert jump < 10.0
+
+
+def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rclpy_ctx, procs):
+    probe = Probe(rclpy_ctx)
+    c1, c2 = controller(procs, 1), controller(procs, 2)
+    s = sim(procs, "-p", "duration:=8.0")
+    try:
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
+        s2 = sim(procs, "-p", "duration:=8.0")
+        probe.until(lambda: s2.poll() is not None, 60.0)
+        if s2.poll() is None:
+            s2.kill()
+        out = s2.stdout.read()
+        assert s2.wait() == 5, out[-3000:]
+        dom = os.environ["ROS_DOMAIN_ID"].encode()
+        assert b"another plant sim is on ROS_DOMAIN_ID " + dom in out and b"refusing to start" in out, out[-2000:]
+        assert probe.run, "the probe never got /sim/run"
+        assert probe.run[0].run_id.encode() in out                         # it names the run it found
+        assert probe.until(lambda: probe.status[-1].step >= 2000, 60.0)   # the first graph was not disturbed
     finally:
         probe.close()
     assert s.wait(timeout=30) == 0
-    st = {m.step: m for m in probe.status}
-    assert sorted(st)[-1] == 1000
-    w = 0.2 * np.pi
-    err = {k: np.hypot(m.object_twist[0] - 0.2 * np.cos(w * k / 250), m.object_twist[1] - 0.2 * np.sin(w * k / 250) - 0.8)
-           for k, m in st.items()}
-    before = max(err[k] for k in range(k_dead - 50, k_dead) if k in err)
-    after = max(err[k] for k in range(k_dead, 1001) if k in err)
-    assert after < 0.05, (before, after)                                   # bounded through the restart
-    print(f"restart at step {k_dead}: |x - x_d| max {before * 1e3:.2f} mm before, {after * 1e3:.2f} mm after")
-    for c in (c1b, c2):
+    assert {m.run_id for m in probe.status} == {probe.run[0].run_id}
+    assert all(m.rejected_commands.tolist() == [0, 0] for m in probe.status)
+    for c in (c1, c2):
         c.send_signal(signal.SIGINT)
         assert c.wait(timeout=30) == 0
+
+
+def test_two_sims_started_together_both_refuse(procs):
+    a, b = sim(procs), sim(procs)
+    assert a.wait(timeout=60) == 5 and b.wait(timeout=60) == 5
+    for p in (a, b):
+        out = p.stdout.read()
+        assert b"refusing to start" in out and b"Traceback" not in out, out[-2000:]
+
+
+class Stray:
+    """A hostile publisher on /arm1/effort_command: it learns the run id and the real controller's instance from
+    the graph itself, and answers every joint state at once (before the controller can) with `make(k)`."""
+
+    def __init__(self, rclpy, make, instance=None):
+        from coop_common.runtime import LATCHED_QOS
+        from coop_msgs.msg import EffortCommand, RunInfo
+        from sensor_msgs.msg import JointState
+        self.node = rclpy.create_node("stray")
+        self.C, self.make, self.run_id, self.instance, self.sent = EffortCommand, make, "", instance, 0
+        self.own = instance
+        self.pub = self.node.create_publisher(EffortCommand, "/arm1/effort_command", QOS)
+        self.node.create_subscription(RunInfo, "/sim/run", lambda m: setattr(self, "run_id", m.run_id), LATCHED_QOS)
+        self.node.create_subscription(EffortCommand, "/arm1/effort_command", self.learn, QOS)
+        self.node.create_subscription(JointState, "/arm1/joint_states", self.on_state, QOS)
+
+    def learn(self, m):
+        if self.own is None and m.instance:
+            self.instance = m.instance                # impersonate the bound controller
+
+    def on_state(self, m):
+        if not self.run_id or self.instance is None:
+            return
+        k = (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000
+        for fields in self.make(k):
+            c = self.C(header=m.header, run_id=self.run_id, instance=self.instance,
+                       name=["arm1_joint1", "arm1_joint2", "arm1_joint3"])
+            for f, v in fields.items():
+                setattr(c, f, v)
+            self.pub.publish(c)
+            self.sent += 1
+
+
+def _lockstep_poses(rclpy_ctx, procs, stray_make=None, seconds=3.0):
+    """A lockstep run that waits for the probe; the stray, if any, joins at step 25 (a sim refuses to start while an
+    arm has two command publishers: the first valid command binds the instance)."""
+    probe = Probe(rclpy_ctx, full=True)
+    stray = None
+    c1, c2 = controller(procs, 1), controller(procs, 2)
+    s = sim(procs, "-p", f"duration:={seconds}", "-p", "extra_subscribers:=1")
+    try:
+        if stray_make:
+            assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
+            stray = Stray(rclpy_ctx, stray_make, instance=12345)
+            probe.ex.add_node(stray.node)
+        probe.until(lambda: s.poll() is not None, 90.0)
+        n = int(seconds * 250)
+        probe.until(lambda: probe.status and probe.status[-1].step >= n, 10.0)
+    finally:
+        probe.close()
+    assert s.wait(timeout=10) == 0
+    for c in (c1, c2):
+        c.send_signal(signal.SIGINT)
+        assert c.wait(timeout=30) == 0
+    return {m.step: tuple(m.object_twist) for m in probe.status}, probe.status[-1], stray
+
+
+def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unchanged(rclpy_ctx, procs):
+    """Lockstep: a stray of the right run, another instance, answers every state first with 300 N m. Every one is
+    rejected (foreign_instance) and the run is bit-identical to one without it."""
+    clean, _, _ = _lockstep_poses(rclpy_ctx, procs)
+    dirty, last, stray = _lockstep_poses(rclpy_ctx, procs, lambda k: [dict(effort=[300.0, 300.0, 150.0])])
+    assert stray.sent > 400 and last.rejected_commands[0] >= stray.sent - 5    # (the last few may be in flight)
+    assert len(clean) == 751
+    assert sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
+
+
+@pytest.mark.parametrize("who", ["stranger", "impersonator"])
+def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs, who):
+    """Realtime, 15 s: a stray sends, for every state and before the real answer, NaN, Inf, a wrong length, a stale
+    and a future step, and a finite-huge +-1e4 N m command. A stranger (its own instance id) is rejected whole and
+    the tracking is as without it. An impersonator (it copies the run id and the bound controller's instance from
+    the graph: beyond mix-up protection) gets its huge commands through, as the first answer of their step: the
+    drives clip them (counted) and the run completes with the plant finite and in the workspace; only the garbage
+    is rejected."""
+    nan, inf = float("nan"), float("inf")
+
+    def flood(k):
+        return [dict(effort=[nan, 0.0, 0.0]), dict(effort=[inf, 0.0, 0.0]), dict(effort=[1.0, 2.0]),
+                dict(header=_hdr(k - 3)), dict(header=_hdr(k + 5)), dict(effort=[1e4, -1e4, 1e4])]
+    probe = Probe(rclpy_ctx)
+    rt = ("-p", "mode:=realtime")
+    c1, c2 = controller(procs, 1, *rt), controller(procs, 2, *rt)
+    s = sim(procs, *rt, "-p", "duration:=15.0")
+    try:
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
+        stray = Stray(rclpy_ctx, flood, instance=777 if who == "stranger" else None)
+        probe.ex.add_node(stray.node)
+        assert probe.until(lambda: s.poll() is not None, 90.0)
+        probe.until(lambda: False, 0.5)
+    finally:
+        probe.close()
+    assert s.wait() == 0, s.stdout.read()[-3000:]
+    last = probe.status[-1]
+    pose = np.array([m.object_twist[:2] for m in probe.status])
+    err = tracking_error(probe)
+    late = [v for k, v in err.items() if k >= 500]
+    print(f"flood ({who}): {stray.sent} stray commands; rejected {last.rejected_commands.tolist()}, saturated "
+          f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
+          f"holds {probe.run_state[-1].holds}")
+    assert last.step == 3750 and np.all(np.isfinite(pose))
+    if who == "stranger":
+        assert last.rejected_commands[0] >= stray.sent - 10            # every one (the last few may be in flight)
+        assert last.saturated_commands.tolist() == [0, 0] and max(late) < 25e-3   # a clean run: 7.8 mm
+    else:
+        assert last.rejected_commands[0] >= 0.5 * stray.sent * 4 / 6   # the garbage kinds (and the real, now stale)
+        assert last.saturated_commands[0] > 1000                       # the huge ones got through and were clipped
+        assert np.abs(pose).max() < 2.0                                # finite, within the arms' reach
+    for c in (c1, c2):
+        c.send_signal(signal.SIGINT)
+        assert c.wait(timeout=30) == 0
+
+
+def _hdr(k):
+    from std_msgs.msg import Header
+    h = Header()
+    h.stamp.sec, h.stamp.nanosec = divmod(max(k, 0) * 4_000_000, 10**9)
+    return h

@@ -63,8 +63,13 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     n = rclpy.create_node("probe")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     replies = []
-    n.create_subscription(JointState, "/arm1/effort_command", replies.append, qos)
+    from coop_common import messages as M
+    from coop_common.runtime import LATCHED_QOS
+    from coop_msgs.msg import EffortCommand, RunInfo
+    n.create_subscription(EffortCommand, "/arm1/effort_command", replies.append, qos)
     pub = n.create_publisher(JointState, "/arm1/joint_states", qos)
+    run = n.create_publisher(RunInfo, "/sim/run", LATCHED_QOS)          # this probe plays the sim: it names the run
+    run.publish(M.run_info("c" * 32, 0, "lockstep", 250.0, [1, 2], "probe", os.getpid(), 0))
     ex = make_executor()
     ex.add_node(n)
     state = JointState(name=["arm1_joint1", "arm1_joint2", "arm1_joint3"], position=[2.139, -1.626, -0.513],
@@ -82,6 +87,7 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     assert (r.header.stamp.sec, r.header.stamp.nanosec) == (0, 8_000_000)      # answers the state it got
     assert len(r.effort) == 3 and all(math.isfinite(v) for v in r.effort)
     assert list(r.name) == ["arm1_joint1", "arm1_joint2", "arm1_joint3"]
+    assert r.run_id == "c" * 32 and r.instance > 0                             # bound to the run it was told
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=15) == 0
     ex.shutdown()

@@ -17,15 +17,18 @@ def params(**kw):
 
 
 class Stub:
-    """A command node for one arm: joint PD about the first state it sees; optional bad first command."""
+    """A command node for one arm of the sim's run `run_id`: joint PD about the first state it sees; optional bad
+    first command."""
 
-    def __init__(self, rclpy, arm, bad_first=None, skip=lambda k: False, period_ns=4_000_000, kp=3000.0, kd=80.0):
+    def __init__(self, rclpy, arm, run_id, bad_first=None, skip=lambda k: False, period_ns=4_000_000, kp=3000.0,
+                 kd=80.0, instance=1):
         from sensor_msgs.msg import JointState
-        self.JS = JointState
+        from coop_msgs.msg import EffortCommand
+        self.JS, self.cmd = JointState, EffortCommand
         self.node = rclpy.create_node(f"stub{arm}")
         self.arm, self.bad_first, self.q0, self.skip, self.period_ns = arm, bad_first, None, skip, period_ns
-        self.kp, self.kd = kp, kd
-        self.pub = self.node.create_publisher(JointState, f"/arm{arm}/effort_command", QOS)
+        self.kp, self.kd, self.run_id, self.instance = kp, kd, run_id, instance
+        self.pub = self.node.create_publisher(EffortCommand, f"/arm{arm}/effort_command", QOS)
         self.node.create_subscription(JointState, f"/arm{arm}/joint_states", self.on_state, QOS)
         self.states = []
 
@@ -36,7 +39,7 @@ class Stub:
         q, qd = np.array(m.position), np.array(m.velocity)
         if self.q0 is None:
             self.q0 = q
-        cmd = self.JS(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)])
+        cmd = self.cmd(name=[f"arm{self.arm}_joint{j}" for j in (1, 2, 3)], run_id=self.run_id, instance=self.instance)
         cmd.header.stamp = m.header.stamp
         if self.bad_first is not None and len(self.states) == 3:      # a garbage answer to step 2
             bad, self.bad_first = self.bad_first, None
@@ -53,7 +56,7 @@ def run_stub_graph(rclpy, duration=0.2, bad_first=None):
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
     sim = SimNode(parameter_overrides=params(duration=duration, friction_on=True))
-    stubs = [Stub(rclpy, 1, bad_first), Stub(rclpy, 2)]
+    stubs = [Stub(rclpy, 1, sim.run_id, bad_first), Stub(rclpy, 2, sim.run_id)]
     probe = rclpy.create_node("clock_probe")
     clocks = []
     probe.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
@@ -100,6 +103,17 @@ def test_bad_commands_are_rejected_counted_and_the_run_continues(rclpy_ctx, bad,
     assert np.all(np.isfinite(out["y"]))
     clean = run_stub_graph(rclpy_ctx, 0.1)
     assert not np.array_equal(clean["y"], out["y"])           # the held command really was applied
+
+
+@pytest.mark.parametrize("foreign,kind", [({"run_id": "0" * 32}, "foreign_run"), ({"instance": 2}, "foreign_instance")])
+def test_a_foreign_answer_on_time_never_counts_and_the_run_is_unchanged(rclpy_ctx, foreign, kind):
+    """A command of another run, or of another controller instance, sent first and on time with a huge torque:
+    rejected and counted; the sim waits for the bound controller's answer (re-sent state), so the physics are
+    bit-identical to a clean run."""
+    out = run_stub_graph(rclpy_ctx, 0.1, bad_first=dict(foreign, effort=[300.0, -300.0, 150.0]))
+    assert out["k"] == 25 and out["kinds"] == {(0, kind): 1}
+    clean = run_stub_graph(rclpy_ctx, 0.1)
+    assert np.array_equal(clean["y"], out["y"])
 
 
 def test_invalid_sim_parameters_fail_at_startup(rclpy_ctx):
@@ -172,12 +186,13 @@ def _absurd_torque_graph(rclpy_ctx, **sim_params):
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
     from sensor_msgs.msg import JointState
+    from coop_msgs.msg import EffortCommand
     sim = SimNode(parameter_overrides=params(duration=1.0, **sim_params))
-    stub2 = Stub(rclpy_ctx, 2)
+    stub2 = Stub(rclpy_ctx, 2, sim.run_id)
     n = rclpy_ctx.create_node("big")
-    pub = n.create_publisher(JointState, "/arm1/effort_command", QOS)
-    n.create_subscription(JointState, "/arm1/joint_states",
-                          lambda m: pub.publish(JointState(header=m.header, effort=[1e12, -1e12, 1e12])), QOS)
+    pub = n.create_publisher(EffortCommand, "/arm1/effort_command", QOS)
+    n.create_subscription(JointState, "/arm1/joint_states", lambda m: pub.publish(
+        EffortCommand(header=m.header, effort=[1e12, -1e12, 1e12], run_id=sim.run_id, instance=5)), QOS)
     ex = make_executor()
     for node in (sim, n, stub2.node):
         ex.add_node(node)
@@ -211,7 +226,7 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     sim = SimNode(parameter_overrides=params(mode="realtime", duration=1.5, rate=100.0))
     # (the PD gains are lowered too: K_D T / I must stay < 2 at T = 10 ms, docs/physics.md)
     slow = dict(period_ns=10_000_000, kp=1000.0, kd=20.0)
-    stubs = [Stub(rclpy_ctx, 1, skip=lambda k: 40 <= k < 80, **slow), Stub(rclpy_ctx, 2, **slow)]
+    stubs = [Stub(rclpy_ctx, 1, sim.run_id, skip=lambda k: 40 <= k < 80, **slow), Stub(rclpy_ctx, 2, sim.run_id, **slow)]
     status = []
     probe = rclpy_ctx.create_node("wd_probe")
     probe.create_subscription(SimStatus, "/sim/status", status.append, QOS)

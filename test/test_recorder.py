@@ -32,9 +32,13 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert len(counts) == 14
-    # lockstep: the sim published states 0..250 on each topic, the controllers answered each one
+    assert len(counts) == 16
+    # lockstep: the sim published states 0..250 on each topic, the controllers answered each one; the run's
+    # identity and its state (no hold in lockstep) once each, latched
+    latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
+    assert latched == {"/sim/run": 1, "/sim/run_state": 1}
     assert set(counts.values()) == {251}, counts
+    assert meta["custom_data"]["rejected_other_run"] == "{}" and len(meta["custom_data"]["run_id"]) == 32
     for node in codes:                    # every node's last messages were acknowledged before it exited
         log = open(f"{bag}.logs/{node}.log").read()
         assert "not acknowledged" not in log, log

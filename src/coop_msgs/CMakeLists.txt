@@ -10,6 +10,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerStatus.msg"
   "msg/InternalForce.msg"
   "msg/SimStatus.msg"
+  "msg/RunInfo.msg"
+  "msg/RunState.msg"
+  "msg/EffortCommand.msg"
   DEPENDENCIES std_msgs
 )
 

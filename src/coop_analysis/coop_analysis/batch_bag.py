@@ -8,6 +8,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from coop_common import contract as C, messages as M
+from coop_common.identity import new_run_id
 from coop_msgs.msg import ControllerStatus, SimStatus
 
 from .bagio import BagWriter
@@ -17,16 +18,20 @@ ARMS = (1, 2)
 TYPES = {t: typ for t, typ in C.topic_types(ARMS).items() if t != C.CLOCK}   # the batch has no /clock
 
 
-def write_bag(rec: dict, bag_dir: str) -> str:
+def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
+    """`run_id`: the id written into every message of the run (a new one if empty)."""
+    run_id = run_id or new_run_id()
     bag = BagWriter(bag_dir)
     for topic, typ in TYPES.items():
         bag.add_topic(topic, typ, full_text(typ))
     period_ns = C.period_ns(rec["rate_hz"])
     names = {a: C.joint_names(a) for a in ARMS}
-    status = {a: ControllerStatus(arm=a, law=rec["law"], variant=rec["variant"]) for a in ARMS}
-    sim = SimStatus(mode="batch", true_base_1=list(map(float, rec["true_base"][0])),
+    status = {a: ControllerStatus(run_id=run_id, arm=a, law=rec["law"], variant=rec["variant"]) for a in ARMS}
+    sim = SimStatus(run_id=run_id, mode="batch", true_base_1=list(map(float, rec["true_base"][0])),
                     true_base_2=list(map(float, rec["true_base"][1])))
     try:
+        bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], ARMS, "", 0, 0)), 0)
+        bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
         for k in range(len(rec["t"])):
             ns = C.step_ns(k, period_ns)
             st = M.stamp(ns)
@@ -36,8 +41,8 @@ def write_bag(rec: dict, bag_dir: str) -> str:
                                    np.asarray(rec[f"applied{a}"][k]).tolist())
                 w(C.arm_topic(a, C.JOINT_STATES), js)
                 r, e = rec[f"res{a}"][k], rec[f"est{a}"][k]
-                w(C.arm_topic(a, C.EFFORT_COMMAND), M.effort_command(names[a], st, r.tau))
-                w(C.arm_topic(a, C.ESTIMATE), M.arm_estimate(a, k, st, e))
+                w(C.arm_topic(a, C.EFFORT_COMMAND), M.effort_command(names[a], st, r.tau, run_id, 0))
+                w(C.arm_topic(a, C.ESTIMATE), M.arm_estimate(a, k, st, e, run_id))
                 w(C.arm_topic(a, C.STATUS), M.controller_status(status[a], st, k, int(rec["peer_step"][k]), r))
                 w(C.arm_topic(a, C.GRASP_WRENCH), M.wrench(st, rec[f"wrench{a}"][k]))
             x = rec["pose"][k]

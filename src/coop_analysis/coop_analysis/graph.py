@@ -2,7 +2,8 @@
 
   python -m coop_analysis.graph --law annr --trajectory circle --name demo --figures
 
-Each node's log goes to bags/<name>.logs/<node>.log. All processes are stopped by PID at the end,
+Each node's log goes to bags/<name>.logs/<node>.log, each controller's checkpoint (its adapted state, for a
+restart in the same run) to bags/<name>.logs/arm<i>.checkpoint.npz. All processes are stopped by PID at the end,
 also on Ctrl-C. With a real /opt/ros/jazzy the same executables are what `ros2 run` starts.
 """
 from __future__ import annotations
@@ -154,7 +155,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     ctrl_argv = {f"controller_arm{arm}": executable("coop_annr_controller", "controller") + [
         "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
         "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
-        "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt, *extra_ctrl_args]
+        "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt,
+        "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}", *extra_ctrl_args]
         for arm in D.ARMS}
     sim_argv = executable("coop_plant_sim", "sim") + [
         "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",

@@ -16,11 +16,14 @@ import os
 import sys
 import time
 
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 import importlib
 
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+from rclpy.serialization import deserialize_message
+
 from coop_common import contract as C, defaults as D, liveness, runtime
+from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
 
@@ -78,6 +81,8 @@ class RecorderNode(Node):
             if not typ:
                 raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
             wanted.append((topic, typ, get_message(typ), full_text(typ)))
+        self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
+        self.run_typed = {t: cls for t, _, cls, _ in wanted if "run_id" in cls.get_fields_and_field_types()}
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
         self.pending = {}
@@ -86,8 +91,9 @@ class RecorderNode(Node):
         self.drain_from_ns = None
         for topic, typ, cls, text in wanted:
             self.pending[topic] = (typ, text)                   # channel registered on the first message
+            qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS else QOS
             self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
-                                                      QOS, raw=True))
+                                                      qos, raw=True))
         self.create_timer(self.flush_period, self.flush)
         self.beat, self.on_lost, self.lost = liveness.Heartbeat(p["graph_timeout"]), p["on_graph_lost"], False
         self.create_timer(0.5, self.check_graph)
@@ -96,6 +102,12 @@ class RecorderNode(Node):
     def on_msg(self, topic, data):
         # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
         if self.failed:
+            return
+        cls = self.run_typed.get(topic)
+        if cls is not None and not self.run.accept(deserialize_message(data, cls).run_id):
+            self.foreign[topic] = self.foreign.get(topic, 0) + 1
+            self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
+                                      f"{self.foreign}", throttle_duration_sec=5.0)
             return
         try:
             if topic in self.pending:
@@ -147,7 +159,8 @@ class RecorderNode(Node):
         try:
             for topic in list(self.pending):          # topics that never carried a message
                 self.register(topic)
-            self.bag.close({"dropped_or_failed": bool(self.failed)})
+            self.bag.close({"dropped_or_failed": bool(self.failed), "run_id": self.run.run_id or "",
+                            "rejected_other_run": dict(self.foreign)})
         except OSError as exc:
             self.get_logger().error(f"could not finalise the bag: {exc}")
             return

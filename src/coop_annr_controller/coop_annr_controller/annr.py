@@ -71,6 +71,7 @@ class AnnrController:
     """One arm's ANNR law. Call `estimate()` first each step (publish it), then `step()`."""
 
     law = "annr"
+    STATE = ("theta", "Theta", "int_e", "_theta_F")   # adapted or integrated (laws.get_state)
     needs_peer = True
 
     def __init__(self, arm: int, believed_base, gains: AnnrGains, trajectory, dt: float,

@@ -3,11 +3,11 @@
 Run one per arm, in the arm's namespace:
   ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file <arm1.yaml>
 
-Inputs (the only ones): joint_states (own arm), the peers' estimates (/arm<peer>/estimate for each id in
-`peers`), the desired trajectory (parameters). Outputs every step: effort_command (sensor_msgs/JointState,
-header.stamp = the answered state's stamp), estimate (coop_msgs/ArmEstimate), status
-(coop_msgs/ControllerStatus). Never reads another arm's joints or the true object pose.
-Timing: coop_common.exchange (the rule the batch runner uses too).
+Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory
+(parameters), the run's identity and state (/sim/run, /sim/run_state, latched). Outputs every step:
+effort_command (coop_msgs/EffortCommand: stamp = the answered state's, run id, instance id), estimate, status.
+Never reads another arm's joints or the true object pose. Timing: coop_common.exchange; holds, resume,
+checkpoints: supervision.py.
 """
 from __future__ import annotations
 
@@ -22,57 +22,68 @@ from sensor_msgs.msg import JointState
 
 from coop_common import contract as C, liveness, messages as M, runtime
 from coop_common.exchange import PeerExchange
+from coop_common.identity import new_instance
 from coop_common.params import declare
-from coop_common.spec import ParameterError
-from coop_msgs.msg import ArmEstimate, ControllerStatus
+from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
 from . import trajectory
 from .factory import gain_specs, make_controller
 from .laws import Estimate
-from .node_params import HEAD_SPECS, arm_specs
+from .node_params import HEAD_SPECS, arm_specs, check_peers
+from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
+
+
 class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("controller", **node_kwargs)
         p = declare(self, HEAD_SPECS)
-        p.update(declare(self, arm_specs(p["arm"])))
+        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS))
         traj = trajectory.from_params(declare(self, trajectory.SPECS))
         gains = {k.split(".", 1)[1]: v for k, v in declare(self, gain_specs(p["law"], p["variant"])).items()}
         self.arm, self.mode, self.rate = p["arm"], p["mode"], p["rate"]
         self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
-        if len(p["peers"]) != 1 or self.arm in p["peers"]:
-            raise ParameterError(f"peers = {list(p['peers'])}: the two-arm laws take exactly one other arm")
+        check_peers(self.arm, p["peers"])
         self.ctrl = make_controller(self.arm, p["law"], p["variant"], gains, p["believed_base"], traj, self.rate,
                                     radius=p["object_radius"], psi=p["grasp_angle_offset"])
-        self.peer = p["peers"][0]
+        self.peer, self.instance = p["peers"][0], new_instance()
+        self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
+                              p["max_law_failures"])
         self.exchange = PeerExchange(p["peers"], realtime=self.mode == "realtime")
         self.period_ns = C.period_ns(self.rate)
         if self.get_namespace() != C.arm_namespace(self.arm):
             self.get_logger().warning(f"namespace is '{self.get_namespace()}', expected '{C.arm_namespace(self.arm)}' "
                                       f"(run with -r __ns:={C.arm_namespace(self.arm)})")
-        self.pub_cmd = self.create_publisher(JointState, C.EFFORT_COMMAND, QOS)
+        self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, QOS)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, QOS)
-        self.create_subscription(JointState, C.JOINT_STATES, self.on_state, QOS)
+        self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, QOS)
+        self.create_subscription(RunInfo, C.RUN_INFO, lambda m: self.bind(m.run_id), runtime.LATCHED_QOS)
+        self.create_subscription(RunState, C.RUN_STATE, lambda m: self.sup.on_run_state(
+            m.run_id, m.step, m.hold, m.held_time, m.holds) or self.reject(f"run state of {m.run_id}"), runtime.LATCHED_QOS)
         self.sub_peer = [self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, QOS)
                          for j in p["peers"]]
-        self.joint_names = C.joint_names(self.arm)
-        self.msg_status = ControllerStatus(arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant)
-        self.pending = None           # (k, stamp, q, qd, own) waiting for the peer
-        self.unsent_est = None        # ArmEstimate of the pending step, until it is published
+        self.joint_names, self.msg_status = C.joint_names(self.arm), ControllerStatus(arm=self.arm, law=self.ctrl.law,
+                                                                                     variant=self.ctrl.variant)
+        self.pending = self.unsent_est = None   # (k, stamp, q, qd, own) waiting for the peer; its ArmEstimate until sent
         self.sent_est = collections.deque(maxlen=2)   # the last two published (k-1, k): a restarted peer needs them
         self.last_answer = None       # (k, JointState) for idempotent re-answers
         self.rejected = self.steps = 0
-        self.started = False          # graph readiness is checked before the first answer only
+        self.started = self.diverged = False          # graph readiness is checked before the first answer only
         self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
-        self.law_failures, self.max_law_failures, self.diverged = 0, p["max_law_failures"], False
         self.create_timer(0.5, self.check_sim)
         self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} "
-                               f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()}")
+                               f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
+                               f"instance={self.instance:#x}")
+
+    def bind(self, run_id: str):
+        if not self.sup.run.bind(run_id):
+            return self.reject(f"run info of run {run_id} (bound to {self.sup.run.run_id}): another sim on this domain")
+        self.msg_status.run_id = run_id
 
     def ready(self) -> bool:
-        ok = self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
+        ok = self.sup.run.bound and self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
         ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs
         if self.ctrl.needs_peer:
             ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + self.extra_subs
@@ -81,9 +92,9 @@ class ControllerNode(Node):
 
     def check_sim(self):
         """Liveness of the sim: one clear line when its joint states stop; exit (code 4) or wait, by parameter."""
-        if self.sim_beat.beats == 0:
-            self.get_logger().info("no joint state from the sim yet; waiting", throttle_duration_sec=10.0)
-        elif self.sim_beat.check():
+        if self.sub_state.get_publisher_count() > 1:
+            self.get_logger().error("2+ publishers on joint_states: another sim on this domain?", throttle_duration_sec=10)
+        if self.sim_beat.beats and self.sim_beat.check():
             last = self.last_answer[0] if self.last_answer else None
             self.get_logger().error(f"no joint state for {self.sim_beat.timeout:g} s after step {last}: the sim stopped "
                                     f"or died; {'exiting' if self.on_sim_lost == 'exit' else 'waiting for it'} "
@@ -112,13 +123,13 @@ class ControllerNode(Node):
             return
         self.started = self.started or self.ready()
         if not self.started:
-            self.get_logger().info("waiting for the graph (sim, peer, recorder) before answering",
-                                   throttle_duration_sec=2.0)
-            return
+            return self.get_logger().info("waiting for the graph (run id, peer, recorder)", throttle_duration_sec=2.0)
+        if self.steps == 0 and self.pending is None and self.sup.resumed_from is None:
+            self.sup.resume()                                  # a restart in the same run: the law's last state
         own = self.ctrl.estimate(k, q, qd)                     # Eqs. 3-4
         self.publish_estimate()                                # realtime: never drop an unsent estimate
-        self.pending, self.unsent_est = (k, msg.header.stamp, q, qd, own), M.arm_estimate(self.arm, k, msg.header.stamp,
-                                                                                           own)
+        self.pending = (k, msg.header.stamp, q, qd, own)
+        self.unsent_est = M.arm_estimate(self.arm, k, msg.header.stamp, own, self.sup.run.run_id)
         if k == 0 or not self.ctrl.needs_peer:
             self.publish_estimate()                            # step 0: the peer waits for this one
         self.try_answer()
@@ -132,6 +143,8 @@ class ControllerNode(Node):
     def on_peer(self, msg: ArmEstimate):
         if not self.exchange.accepts(msg.arm) or not (np.all(np.isfinite(msg.pose)) and np.all(np.isfinite(msg.pose_rate))):
             return self.reject(f"peer estimate (arm {msg.arm}, step {msg.step})")
+        if not self.sup.run.accept(msg.run_id):
+            return self.reject(f"peer estimate of run {msg.run_id} (bound to {self.sup.run.run_id})")
         self.exchange.put(Estimate(msg.arm, msg.step, np.asarray(msg.pose, float), np.asarray(msg.pose_rate, float),
                                    np.asarray(msg.base_estimate, float)))
         self.try_answer()
@@ -148,22 +161,15 @@ class ControllerNode(Node):
             return                                             # lockstep: wait for the peer's estimate
         t0 = time.perf_counter()
         try:
-            res = self.ctrl.step(C.step_time(k, self.rate), q, qd, own, peer)
+            res = self.sup.step(k, lambda: self.ctrl.step(self.sup.trajectory_time(k), q, qd, own, peer))
             if not np.all(np.isfinite(res.tau)):
                 raise ValueError(f"non-finite torque {res.tau.tolist()}")
         except (ValueError, np.linalg.LinAlgError) as exc:      # never send garbage, never crash the graph
             self.pending = self.unsent_est = None
-            self.law_failures += 1
-            self.get_logger().error(f"step {k}: control law failed ({exc}); not answering this state "
-                                    f"({self.law_failures} in a row)", throttle_duration_sec=1.0)
-            if self.law_failures >= self.max_law_failures:
-                self.get_logger().error(f"the control law has failed {self.law_failures} times in a row: it has "
-                                        "diverged; exiting (code 3) so that the sim holds the arm")
-                self.diverged = True
+            self.diverged = self.sup.law_failed(k, exc)
             return
-        self.law_failures = 0
         dt = time.perf_counter() - t0
-        cmd = M.effort_command(self.joint_names, stamp, res.tau)
+        cmd = M.effort_command(self.joint_names, stamp, res.tau, self.sup.run.run_id, self.instance)
         self.pub_cmd.publish(cmd)                              # the sim's critical path first,
         self.publish_estimate()                                # then estimate k (the peer needs it at k+1)
         self.pending, self.last_answer = None, (k, cmd)
@@ -173,8 +179,10 @@ class ControllerNode(Node):
 
     def report(self):
         """On shutdown: what this controller did and what it rejected (realtime users need the stale count)."""
-        self.get_logger().info(f"arm {self.arm}: answered {self.steps} steps; rejected inputs {self.rejected}; "
-                               f"steps that used an older peer estimate {self.exchange.stale}")
+        self.sup.save_last(self.last_answer[0] if self.last_answer else None)
+        self.get_logger().info(f"arm {self.arm}: answered {self.steps} steps; rejected inputs {self.rejected} (of other "
+                               f"runs {self.sup.run.rejected}); steps that used an older peer estimate "
+                               f"{self.exchange.stale}; holds seen {self.sup.holds}")
 
 
 def main(args=None):

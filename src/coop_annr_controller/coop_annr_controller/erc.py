@@ -35,6 +35,7 @@ class ErcGains:
 
 class ErcController:
     law = "erc"
+    STATE = ("sigma",)   # adapted or integrated (laws.get_state)
     needs_peer = False
 
     def __init__(self, arm: int, believed_base, gains: ErcGains, trajectory, dt: float,

@@ -41,3 +41,17 @@ def smooth_sign(x, width: float):
     """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
     x = np.asarray(x, float)
     return np.sign(x) if width <= 0 else np.tanh(x / width)
+
+
+def get_state(ctrl) -> dict:
+    """A copy of what a law adapts or integrates (`ctrl.STATE`): to checkpoint it, or to undo a step."""
+    return {k: np.array(getattr(ctrl, k), dtype=float, copy=True) for k in ctrl.STATE}
+
+
+def set_state(ctrl, state: dict):
+    """Restore `get_state`'s output (scalars stay Python floats, arrays keep their shape)."""
+    for k in ctrl.STATE:
+        cur, v = getattr(ctrl, k), np.asarray(state[k], dtype=float)
+        if v.shape != np.shape(cur):
+            raise ValueError(f"state '{k}' has shape {v.shape}, the law's is {np.shape(cur)}")
+        setattr(ctrl, k, float(v) if np.ndim(cur) == 0 else v.copy())

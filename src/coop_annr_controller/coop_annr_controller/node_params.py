@@ -32,3 +32,8 @@ def arm_specs(arm: int):
                  length=-1, elem="int"),
             Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m"),
             Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad")]
+
+
+def check_peers(arm: int, peers):
+    if len(peers) != 1 or arm in peers:
+        raise ParameterError(f"peers = {list(peers)}: the two-arm laws take exactly one other arm")

@@ -24,6 +24,7 @@ class PidGains:
 
 class PidController:
     law = "pid"
+    STATE = ("int_q",)   # adapted or integrated (laws.get_state)
     needs_peer = False
 
     def __init__(self, arm: int, believed_base, gains: PidGains, trajectory, dt: float,

@@ -8,6 +8,8 @@ from __future__ import annotations
 OBJECT_POSE = "/object/pose"
 OBJECT_INTERNAL_FORCE = "/object/internal_force"
 SIM_STATUS = "/sim/status"
+RUN_INFO = "/sim/run"              # latched (coop_common.identity)
+RUN_STATE = "/sim/run_state"       # latched, on change
 CLOCK = "/clock"
 
 # per-arm topics, relative to the arm's namespace /arm<i>
@@ -19,7 +21,7 @@ GRASP_WRENCH = "grasp_wrench"
 
 ARM_TOPIC_TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
-    EFFORT_COMMAND: "sensor_msgs/msg/JointState",
+    EFFORT_COMMAND: "coop_msgs/msg/EffortCommand",
     ESTIMATE: "coop_msgs/msg/ArmEstimate",
     STATUS: "coop_msgs/msg/ControllerStatus",
     GRASP_WRENCH: "geometry_msgs/msg/WrenchStamped",
@@ -28,9 +30,12 @@ GLOBAL_TOPIC_TYPES = {
     OBJECT_POSE: "geometry_msgs/msg/PoseStamped",
     OBJECT_INTERNAL_FORCE: "coop_msgs/msg/InternalForce",
     SIM_STATUS: "coop_msgs/msg/SimStatus",
+    RUN_INFO: "coop_msgs/msg/RunInfo",
+    RUN_STATE: "coop_msgs/msg/RunState",
     CLOCK: "rosgraph_msgs/msg/Clock",
 }
 WORLD_FRAME = "world"
+LATCHED_TOPICS = (RUN_INFO, RUN_STATE)   # reliable, transient local, depth 1
 
 
 def check_arm(arm) -> int:

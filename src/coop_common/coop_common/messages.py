@@ -9,7 +9,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from coop_msgs.msg import ArmEstimate, ControllerStatus, InternalForce, SimStatus
+from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RunInfo, RunState, SimStatus
 
 from .contract import WORLD_FRAME, join_ns, split_ns
 
@@ -32,16 +32,17 @@ def joint_state(msg: JointState, st: Time, position, velocity, effort) -> JointS
     return msg
 
 
-def effort_command(names, st: Time, tau) -> JointState:
-    """The command answering the state stamped `st` (the stamp names the step, docs/architecture.md)."""
-    cmd = JointState(name=list(names), effort=[float(v) for v in tau])
+def effort_command(names, st: Time, tau, run_id: str, instance: int) -> EffortCommand:
+    """The command answering the state stamped `st` (the stamp names the step, docs/architecture.md), from
+    controller `instance` of run `run_id` (coop_common.identity)."""
+    cmd = EffortCommand(run_id=run_id, instance=int(instance), name=list(names), effort=[float(v) for v in tau])
     cmd.header.stamp = st
     return cmd
 
 
-def arm_estimate(arm: int, step: int, st: Time, est) -> ArmEstimate:
+def arm_estimate(arm: int, step: int, st: Time, est, run_id: str) -> ArmEstimate:
     """`est`: pose, pose_rate, base (coop_annr_controller.laws.Estimate)."""
-    m = ArmEstimate(arm=arm, step=step, pose=est.pose.tolist(), pose_rate=est.pose_rate.tolist(),
+    m = ArmEstimate(run_id=run_id, arm=arm, step=step, pose=est.pose.tolist(), pose_rate=est.pose_rate.tolist(),
                     base_estimate=est.base.tolist())
     m.header.stamp = st
     m.header.frame_id = WORLD_FRAME
@@ -101,6 +102,18 @@ def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, 
     msg.step_wall_time = float(step_wall_time)
     msg.publish_wall_ns = int(wall_ns)
     return msg
+
+
+def run_info(run_id: str, domain_id: int, mode: str, rate: float, arms, host: str, pid: int,
+             wall_ns: int) -> RunInfo:
+    return RunInfo(run_id=run_id, domain_id=int(domain_id), mode=mode, rate=float(rate), arms=[int(a) for a in arms],
+                   host=host, pid=int(pid), start_wall_ns=int(wall_ns))
+
+
+def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int) -> RunState:
+    m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds))
+    m.header.stamp = st
+    return m
 
 
 def clock(st: Time) -> Clock:

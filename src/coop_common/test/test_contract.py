@@ -9,7 +9,8 @@ def test_topics_and_names_are_data_for_any_arm():
     assert C.arm_topic(5, C.JOINT_STATES) == "/arm5/joint_states"
     assert C.joint_names(3) == ["arm3_joint1", "arm3_joint2", "arm3_joint3"]
     t = C.topic_types([1, 2, 3])
-    assert len(t) == 5 * 3 + 4 and t["/arm3/status"] == "coop_msgs/msg/ControllerStatus" and t["/clock"]
+    assert len(t) == 5 * 3 + 6 and t["/arm3/status"] == "coop_msgs/msg/ControllerStatus" and t["/clock"]
+    assert t["/arm3/effort_command"] == "coop_msgs/msg/EffortCommand" and t["/sim/run"] == "coop_msgs/msg/RunInfo"
     for bad in (0, -1, True, 1.0, "1"):
         with pytest.raises(ValueError):
             C.arm_topic(bad, C.ESTIMATE)

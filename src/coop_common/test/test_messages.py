@@ -15,11 +15,12 @@ def test_builders_fill_stamps_frames_and_values():
     assert p.header.frame_id == "world" and math.isclose(2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w), 0.3)
     w = M.wrench(st, [1.0, -2.0, 0.5])
     assert (w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z) == (1.0, -2.0, 0.5)
-    c = M.effort_command(["a", "b", "c"], st, np.array([1, 2, 3]))
+    c = M.effort_command(["a", "b", "c"], st, np.array([1, 2, 3]), "ab" * 16, 7)
     assert c.effort.tolist() == [1.0, 2.0, 3.0] and list(c.name) == ["a", "b", "c"] and c.header.stamp == st
+    assert (c.run_id, c.instance) == ("ab" * 16, 7)
     est = SimpleNamespace(pose=np.array([0.2, 0.8, 0.0]), pose_rate=np.zeros(3), base=np.array([-0.39, 0.01]))
-    e = M.arm_estimate(1, 751, st, est)
-    assert e.step == 751 and e.base_estimate.tolist() == [-0.39, 0.01] and e.header.frame_id == "world"
+    e = M.arm_estimate(1, 751, st, est, "r1")
+    assert e.run_id == "r1" and e.step == 751 and e.base_estimate.tolist() == [-0.39, 0.01] and e.header.frame_id == "world"
     res = SimpleNamespace(x_desired=np.ones(3), x_estimate=np.zeros(3), e=np.ones(3), e_s=np.zeros(3),
                           varsigma=np.zeros(3), s=np.ones(3), tau=np.array([5.0, 6.0, 7.0]), nn_weight_norm=0.5,
                           base=np.array([1.0, 2.0]))

@@ -1,6 +1,7 @@
 # Per-step internals of one arm controller, for recording and analysis.
 
 std_msgs/Header header     # stamp: sim time of the joint state this step answered
+string run_id              # RunInfo.run_id of the run this message belongs to
 uint8 arm                  # arm index, 1 or 2
 uint64 step                # control step k
 uint64 peer_step           # step of the peer estimate used for e_s at this step

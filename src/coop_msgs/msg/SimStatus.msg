@@ -2,6 +2,7 @@
 # controllers never see (true bases), so bags can score base-frame calibration.
 
 std_msgs/Header header        # stamp: sim time of the state just published
+string run_id              # RunInfo.run_id of the run this message belongs to
 uint64 step                   # step k whose state was just published
 string mode                   # lockstep | realtime
 float64[2] true_base_1        # true base of arm 1 [x, y] (m)

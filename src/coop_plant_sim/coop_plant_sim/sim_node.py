@@ -7,19 +7,26 @@ Publishes (absolute names, coop_common.contract):
   /object/internal_force   coop_msgs/InternalForce
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)
+  /sim/run                 coop_msgs/RunInfo            (latched: the run id, made at start)
+  /sim/run_state           coop_msgs/RunState           (latched, on change: safe hold, held time)
 Subscribes:
-  /arm<i>/effort_command   sensor_msgs/JointState (effort [N m]; header.stamp = stamp of the state it answers)
+  /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = stamp of the state it answers)
+  /sim/run                 another sim's RunInfo: before step 0 both refuse (exit 5), one domain = one graph
 """
 from __future__ import annotations
 
+import os
+import socket
 import sys
 import time
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from sensor_msgs.msg import JointState
+from coop_msgs.msg import EffortCommand, RunInfo, RunState
 
 from coop_common import contract as C, defaults as D, messages as M, runtime
+from coop_common.identity import new_run_id
 from coop_common.params import declare, watch
 from coop_common.spec import Spec, specs_of
 from coop_msgs.msg import SimStatus
@@ -33,6 +40,7 @@ from .stepper import SPECS as STEPPER_SPECS, Stepper
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                        durability=DurabilityPolicy.VOLATILE)
+SETTLE_S = 0.25      # the graph must look ready this long before step 0: every endpoint of another sim is discovered
 NODE_SPECS = STEPPER_SPECS + [
     Spec("rate", D.RATE_HZ, "control (zero-order-hold) rate; every controller must use the same", "Hz",
          lo=0.0, lo_open=True, hi=10_000.0),
@@ -65,13 +73,21 @@ class SimNode(Node):
         self.arms = [a for a, _ in self.plant.params.arms]
         period = C.period_ns(p["rate"])
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
+        self.run_id, self.domain = new_run_id(), self.context.get_domain_id()
+        self.others, self.refused, self.ready_at = {}, False, None
+        self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
+        self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, runtime.LATCHED_QOS)
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
+        self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
+                                        os.getpid(), time.time_ns()))
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
                                self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
                                watchdog_periods=p["watchdog_periods"], max_command_age=p["max_command_age"],
                                late_periods=p["late_periods"], release_periods=p["release_periods"],
                                silence_timeout=p["silence_timeout"],
                                on_silence=p["on_silence"], hold_stiffness=p["hold_stiffness"],
-                               hold_damping=p["hold_damping"])
+                               hold_damping=p["hold_damping"], release_ramp=p["release_ramp"],
+                               rebind_after=p["rebind_after"], run_id=self.run_id, on_run_state=self.publish_run_state)
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), STATE_QOS) for a in self.arms]
         self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS)
@@ -81,16 +97,17 @@ class SimNode(Node):
         self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, STATE_QOS)
         self.pub_clock = self.create_publisher(Clock, C.CLOCK, 10) if p["publish_clock"] else None
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]      # built once, refilled
-        self.msg_status = SimStatus(mode=p["mode"])
+        self.msg_status = SimStatus(run_id=self.run_id, mode=p["mode"])
         self.msg_status.true_base_1, self.msg_status.true_base_2 = ([float(v) for v in arm.base]
                                                                     for _, arm in self.plant.params.arms)
-        self.subs = [self.create_subscription(JointState, C.arm_topic(a, C.EFFORT_COMMAND),
+        self.subs = [self.create_subscription(EffortCommand, C.arm_topic(a, C.EFFORT_COMMAND),
                                               lambda m, i=i: self.on_command(i, m), STATE_QOS)
                      for i, a in enumerate(self.arms)]
         if p["mode"] == "lockstep":
             self.create_timer(0.01, self.stepper.lockstep_tick)
         self.get_logger().info(f"plant sim: mode={p['mode']} rate={p['rate']} Hz duration={p['duration']} s "
-                               f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms}")
+                               f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
+                               f"run id={self.run_id} ROS_DOMAIN_ID={self.domain}")
 
     # the stepper's state, for callers that only know the node
     done = property(lambda self: self.stepper.done)
@@ -99,22 +116,52 @@ class SimNode(Node):
     reject_kinds = property(lambda self: self.stepper.reject_kinds)
     poll = property(lambda self: self.stepper.poll)
 
+    def on_run_info(self, m: RunInfo):
+        if m.run_id == self.run_id or m.run_id in self.others:
+            return
+        self.others[m.run_id] = m
+        who = f"run {m.run_id} of {m.host} pid {m.pid}"
+        if self.stepper.started:
+            self.get_logger().warning(f"another plant sim appeared on ROS_DOMAIN_ID {self.domain} ({who}); it must "
+                                      "refuse to start; this run goes on")
+
+    def refuse(self):
+        if not self.refused:
+            who = ", ".join(f"run {m.run_id} of {m.host} pid {m.pid}" for m in self.others.values()) or "not identified"
+            self.get_logger().error(f"another plant sim is on ROS_DOMAIN_ID {self.domain} ({who}): refusing to start, "
+                                    "two graphs on one domain would mix their messages; give each graph its own "
+                                    "ROS_DOMAIN_ID (exit 5)")
+        self.refused = True
+
     def ready(self) -> bool:
-        need = 1 + int(self.extra_subs)
+        if self.others or self.count_publishers(C.RUN_INFO) > 1:       # one domain, one graph: both sims refuse
+            self.refuse()
+            return False
+        need, cmd_pubs = 1 + int(self.extra_subs), [s.get_publisher_count() for s in self.subs]
         ok = all(p.get_subscription_count() >= need for p in self.pub_js)
-        ok = ok and all(s.get_publisher_count() >= 1 for s in self.subs)
+        ok = ok and all(n == 1 for n in cmd_pubs)     # exactly one: the first valid command binds its instance
+        if any(n > 1 for n in cmd_pubs):
+            self.get_logger().warning(f"command publishers per arm {cmd_pubs}: waiting for exactly one each (a stray "
+                                      "publisher or a second controller?)", throttle_duration_sec=2.0)
         if self.extra_subs:
             ok = ok and all(p.get_subscription_count() >= self.extra_subs
                             for p in (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status))
         if not ok:
             self.get_logger().info(
                 f"waiting for the graph: joint_states subscribers {[p.get_subscription_count() for p in self.pub_js]} "
-                f"(need {need}), command publishers {[s.get_publisher_count() for s in self.subs]} (need 1)",
+                f"(need {need}), command publishers {cmd_pubs} (need 1)",
                 throttle_duration_sec=2.0)
-        return ok
+            self.ready_at = None
+            return False
+        self.ready_at = self.ready_at or time.monotonic()
+        return time.monotonic() - self.ready_at >= SETTLE_S
 
     def on_command(self, i: int, msg: JointState):
-        self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name)
+        self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance)
+
+    def publish_run_state(self, k, hold, held_time, holds):
+        self.pub_run_state.publish(M.run_state(M.stamp(C.step_ns(k, self.stepper.period_ns)), self.run_id, k, hold,
+                                               held_time, holds))
 
     def publish_state(self):
         wall_ns = time.time_ns()
@@ -141,8 +188,9 @@ def main(args=None):
     if node is None:
         return 2
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
-    runtime.spin_node(node, stop_when=lambda: node.done, poll=node.poll, realtime_priority=node.realtime_priority)
-    return 3 if node.diverged else 4 if node.stepper.lost else 0
+    runtime.spin_node(node, stop_when=lambda: node.done or node.refused, poll=node.poll,
+                      realtime_priority=node.realtime_priority)
+    return 5 if node.refused else 3 if node.diverged else 4 if node.stepper.lost else 0
 
 
 if __name__ == "__main__":

@@ -9,7 +9,12 @@ hold); a command that answers an older step is late, a period without one is mis
 `watchdog_periods` missing periods in a row the arm is put in the safe hold until commands resume.
 The safe hold is what a drive does on a fault (Plant.hold_torque): a stiff joint PD about the pose at the
 moment of the fault plus gravity feed-forward, so the load stays where it is. It is coordinated: while any
-arm is held, every arm is held about its own pose then (no arm keeps moving against a held one).
+arm is held, every arm is held about its own pose then (no arm keeps moving against a held one). Every
+change of the hold is reported through `on_run_state` (the sim publishes it latched on /sim/run_state), with the
+sim time spent in holds, so the controllers freeze x_d during a hold and resume along x_d(t - held_time). On
+release the torque is blended from the hold to the commands over `release_ramp` periods (bumpless transfer).
+Identity: a command is taken only if it carries this run's id and comes from the controller instance the arm is
+bound to (coop_common.identity.InstanceGate); exactly one answer per arm per step counts.
 """
 from __future__ import annotations
 
@@ -19,9 +24,10 @@ import time
 import numpy as np
 
 from coop_common.contract import step_of_ns
+from coop_common.identity import REBIND_SPEC, InstanceGate
 from coop_common.spec import Spec
 
-REJECT_KINDS = ("non_finite", "wrong_length", "unknown_arm", "stale", "future")
+REJECT_KINDS = ("non_finite", "wrong_length", "unknown_arm", "stale", "future", "foreign_run", "foreign_instance")
 MODES = ("lockstep", "realtime")
 
 # the stepping policy's parameters (the sim node declares them; the last three can change at run time)
@@ -36,6 +42,9 @@ SPECS = [
          "delay margin (2 periods for ANNR and PID, scripts/delay_margin.py)", lo=1, hi=1000, read_only=False),
     Spec("late_periods", 5, "realtime: that many periods in a row beyond max_command_age put the graph in the safe hold",
          lo=1, hi=1_000_000, read_only=False),
+    Spec("release_ramp", 50, "realtime: periods over which the torque is blended from the hold to the commands after a "
+         "release (bumpless transfer; 0 = switch at once)", lo=0, hi=100_000, read_only=False),
+    REBIND_SPEC,
     Spec("release_periods", 10, "realtime: periods of fresh, in-margin commands before a hold is released", lo=1,
          hi=1_000_000, read_only=False),
     Spec("silence_timeout", 10.0, "an arm with no valid command for this long is lost; 0 = never", "s", lo=0.0,
@@ -57,7 +66,7 @@ class Stepper:
                  watchdog_periods=3, max_command_age=2, late_periods=5, release_periods=10,
                  silence_timeout=10.0, on_silence="wait",
                  hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
-                 clock=time.monotonic):
+                 release_ramp=50, rebind_after=0.5, run_id="", on_run_state=None, clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
         self.plant, self.names, self.mode = plant, [list(n) for n in joint_names], mode
@@ -67,7 +76,11 @@ class Stepper:
         self.resend_period, self.watchdog_periods = float(resend_period), int(watchdog_periods)
         self.silence_timeout, self.on_silence = float(silence_timeout), on_silence
         self.max_command_age, self.late_periods = int(max_command_age), int(late_periods)
-        self.release_periods = int(release_periods)
+        self.release_periods, self.release_ramp = int(release_periods), int(release_ramp)
+        self.run_id, self.on_run_state = run_id, on_run_state
+        self.gate = InstanceGate(len(self.names), rebind_after, clock)
+        self.held_steps = self.ramp = 0                 # steps integrated under the hold; ramp periods left
+        self.duplicates = [0] * len(self.names)         # lockstep: further answers to an answered step (ignored)
         self.lost = False                               # the run was stopped because an arm went silent
         self.silence_reported = set()
         self.hold_stiffness, self.hold_damping = np.asarray(hold_stiffness, float), np.asarray(hold_damping, float)
@@ -78,7 +91,7 @@ class Stepper:
         self.rejected, self.late, self.missing, self.silent = [0] * n, [0] * n, [0] * n, [0] * n
         self.fresh, self.hold = [False] * n, [False] * n
         self.late_run, self.ok_run = [0] * n, [0] * n   # realtime: periods in a row beyond / within the delay margin
-        self.holds = 0                                  # safe holds engaged so far
+        self.holds = 0                                  # coordinated safe holds engaged so far
         self.reject_kinds = {}
         self.started = self.done = self.diverged = False
         self.resends = self.overruns = 0
@@ -91,7 +104,19 @@ class Stepper:
 
     def set(self, name: str, value):
         """Apply an accepted run-time parameter change (coop_common.params.watch)."""
-        setattr(self, name, np.asarray(value, float) if name.startswith("hold_") else value)
+        if name == "rebind_after":
+            self.gate.rebind_after = float(value)
+        else:
+            setattr(self, name, np.asarray(value, float) if name.startswith("hold_") else value)
+
+    @property
+    def held_time(self) -> float:
+        """Sim time spent under the safe hold so far (s): the controllers' trajectory time is t - held_time."""
+        return self.held_steps * self.period_s
+
+    def _report_hold(self):
+        if self.on_run_state is not None:
+            self.on_run_state(self.plant.k, any(self.hold), self.held_time, self.holds)
 
     def counters(self) -> dict:
         held = any(self.hold)                           # the hold is coordinated: every arm is held, or none
@@ -115,7 +140,10 @@ class Stepper:
             self.reject(a, "future", f"stamp {stamp_ns} ns is not on the {self.period_ns} ns step grid")
             return None
         if step < k and self.mode == "lockstep":
-            self.reject(a, "stale", f"answers step {step}, current step {k}")
+            if step == self.cmd_step[a]:
+                self.duplicates[a] += 1          # a re-answer to a re-sent state that was answered already
+            else:
+                self.reject(a, "stale", f"answers step {step}, current step {k}")
             return None
         if step > k:
             self.reject(a, "future", f"answers step {step}, current step {k}")
@@ -135,11 +163,26 @@ class Stepper:
             return step, None
         return step, eff
 
-    def command(self, a: int, stamp_ns: int, effort, names=()):
+    def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0):
+        if self.done:
+            return
+        if run_id != self.run_id:
+            return self.reject(a, "foreign_run", f"run id '{run_id}', this run is '{self.run_id}'")
+        verdict = self.gate.admit(a, instance)        # the sim waits for exactly one publisher per arm, so the
+        if verdict == "foreign":                      # first command binds the arm's controller
+            return self.reject(a, "foreign_instance", f"instance {instance:#x}, the arm is bound to "
+                               f"{self.gate.bound[a]:#x}")
+        if verdict == "rebound":
+            self.log.warning(f"{self.labels[a]}: bound controller silent for {self.gate.rebind_after:g} s or more; "
+                             f"now bound to instance {instance:#x} (a restart) at step {self.plant.k}")
         v = self.validate(a, stamp_ns, effort, names)
-        if v is None or self.done:
+        if v is None:
             return
         step, eff = v
+        if self.mode == "lockstep" and self.cmd_step[a] == step:
+            self.duplicates[a] += 1                   # one answer per arm per step: the first counts
+            self.gate.heard(a)
+            return
         if eff is None:
             if self.mode == "realtime" or self.cmd_step[a] == step:
                 return                       # zero-order hold / a valid answer for this step is already in
@@ -148,6 +191,7 @@ class Stepper:
             self.late[a] += 1
         self.cmd[a], self.cmd_step[a], self.fresh[a] = eff, step, True
         self.heard[a] = self.clock()
+        self.gate.heard(a)
         if self.mode == "lockstep" and self.started and all(s == self.plant.k for s in self.cmd_step):
             self.advance()
 
@@ -160,6 +204,7 @@ class Stepper:
         self.started, self.wall_start = True, self.clock()
         self.heard = [self.wall_start] * len(self.names)
         self.step_pub = self.wall_start
+        self._report_hold()
         self._publish()
         return True
 
@@ -242,6 +287,7 @@ class Stepper:
         if self.done:
             return
         k = self.plant.k
+        was_held = any(self.hold)
         for a in range(len(self.names)):                      # the watchdog and the delay-margin guard
             if self.fresh[a]:
                 self.silent[a] = 0
@@ -258,25 +304,39 @@ class Stepper:
                 if why:
                     others = any(self.hold)
                     self.hold[a] = True
-                    self.holds += 1
+                    self.holds += not others                   # coordinated holds engaged (not arms)
                     self.log.warning(f"{self.labels[a]}: {why}, safe hold"
                                      + ("" if others else " (every arm holds its pose at this moment)"))
             elif self.ok_run[a] >= self.release_periods:
                 self.hold[a] = False
                 self.log.info(f"{self.labels[a]}: commands resumed, watchdog hold released")
             self.fresh[a] = False
+        if any(self.hold) != was_held:
+            self.ramp = 0 if any(self.hold) else self.release_ramp
+            if not any(self.hold):
+                self.log.info(f"safe hold released at step {k} after {self.held_time:.3f} s of holds in all; "
+                              f"blending into the commands over {self.release_ramp} periods")
+            self._report_hold()
         self.advance()
 
     # -- shared -----------------------------------------------------------------------------
     def torques(self) -> list:
-        """The commands, or, while any arm is held, the coordinated safe hold of every arm."""
-        if not any(self.hold):
-            self.q_hold = None
+        """The commands, or, while any arm is held, the coordinated safe hold of every arm; after a release,
+        for `release_ramp` periods, the blend (1 - w) hold + w command with w rising linearly to 1."""
+        held = any(self.hold)
+        if not held and (self.ramp <= 0 or self.q_hold is None):
+            self.q_hold, self.ramp = None, 0
             return list(self.cmd)
         if self.q_hold is None:                                # the fault just happened: keep this pose
             self.q_hold = [self.plant.joint_state(a + 1)[0] for a in range(len(self.names))]
-        return [self.plant.hold_torque(a, self.q_hold[a], self.hold_stiffness, self.hold_damping)
+        hold = [self.plant.hold_torque(a, self.q_hold[a], self.hold_stiffness, self.hold_damping)
                 for a in range(len(self.names))]
+        if held:
+            self.held_steps += 1
+            return hold
+        w = 1.0 - self.ramp / (self.release_ramp + 1.0)       # 1/(N+1), 2/(N+1), ..., N/(N+1), then the commands
+        self.ramp -= 1
+        return [(1.0 - w) * h + w * c for h, c in zip(hold, self.cmd)]
 
     def advance(self):
         """Integrate one period with the held commands, publish the new state (both modes)."""
@@ -308,7 +368,8 @@ class Stepper:
         wall = self.clock() - (self.wall_start if self.wall_start is not None else self.clock())
         self.log.info(f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "
                       f"rejected={self.rejected} late={self.late} missing={self.missing} "
-                      f"saturated={self.plant.saturated} resends={self.resends} "
+                      f"saturated={self.plant.saturated} resends={self.resends} duplicates={self.duplicates} "
+                      f"rebinds={self.gate.rebinds} holds={self.holds} held={self.held_time:.3f} s "
                       f"overruns={self.overruns}")
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3

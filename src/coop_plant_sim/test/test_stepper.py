@@ -74,7 +74,10 @@ def test_lockstep_waits_for_every_arm_then_advances_once():
     assert [t.tolist() for t in plant.applied[0]] == [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
     cmd(st, 1, 1)
     cmd(st, 1, 1)                                           # a duplicate answer is not a second step
-    assert plant.k == 1
+    assert plant.k == 1 and st.duplicates == [0, 1]
+    cmd(st, 1, 1, (9.0, 9.0, 9.0))                          # nor does it replace the first answer
+    cmd(st, 0, 1)
+    assert plant.k == 2 and plant.applied[1][1].tolist() == [1.0, 2.0, 3.0]
 
 
 def test_lockstep_does_not_start_before_the_graph_is_ready():
@@ -125,8 +128,12 @@ def test_gate_refuses_stale_commands_in_lockstep():
     st.lockstep_tick()
     cmd(st, 0, 0)
     cmd(st, 1, 0)
-    cmd(st, 0, 0)                                           # answers step 0 again, now at step 1
-    assert st.reject_kinds == {(0, "stale"): 1}
+    cmd(st, 0, 0)                                           # answers step 0 again, now at step 1: a duplicate
+    assert st.reject_kinds == {} and st.duplicates == [1, 0] and plant.k == 1
+    cmd(st, 0, 1)
+    cmd(st, 1, 1)
+    cmd(st, 0, 0)                                           # an answer to a step older than its last: stale
+    assert st.reject_kinds == {(0, "stale"): 1} and plant.k == 2
 
 
 @pytest.mark.parametrize("eff,names,kind", [((np.nan, 0.0, 0.0), None, "non_finite"), ((1.0, 2.0), None, "wrong_length"),
@@ -158,7 +165,7 @@ def test_realtime_deadlines_and_overruns():
 
 def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them():
     st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_stiffness=(10.0, 10.0, 10.0),
-                                       hold_damping=(20.0, 20.0, 5.0), release_periods=1)
+                                       hold_damping=(20.0, 20.0, 5.0), release_periods=1, release_ramp=0)
     st.realtime_tick()                                      # start
     for k in range(8):
         if k < 2 or k >= 6:
@@ -179,7 +186,8 @@ def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them(
     assert arm1[6] == [1.0, 2.0, 3.0] and arm2[6] == [1.0, 2.0, 3.0]  # commands again once arm 1 is back
     assert [m for lvl, m in log.lines if "safe hold" in m or "released" in m] == [
         "arm1: no commands for 3 periods, safe hold (every arm holds its pose at this moment)",
-        "arm1: commands resumed, watchdog hold released"]
+        "arm1: commands resumed, watchdog hold released",
+        "safe hold released at step 6 after 0.008 s of holds in all; blending into the commands over 0 periods"]
 
 
 def test_watchdog_periods_change_at_run_time():
@@ -287,5 +295,70 @@ def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
         if k == 8 + 8:
             assert st.hold[0]                   # 9 fresh periods: still held
     assert not st.hold[0]
-    rel = [m for _, m in log.lines if "released" in m]
+    rel = [m for _, m in log.lines if "watchdog hold released" in m]
     assert rel == ["arm1: commands resumed, watchdog hold released"]
+
+
+# -- identity (coop_common.identity): the run id, the bound instance, one answer per arm per step ---------------
+def ident(st, a, k, run="r" * 32, inst=11, eff=(1.0, 2.0, 3.0)):
+    st.command(a, k * P, list(eff), NAMES[a], run, inst)
+
+
+def test_commands_of_another_run_are_rejected_and_never_answer():
+    st, plant, *_ = make(run_id="r" * 32)
+    st.lockstep_tick()
+    ident(st, 0, 0, run="x" * 32)
+    ident(st, 0, 0, run="")
+    ident(st, 1, 0)
+    assert plant.k == 0 and st.reject_kinds == {(0, "foreign_run"): 2}
+    ident(st, 0, 0)
+    assert plant.k == 1
+
+
+def test_a_stray_instance_never_counts_while_the_bound_controller_is_alive():
+    st, plant, clock, log, _ = make(run_id="r" * 32, rebind_after=0.5)
+    st.lockstep_tick()
+    ident(st, 0, 0, inst=11)                     # binds arm 1 to instance 11
+    for k in range(5):
+        ident(st, 0, k, inst=99, eff=(50.0, 50.0, 50.0))   # a stray answering first, on time, every step
+        ident(st, 1, k)
+        if k:
+            ident(st, 0, k, inst=11)
+        clock.t += 0.004
+    assert plant.k == 5 and st.reject_kinds == {(0, "foreign_instance"): 5}
+    assert all(t[0].tolist() == [1.0, 2.0, 3.0] for t in plant.applied)     # only the bound controller's torques
+
+
+def test_a_restarted_controller_is_bound_once_the_old_instance_is_silent():
+    st, plant, clock, log, _ = make(run_id="r" * 32, rebind_after=0.5)
+    st.lockstep_tick()
+    ident(st, 0, 0, inst=11)
+    ident(st, 1, 0)
+    clock.t += 0.3
+    ident(st, 0, 1, inst=12)                     # 0.3 s after the last command of 11: still foreign
+    assert st.reject_kinds == {(0, "foreign_instance"): 1} and st.gate.rebinds == [0, 0]
+    clock.t += 0.2
+    ident(st, 0, 1, inst=12)                     # 0.5 s: a restart, taken over
+    ident(st, 1, 1)
+    assert plant.k == 2 and st.gate.bound[0] == 12 and st.gate.rebinds == [1, 0]
+    assert any("now bound to instance 0xc (a restart)" in m for _, m in log.lines)
+    ident(st, 0, 2, inst=11)                     # the old one, come back, is the stray now
+    assert st.reject_kinds[(0, "foreign_instance")] == 2
+
+
+def test_release_is_a_linear_blend_from_the_hold_into_the_commands_and_holds_are_reported():
+    reports = []
+    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
+                                    hold_stiffness=(0.0, 0.0, 0.0), hold_damping=(0.0, 0.0, 0.0),
+                                    on_run_state=lambda *a: reports.append(a))
+    st.realtime_tick()                           # start: reported (step 0, no hold)
+    st.realtime_tick()                           # silent: held (the fake hold torque is the 100 marker)
+    for _ in range(5):
+        cmd(st, 0, plant.k, (200.0, 200.0, 200.0))
+        cmd(st, 1, plant.k, (200.0, 200.0, 200.0))
+        st.realtime_tick()
+    arm1 = [t[0][0] for t in plant.applied]
+    assert arm1 == [100.0, 125.0, 150.0, 175.0, 200.0, 200.0]    # w = 1/4, 2/4, 3/4, then the commands
+    period = P * 1e-9
+    assert reports == [(0, False, 0.0, 0), (0, True, 0.0, 1), (1, False, period, 1)]
+    assert st.held_time == period
