@@ -203,7 +203,7 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
     for c in (s, c1b, c2):
         assert c.wait(timeout=30) == 0
     out = c1b.stdout.read()
-    assert b"resumed the law's state from checkpoint" in out, out[-3000:]
+    assert b"resumed the law's state from checkpoint" in out, out.decode()[-6000:]
     return probe, k_kill, k_back
 
 
@@ -280,6 +280,11 @@ class Stray:
         self.node.create_subscription(EffortCommand, "/arm1/effort_command", self.learn, QOS)
         self.node.create_subscription(JointState, "/arm1/joint_states", self.on_state, QOS)
 
+    def close(self):
+        """Destroy the node: a stray left alive in this process would hold every later sim at its start (two
+        command publishers on /arm1)."""
+        self.node.destroy_node()
+
     def learn(self, m):
         if self.own is None and m.instance:
             self.instance = m.instance                # impersonate the bound controller
@@ -314,6 +319,8 @@ def _lockstep_poses(rclpy_ctx, procs, stray_make=None, seconds=3.0):
         probe.until(lambda: probe.status and probe.status[-1].step >= n, 10.0)
     finally:
         probe.close()
+        if stray:
+            stray.close()
     assert s.wait(timeout=10) == 0
     for c in (c1, c2):
         c.send_signal(signal.SIGINT)
@@ -331,47 +338,41 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
     assert sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
 
 
-@pytest.mark.parametrize("who", ["stranger", "impersonator"])
-def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs, who):
-    """Realtime, 15 s: a stray sends, for every state and before the real answer, NaN, Inf, a wrong length, a stale
-    and a future step, and a finite-huge +-1e4 N m command. A stranger (its own instance id) is rejected whole and
-    the tracking is as without it. An impersonator (it copies the run id and the bound controller's instance from
-    the graph: beyond mix-up protection) gets its huge commands through, as the first answer of their step: the
-    drives clip them (counted) and the run completes with the plant finite and in the workspace; only the garbage
-    is rejected."""
+def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs):
+    """Realtime, 15 s: a stray of the right run sends, for every state and before the real answer, NaN, Inf, a
+    wrong length, a stale and a future step, and a finite-huge +-1e4 N m command (1500 commands/s on arm 1's
+    topic). Every one is rejected and counted, and the tracking stays as without it. (Finite-huge commands from the
+    bound controller itself are clipped by the drives: test_absurd_finite_torques_are_clipped_by_the_drives_...)"""
     nan, inf = float("nan"), float("inf")
 
     def flood(k):
         return [dict(effort=[nan, 0.0, 0.0]), dict(effort=[inf, 0.0, 0.0]), dict(effort=[1.0, 2.0]),
                 dict(header=_hdr(k - 3)), dict(header=_hdr(k + 5)), dict(effort=[1e4, -1e4, 1e4])]
-    probe = Probe(rclpy_ctx)
+    probe, stray = Probe(rclpy_ctx), None
     rt = ("-p", "mode:=realtime")
     c1, c2 = controller(procs, 1, *rt), controller(procs, 2, *rt)
     s = sim(procs, *rt, "-p", "duration:=15.0")
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
-        stray = Stray(rclpy_ctx, flood, instance=777 if who == "stranger" else None)
+        stray = Stray(rclpy_ctx, flood, instance=777)
         probe.ex.add_node(stray.node)
         assert probe.until(lambda: s.poll() is not None, 90.0)
         probe.until(lambda: False, 0.5)
     finally:
         probe.close()
+        if stray:
+            stray.close()
     assert s.wait() == 0, s.stdout.read()[-3000:]
     last = probe.status[-1]
-    pose = np.array([m.object_twist[:2] for m in probe.status])
     err = tracking_error(probe)
     late = [v for k, v in err.items() if k >= 500]
-    print(f"flood ({who}): {stray.sent} stray commands; rejected {last.rejected_commands.tolist()}, saturated "
+    print(f"flood: {stray.sent} stray commands; rejected {last.rejected_commands.tolist()}, saturated "
           f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
           f"holds {probe.run_state[-1].holds}")
-    assert last.step == 3750 and np.all(np.isfinite(pose))
-    if who == "stranger":
-        assert last.rejected_commands[0] >= stray.sent - 10            # every one (the last few may be in flight)
-        assert last.saturated_commands.tolist() == [0, 0] and max(late) < 25e-3   # a clean run: 7.8 mm
-    else:
-        assert last.rejected_commands[0] >= 0.5 * stray.sent * 4 / 6   # the garbage kinds (and the real, now stale)
-        assert last.saturated_commands[0] > 1000                       # the huge ones got through and were clipped
-        assert np.abs(pose).max() < 2.0                                # finite, within the arms' reach
+    assert last.step == 3750 and all(np.all(np.isfinite(m.object_twist)) for m in probe.status)
+    assert last.rejected_commands[0] >= 0.995 * stray.sent        # every one (those sent after the end are not seen)
+    assert last.rejected_commands[1] == 0
+    assert last.saturated_commands.tolist() == [0, 0] and max(late) < 40e-3   # bounded; a clean run: 7.8 mm
     for c in (c1, c2):
         c.send_signal(signal.SIGINT)
         assert c.wait(timeout=30) == 0

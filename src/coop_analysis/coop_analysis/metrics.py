@@ -193,6 +193,16 @@ def run_from_messages(by_topic: dict) -> Run:
         if dup:
             run.warnings.append(f"the same step twice on {sorted(dup)} (up to {max(dup.values())} times): states the "
                                 "sim re-sent (lockstep resend_period), or another graph on this ROS domain")
+        runs = {m.run_id for _, m in by_topic.get(C.RUN_INFO, [])} | {getattr(m, "run_id", "") for _, m in sims}
+        run.timing["run_id"] = ", ".join(sorted(r for r in runs if r))
+        rs = [m for _, m in by_topic.get(C.RUN_STATE, [])]
+        run.timing["holds"] = int(rs[-1].holds) if rs else 0
+        run.timing["held_time"] = max((m.held_time for m in rs), default=0.0)
+        if len([r for r in runs if r]) > 1:
+            run.warnings.append(f"messages of {len(runs)} runs in one bag ({run.timing['run_id']}): two graphs, one domain")
+        if run.timing["holds"]:
+            run.warnings.append(f"the graph was in the safe hold {run.timing['holds']} times (x_d re-timed; "
+                                f"{run.timing['held_time']:.3f} s held before the last release)")
         if any(run.timing["lost_messages"].values()):
             run.warnings.append(f"the recorder lost {sum(run.timing['lost_messages'].values())} messages; "
                                 "metrics cover only what it kept")

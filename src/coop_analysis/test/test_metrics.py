@@ -94,3 +94,20 @@ def test_batch_bag_round_trip_matches_direct_metrics(tmp_path):
     for ax in ("x", "y", "R"):
         assert via_bag["tracking"][ax]["rms_all"] == pytest.approx(direct["tracking"][ax]["rms_all"], rel=1e-12)
     assert via_bag["base"]["relative"]["final"] == pytest.approx(direct["base"]["relative"]["final"], abs=1e-15)
+
+
+def test_run_identity_and_holds_reach_the_summary(bag):
+    from coop_analysis.metrics import run_from_messages
+    from coop_common import contract as C, messages as M
+    run = load_bag(bag)
+    assert len(run.timing["run_id"]) == 32 and run.timing["holds"] == 0 and not run.warnings   # batch: one run id
+    # a bag holding two runs and a hold: both are said
+    from coop_analysis.bagio import read_raw, read_schemas
+    from mcap_ros2.decoder import DecoderFactory
+    dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
+    for topic, sname, ns, data in read_raw(bag):
+        by_topic.setdefault(topic, []).append((ns, dec.decoder_for("cdr", schemas[sname])(data)))
+    by_topic[C.RUN_STATE] += [(0, M.run_state(M.stamp(0), run.timing["run_id"], 500, False, 1.5, 2))]
+    by_topic[C.RUN_INFO] += [(0, M.run_info("0" * 32, 0, "lockstep", 250.0, [1, 2], "h", 1, 0))]
+    w = run_from_messages(by_topic).warnings
+    assert any("2 runs in one bag" in x for x in w) and any("safe hold 2 times" in x and "1.500 s" in x for x in w)

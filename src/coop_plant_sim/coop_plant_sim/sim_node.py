@@ -40,7 +40,8 @@ from .stepper import SPECS as STEPPER_SPECS, Stepper
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                        durability=DurabilityPolicy.VOLATILE)
-SETTLE_S = 0.25      # the graph must look ready this long before step 0: every endpoint of another sim is discovered
+SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
+LINGER_S = 2.0       # a refusing sim stays visible this long, so that the other one sees it and refuses too
 NODE_SPECS = STEPPER_SPECS + [
     Spec("rate", D.RATE_HZ, "control (zero-order-hold) rate; every controller must use the same", "Hz",
          lo=0.0, lo_open=True, hi=10_000.0),
@@ -74,12 +75,12 @@ class SimNode(Node):
         period = C.period_ns(p["rate"])
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.run_id, self.domain = new_run_id(), self.context.get_domain_id()
-        self.others, self.refused, self.ready_at = {}, False, None
+        self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
         self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, runtime.LATCHED_QOS)
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
         self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
-                                        os.getpid(), time.time_ns()))
+                                        os.getpid(), self.start_ns))
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
                                self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
                                watchdog_periods=p["watchdog_periods"], max_command_age=p["max_command_age"],
@@ -121,17 +122,20 @@ class SimNode(Node):
             return
         self.others[m.run_id] = m
         who = f"run {m.run_id} of {m.host} pid {m.pid}"
-        if self.stepper.started:
+        if self.stepper.started and (m.start_wall_ns, m.run_id) < (self.start_ns, self.run_id):
+            self.refuse()                             # it was there first (we missed it before step 0): we yield
+            self.stepper.finish()
+        elif self.stepper.started:
             self.get_logger().warning(f"another plant sim appeared on ROS_DOMAIN_ID {self.domain} ({who}); it must "
                                       "refuse to start; this run goes on")
 
     def refuse(self):
-        if not self.refused:
+        if self.refused is None:
             who = ", ".join(f"run {m.run_id} of {m.host} pid {m.pid}" for m in self.others.values()) or "not identified"
             self.get_logger().error(f"another plant sim is on ROS_DOMAIN_ID {self.domain} ({who}): refusing to start, "
                                     "two graphs on one domain would mix their messages; give each graph its own "
                                     "ROS_DOMAIN_ID (exit 5)")
-        self.refused = True
+            self.refused = time.monotonic()
 
     def ready(self) -> bool:
         if self.others or self.count_publishers(C.RUN_INFO) > 1:       # one domain, one graph: both sims refuse
@@ -141,8 +145,7 @@ class SimNode(Node):
         ok = all(p.get_subscription_count() >= need for p in self.pub_js)
         ok = ok and all(n == 1 for n in cmd_pubs)     # exactly one: the first valid command binds its instance
         if any(n > 1 for n in cmd_pubs):
-            self.get_logger().warning(f"command publishers per arm {cmd_pubs}: waiting for exactly one each (a stray "
-                                      "publisher or a second controller?)", throttle_duration_sec=2.0)
+            self.get_logger().warning(f"command publishers per arm {cmd_pubs}: waiting for 1 each", throttle_duration_sec=2)
         if self.extra_subs:
             ok = ok and all(p.get_subscription_count() >= self.extra_subs
                             for p in (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status))
@@ -188,9 +191,9 @@ def main(args=None):
     if node is None:
         return 2
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
-    runtime.spin_node(node, stop_when=lambda: node.done or node.refused, poll=node.poll,
-                      realtime_priority=node.realtime_priority)
-    return 5 if node.refused else 3 if node.diverged else 4 if node.stepper.lost else 0
+    runtime.spin_node(node, stop_when=lambda: node.done and node.refused is None or node.refused is not None and
+                      time.monotonic() - node.refused > LINGER_S, poll=node.poll, realtime_priority=node.realtime_priority)
+    return 5 if node.refused is not None else 3 if node.diverged else 4 if node.stepper.lost else 0
 
 
 if __name__ == "__main__":
