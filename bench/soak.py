@@ -73,41 +73,47 @@ class MemorySampler(threading.Thread):
 
 
 def one_run(minutes, name, root):
+    """Only the topics the verdict needs are decoded (a 5 min bag holds 1.2 M messages; decoding them all beside
+    the busy loops took longer than the run)."""
     from coop_analysis import graph
-    from coop_analysis.metrics import load_bag, summarize
     from coop_analysis.bagio import read_raw
     from rclpy.serialization import deserialize_message
-    from coop_msgs.msg import SimStatus
+    from coop_msgs.msg import ControllerStatus, RunState, SimStatus
     mem = MemorySampler()
     mem.start()
     bag, codes, wall = graph.run("annr", "", "circle", minutes * 60.0, name, root, mode="realtime", rate=250.0,
                                  record=True, timeout=minutes * 60.0 * 3 + 120, progress=False)
     mem.stop.set()
-    last, holds, prev = None, 0, False
+    last, holds, prev, held = None, 0, False, 0.0
+    pose, xd = {}, {}
     for topic, _, _, data in read_raw(bag):
         if topic == "/sim/status":
             st = deserialize_message(data, SimStatus)
             holds += bool(st.watchdog_hold[0]) and not prev
             prev = bool(st.watchdog_hold[0])
             last = st if last is None or st.step > last.step else last
-    run = load_bag(bag)
-    m = run.t >= 2.0
-    err = run.pose[m] - run.xd[m]
-    finite = bool(np.all(np.isfinite(run.pose)))
+            pose[int(st.step)] = np.array(st.object_twist[:3])
+        elif topic == "/arm1/status":
+            m = deserialize_message(data, ControllerStatus)
+            xd[int(m.step)] = np.array(m.x_desired)              # the re-timed x_d (frozen in holds)
+        elif topic == "/sim/run_state":
+            held = max(held, deserialize_message(data, RunState).held_time)
+    ks = [k for k in sorted(set(pose) & set(xd)) if k >= 500]     # after 2 s at 250 Hz
+    err = np.array([pose[k] - xd[k] for k in ks]).reshape(-1, 3)
+    finite = bool(all(np.all(np.isfinite(v)) for v in pose.values()))
+    m = np.ones(len(err), bool)
     out = {"minutes": minutes, "codes": codes, "wall_s": wall, "diverged": codes.get("sim") == 3 or not finite,
            "dx_rms_mm": float(np.sqrt(np.mean(err[:, 0] ** 2)) * 1e3) if m.any() else None,
            "dR_rms_mrad": float(np.sqrt(np.mean(err[:, 2] ** 2)) * 1e3) if m.any() else None,
-           "holds": int(holds), "memory": mem.growth()}
+           "holds": int(holds), "held_time_s": float(held), "memory": mem.growth()}
     if last is not None:
         steps = max(int(last.step), 1)
         miss = [int(v) for v in last.missing_commands]
         out.update(sim_steps=steps, missing_per_arm=miss, late_per_arm=[int(v) for v in last.late_commands],
                    saturated_per_arm=[int(v) for v in last.saturated_commands],
                    in_time_pct_bounds=[100.0 * (1 - sum(miss) / steps), 100.0 * (1 - max(miss) / steps)])
-    try:
-        out["summary_warnings"] = summarize(run).get("warnings")
-    except Exception as exc:                      # noqa: BLE001 - report, never lose the soak
-        out["summary_error"] = f"{type(exc).__name__}: {exc}"
+    log = os.path.join(bag + ".logs", "sim.log")
+    out["sim_done_line"] = next((ln.strip() for ln in open(log) if "done:" in ln), None) if os.path.exists(log) else None
     return out
 
 
@@ -126,6 +132,7 @@ def main(argv=None):
             for i in range(a.runs):
                 print(f"soak: run {i + 1}/{a.runs}, {a.minutes} min beside {a.hogs} busy loops ...", flush=True)
                 R["loaded"].append(one_run(a.minutes, f"soak{i}", d))
+                _write(R, a)                                    # after every run: a cut-short soak keeps its runs
                 print("  ", {k: R["loaded"][-1].get(k) for k in ("diverged", "dx_rms_mm", "holds", "in_time_pct_bounds")},
                       flush=True)
             if a.long_minutes > 0:
@@ -137,6 +144,13 @@ def main(argv=None):
     finally:
         for h in hogs:
             h.kill()
+    _write(R, a)
+    print(json.dumps(R["verdict"], indent=1))
+    print(f"wrote {a.out}")
+    return 0
+
+
+def _write(R, a):
     runs = R["loaded"]
     R["verdict"] = {"divergences": sum(r["diverged"] for r in runs) + bool(R["long"] and R["long"]["diverged"]),
                     "dx_rms_mm": [r["dx_rms_mm"] for r in runs], "dR_rms_mrad": [r["dR_rms_mrad"] for r in runs],
@@ -144,9 +158,6 @@ def main(argv=None):
     R["_machine"] = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(), "cpus": os.cpu_count(),
                      "args": vars(a)}
     json.dump(R, open(a.out, "w"), indent=2, default=str)
-    print(json.dumps(R["verdict"], indent=1))
-    print(f"wrote {a.out}")
-    return 0
 
 
 if __name__ == "__main__":
