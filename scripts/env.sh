@@ -19,4 +19,8 @@ export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$PATH"
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_common/config/fastdds.xml"
 fi
+# No ros2cli (the wheels): a small `ros2` that does `ros2 run <pkg> <exe>` and `ros2 bag info` (scripts/shim/ros2).
+if ! command -v ros2 >/dev/null 2>&1; then
+  export PATH="$_COOP_ROOT/scripts/shim:$PATH"
+fi
 unset _COOP_ROOT

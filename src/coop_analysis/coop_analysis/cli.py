@@ -28,7 +28,7 @@ def summary_text(name, s) -> str:
         t = tr[ax]
         lines.append(f"{'Δ' + ax:5s} {_fmt(t['rms_all'], 1e3):>10s} {_fmt(t['max_all'], 1e3):>10s} "
                      f"{_fmt(t['rms_window'], 1e3):>11s} {_fmt(t['max_window'], 1e3):>11s} "
-                     f"{_fmt(t['settle_time'], 1, 2):>7s}s  ({unit})")
+                     f"{_fmt(t['settle_time'], 1, 2) + ('' if t['settle_time'] is None else ' s'):>9s}  ({unit})")
     lines.append(f"internal force [2,15] s: mean {_fmt(fi['mean_window'], 1, 2)} N, max {_fmt(fi['max_window'], 1, 2)} N, "
                  f"std {_fmt(fi['std_window'], 1, 2)} N")
     for key, v in b.items():
@@ -52,6 +52,8 @@ def summary_text(name, s) -> str:
                      f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, "
                      f"p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
                      f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
+        if tm.get("run_id"):
+            lines.append(f"run id {tm['run_id']}; safe holds {tm.get('holds', 0)}, held {_fmt(tm.get('held_time'), 1, 3)} s")
     lines += [f"WARNING: {w}" for w in s.get("warnings") or []]
     return "\n".join(lines)
 
@@ -86,12 +88,17 @@ def main(argv=None):
     p.add_argument("bags", nargs="+")
     p = sub.add_parser("reindex", help="rewrite a crashed bag (recorder killed) into a complete one")
     p.add_argument("bag")
+    p = sub.add_parser("info", help="what `ros2 bag info` prints, read with rosbags")
+    p.add_argument("bag")
     a = ap.parse_args(argv)
     try:
         if a.cmd == "summary":
             s = summarize(load_bag(a.bag))
             name = os.path.basename(a.bag.rstrip("/"))
             print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(name, s))
+        elif a.cmd == "info":
+            from .bagio import info_text
+            print(info_text(a.bag))
         elif a.cmd == "reindex":
             from .bagio import reindex
             r = reindex(a.bag)

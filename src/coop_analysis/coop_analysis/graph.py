@@ -156,7 +156,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
         "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
         "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt,
-        "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}", *extra_ctrl_args]
+        "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}",
+        "-p", "exit_with_sim:=false", *extra_ctrl_args]     # this runner stops every node itself, the recorder last
         for arm in D.ARMS}
     sim_argv = executable("coop_plant_sim", "sim") + [
         "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",
@@ -169,7 +170,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     try:
         if record:
             g.start("recorder", executable("coop_analysis", "recorder") + [
-                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}"], env)
+                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}",
+                "-p", "exit_with_sim:=false"], env)
         for n, argv in ctrl_argv.items():
             g.start(n, argv, env)
         sim = g.start("sim", sim_argv, env)

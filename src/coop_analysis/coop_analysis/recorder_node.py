@@ -50,6 +50,8 @@ SPECS = [
     Spec("topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'", length=-1),
     Spec("flush_period", 0.5, "close and flush the open chunk this often", "s", lo=0.01, hi=60.0),
     *liveness.specs("graph", 10.0),
+    Spec("exit_with_sim", True, "finalise the bag and exit (code 0) once the sim says the run is over (/sim/run_state "
+         "finished) and the graph has gone quiet; false = record until Ctrl-C"),
     Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
          "absorb the lag)", lo=0, hi=19),
 ]
@@ -82,6 +84,7 @@ class RecorderNode(Node):
                 raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
             wanted.append((topic, typ, get_message(typ), full_text(typ)))
         self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
+        self.exit_with_sim, self.finished = p["exit_with_sim"], False
         self.run_typed = {t: cls for t, _, cls, _ in wanted if "run_id" in cls.get_fields_and_field_types()}
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
@@ -94,9 +97,11 @@ class RecorderNode(Node):
             qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS else QOS
             self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
                                                       qos, raw=True))
-        self.create_timer(self.flush_period, self.flush)
+        runtime.wall_timer(self, self.flush_period, self.flush)
         self.beat, self.on_lost, self.lost = liveness.Heartbeat(p["graph_timeout"]), p["on_graph_lost"], False
-        self.create_timer(0.5, self.check_graph)
+        runtime.wall_timer(self, 0.5, self.check_graph)
+        # use_sim_time: log times are sim time (/clock), as `ros2 bag record --use-sim-time` does; else wall time
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
 
     def on_msg(self, topic, data):
@@ -104,17 +109,23 @@ class RecorderNode(Node):
         if self.failed:
             return
         cls = self.run_typed.get(topic)
-        if cls is not None and not self.run.accept(deserialize_message(data, cls).run_id):
-            self.foreign[topic] = self.foreign.get(topic, 0) + 1
-            self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
-                                      f"{self.foreign}", throttle_duration_sec=5.0)
-            return
+        if cls is not None:
+            m = deserialize_message(data, cls)
+            if not self.run.accept(m.run_id):
+                self.foreign[topic] = self.foreign.get(topic, 0) + 1
+                self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
+                                          f"{self.foreign}", throttle_duration_sec=5.0)
+                return
+            if topic == C.RUN_STATE and m.finished and not self.finished:
+                self.finished = True
+                self.get_logger().info("the sim says the run is over" + ("; finalising the bag once the graph is "
+                                       "quiet (exit_with_sim)" if self.exit_with_sim else ""))
         try:
             if topic in self.pending:
                 self.register(topic)
             self.last_rx_ns = time.time_ns()
             self.beat.beat()
-            self.bag.write(topic, data, self.last_rx_ns)
+            self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns)
         except OSError as exc:
             self.fail(exc)
 
@@ -128,7 +139,9 @@ class RecorderNode(Node):
 
     def still_receiving(self, quiet_s: float = 0.1) -> bool:
         """After SIGINT/SIGTERM: true until no message has come for `quiet_s` since the stop, so what the
-        middleware already delivered (a lagging recorder's queue) is written before the bag is closed."""
+        middleware already delivered (a lagging recorder's queue) is written before the bag is closed. After the
+        sim said the run is over: 0.5 s of quiet (the controllers' answers to the last state are still coming)."""
+        quiet_s = max(quiet_s, 0.5) if self.finished else quiet_s
         now = time.time_ns()
         if self.drain_from_ns is None:
             self.drain_from_ns = now
@@ -173,7 +186,8 @@ def main(args=None):
     node = runtime.make_node(RecorderNode, "coop_analysis recorder", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.lost, on_stop=node.finalize, drain_while=node.still_receiving)
+    runtime.spin_node(node, stop_when=lambda: node.lost or node.finished and node.exit_with_sim, on_stop=node.finalize,
+                      drain_while=node.still_receiving, drain_timeout=5.0)
     return 1 if node.failed else 4 if node.lost else 0
 
 

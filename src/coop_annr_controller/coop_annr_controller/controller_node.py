@@ -49,7 +49,7 @@ class ControllerNode(Node):
                                     radius=p["object_radius"], psi=p["grasp_angle_offset"])
         self.peer, self.instance = p["peers"][0], new_instance()
         self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
-                              p["max_law_failures"])
+                              p["max_law_failures"], p["exit_with_sim"])
         self.exchange = PeerExchange(p["peers"], realtime=self.mode == "realtime")
         self.period_ns = C.period_ns(self.rate)
         if self.get_namespace() != C.arm_namespace(self.arm):
@@ -61,7 +61,8 @@ class ControllerNode(Node):
         self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, QOS)
         self.create_subscription(RunInfo, C.RUN_INFO, lambda m: self.bind(m.run_id), runtime.LATCHED_QOS)
         self.create_subscription(RunState, C.RUN_STATE, lambda m: self.sup.on_run_state(
-            m.run_id, m.step, m.hold, m.held_time, m.holds) or self.reject(f"run state of {m.run_id}"), runtime.LATCHED_QOS)
+            m.run_id, m.step, m.hold, m.held_time, m.holds, m.finished) or self.reject(f"run state of {m.run_id}"),
+            runtime.LATCHED_QOS)
         self.sub_peer = [self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, QOS)
                          for j in p["peers"]]
         self.joint_names, self.msg_status = C.joint_names(self.arm), ControllerStatus(arm=self.arm, law=self.ctrl.law,
@@ -72,7 +73,7 @@ class ControllerNode(Node):
         self.rejected = self.steps = 0
         self.started = self.diverged = False          # graph readiness is checked before the first answer only
         self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
-        self.create_timer(0.5, self.check_sim)
+        runtime.wall_timer(self, 0.5, self.check_sim)
         self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} "
                                f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
                                f"instance={self.instance:#x}")
@@ -189,7 +190,7 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged, on_stop=node.report,
+    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged or node.sup.leave, on_stop=node.report,
                       realtime_priority=node.realtime_priority)
     return 3 if node.diverged else 4 if node.sim_lost else 0
 

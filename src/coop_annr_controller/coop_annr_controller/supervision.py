@@ -26,14 +26,17 @@ SPECS = [
          "controller restarted in the same run resumes from it; empty = no checkpoints (a restart starts from the "
          "believed base and zero integrators)"),
     Spec("checkpoint_period", 0.2, "sim time between checkpoints", "s", lo=0.0, lo_open=True, hi=3600.0),
+    Spec("exit_with_sim", True, "exit (code 0) when the sim says the run is over (/sim/run_state finished); false = "
+         "stay for the next run"),
 ]
 
 
 class Supervisor:
     def __init__(self, ctrl, rate: float, checkpoint_file: str = "", checkpoint_period: float = 0.2, log=None,
-                 max_law_failures: int = 3):
+                 max_law_failures: int = 3, exit_with_sim: bool = True):
         self.ctrl, self.rate, self.file, self.log = ctrl, float(rate), checkpoint_file, log
         self.failures, self.max_failures = 0, int(max_law_failures)
+        self.exit_with_sim, self.finished = bool(exit_with_sim), False
         if checkpoint_file and not os.path.isdir(os.path.dirname(os.path.abspath(checkpoint_file))):
             raise ValueError(f"checkpoint_file '{checkpoint_file}': its directory does not exist")
         self.every = max(1, int(round(checkpoint_period * rate)))
@@ -43,12 +46,22 @@ class Supervisor:
         self.saved = 0
 
     # -- run state -------------------------------------------------------------------------
-    def on_run_state(self, run_id: str, step: int, hold: bool, held_time: float, holds: int) -> bool:
+    def on_run_state(self, run_id: str, step: int, hold: bool, held_time: float, holds: int,
+                     finished: bool = False) -> bool:
         """The sim's latched RunState; False (ignored, counted) if it is of another run."""
         if not self.run.accept(run_id):
             return False
         self.hold, self.hold_step, self.held_time, self.holds = bool(hold), int(step), float(held_time), int(holds)
+        if finished and not self.finished and self.log is not None:
+            self.log.info(f"the sim says run {run_id} is over (step {step})"
+                          + ("; exiting (exit_with_sim)" if self.exit_with_sim else "; staying (exit_with_sim: false)"))
+        self.finished = self.finished or bool(finished)
         return True
+
+    @property
+    def leave(self) -> bool:
+        """The run is over and this node was asked to leave with it."""
+        return self.finished and self.exit_with_sim
 
     def trajectory_time(self, k: int) -> float:
         """Trajectory time of step k: t_k - held_time; frozen at the hold's first step while the sim holds."""

@@ -110,8 +110,10 @@ def run_info(run_id: str, domain_id: int, mode: str, rate: float, arms, host: st
                    host=host, pid=int(pid), start_wall_ns=int(wall_ns))
 
 
-def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int) -> RunState:
-    m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds))
+def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int,
+              finished: bool = False) -> RunState:
+    m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds),
+                 finished=bool(finished))
     m.header.stamp = st
     return m
 

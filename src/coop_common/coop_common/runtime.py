@@ -61,6 +61,13 @@ def make_node(cls, what: str, args=None):
         return None
 
 
+def wall_timer(node, period_s: float, callback):
+    """A timer on the steady (wall) clock, whatever `use_sim_time` says: the sim produces sim time itself and
+    must never wait on it, and liveness timeouts are about wall time (a frozen run must still be noticed)."""
+    from rclpy.clock import Clock, ClockType
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def make_executor():
     kind = os.environ.get("COOP_EXECUTOR", "events")
     if kind == "single":

@@ -10,3 +10,5 @@ uint64 step                # the step from which this state holds
 bool hold                  # true while the coordinated safe hold is on
 float64 held_time          # sim time spent in holds before `step` (s): trajectory time = t - held_time
 uint32 holds               # safe holds engaged so far in this run
+bool finished             # the run is over (duration reached, stopped, diverged, Ctrl-C): nodes with
+                           # exit_with_sim (the default) finish their work and exit 0

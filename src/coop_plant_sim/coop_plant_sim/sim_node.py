@@ -78,8 +78,7 @@ class SimNode(Node):
         self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
         self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, runtime.LATCHED_QOS)
-        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
-        self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS); self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
                                         os.getpid(), self.start_ns))
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
                                self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
@@ -105,7 +104,7 @@ class SimNode(Node):
                                               lambda m, i=i: self.on_command(i, m), STATE_QOS)
                      for i, a in enumerate(self.arms)]
         if p["mode"] == "lockstep":
-            self.create_timer(0.01, self.stepper.lockstep_tick)
+            runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)     # never on its own sim time
         self.get_logger().info(f"plant sim: mode={p['mode']} rate={p['rate']} Hz duration={p['duration']} s "
                                f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
                                f"run id={self.run_id} ROS_DOMAIN_ID={self.domain}")
@@ -162,9 +161,9 @@ class SimNode(Node):
     def on_command(self, i: int, msg: JointState):
         self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance)
 
-    def publish_run_state(self, k, hold, held_time, holds):
+    def publish_run_state(self, k, hold, held_time, holds, finished=False):
         self.pub_run_state.publish(M.run_state(M.stamp(C.step_ns(k, self.stepper.period_ns)), self.run_id, k, hold,
-                                               held_time, holds))
+                                               held_time, holds, finished))
 
     def publish_state(self):
         wall_ns = time.time_ns()
@@ -192,7 +191,8 @@ def main(args=None):
         return 2
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
     runtime.spin_node(node, stop_when=lambda: node.done and node.refused is None or node.refused is not None and
-                      time.monotonic() - node.refused > LINGER_S, poll=node.poll, realtime_priority=node.realtime_priority)
+                      time.monotonic() - node.refused > LINGER_S, poll=node.poll, realtime_priority=node.realtime_priority,
+                      on_stop=node.stepper.finish)      # also on Ctrl-C: say the run is over
     return 5 if node.refused is not None else 3 if node.diverged else 4 if node.stepper.lost else 0
 
 

@@ -116,7 +116,7 @@ class Stepper:
 
     def _report_hold(self):
         if self.on_run_state is not None:
-            self.on_run_state(self.plant.k, any(self.hold), self.held_time, self.holds)
+            self.on_run_state(self.plant.k, any(self.hold), self.held_time, self.holds, self.done)
 
     def counters(self) -> dict:
         held = any(self.hold)                           # the hold is coordinated: every arm is held, or none
@@ -365,6 +365,8 @@ class Stepper:
         if self.done:
             return
         self.done = True
+        if self.started:
+            self._report_hold()                       # finished: the other nodes may leave (exit_with_sim)
         wall = self.clock() - (self.wall_start if self.wall_start is not None else self.clock())
         self.log.info(f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "
                       f"rejected={self.rejected} late={self.late} missing={self.missing} "

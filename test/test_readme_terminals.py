@@ -1,0 +1,75 @@
+"""The README's four-terminal block, run as written (issue 12): each `ros2 run` line in its own shell after
+`source scripts/env.sh` (the `ros2` shim on a wheels install, the real CLI on /opt/ros/jazzy), in the README's
+order; every node must exit by itself once the sim has finished, and the bag must be complete."""
+import os
+import re
+import shutil
+import subprocess
+import time
+import uuid
+
+import pytest
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def readme_block():
+    text = open(os.path.join(ROOT, "README.md")).read()
+    section = text.split("## Running the nodes in separate terminals", 1)[1]
+    block = section.split("```bash", 1)[1].split("```", 1)[0]
+    return [ln.strip() for ln in block.replace("\\\n", " ").splitlines() if ln.strip() and not ln.startswith("#")]
+
+
+def shell(line, **kw):
+    return subprocess.Popen(["bash", "-c", f"source scripts/env.sh && {line}"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True, **kw)
+
+
+def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself():
+    lines = readme_block()
+    nodes = [ln for ln in lines if ln.startswith("ros2 run")]
+    after = [ln for ln in lines if not ln.startswith("ros2 run")]
+    assert [n.split()[2] for n in nodes] == ["recorder", "controller", "controller", "sim"], nodes
+    name = f"readme_{uuid.uuid4().hex[:8]}"                   # the block's my_run, made unique for this test
+    bag = os.path.join(ROOT, "bags", name)
+    procs = []
+    try:
+        for ln in nodes:
+            procs.append(shell(re.sub(r"\bmy_run\b", name, ln)))
+            time.sleep(0.5)
+        end = time.monotonic() + 120
+        while time.monotonic() < end and any(p.poll() is None for p in procs):
+            time.sleep(0.2)
+        outs = [p.stdout.read().decode(errors="replace") if p.poll() is not None else "(still running)" for p in procs]
+        assert [p.poll() for p in procs] == [0, 0, 0, 0], "\n\n".join(o[-1500:] for o in outs)
+        assert "the sim says" in outs[0] and all("the sim says run" in o for o in outs[1:3])   # they left by themselves
+        meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
+        counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+        latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
+        assert latched == {"/sim/run": 1, "/sim/run_state": 2}               # the start and the finish
+        assert set(counts.values()) == {3751}, counts                       # 15 s at 250 Hz: steps 0..3750 each
+        for ln in after:                                                    # ros2 bag info, coop_bag summary
+            r = subprocess.run(["bash", "-c", f"source scripts/env.sh && {re.sub(r'my_run', name, ln)}"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=120)
+            assert r.returncode == 0, r.stderr
+            if ln.startswith("ros2 bag info"):
+                assert "Topic information: 16 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
+                    in r.stdout, r.stdout
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, 9)
+                p.wait()
+        shutil.rmtree(bag, ignore_errors=True)
+
+
+def test_the_shim_says_what_it_cannot_do():
+    r = subprocess.run(["bash", "-c", "source scripts/env.sh && ros2 topic list"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=30)
+    if os.path.exists("/opt/ros/jazzy/bin/ros2"):
+        pytest.skip("a real ros2cli is installed: the shim is not used")
+    assert r.returncode == 2 and "implements only" in r.stderr
+    r = subprocess.run(["bash", "-c", "source scripts/env.sh && ros2 run coop_plant_sim nope"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "no executable 'nope' in package 'coop_plant_sim'" in r.stderr and "sim" in r.stderr
