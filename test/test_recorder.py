@@ -34,9 +34,9 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert len(counts) == 16
     # lockstep: the sim published states 0..250 on each topic, the controllers answered each one; the run's
-    # identity and its state (no hold in lockstep) once each, latched
+    # identity once and its state twice (start, finished; no hold in lockstep), latched
     latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
-    assert latched == {"/sim/run": 1, "/sim/run_state": 1}
+    assert latched == {"/sim/run": 1, "/sim/run_state": 2}                 # the run state at start and at the end
     assert set(counts.values()) == {251}, counts
     assert meta["custom_data"]["rejected_other_run"] == "{}" and len(meta["custom_data"]["run_id"]) == 32
     for node in codes:                    # every node's last messages were acknowledged before it exited
