@@ -192,7 +192,7 @@ def main(args=None):
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
     runtime.spin_node(node, stop_when=lambda: node.done and node.refused is None or node.refused is not None and
                       time.monotonic() - node.refused > LINGER_S, poll=node.poll, realtime_priority=node.realtime_priority,
-                      on_stop=node.stepper.finish)      # also on Ctrl-C: say the run is over
+                      on_stop=lambda: node.stepper.started and node.stepper.finish())   # Ctrl-C: the run is over
     return 5 if node.refused is not None else 3 if node.diverged else 4 if node.stepper.lost else 0
 
 
