@@ -78,16 +78,13 @@ class SimNode(Node):
         self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
         self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, runtime.LATCHED_QOS)
-        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS); self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
+        self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
                                         os.getpid(), self.start_ns))
+        policy = {s.name: p[s.name] for s in STEPPER_SPECS if s.name != "mode"}    # the stepping policy's parameters
         self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], p["mode"], period, n_steps,
-                               self.publish_state, self.ready, self.get_logger(), resend_period=p["resend_period"],
-                               watchdog_periods=p["watchdog_periods"], max_command_age=p["max_command_age"],
-                               late_periods=p["late_periods"], release_periods=p["release_periods"],
-                               silence_timeout=p["silence_timeout"],
-                               on_silence=p["on_silence"], hold_stiffness=p["hold_stiffness"],
-                               hold_damping=p["hold_damping"], release_ramp=p["release_ramp"],
-                               rebind_after=p["rebind_after"], run_id=self.run_id, on_run_state=self.publish_run_state)
+                               self.publish_state, self.ready, self.get_logger(), run_id=self.run_id,
+                               on_run_state=self.publish_run_state, **policy)
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), STATE_QOS) for a in self.arms]
         self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS)
