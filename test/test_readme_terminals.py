@@ -30,7 +30,7 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
     lines = readme_block()
     nodes = [ln for ln in lines if ln.startswith("ros2 run")]
     after = [ln for ln in lines if not ln.startswith("ros2 run")]
-    assert [n.split()[2] for n in nodes] == ["recorder", "controller", "controller", "sim"], nodes
+    assert [n.split()[3] for n in nodes] == ["recorder", "controller", "controller", "sim"], nodes
     name = f"readme_{uuid.uuid4().hex[:8]}"                   # the block's my_run, made unique for this test
     bag = os.path.join(ROOT, "bags", name)
     procs = []
