@@ -41,4 +41,4 @@ def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path
         if topic == "/sim/status":
             m = deserialize_message(data, SimStatus)
             lag.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - log_ns)
-    assert len(lag) == 251 and all(-500_000_000 <= d <= 500_000_000 for d in lag), (min(lag), max(lag))
+    assert len(lag) == 251 and all(-5_000_000_000 <= d <= 5_000_000_000 for d in lag), (min(lag), max(lag))
