@@ -2,6 +2,7 @@
 import os
 import signal
 import subprocess
+import tempfile
 
 import pytest
 
@@ -20,11 +21,20 @@ def rclpy_ctx():
 
 @pytest.fixture
 def procs():
-    """Start OS processes; each is killed by PID when the test ends, pass or fail."""
+    """Start OS processes; each is killed by PID when the test ends, pass or fail. Output (stdout and stderr) goes
+    to a file, never a pipe: a pipe nobody reads fills at 64 KiB and then blocks the node in its next log line, which
+    stalls a lockstep graph. `p.stdout` reads that file from the start, so `p.stdout.read()` after `wait()` is the
+    whole output and a read while it runs returns what is new since the last read."""
     started = []
 
     def start(argv, **kw):
-        p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True, **kw)
+        fd, path = tempfile.mkstemp(prefix="coop_proc_", suffix=".log")
+        try:
+            p = subprocess.Popen(argv, stdout=fd, stderr=subprocess.STDOUT, start_new_session=True, **kw)
+            p.stdout = open(path, "rb")
+        finally:
+            os.close(fd)
+            os.unlink(path)
         started.append(p)
         return p
 
@@ -36,3 +46,4 @@ def procs():
             except ProcessLookupError:
                 pass
             p.wait()
+        p.stdout.close()

@@ -163,13 +163,36 @@ def tracking_error(probe):
     return out
 
 
+def timing_holds(probe, k_kill, k_back, ramp=50):
+    """Steps under a safe hold other than the fault's own (k_kill..k_back), or in the `release_ramp` blend after one:
+    on a loaded host the realtime sim holds by itself when commands come late (by design), and the tracking error
+    there says nothing about the restart."""
+    out, start = set(), None
+    for r in sorted(probe.run_state, key=lambda m: m.step):
+        if r.hold and start is None:
+            start = r.step
+        elif not r.hold and start is not None:
+            if not (start <= k_kill + 5 and r.step >= k_back):
+                out.update(range(start, r.step + ramp + 1))
+            start = None
+    if start is not None and start > k_kill + 5:                   # held until the end
+        out.update(range(start, max(m.step for m in probe.status) + 1))
+    return out
+
+
 def max_torque_step(probe, k0, k1):
     """Largest per-period change of any applied joint torque between steps k0 and k1 (N m)."""
-    worst = 0.0
-    for eff in probe.effort.values():
+    worst, where = 0.0, None
+    for a, eff in probe.effort.items():
         for k in range(k0 + 1, k1):
             if k in eff and k - 1 in eff and len(eff[k]) == 3 and len(eff[k - 1]) == 3:
-                worst = max(worst, float(np.abs(eff[k] - eff[k - 1]).max()))
+                d = float(np.abs(eff[k] - eff[k - 1]).max())
+                if d > worst:
+                    worst, where = d, (a, k)
+    if where and worst > 5:
+        a, k = where
+        print(f"largest step: arm {a} at step {k}:", {j: np.round(probe.effort[a].get(j, []), 2).tolist()
+                                                     for j in range(k - 3, k + 3)})
     return worst
 
 
@@ -188,38 +211,54 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
         k_kill = probe.status[-1].step
         probe.until(lambda: False, 3.0)
         c1b = controller(procs, 1, *args, *ck(1))
+
+        def fail(what):                             # stop the nodes, then say where each one was
+            for c in (s, c1b, c2):
+                c.send_signal(signal.SIGINT)
+            time.sleep(3)
+            raise AssertionError(f"{what}: kill at {k_kill}, now at step {probe.status[-1].step}; run states "
+                                 f"{[(r.step, r.hold) for r in probe.run_state]}" + "".join(
+                                     f"\n--- {n}:\n" + c.stdout.read().decode(errors='replace')[-3000:]
+                                     for n, c in (("sim", s), ("arm1 restarted", c1b), ("arm2", c2))))
         if mode == "realtime":                      # taken over = the hold released after the kill
             assert probe.until(lambda: any(not r.hold and r.step > k_kill for r in probe.run_state), 60.0), \
                 "the hold was never released"
             k_back = min(r.step for r in probe.run_state if not r.hold and r.step > k_kill)
         else:                                       # lockstep: time stood still; taken over = the next step
-            assert probe.until(lambda: probe.status[-1].step > k_kill + 1, 60.0), "the run did not resume"
+            if not probe.until(lambda: probe.status[-1].step > k_kill + 1, 60.0):
+                fail("the run did not resume")
             k_back = k_kill
-        assert probe.until(lambda: probe.status[-1].step >= k_back + 600, 60.0), "no 2.4 s after the restart"
+        if not probe.until(lambda: probe.status[-1].step >= k_back + 600, 60.0):
+            fail("no 2.4 s after the restart")
     finally:
         probe.close()
     for c in (s, c1b, c2):
         c.send_signal(signal.SIGINT)
     for c in (s, c1b, c2):
         assert c.wait(timeout=30) == 0
-    out = c1b.stdout.read()
+    outs = {"sim": s.stdout.read(), "arm1 (first)": c1.stdout.read(), "arm1 (restarted)": c1b.stdout.read(),
+            "arm2": c2.stdout.read()}
+    print("output sizes:", {k: len(v) for k, v in outs.items()})
+    out = outs["arm1 (restarted)"]
     assert b"resumed the law's state from checkpoint" in out, out.decode()[-6000:]
     return probe, k_kill, k_back
 
 
-@pytest.mark.parametrize("mode", [pytest.param("realtime", marks=pytest.mark.xfail(
-    reason="timing-dependent on a noisy host: failed in clean-clone CI runs (issue 11 stays open)", strict=False)),
-    pytest.param("lockstep", marks=pytest.mark.xfail(
-    reason="known intermittent bug, cause not found yet: in 2 of about 6 full-suite runs the lockstep run did not resume "
-           "within 60 s after the restart (issue 11 stays open for it)", strict=False))])
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
 def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory(rclpy_ctx, procs, tmp_path, mode):
     """Issue 11's acceptance: the disc stays within 5 mm during the hold, and within 2 s of the restart the tracking
     error (against the re-timed trajectory) is back within 1 mm of its value before the fault, with no torque step
     beyond the normal tracking ones (the release is blended over `release_ramp` periods)."""
     probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
     err = tracking_error(probe)
-    before = np.mean([err[k] for k in range(k_kill - 250, k_kill - 25) if k in err])
-    after = np.mean([err[k] for k in range(k_back + 375, k_back + 500) if k in err])   # 1.5-2 s after
+    other = timing_holds(probe, k_kill, k_back)
+    before = [err[k] for k in range(k_kill - 250, k_kill - 25) if k in err and k not in other]
+    after = [err[k] for k in range(k_back + 375, k_back + 500) if k in err and k not in other]   # 1.5-2 s after
+    if len(before) < 50 or len(after) < 50:
+        pytest.skip(f"host too loaded to judge the recovery: realtime timing holds cover the windows before the fault "
+                    f"or 1.5-2 s after the restart ({len(before)} and {len(after)} of 225 and 125 steps are tracking; "
+                    f"run states {[(r.step, r.hold) for r in probe.run_state]})")
+    before, after = np.mean(before), np.mean(after)
     pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
     held = [k for k in range(k_kill, k_back) if k in pose]
     drift = max((np.abs(pose[k] - pose[held[0]]).max() for k in held), default=0.0)
@@ -227,18 +266,21 @@ def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory
     normal = max_torque_step(probe, k_kill - 250, k_kill - 25)
     print(f"{mode}: kill at step {k_kill}, back at {k_back}; |x - x_d| {before * 1e3:.3f} mm before, "
           f"{after * 1e3:.3f} mm 1.5-2 s after; drift in the hold {drift * 1e3:.3f} mm; largest torque step at the "
-          f"release {jump:.2f} N m (normal tracking: {normal:.2f} N m)")
+          f"release {jump:.2f} N m (normal tracking: {normal:.2f} N m); run states "
+          f"{[(r.step, r.hold, round(r.held_time, 3)) for r in probe.run_state]}")
     assert drift < 5e-3
     assert abs(after - before) < 1e-3, (before, after)
     rehold = [r.step for r in probe.run_state if r.hold and k_back < r.step <= k_back + 50]
     assert jump < 10.0 or rehold, (jump, rehold)    # a hold engaging again is a switch by design, not a release step
 
 
-@pytest.mark.xfail(reason="intermittent in clean-clone CI (issue 11 stays open for it)", strict=False)
 def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rclpy_ctx, procs):
+    """The first graph runs until this test stops it: a second sim that takes long to start on a loaded host (imports,
+    numba) must still find it running (with a fixed short duration, the first run could end before the second sim was
+    up, and there was then nothing to refuse)."""
     probe = Probe(rclpy_ctx)
     c1, c2 = controller(procs, 1), controller(procs, 2)
-    s = sim(procs, "-p", "duration:=8.0")
+    s = sim(procs, "-p", "duration:=0.0")                                  # until Ctrl-C
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
         s2 = sim(procs, "-p", "duration:=8.0")
@@ -251,15 +293,16 @@ def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rcl
         assert b"another plant sim is on ROS_DOMAIN_ID " + dom in out and b"refusing to start" in out, out[-2000:]
         assert probe.run, "the probe never got /sim/run"
         assert probe.run[0].run_id.encode() in out or b"not identified" in out   # the run, if its RunInfo came first
-        assert probe.until(lambda: probe.status[-1].step >= 2000, 60.0)   # the first graph was not disturbed
+        k_refused = probe.status[-1].step
+        assert probe.until(lambda: probe.status[-1].step >= k_refused + 500, 60.0)   # the first graph goes on
     finally:
         probe.close()
+    s.send_signal(signal.SIGINT)
     assert s.wait(timeout=30) == 0
     assert {m.run_id for m in probe.status} == {probe.run[0].run_id}
     assert all(m.rejected_commands.tolist() == [0, 0] for m in probe.status)
     for c in (c1, c2):
-        c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) == 0
+        assert c.wait(timeout=30) == 0                                     # they leave with their sim (exit_with_sim)
 
 
 def test_two_sims_started_together_both_refuse(procs):

@@ -21,28 +21,28 @@ def readme_block():
     return [ln.strip() for ln in block.replace("\\\n", " ").splitlines() if ln.strip() and not ln.startswith("#")]
 
 
-def shell(line, **kw):
-    return subprocess.Popen(["bash", "-c", f"source scripts/env.sh && {line}"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, start_new_session=True, **kw)
+def shell(procs, line):
+    return procs(["bash", "-c", f"source scripts/env.sh && {line}"], cwd=ROOT)
 
 
-def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself():
+def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(procs):
     lines = readme_block()
     nodes = [ln for ln in lines if ln.startswith("ros2 run")]
     after = [ln for ln in lines if not ln.startswith("ros2 run")]
     assert [n.split()[3] for n in nodes] == ["recorder", "controller", "controller", "sim"], nodes
     name = f"readme_{uuid.uuid4().hex[:8]}"                   # the block's my_run, made unique for this test
     bag = os.path.join(ROOT, "bags", name)
-    procs = []
+    started = []
     try:
         for ln in nodes:
-            procs.append(shell(re.sub(r"\bmy_run\b", name, ln)))
+            started.append(shell(procs, re.sub(r"\bmy_run\b", name, ln)))
             time.sleep(0.5)
         end = time.monotonic() + 120
-        while time.monotonic() < end and any(p.poll() is None for p in procs):
+        while time.monotonic() < end and any(p.poll() is None for p in started):
             time.sleep(0.2)
-        outs = [p.stdout.read().decode(errors="replace") if p.poll() is not None else "(still running)" for p in procs]
-        assert [p.poll() for p in procs] == [0, 0, 0, 0], "\n\n".join(o[-1500:] for o in outs)
+        outs = [p.stdout.read().decode(errors="replace") + ("" if p.poll() is not None else "(still running)")
+                for p in started]
+        assert [p.poll() for p in started] == [0, 0, 0, 0], "\n\n".join(o[-1500:] for o in outs)
         assert "the sim says" in outs[0] and all("the sim says run" in o for o in outs[1:3])   # they left by themselves
         meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
         counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
@@ -59,11 +59,7 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
                 assert "Topic information: 16 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
                     in r.stdout, r.stdout
     finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, 9)
-                p.wait()
-        shutil.rmtree(bag, ignore_errors=True)
+        shutil.rmtree(bag, ignore_errors=True)                  # the procs fixture kills what is still running
 
 
 def test_the_shim_says_what_it_cannot_do():

@@ -116,11 +116,12 @@ class ControllerNode(Node):
         if k is None:
             return self.reject(f"joint state stamped {M.ns_of(msg.header.stamp)} ns: not on this controller's "
                                f"{self.period_ns} ns grid (is the sim's rate {self.rate} Hz too?)")
-        if self.last_answer is not None and k <= self.last_answer[0]:
-            if k == self.last_answer[0]:                      # the sim re-sent state k: answer again, and re-send
-                self.pub_cmd.publish(self.last_answer[1])     # our last estimates for a peer that (re)started
-                for e in self.sent_est:
-                    self.pub_est.publish(e)
+        again = self.pending is not None and self.pending[0] == k or self.last_answer and k == self.last_answer[0]
+        if again or self.last_answer is not None and k < self.last_answer[0]:
+            if again and self.last_answer and k == self.last_answer[0]:   # the sim re-sent state k: answer again if
+                self.pub_cmd.publish(self.last_answer[1])     # we did, and (also while waiting for the peer) re-send our
+            for e in self.sent_est if again else ():          # last estimates for a peer that (re)started
+                self.pub_est.publish(e)
             return
         self.started = self.started or self.ready()
         if not self.started:
@@ -182,8 +183,8 @@ class ControllerNode(Node):
         """On shutdown: what this controller did and what it rejected (realtime users need the stale count)."""
         self.sup.save_last(self.last_answer[0] if self.last_answer else None)
         self.get_logger().info(f"arm {self.arm}: answered {self.steps} steps; rejected inputs {self.rejected} (of other "
-                               f"runs {self.sup.run.rejected}); steps that used an older peer estimate "
-                               f"{self.exchange.stale}; holds seen {self.sup.holds}")
+                               f"runs {self.sup.run.rejected}); steps that used an older peer estimate {self.exchange.stale}"
+                               f"; steps a restarted peer skipped {self.exchange.skipped}; holds seen {self.sup.holds}")
 
 
 def main(args=None):

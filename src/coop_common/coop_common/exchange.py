@@ -3,8 +3,11 @@ runner (docs/architecture.md, "timing"). No rclpy.
 
 At step k an arm publishes its own estimate k, then computes its torque with each peer's estimate of
 step `peer_step_for(k)` = max(k-1, 0): the newest one that exists without waiting a round trip.
-Lockstep waits for exactly that step. Realtime takes the newest older one within `STALE_WINDOW`
-steps and counts it as stale.
+Lockstep waits for exactly that step, unless the peer has already published a newer one: estimates of
+one writer arrive in order (reliable), so then the peer skipped that step because it was restarted (its
+old process died between its command and its estimate) and the step will never come; the oldest newer
+one is taken and counted in `skipped` (without it both arms waited for each other forever). Realtime
+takes the newest older one within `STALE_WINDOW` steps and counts it as stale.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ class PeerExchange:
         self.realtime = bool(realtime)
         self.store = {p: {} for p in self.peers}
         self.stale = 0                # steps answered with an older peer estimate (realtime)
+        self.skipped = 0              # steps answered with a newer one: the peer skipped the step (a restart)
 
     def accepts(self, arm: int) -> bool:
         return arm in self.store
@@ -55,6 +59,11 @@ class PeerExchange:
                 if older:
                     est = table[max(older)]
                     self.stale += 1
+            if est is None and not self.realtime:
+                newer = [s for s in table if s > j]
+                if newer:                     # step j was skipped by a restarted peer: it will never come
+                    est = table[min(newer)]
+                    self.skipped += 1
             if est is None:
                 return None
             out[p] = est

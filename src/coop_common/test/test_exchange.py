@@ -42,3 +42,17 @@ def test_history_is_bounded_and_every_peer_is_needed():
     assert ex.pick(100) == {2: Est(2, 99), 3: Est(3, 99)}
     with pytest.raises(ValueError):
         PeerExchange([2, 2])
+
+
+def test_lockstep_takes_the_next_newer_step_when_the_peer_skipped_one_and_counts_it():
+    """A peer restarted between its command and its estimate of step 9 publishes step 10 next and never 9: waiting
+    for 9 deadlocked both arms (seen in the restart fault test). One writer's estimates arrive in order, so a newer
+    one in the store means the step was skipped."""
+    ex = PeerExchange([2])
+    ex.put(Est(2, 8))
+    assert ex.pick(10) is None and ex.skipped == 0         # needs 9: not there, nothing newer: wait
+    ex.put(Est(2, 11))
+    ex.put(Est(2, 10))
+    assert ex.pick(10) == {2: Est(2, 10)} and ex.skipped == 1   # the oldest newer one
+    ex.put(Est(2, 9))
+    assert ex.pick(10) == {2: Est(2, 9)} and ex.skipped == 1    # the exact step wins when it is there

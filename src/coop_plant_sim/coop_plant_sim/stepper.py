@@ -85,6 +85,7 @@ class Stepper:
         self.silence_reported = set()
         self.hold_stiffness, self.hold_damping = np.asarray(hold_stiffness, float), np.asarray(hold_damping, float)
         self.q_hold = None                              # per arm: the pose the safe hold keeps (None: not holding)
+        self.hold_tau = None                            # per arm: the last hold torque (the release blends from it)
         n = len(self.names)
         self.cmd = [np.zeros(3) for _ in range(n)]     # last valid command per arm (zero-order hold)
         self.cmd_step = [-1] * n                        # step answered by that command
@@ -313,6 +314,8 @@ class Stepper:
             self.fresh[a] = False
         if any(self.hold) != was_held:
             self.ramp = 0 if any(self.hold) else self.release_ramp
+            if any(self.hold):
+                self.q_hold = None            # engaged (also mid-blend): hold the pose of this moment, not an older one
             if not any(self.hold):
                 self.log.info(f"safe hold released at step {k} after {self.held_time:.3f} s of holds in all; "
                               f"blending into the commands over {self.release_ramp} periods")
@@ -322,21 +325,24 @@ class Stepper:
     # -- shared -----------------------------------------------------------------------------
     def torques(self) -> list:
         """The commands, or, while any arm is held, the coordinated safe hold of every arm; after a release,
-        for `release_ramp` periods, the blend (1 - w) hold + w command with w rising linearly to 1."""
+        for `release_ramp` periods, the blend (1 - w) tau_hold + w command with w rising linearly to 1, where
+        tau_hold is the last hold torque, frozen at the release (bumpless transfer from the drive's last output):
+        the hold's PD about the old pose would otherwise pull back the arms that the controllers move on."""
         held = any(self.hold)
-        if not held and (self.ramp <= 0 or self.q_hold is None):
-            self.q_hold, self.ramp = None, 0
+        if not held and (self.ramp <= 0 or self.hold_tau is None):
+            self.q_hold = self.hold_tau = None
+            self.ramp = 0
             return list(self.cmd)
-        if self.q_hold is None:                                # the fault just happened: keep this pose
-            self.q_hold = [self.plant.joint_state(a + 1)[0] for a in range(len(self.names))]
-        hold = [self.plant.hold_torque(a, self.q_hold[a], self.hold_stiffness, self.hold_damping)
-                for a in range(len(self.names))]
         if held:
+            if self.q_hold is None:                            # the fault just happened: keep this pose
+                self.q_hold = [self.plant.joint_state(a + 1)[0] for a in range(len(self.names))]
+            self.hold_tau = [self.plant.hold_torque(a, self.q_hold[a], self.hold_stiffness, self.hold_damping)
+                             for a in range(len(self.names))]
             self.held_steps += 1
-            return hold
+            return list(self.hold_tau)
         w = 1.0 - self.ramp / (self.release_ramp + 1.0)       # 1/(N+1), 2/(N+1), ..., N/(N+1), then the commands
         self.ramp -= 1
-        return [(1.0 - w) * h + w * c for h, c in zip(hold, self.cmd)]
+        return [(1.0 - w) * h + w * c for h, c in zip(self.hold_tau, self.cmd)]
 
     def advance(self):
         """Integrate one period with the held commands, publish the new state (both modes)."""

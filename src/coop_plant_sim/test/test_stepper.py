@@ -364,3 +364,24 @@ def test_release_is_a_linear_blend_from_the_hold_into_the_commands_and_holds_are
     st.finish()
     assert reports[-1] == (6, False, period, 1, True)                  # the end of the run is reported too
     assert st.held_time == period
+
+
+def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pose_of_its_own_moment():
+    """Bumpless both ways: after a release the blend starts from the hold torque last applied (frozen), not from a PD
+    about the old pose that would pull back the arms the controllers move on; a hold that engages again in the middle
+    of a blend holds the pose of that moment (a stale pose there gave 89 N m steps in the realtime restart test)."""
+    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
+                                    hold_stiffness=(10.0, 10.0, 10.0), hold_damping=(0.0, 0.0, 0.0))
+    st.realtime_tick()                           # start
+    st.realtime_tick()                           # silent: held about q = 0 (fake hold torque 10 (q_hold - q) + 100)
+    plant.y[0] = 0.1                             # arm 1, joint 1 pushed while held: the hold pulls back
+    st.realtime_tick()
+    for q in (0.2, 0.3):                         # commands again: released, blended; the arm moves on
+        cmd(st, 0, plant.k, (200.0, 200.0, 200.0))
+        cmd(st, 1, plant.k, (200.0, 200.0, 200.0))
+        plant.y[0] = q
+        st.realtime_tick()
+    st.realtime_tick()                           # silent in the middle of the blend: held again, here
+    arm1 = [round(float(t[0][0]), 9) for t in plant.applied]
+    assert arm1 == [100.0, 99.0, 0.75 * 99.0 + 0.25 * 200.0, 0.5 * 99.0 + 0.5 * 200.0, 100.0]
+    assert st.holds == 2 and st.q_hold[0][0] == 0.3
