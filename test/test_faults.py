@@ -45,12 +45,15 @@ class Probe:
         from geometry_msgs.msg import PoseStamped, WrenchStamped
         from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("fault_probe")
-        self.status, self.run, self.run_state, self.effort = [], [], [], {1: {}, 2: {}}
+        from coop_msgs.msg import EffortCommand
+        self.status, self.run, self.run_state, self.effort, self.cmds = [], [], [], {1: {}, 2: {}}, {1: {}, 2: {}}
         self.node.create_subscription(SimStatus, "/sim/status", self.status.append, QOS)
         self.node.create_subscription(RunInfo, "/sim/run", self.run.append, LATCHED_QOS)
         self.node.create_subscription(RunState, "/sim/run_state", self.run_state.append, LATCHED_QOS)
         for a in (1, 2):
             self.node.create_subscription(JointState, f"/arm{a}/joint_states", lambda m, a=a: self.effort[a].__setitem__(
+                (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
+            self.node.create_subscription(EffortCommand, f"/arm{a}/effort_command", lambda m, a=a: self.cmds[a].__setitem__(
                 (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
         if full:
             for typ, topic in ((WrenchStamped, "/arm1/grasp_wrench"), (WrenchStamped, "/arm2/grasp_wrench"),
@@ -192,7 +195,9 @@ def max_torque_step(probe, k0, k1):
     if where and worst > 5:
         a, k = where
         print(f"largest step: arm {a} at step {k}:", {j: np.round(probe.effort[a].get(j, []), 2).tolist()
-                                                     for j in range(k - 3, k + 3)})
+                                                     for j in range(k - 3, k + 3)},
+              "; its commands (by the step they answer):", {j: np.round(probe.cmds[a].get(j, []), 1).tolist()
+                                                            for j in range(k - 6, k + 3)})
     return worst
 
 
@@ -250,6 +255,19 @@ def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory
     error (against the re-timed trajectory) is back within 1 mm of its value before the fault, with no torque step
     beyond the normal tracking ones (the release is blended over `release_ramp` periods)."""
     probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
+    pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
+    engaged = [r.step for r in probe.run_state if r.hold and r.step <= k_kill + 25]   # the fault's hold began at the
+    k_hold = max(engaged) if mode == "realtime" else k_kill     # last engagement before the watchdog had to fire
+    held = [k for k in range(k_hold, k_back) if k in pose]
+    drift = max((np.abs(pose[k] - pose[held[0]]).max() for k in held), default=0.0)   # from the pose it holds
+    jump = max_torque_step(probe, k_back - 5, k_back + 50)
+    normal = max_torque_step(probe, k_kill - 250, k_kill - 25)
+    states = [(r.step, r.hold, round(r.held_time, 3)) for r in probe.run_state]
+    print(f"{mode}: kill at step {k_kill}, hold from {k_hold}, back at {k_back}; drift in the hold {drift * 1e3:.3f} mm; "
+          f"largest torque step at the release {jump:.2f} N m (normal tracking: {normal:.2f} N m); run states {states}")
+    assert drift < 5e-3                             # these two hold on any host
+    rehold = [r.step for r in probe.run_state if r.hold and k_back < r.step <= k_back + 50]
+    assert jump < 10.0 or rehold, (jump, rehold)    # a hold engaging again is a switch by design, not a release step
     err = tracking_error(probe)
     other = timing_holds(probe, k_kill, k_back)
     before = [err[k] for k in range(k_kill - 250, k_kill - 25) if k in err and k not in other]
@@ -257,21 +275,10 @@ def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory
     if len(before) < 50 or len(after) < 50:
         pytest.skip(f"host too loaded to judge the recovery: realtime timing holds cover the windows before the fault "
                     f"or 1.5-2 s after the restart ({len(before)} and {len(after)} of 225 and 125 steps are tracking; "
-                    f"run states {[(r.step, r.hold) for r in probe.run_state]})")
+                    f"run states {states})")
     before, after = np.mean(before), np.mean(after)
-    pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
-    held = [k for k in range(k_kill, k_back) if k in pose]
-    drift = max((np.abs(pose[k] - pose[held[0]]).max() for k in held), default=0.0)
-    jump = max_torque_step(probe, k_back - 5, k_back + 50)
-    normal = max_torque_step(probe, k_kill - 250, k_kill - 25)
-    print(f"{mode}: kill at step {k_kill}, back at {k_back}; |x - x_d| {before * 1e3:.3f} mm before, "
-          f"{after * 1e3:.3f} mm 1.5-2 s after; drift in the hold {drift * 1e3:.3f} mm; largest torque step at the "
-          f"release {jump:.2f} N m (normal tracking: {normal:.2f} N m); run states "
-          f"{[(r.step, r.hold, round(r.held_time, 3)) for r in probe.run_state]}")
-    assert drift < 5e-3
+    print(f"{mode}: |x - x_d| {before * 1e3:.3f} mm before, {after * 1e3:.3f} mm 1.5-2 s after")
     assert abs(after - before) < 1e-3, (before, after)
-    rehold = [r.step for r in probe.run_state if r.hold and k_back < r.step <= k_back + 50]
-    assert jump < 10.0 or rehold, (jump, rehold)    # a hold engaging again is a switch by design, not a release step
 
 
 def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rclpy_ctx, procs):

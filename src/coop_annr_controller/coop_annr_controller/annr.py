@@ -54,6 +54,9 @@ class AnnrGains:
         "boundary layer of sgn in Eqs. 23-25: tanh(s / width); 0 = sgn (literal)", "rad/s", lo=0.0))
     nn_leak_term: bool = field(default=True, metadata=doc(          # Eq. 24 last term ||theta_B|| s^T sgn(s)
         "Eq. 24 last term ||theta_B|| s^T sgn(s) (broadcast, gap G4)"))
+    nn_weight_bound: float = field(default=0.0, metadata=doc(       # projection of Theta_hat (not in the paper)
+        "projection of the NN weights onto ||Theta_hat||_F <= bound after each update (D6); 0 = none (literal)",
+        lo=0.0))
 
     @classmethod
     def variant(cls, name: str) -> "AnnrGains":
@@ -61,7 +64,8 @@ class AnnrGains:
         if name == "literal":
             g = cls(base_law_uses_e_s=False, w1_damping=0.0, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
         elif name == "working":
-            g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=True)
+            g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=True,
+                    nn_weight_bound=1.0)
         else:
             raise ValueError(f"unknown ANNR variant '{name}', expected 'literal' or 'working'")
         return g
@@ -162,5 +166,8 @@ class AnnrController:
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
         self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))
+        if 0.0 < g.nn_weight_bound < self._theta_F:                       # D6: radial projection onto the ball
+            self.Theta = self.Theta * (g.nn_weight_bound / self._theta_F)  # (Ioannou & Sun 1996, Sec. 8.5)
+            self._theta_F = g.nn_weight_bound
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
                           nn_weight_norm=self._theta_F, base=self.theta[:2].copy())

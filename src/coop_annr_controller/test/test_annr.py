@@ -187,7 +187,27 @@ def test_nn_weight_law_sign_convention(ref):
     assert np.abs(c.Theta).max() > 0
 
 
+@pytest.mark.parametrize("variant, bound", [("working", 1.0), ("literal", None)])
+def test_nn_weights_are_projected_onto_the_bound_in_working_only(ref, variant, bound):
+    """D6: after Eq. 24's update the weights are scaled back onto ||Theta||_F <= nn_weight_bound (working: 1.0); the
+    direction is kept (psi underflows at the printed width and the other terms of Eq. 24 act on every weight alike,
+    so equal weights stay equal). Literal has no bound (0)."""
+    c = make_controller(1, "annr", variant, {}, (-0.4, 0.0), "hold", psi=0.0)
+    c.Theta = np.full((5, 3), 2.0)
+    c._theta_F = float(np.linalg.norm(c.Theta))
+    q = ref.static_grasp()[0]
+    own = c.estimate(0, q, np.zeros(3))
+    r = c.step(0.0, q, np.zeros(3), own, Estimate(2, 0, own.pose, own.pose_rate, np.zeros(2)))
+    norm = float(np.linalg.norm(c.Theta))
+    if bound is None:
+        assert norm > 7.0 and r.nn_weight_norm == pytest.approx(norm)
+    else:
+        assert norm == pytest.approx(bound, rel=1e-12) and r.nn_weight_norm == pytest.approx(bound, rel=1e-12)
+        assert np.allclose(c.Theta, bound / math.sqrt(15.0), rtol=1e-6)
+
+
 def test_variants():
+    assert AnnrGains.variant("working").nn_weight_bound == 1.0 and AnnrGains.variant("literal").nn_weight_bound == 0.0
     assert AnnrGains.variant("literal").base_law_uses_e_s is False
     assert AnnrGains.variant("working").base_law_uses_e_s is True
     assert AnnrGains.variant("working").w1_damping == 0.05 and AnnrGains.variant("literal").w1_damping == 0.0
