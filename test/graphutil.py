@@ -7,3 +7,15 @@ def spin_until(executor, cond, timeout=30.0, poll=None):
     while not cond() and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05 if poll is None else max(0.0, min(0.05, poll())))
     return cond()
+
+
+def distinct_steps(bag, period_ns=4_000_000):
+    """{topic: (messages, distinct steps)} of a bag, steps from each raw message's stamp: a lockstep re-send
+    (the sim re-publishes a state nobody answered for resend_period) is a second message of the same step."""
+    from coop_analysis.bagio import read_raw
+    from coop_common.flow import stamp_ns
+    seen, n = {}, {}
+    for topic, _, _, data in read_raw(bag):
+        n[topic] = n.get(topic, 0) + 1
+        seen.setdefault(topic, set()).add(stamp_ns(data) // period_ns)
+    return {t: (n[t], len(seen[t])) for t in n}

@@ -332,7 +332,7 @@ def test_a_peer_restarted_between_its_command_and_its_estimate_does_not_deadlock
     q, qd = plant.joint_state(2)
     ctrl = ControllerNode(namespace="/arm2", parameter_overrides=params(arm=2))
     ctrl.pub_cmd, ctrl.pub_est, ctrl.pub_status = Recorder(), Recorder(), Recorder()
-    ctrl.ready = lambda: True
+    ctrl.ready = lambda k: True
     ctrl.bind("run-a")
     state = lambda k: M.joint_state(JointState(name=ctrl.joint_names), M.stamp(k * 4_000_000), q.tolist(),  # noqa: E731
                                     qd.tolist(), [0.0] * 3)

@@ -11,6 +11,8 @@ import uuid
 import pytest
 import yaml
 
+from graphutil import distinct_steps
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -48,9 +50,10 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
         counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
         latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
         assert latched == {"/sim/run": 1, "/sim/run_state": 2}               # the start and the finish
-        # 15 s at 250 Hz: steps 0..3750 on each. A recorder that falls behind can still lose a sample (issue 12, item 1,
-        # not done yet: CI lost 1 of 3751 once), so this allows 10; the exact count is the goal of that item.
-        assert max(counts.values()) == 3751 and min(counts.values()) >= 3741, counts
+        # 15 s at 250 Hz: steps 0..3750 on each, none lost: the lockstep sim waits for the recorder (issue 12, item 1);
+        # a re-sent state (nobody answered it within resend_period, on a loaded host) is one more message of a step
+        steps = {t: d for t, (_, d) in distinct_steps(bag).items() if t in counts}
+        assert set(steps.values()) == {3751}, (steps, counts)
         for ln in after:                                                    # ros2 bag info, coop_bag summary
             r = subprocess.run(["bash", "-c", f"source scripts/env.sh && {re.sub(r'my_run', name, ln)}"], cwd=ROOT,
                                capture_output=True, text=True, timeout=120)

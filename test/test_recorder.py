@@ -11,7 +11,7 @@ import numpy as np
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from graphutil import spin_until
+from graphutil import distinct_steps, spin_until
 
 RECORDER = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
 COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
@@ -394,3 +394,49 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
         feeder.destroy_node()
     got = [deserialize_message(data, JointState).position[0] for t, _, _, data in read_raw(str(tmp_path / "full"))]
     assert got == [float(i) for i in range(100)]
+
+
+def _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args):
+    """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
+    time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
+    speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
+    from ament_index_python.packages import get_package_share_directory as share
+    exe = lambda pkg, n: os.path.join(get_package_prefix(pkg), "lib", pkg, n)     # noqa: E731
+    cfg = lambda pkg, n: os.path.join(share(pkg), "config", n)                    # noqa: E731
+    rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}"])
+    ctrls = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
+                    cfg("coop_annr_controller", f"arm{a}.yaml"), "-p", "extra_subscribers:=1"]) for a in (1, 2)]
+    sim = procs([exe("coop_plant_sim", "sim"), "--ros-args", "--params-file", cfg("coop_plant_sim", "circle.yaml"),
+                 "-p", "duration:=6.0", "-p", "extra_subscribers:=1", *sim_args])
+    deadline, seen = time.monotonic() + 90, b""
+    while time.monotonic() < deadline and b"progress: t = 1.0" not in seen:
+        time.sleep(0.05)
+        seen += sim.stdout.read()
+    assert b"progress: t = 1.0" in seen, seen[-3000:]
+    os.kill(rec.pid, signal.SIGSTOP)
+    time.sleep(2.0)
+    os.kill(rec.pid, signal.SIGCONT)
+    assert sim.wait(timeout=120) == 0
+    for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
+        assert p.wait(timeout=60) == 0, p.stdout.read()[-3000:]
+    steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
+    return steps, (seen + sim.stdout.read()).decode(errors="replace")
+
+
+def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(procs, tmp_path):
+    """Issue 12, item 1: the lockstep sim never runs more than flow_window steps ahead of the recorder's progress,
+    so a stalled recorder stalls the run instead of losing samples: every step 0..1500 on every per-step topic,
+    /clock included."""
+    steps, log = _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, "flow")
+    for t in ("/sim/run", "/sim/run_state"):
+        steps.pop(t)
+    assert len(steps) == 14 and set(steps.values()) == {1501}, steps
+    waits = [ln for ln in log.splitlines() if "recorder waits=" in ln]
+    assert waits and "recorder waits=0 " not in waits[0], log[-2000:]
+
+
+def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
+    """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
+    (the loss that issue 12 found), so the test above can fail."""
+    steps, _ = _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
+    assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps

@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RunInfo.msg"
   "msg/RunState.msg"
   "msg/EffortCommand.msg"
+  "msg/RecorderProgress.msg"
   DEPENDENCIES std_msgs
 )
 

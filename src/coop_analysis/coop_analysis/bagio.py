@@ -110,6 +110,17 @@ class BagWriter:
         os.replace(tmp, os.path.join(self.dir, "metadata.yaml"))
 
 
+def qos_yaml(q) -> str:
+    """A publisher's QoS profile (rclpy QoSProfile) as the metadata.yaml text the recorder writes."""
+    def dur(d):
+        ns = d.nanoseconds
+        return f"\n    sec: {ns // 10**9}\n    nsec: {ns % 10**9}"
+    return (f"- history: {int(q.history)}\n  depth: {q.depth}\n  reliability: {int(q.reliability)}\n"
+            f"  durability: {int(q.durability)}\n  deadline:{dur(q.deadline)}\n  lifespan:{dur(q.lifespan)}\n"
+            f"  liveliness: {int(q.liveliness)}\n  liveliness_lease_duration:{dur(q.liveliness_lease_duration)}\n"
+            f"  avoid_ros_namespace_conventions: false\n")
+
+
 def mcap_path(bag: str) -> str:
     """The .mcap file of a bag directory (or the file itself)."""
     if os.path.isfile(bag):

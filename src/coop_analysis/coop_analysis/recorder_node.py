@@ -22,12 +22,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from rclpy.serialization import deserialize_message
 
-from coop_common import contract as C, defaults as D, liveness, runtime
+from coop_msgs.msg import RecorderProgress
+
+from coop_common import contract as C, defaults as D, liveness, messages as M, runtime
+from coop_common.flow import StepCursor
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
 
-from .bagio import BagWriter, DEFAULT_QOS_YAML
+from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
 from .schema import full_text
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.topic_types(D.ARMS).items()]
@@ -58,16 +61,6 @@ SPECS = [
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
-def qos_yaml(q) -> str:
-    def dur(d):
-        ns = d.nanoseconds
-        return f"\n    sec: {ns // 10**9}\n    nsec: {ns % 10**9}"
-    return (f"- history: {int(q.history)}\n  depth: {q.depth}\n  reliability: {int(q.reliability)}\n"
-            f"  durability: {int(q.durability)}\n  deadline:{dur(q.deadline)}\n  lifespan:{dur(q.lifespan)}\n"
-            f"  liveliness: {int(q.liveliness)}\n  liveliness_lease_duration:{dur(q.liveliness_lease_duration)}\n"
-            f"  avoid_ros_namespace_conventions: false\n")
-
-
 class RecorderNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("recorder", **node_kwargs)
@@ -90,7 +83,9 @@ class RecorderNode(Node):
         self.subs = []
         self.pending = {}
         self.failed = None
-        self.last_rx_ns = 0
+        self.last_rx_ns = self.received = 0
+        self.cursor = None                                      # per-step progress, once the run's rate is known
+        self.pub_progress = self.create_publisher(RecorderProgress, C.RECORDER_PROGRESS, QOS)   # lockstep flow control
         self.drain_from_ns = None
         for topic, typ, cls, text in wanted:
             self.pending[topic] = (typ, text)                   # channel registered on the first message
@@ -116,6 +111,8 @@ class RecorderNode(Node):
                 self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
                                           f"{self.foreign}", throttle_duration_sec=5.0)
                 return
+            if topic == C.RUN_INFO and self.cursor is None:
+                self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
                 self.get_logger().info("the sim says the run is over" + ("; finalising the bag once the graph is "
@@ -128,6 +125,13 @@ class RecorderNode(Node):
             self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns)
         except OSError as exc:
             self.fail(exc)
+        self.received += 1
+        if self.cursor is not None:
+            self.cursor.seen(topic, data)
+            if self.cursor.due():
+                k = self.cursor.progress
+                self.pub_progress.publish(M.recorder_progress(M.stamp(k * self.cursor.period_ns), self.run.run_id, k,
+                                                              self.received))
 
     def check_graph(self):
         """Liveness: one clear line when every topic has gone quiet; finalise and exit (4) or wait, by parameter."""

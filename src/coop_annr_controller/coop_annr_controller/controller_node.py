@@ -6,8 +6,7 @@ Run one per arm, in the arm's namespace:
 Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory
 (parameters), the run's identity and state (/sim/run, /sim/run_state, latched). Outputs every step:
 effort_command (coop_msgs/EffortCommand: stamp = the answered state's, run id, instance id), estimate, status.
-Never reads another arm's joints or the true object pose. Timing: coop_common.exchange; holds, resume,
-checkpoints: supervision.py.
+Never reads another arm's joints or the true object pose. Timing: coop_common.exchange; holds etc.: supervision.py.
 """
 from __future__ import annotations
 
@@ -83,8 +82,9 @@ class ControllerNode(Node):
             return self.reject(f"run info of run {run_id} (bound to {self.sup.run.run_id}): another sim on this domain")
         self.msg_status.run_id = run_id
 
-    def ready(self) -> bool:
-        ok = self.sup.run.bound and self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
+    def ready(self, k: int) -> bool:       # joining after step 0 (a restart): the hold must be known first
+        ok = self.sup.run.bound and (k == 0 or self.sup.state_known)
+        ok = ok and self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
         ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs
         if self.ctrl.needs_peer:
             ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + self.extra_subs
@@ -123,9 +123,9 @@ class ControllerNode(Node):
             for e in self.sent_est if again else ():          # last estimates for a peer that (re)started
                 self.pub_est.publish(e)
             return
-        self.started = self.started or self.ready()
+        self.started = self.started or self.ready(k)
         if not self.started:
-            return self.get_logger().info("waiting for the graph (run id, peer, recorder)", throttle_duration_sec=2.0)
+            return self.get_logger().info("waiting for the graph (run id+state, peer, recorder)", throttle_duration_sec=2)
         if self.steps == 0 and self.pending is None and self.sup.resumed_from is None:
             self.sup.resume()                                  # a restart in the same run: the law's last state
         own = self.ctrl.estimate(k, q, qd)                     # Eqs. 3-4

@@ -42,6 +42,7 @@ class Supervisor:
         self.every = max(1, int(round(checkpoint_period * rate)))
         self.run = RunBinding()
         self.hold, self.hold_step, self.held_time, self.holds = False, 0, 0.0, 0
+        self.state_known = False          # a RunState of the bound run has come: the hold is known (see ready())
         self.resumed_from = None          # step of the checkpoint this controller resumed from
         self.saved = 0
 
@@ -52,6 +53,7 @@ class Supervisor:
         if not self.run.accept(run_id):
             return False
         self.hold, self.hold_step, self.held_time, self.holds = bool(hold), int(step), float(held_time), int(holds)
+        self.state_known = True
         if finished and not self.finished and self.log is not None:
             self.log.info(f"the sim says run {run_id} is over (step {step})"
                           + ("; exiting (exit_with_sim)" if self.exit_with_sim else "; staying (exit_with_sim: false)"))

@@ -40,7 +40,10 @@ def expected_step(ref, g, q, qd, q_prev, qd_prev, peer, t, base, Theta, int_e, v
         dbase = -g["kappa"] * (ref.YB.T @ es)[:2]                     # Eq. 25, working (D1)
     else:
         dbase = -g["kappa"] * (ref.YB.T @ esdot)[:2] * np.dot(s, sg)  # Eq. 25 as printed
-    return dict(tau=tau, e=e, e_s=es, varsigma=vs, s=s, x=x, Theta=Theta + DT * dTheta,
+    Theta_new = Theta + DT * dTheta
+    if 0.0 < g["nn_weight_bound"] < np.linalg.norm(Theta_new):         # D6 (working): back onto the ball
+        Theta_new = Theta_new * g["nn_weight_bound"] / np.linalg.norm(Theta_new)
+    return dict(tau=tau, e=e, e_s=es, varsigma=vs, s=s, x=x, Theta=Theta_new,
                 base=np.array(base) + DT * dbase, int_e=int_e + DT * e)
 
 
@@ -53,7 +56,7 @@ def test_one_step_matches_the_equations(ref, case):
     base = (-0.39, 0.01)
     c = make_controller(1, "annr", variant, CASES[case], base, "circle", psi=0.0)
     g = {f: getattr(c.g, f) for f in ("K_I", "K_V", "K_P", "alpha", "beta", "kappa", "eta", "b0", "b1",
-                                       "rbf_width", "w1_damping")}
+                                       "rbf_width", "w1_damping", "nn_weight_bound")}
     rng = np.random.default_rng(7)
     q0 = ref.static_grasp()[0]
     q_prev, qd_prev = q0 + rng.normal(0, 0.01, 3), rng.normal(0, 0.2, 3)
@@ -78,6 +81,8 @@ def test_one_step_matches_the_equations(ref, case):
     assert np.allclose(c.int_e, want["int_e"], atol=1e-15)
     if case == "working-live-nn":
         assert np.abs(c.Theta - Theta0).max() > 1e-4                      # the network really learned
+    if variant == "working":
+        assert np.linalg.norm(Theta0) > c.g.nn_weight_bound and np.linalg.norm(c.Theta) == pytest.approx(1.0)  # D6 acted
 
 
 def _pair(variant, base1=(-0.39, 0.01), base2=(0.39, 0.0)):

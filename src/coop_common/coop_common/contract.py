@@ -11,6 +11,7 @@ SIM_STATUS = "/sim/status"
 RUN_INFO = "/sim/run"              # latched (coop_common.identity)
 RUN_STATE = "/sim/run_state"       # latched, on change
 CLOCK = "/clock"
+RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 
 # per-arm topics, relative to the arm's namespace /arm<i>
 JOINT_STATES = "joint_states"
@@ -36,6 +37,11 @@ GLOBAL_TOPIC_TYPES = {
 }
 WORLD_FRAME = "world"
 LATCHED_TOPICS = (RUN_INFO, RUN_STATE)   # reliable, transient local, depth 1
+
+
+def per_step_topics(arms) -> list:
+    """The recorded topics that carry one message per step, stamped with the step (all but the latched ones)."""
+    return [t for t in topic_types(arms) if t not in LATCHED_TOPICS]
 
 
 def check_arm(arm) -> int:

@@ -9,7 +9,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RunInfo, RunState, SimStatus
+from coop_msgs.msg import (ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState,
+                           SimStatus)
 
 from .contract import WORLD_FRAME, join_ns, split_ns
 
@@ -114,6 +115,12 @@ def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, ho
               finished: bool = False) -> RunState:
     m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds),
                  finished=bool(finished))
+    m.header.stamp = st
+    return m
+
+
+def recorder_progress(st: Time, run_id: str, step: int, received: int) -> RecorderProgress:
+    m = RecorderProgress(run_id=run_id, step=int(step), received=int(received))
     m.header.stamp = st
     return m
 

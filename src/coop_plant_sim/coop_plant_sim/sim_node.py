@@ -23,7 +23,7 @@ import time
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from sensor_msgs.msg import JointState
-from coop_msgs.msg import EffortCommand, RunInfo, RunState
+from coop_msgs.msg import EffortCommand, RecorderProgress, RunInfo, RunState
 
 from coop_common import contract as C, defaults as D, messages as M, runtime
 from coop_common.identity import new_run_id
@@ -92,7 +92,9 @@ class SimNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, STATE_QOS)
         self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, STATE_QOS)
         self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, STATE_QOS)
-        self.pub_clock = self.create_publisher(Clock, C.CLOCK, 10) if p["publish_clock"] else None
+        self.pub_clock = self.create_publisher(Clock, C.CLOCK, STATE_QOS) if p["publish_clock"] else None  # windowed
+        self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, lambda m: m.run_id == self.run_id and
+                                 self.stepper.on_progress(m.step), STATE_QOS)        # lockstep flow control
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]      # built once, refilled
         self.msg_status = SimStatus(run_id=self.run_id, mode=p["mode"])
         self.msg_status.true_base_1, self.msg_status.true_base_2 = ([float(v) for v in arm.base]

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from coop_common.contract import step_of_ns
+from coop_common.flow import FLOW_WINDOW, WRITER_DEPTH
 from coop_common.identity import REBIND_SPEC, InstanceGate
 from coop_common.spec import Spec
 
@@ -51,6 +52,11 @@ SPECS = [
          read_only=False),
     Spec("on_silence", "wait", "when an arm is lost: wait (hold, log once, go on when it is back) | stop (end the run, "
          "exit code 4)", choices=("wait", "stop"), read_only=False),
+    Spec("flow_window", FLOW_WINDOW, "lockstep: never publish a step more than this many steps ahead of the recorder's "
+         "progress (/recorder/progress), so no writer history overwrites a sample it has not received; must stay below "
+         f"the writers' depth {WRITER_DEPTH}; 0 = off", "steps", lo=0, hi=WRITER_DEPTH - 1),
+    Spec("flow_timeout", 5.0, "lockstep: a recorder without progress for this long is given up on (logged once; the run "
+         "goes on and its losses are counted in the bag)", "s", lo=0.0, lo_open=True, read_only=False),
     Spec("hold_stiffness", [3000.0, 3000.0, 1000.0], "safe hold: joint stiffness about the pose at the fault",
          "N m/rad", lo=0.0, read_only=False),
     Spec("hold_damping", [60.0, 60.0, 30.0], "safe hold: joint damping (stable down to 100 Hz, test_linear)",
@@ -66,7 +72,8 @@ class Stepper:
                  watchdog_periods=3, max_command_age=2, late_periods=5, release_periods=10,
                  silence_timeout=10.0, on_silence="wait",
                  hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
-                 release_ramp=50, rebind_after=0.5, run_id="", on_run_state=None, clock=time.monotonic):
+                 release_ramp=50, rebind_after=0.5, flow_window=0, flow_timeout=5.0, run_id="", on_run_state=None,
+                 clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
         self.plant, self.names, self.mode = plant, [list(n) for n in joint_names], mode
@@ -79,6 +86,10 @@ class Stepper:
         self.release_periods, self.release_ramp = int(release_periods), int(release_ramp)
         self.run_id, self.on_run_state = run_id, on_run_state
         self.gate = InstanceGate(len(self.names), rebind_after, clock)
+        self.flow_window, self.flow_timeout = int(flow_window), float(flow_timeout)
+        self.recorder_step = None                       # the recorder's progress (None: no recorder heard of)
+        self.deferred = False                           # lockstep: every arm answered, waiting for the recorder
+        self.blocked_since, self.flow_off, self.flow_waits, self.flow_wait_s = None, False, 0, 0.0
         self.held_steps = self.ramp = 0                 # steps integrated under the hold; ramp periods left
         self.duplicates = [0] * len(self.names)         # lockstep: further answers to an answered step (ignored)
         self.lost = False                               # the run was stopped because an arm went silent
@@ -194,7 +205,34 @@ class Stepper:
         self.heard[a] = self.clock()
         self.gate.heard(a)
         if self.mode == "lockstep" and self.started and all(s == self.plant.k for s in self.cmd_step):
-            self.advance()
+            self.deferred = True
+            self._advance_when_flow_allows()
+
+    # -- lockstep flow control (coop_common.flow) ------------------------------------------------
+    def on_progress(self, step: int):
+        """The recorder has received every per-step topic up to `step`."""
+        self.recorder_step = max(int(step), self.recorder_step if self.recorder_step is not None else -1)
+        self._advance_when_flow_allows()
+
+    def _advance_when_flow_allows(self):
+        if not self.deferred or self.done:
+            return
+        ahead = None if self.recorder_step is None else self.plant.k + 1 - self.recorder_step
+        if self.flow_window > 0 and not self.flow_off and ahead is not None and ahead > self.flow_window:
+            now = self.clock()
+            if self.blocked_since is None:
+                self.blocked_since, self.flow_waits = now, self.flow_waits + 1
+            if now - self.blocked_since <= self.flow_timeout:
+                return                                      # wait: on_progress or the next tick retries
+            self.flow_off = True
+            self.log.error(f"lockstep: the recorder has made no progress for {self.flow_timeout:g} s (it has step "
+                           f"{self.recorder_step}, the sim is at {self.plant.k}); going on without waiting for it: "
+                           "what it misses from now on is counted in the bag, not prevented")
+        if self.blocked_since is not None:
+            self.flow_wait_s += self.clock() - self.blocked_since
+            self.blocked_since = None
+        self.deferred = False
+        self.advance()
 
     # -- schedulers -------------------------------------------------------------------------
     def _start(self) -> bool:
@@ -250,6 +288,8 @@ class Stepper:
         self.check_silence()
         if self.done:
             return
+        if self.deferred:                                   # answered by all: only the recorder is waited for
+            return self._advance_when_flow_allows()
         if self.clock() - self.last_pub > self.resend_period:
             self.resends += 1
             self.log.warning(f"lockstep: no commands for step {self.plant.k} yet, re-publishing its state "
@@ -378,7 +418,7 @@ class Stepper:
                       f"rejected={self.rejected} late={self.late} missing={self.missing} "
                       f"saturated={self.plant.saturated} resends={self.resends} duplicates={self.duplicates} "
                       f"rebinds={self.gate.rebinds} holds={self.holds} held={self.held_time:.3f} s "
-                      f"overruns={self.overruns}")
+                      f"overruns={self.overruns} recorder waits={self.flow_waits} ({self.flow_wait_s:.2f} s)")
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3
             self.log.info(f"realtime tick interval (last {len(g)}): p50 {np.percentile(g, 50):.3f} ms, "

@@ -385,3 +385,33 @@ def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pos
     arm1 = [round(float(t[0][0]), 9) for t in plant.applied]
     assert arm1 == [100.0, 99.0, 0.75 * 99.0 + 0.25 * 200.0, 0.5 * 99.0 + 0.5 * 200.0, 100.0]
     assert st.holds == 2 and st.q_hold[0][0] == 0.3
+
+
+def test_lockstep_waits_for_the_recorder_within_the_window_and_gives_up_on_a_dead_one():
+    """Flow control (issue 12): with every arm answered, step k+1 goes out only while k+1 - progress <= flow_window;
+    a recorder silent for flow_timeout s is given up on once, with an error line, and the run goes on."""
+    st, plant, clock, log, pubs = make(n_steps=100, flow_window=3, flow_timeout=2.0)
+    st.lockstep_tick()
+    for k in range(3):                                       # no recorder heard of yet: no gating
+        cmd(st, 0, k)
+        cmd(st, 1, k)
+    assert plant.k == 3
+    st.on_progress(0)                                        # the recorder has everything up to step 0
+    cmd(st, 0, 3)
+    cmd(st, 1, 3)
+    assert plant.k == 3 and st.deferred and st.flow_waits == 1   # step 4 would be 4 ahead: wait
+    clock.t += 0.5
+    st.lockstep_tick()
+    assert plant.k == 3 and st.resends == 0                  # nobody owes an answer: no re-send either
+    st.on_progress(1)                                        # 4 - 1 = 3: allowed
+    assert plant.k == 4 and not st.deferred and st.flow_wait_s == 0.5
+    cmd(st, 0, 4)
+    cmd(st, 1, 4)
+    assert plant.k == 4
+    clock.t += 2.5                                           # the recorder died
+    st.lockstep_tick()
+    assert plant.k == 5 and st.flow_off
+    assert any(lvl == "error" and "the recorder has made no progress for 2 s" in m for lvl, m in log.lines)
+    cmd(st, 0, 5)
+    cmd(st, 1, 5)
+    assert plant.k == 6                                      # no more waiting

@@ -1,0 +1,62 @@
+"""Lockstep flow control between the sim and the recorder (issue 12): no writer's history may overwrite a
+sample the recorder has not received yet. No rclpy.
+
+Every per-step message the graph publishes begins with its stamp (std_msgs/Header or builtin_interfaces/Time
+first), so the recorder reads the step of each raw CDR message without deserialising it (`stamp_ns`), keeps the
+newest step per topic (`StepCursor`) and publishes the minimum over its per-step topics on /recorder/progress
+(coop_msgs/RecorderProgress). In lockstep the sim does not publish step k while k - progress > `flow_window`
+(coop_plant_sim.stepper), and the window is smaller than every per-step writer's history depth (100): a
+sample that is still in a writer's history is one the recorder will get. A recorder that makes no progress for
+`flow_timeout` s is given up on, once, loudly, and the run goes on; whatever it then misses shows up in the
+bag's per-topic step counts (coop_analysis.metrics). Realtime cannot wait: there the loss is counted only.
+"""
+from __future__ import annotations
+
+import struct
+
+FLOW_WINDOW = 50          # steps the lockstep sim may run ahead of the recorder (< the writers' depth, 100)
+PROGRESS_EVERY = 10       # the recorder reports after this many steps of progress
+WRITER_DEPTH = 100        # history depth of every per-step writer (sim and controllers)
+assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH
+
+
+def stamp_ns(data: bytes):
+    """The stamp (ns) at the start of a serialised message whose first field is a Header or a Time; None if the
+    buffer is too short or not CDR. CDR: a 4-byte encapsulation header (byte 1: 1 = little endian, 0 = big), then
+    int32 sec, uint32 nanosec."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        return None
+    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class StepCursor:
+    """The newest step received per per-step topic, and the progress (the minimum over the topics seen)."""
+
+    def __init__(self, period_ns: int, topics):
+        self.period_ns, self.topics = int(period_ns), frozenset(topics)
+        self.newest = {}
+        self.reported = -1
+
+    def seen(self, topic: str, data: bytes) -> None:
+        if topic not in self.topics:
+            return
+        ns = stamp_ns(data)
+        if ns is None or ns < 0:
+            return
+        k = ns // self.period_ns
+        if k > self.newest.get(topic, -1):
+            self.newest[topic] = k
+
+    @property
+    def progress(self) -> int:
+        """Every topic seen so far has delivered up to this step (-1: none yet)."""
+        return min(self.newest.values()) if self.newest else -1
+
+    def due(self) -> bool:
+        """True (and remembered) when the progress has moved by PROGRESS_EVERY steps since the last report."""
+        p = self.progress
+        if p >= 0 and p - self.reported >= PROGRESS_EVERY:
+            self.reported = p
+            return True
+        return False
