@@ -43,7 +43,7 @@ def _find(name_part):
             cmd = open(f"/proc/{pid}/cmdline", "rb").read().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if "lib/coop_" in cmd and name_part in cmd and int(pid) != os.getpid():
+        if os.path.join(ROOT, "install") in cmd and name_part in cmd and int(pid) != os.getpid():   # this checkout's
             return int(pid)
     return None
 

@@ -87,3 +87,12 @@ def test_node_files_are_thin_shells():
     assert len(nodes) == 3
     sizes = {os.path.relpath(f, SRC): sum(1 for _ in open(f)) for f in nodes}
     assert max(sizes.values()) <= 200, sizes
+
+
+def test_the_flow_window_fits_inside_every_writer_history():
+    """The lockstep sim may run FLOW_WINDOW steps ahead of the recorder; each per-step writer (sim, controllers) keeps
+    WRITER_DEPTH samples: the window must stay inside every history (coop_common.flow)."""
+    from coop_annr_controller.controller_node import QOS as CONTROLLER_QOS
+    from coop_common.flow import FLOW_WINDOW, PROGRESS_EVERY, WRITER_DEPTH
+    from coop_plant_sim.sim_node import STATE_QOS
+    assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH == STATE_QOS.depth == CONTROLLER_QOS.depth

@@ -4,6 +4,7 @@ re-timed trajectory), the same in lockstep, a controller dead in lockstep (the s
 killed under its controllers and recorder (each says so and exits 4; the bag is finalised), a second sim on the
 domain (refused), a stray publisher (never the answer) and a flood of bad and huge commands (bounded)."""
 import os
+import re
 import signal
 import time
 
@@ -111,7 +112,10 @@ def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(procs):
             c1.send_signal(signal.SIGKILL)                                # dead, mid-run
     assert s.wait(timeout=30) == 4
     log = seen + s.stdout.read()
-    assert b"arm1: no valid command for 2 s" in log and b"stopping the run (on_silence: stop)" in log, log[-2000:]
+    said = [ln for ln in log.splitlines() if b"no valid command" in ln or b"stopping the run" in ln]
+    # arm 2 may be silent too: in lockstep it waits for the dead arm's estimate
+    assert re.search(rb"arm1(, arm2)?: no valid command for 2 s", log) and b"stopping the run (on_silence: stop)" in log, \
+        said or log[-3000:]
     c2.send_signal(signal.SIGINT)
     assert c2.wait(timeout=30) == 0
 

@@ -65,11 +65,13 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     replies = []
     from coop_common import messages as M
     from coop_common.runtime import LATCHED_QOS
-    from coop_msgs.msg import EffortCommand, RunInfo
+    from coop_msgs.msg import EffortCommand, RunInfo, RunState
     n.create_subscription(EffortCommand, "/arm1/effort_command", replies.append, qos)
     pub = n.create_publisher(JointState, "/arm1/joint_states", qos)
     run = n.create_publisher(RunInfo, "/sim/run", LATCHED_QOS)          # this probe plays the sim: it names the run
     run.publish(M.run_info("c" * 32, 0, "lockstep", 250.0, [1, 2], "probe", os.getpid(), 0))
+    run_state = n.create_publisher(RunState, "/sim/run_state", LATCHED_QOS)   # and its state: a controller that joins
+    run_state.publish(M.run_state(M.stamp(0), "c" * 32, 0, False, 0.0, 0))   # after step 0 waits for it (no hold)
     ex = make_executor()
     ex.add_node(n)
     state = JointState(name=["arm1_joint1", "arm1_joint2", "arm1_joint3"], position=[2.139, -1.626, -0.513],

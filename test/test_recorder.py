@@ -46,7 +46,8 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     import json
     s = json.loads(out.stdout)
     assert s["steps"] == 251 and s["bounded"] and s["law"] == "annr"
-    assert set(s["timing"]["lost_messages"].values()) == {0} and len(s["timing"]["lost_messages"]) == 7
+    assert set(s["timing"]["lost_messages"].values()) == {0} and len(s["timing"]["lost_messages"]) == 8   # /clock too
+    assert s["timing"]["missing_steps"] == {}
     assert s["tracking"]["x"]["max_all"] < 2e-3
     assert s["base"]["relative"]["within_1mm_time"] is not None and s["base"]["relative"]["within_1mm_time"] < 1.0
 

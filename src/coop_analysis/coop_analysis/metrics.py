@@ -34,6 +34,8 @@ class Run:
     q: dict = field(default_factory=dict)        # arm -> (n, 3)
     qd: dict = field(default_factory=dict)
     tau: dict = field(default_factory=dict)
+    q_steps: dict = field(default_factory=dict)  # arm -> (n,) the step of each q/qd row (gaps where lost)
+    period: float = 0.004                        # step period (s)
     base: dict = field(default_factory=dict)     # arm -> (n, 2) estimates
     true_base: dict = field(default_factory=dict)  # arm -> (2,)
     law: str = ""
@@ -56,6 +58,35 @@ def settle_time(t, err, tol):
         return float(t[0]) if len(t) else None
     last = bad[-1]
     return float(t[last + 1]) if last + 1 < len(t) else None
+
+
+def _chatter(run: Run, arm: int, window):
+    """rms second difference of the joint velocities over the window, from consecutive steps only: a lost sample
+    must not look like a jump (a gap made this metric 44x too high, issue 12). None if no 3 consecutive steps."""
+    qd = run.qd[arm]
+    k = np.asarray(run.q_steps.get(arm, np.arange(len(qd))))
+    if len(qd) < 3:
+        return None
+    t = k * run.period
+    inw = (t >= window[0]) & (t <= window[1])
+    inw = inw if inw.any() else np.ones(len(t), bool)
+    ok = (k[2:] - k[:-2] == 2) & inw[2:] & inw[:-2]
+    if not ok.any():
+        return None
+    d2 = (qd[2:] - 2 * qd[1:-1] + qd[:-2])[ok]
+    return float(np.max(np.sqrt(np.mean(d2 ** 2, axis=0))))
+
+
+def _gaps(missing) -> str:
+    """[3, 4, 5, 9] -> '3-5, 9' (the first 8 gaps, then how many more)."""
+    runs, start = [], None
+    for i, k in enumerate(missing):
+        if start is None:
+            start = k
+        if i + 1 == len(missing) or missing[i + 1] != k + 1:
+            runs.append(f"{start}" if start == k else f"{start}-{k}")
+            start = None
+    return ", ".join(runs[:8]) + (f" and {len(runs) - 8} more gaps" if len(runs) > 8 else "")
 
 
 def summarize(run: Run, window=WINDOW) -> dict:
@@ -94,8 +125,7 @@ def summarize(run: Run, window=WINDOW) -> dict:
         base["relative"] = entry
     chatter, max_tau = {}, 0.0
     for arm in sorted(run.qd):
-        v = run.qd[arm][m] if m.any() else run.qd[arm]
-        chatter[f"arm{arm}"] = float(np.max(np.sqrt(np.mean(np.diff(v, 2, axis=0) ** 2, axis=0)))) if len(v) > 2 else None
+        chatter[f"arm{arm}"] = _chatter(run, arm, window)
     for arm in sorted(run.tau):
         if len(run.tau[arm]):
             max_tau = max(max_tau, float(np.max(np.abs(run.tau[arm]))))
@@ -153,7 +183,7 @@ def run_from_messages(by_topic: dict) -> Run:
     ks = sorted(set(xd) & set(pose))
     run = Run(t=np.array([k * period for k in ks], dtype=float) / 1e9, pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
-              internal=np.array([fint.get(k, np.nan) for k in ks]))
+              internal=np.array([fint.get(k, np.nan) for k in ks]), period=period * 1e-9)
     for a in ARMS:
         st = {m.step: m for _, m in status[a]}
         js = {}
@@ -163,7 +193,7 @@ def run_from_messages(by_topic: dict) -> Run:
         run.base[a] = np.array([st[k].base_estimate for k in kk]).reshape(-1, 2)
         run.tau[a] = np.array([st[k].effort for k in kk]).reshape(-1, 3)
         kj = [k for k in ks if k in js]
-        run.q[a] = np.array([js[k].position for k in kj]).reshape(-1, 3)
+        run.q[a], run.q_steps[a] = np.array([js[k].position for k in kj]).reshape(-1, 3), np.array(kj, dtype=int)
         run.qd[a] = np.array([js[k].velocity for k in kj]).reshape(-1, 3)
         if status[a]:
             run.law, run.variant = status[a][0][1].law, status[a][0][1].variant
@@ -182,13 +212,18 @@ def run_from_messages(by_topic: dict) -> Run:
             run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
             run.timing["controller_compute_p99_us"] = float(np.percentile(ct, 99) * 1e6)
         run.timing["messages"] = {t: len(v) for t, v in by_topic.items()}
-        # Losses: every per-step topic should carry one message per published state (steps 0..sim_steps).
-        per_step = ([C.arm_topic(a, C.JOINT_STATES) for a in ARMS] + [C.OBJECT_POSE, C.OBJECT_INTERNAL_FORCE, C.SIM_STATUS]
-                    + [C.arm_topic(a, C.GRASP_WRENCH) for a in ARMS])
-        expected = int(last.step) + 1
-        got = {t: len(by_topic[t]) for t in per_step if t in by_topic}
-        run.timing["lost_messages"] = {t: max(0, expected - n) for t, n in got.items()}     # never negative
-        dup = {t: n - len({_step_of(m.header.stamp, period) for _, m in by_topic[t]}) for t, n in got.items()}
+        # Losses, from the step numbers: every per-step topic should carry every step 0..sim_steps. The sim publishes
+        # each state, so a missing step on its topics (and /clock) was lost on the way to the recorder; on a
+        # controller's topics it may also be a state that controller never answered (realtime, start-up, restart).
+        expected = set(range(int(last.step) + 1))
+        sim_topics = {t for t in C.per_step_topics(ARMS) if t.split("/")[-1] not in
+                      (C.EFFORT_COMMAND, C.ESTIMATE, C.STATUS)}
+        steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)
+                     for _, m in by_topic[t]] for t in C.per_step_topics(ARMS) if t in by_topic}
+        missing = {t: sorted(expected - set(v)) for t, v in steps.items()}
+        run.timing["lost_messages"] = {t: len(v) for t, v in missing.items() if t in sim_topics}
+        run.timing["missing_steps"] = {t: _gaps(v) for t, v in missing.items() if v}
+        dup = {t: len(v) - len(set(v)) for t, v in steps.items()}
         dup = {t: d for t, d in dup.items() if d}
         if dup:
             run.warnings.append(f"the same step twice on {sorted(dup)} (up to {max(dup.values())} times): states the "
@@ -205,5 +240,8 @@ def run_from_messages(by_topic: dict) -> Run:
                                 f"{run.timing['held_time']:.3f} s held before the last release)")
         if any(run.timing["lost_messages"].values()):
             run.warnings.append(f"the recorder lost {sum(run.timing['lost_messages'].values())} messages; "
-                                "metrics cover only what it kept")
+                                "metrics cover only what it kept (chatter from consecutive steps only)")
+        if run.timing["missing_steps"]:
+            run.warnings.append("steps missing per topic: " + "; ".join(f"{t}: {g}"
+                                                                          for t, g in run.timing["missing_steps"].items()))
     return run

@@ -111,3 +111,39 @@ def test_run_identity_and_holds_reach_the_summary(bag):
     by_topic[C.RUN_INFO] += [(0, M.run_info("0" * 32, 0, "lockstep", 250.0, [1, 2], "h", 1, 0))]
     w = run_from_messages(by_topic).warnings
     assert any("2 runs in one bag" in x for x in w) and any("safe hold 2 times" in x and "1.500 s" in x for x in w)
+
+
+def _decoded(bag):
+    from coop_analysis.bagio import read_raw, read_schemas
+    from mcap_ros2.decoder import DecoderFactory
+    dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
+    for topic, sname, ns, data in read_raw(bag):
+        by_topic.setdefault(topic, []).append((ns, dec.decoder_for("cdr", schemas[sname])(data)))
+    return by_topic
+
+
+def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metric(bag):
+    """Issue 12: a recorder that loses steps 973-981 of arm 1's joint states (as a lockstep demo once did) and
+    three /object/pose samples: the loss is counted exactly per topic, from the step numbers, the gaps are named,
+    and the chatter metric (rms second difference) uses consecutive steps only, so it does not change."""
+    from coop_analysis.metrics import run_from_messages
+    from coop_common import contract as C
+    clean = summarize(run_from_messages(_decoded(bag)))
+    by_topic = _decoded(bag)
+    js = C.arm_topic(1, C.JOINT_STATES)
+    step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
+    by_topic[js] = [(ns, m) for ns, m in by_topic[js] if not 973 <= step(m) <= 981]
+    by_topic[C.OBJECT_POSE] = [(ns, m) for ns, m in by_topic[C.OBJECT_POSE] if step(m) not in (5, 6, 3000)]
+    by_topic[C.arm_topic(2, C.STATUS)] = [(ns, m) for ns, m in by_topic[C.arm_topic(2, C.STATUS)] if step(m) != 77]
+    run = run_from_messages(by_topic)
+    s = summarize(run)
+    lost = s["timing"]["lost_messages"]
+    assert lost[js] == 9 and lost[C.OBJECT_POSE] == 3 and sum(lost.values()) == 12
+    assert C.arm_topic(2, C.STATUS) not in lost                     # a controller topic: missing, not necessarily lost
+    assert s["timing"]["missing_steps"] == {js: "973-981", C.OBJECT_POSE: "5-6, 3000", C.arm_topic(2, C.STATUS): "77"}
+    assert any("/arm1/joint_states: 973-981" in w for w in s["warnings"])
+    assert clean["joint_velocity_chatter"]["arm1"] == pytest.approx(0.04, rel=1e-12)   # |+-0.01 alternating| * 4
+    assert s["joint_velocity_chatter"]["arm1"] == pytest.approx(clean["joint_velocity_chatter"]["arm1"], rel=1e-12)
+    inw = (run.q_steps[1] >= 500) & (run.q_steps[1] <= 3750)        # what the old metric did: diff across the gap
+    naive = float(np.max(np.sqrt(np.mean(np.diff(run.qd[1][inw], 2, axis=0) ** 2, axis=0))))
+    assert naive != pytest.approx(0.04, rel=1e-6)

@@ -41,10 +41,3 @@ def test_progress_is_the_slowest_topic_and_is_reported_every_few_steps():
     assert c.progress == 29 and not c.due()                 # /a is the slowest again
     c.seen("/a", cdr(0, (29 + PROGRESS_EVERY) * P))
     assert c.progress == 29 + PROGRESS_EVERY and c.due()
-
-
-def test_the_window_fits_inside_every_writer_history():
-    """The sim may run FLOW_WINDOW steps ahead of the recorder; each per-step writer keeps WRITER_DEPTH samples."""
-    from coop_annr_controller.controller_node import QOS as CONTROLLER_QOS
-    from coop_plant_sim.sim_node import STATE_QOS
-    assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH == STATE_QOS.depth == CONTROLLER_QOS.depth
