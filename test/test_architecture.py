@@ -96,3 +96,26 @@ def test_the_flow_window_fits_inside_every_writer_history():
     from coop_common.flow import FLOW_WINDOW, PROGRESS_EVERY, WRITER_DEPTH
     from coop_plant_sim.sim_node import STATE_QOS
     assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH == STATE_QOS.depth == CONTROLLER_QOS.depth
+
+
+ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba-pip", "yaml": "python3-yaml",
+               "matplotlib": "python3-matplotlib", "mcap": "python3-mcap-pip",
+               "mcap_ros2": "python3-mcap-ros2-support-pip", "rosbags": "python3-rosbags-pip"}
+
+
+@pytest.mark.parametrize("pkg", ["coop_common", "coop_plant_sim", "coop_annr_controller", "coop_analysis"])
+def test_package_xml_lists_every_run_dependency_with_a_rosdep_key(pkg):
+    """Issue 12, item 4: every module a package imports outside the standard library is an exec_depend of that
+    package, by its rosdep key (ROS packages by name); PyPI-only keys are defined in rosdep/coop_annr.yaml;
+    pytest is a test_depend and setup.py's tests_require, so `colcon test` runs the package's tests."""
+    import yaml
+    imported = set().union(*(imports_of(f) for f in py_files(pkg, pkg)))
+    third = {m for m in imported - set(sys.stdlib_module_names) - {pkg, "__future__"}}
+    want = {ROSDEP_KEYS.get(m, m) for m in third}
+    deps = exec_depends(pkg)
+    assert not want - deps, f"{pkg}: imports {sorted(third)}; package.xml lacks {sorted(want - deps)}"
+    defined = set(yaml.safe_load(open(os.path.join(ROOT, "rosdep", "coop_annr.yaml"))))
+    assert {d for d in deps if d.endswith("-pip")} <= defined
+    root = ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot()
+    assert "python3-pytest" in {e.text for e in root.iter("test_depend")}
+    assert 'tests_require=["pytest"]' in open(os.path.join(SRC, pkg, "setup.py")).read()

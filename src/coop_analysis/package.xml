@@ -19,6 +19,9 @@
   <exec_depend>coop_plant_sim</exec_depend>
   <exec_depend>coop_annr_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

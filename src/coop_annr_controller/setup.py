@@ -13,6 +13,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools"],
+    tests_require=["pytest"],     # colcon test runs the package tests with pytest
     zip_safe=True,
     maintainer="coop_annr maintainers",
     maintainer_email="maintainers@coop-annr.example.org",

@@ -29,16 +29,39 @@ def run_to_metrics(rec) -> dict:
 
 
 def _apply(sc: Scenario, sets):
+    """--set KEY=JSON overrides; an unknown key or a value that is not JSON is refused (BadInput), listing the
+    valid keys. Gain and plant values are checked when the scenario is built (make_controller, PlantParams)."""
+    from dataclasses import fields
+    from coop_plant_sim.params import PlantParams
+    from coop_annr_controller.factory import gain_specs
+    top = sorted(f.name for f in fields(Scenario) if f.name not in ("gains", "plant"))
+    gains = sorted(s.name for s in gain_specs(sc.law, sc.variant, prefix=""))
+    plant = sorted(PlantParams().to_dict())
     for item in sets or []:
-        key, _, val = item.partition("=")
-        v = json.loads(val)
+        key, eq, val = item.partition("=")
+        if not eq:
+            raise BadInput(f"--set '{item}': expected KEY=JSON, e.g. gains.kappa=0.1")
+        try:
+            v = json.loads(val)
+        except json.JSONDecodeError:
+            raise BadInput(f"--set {key}: '{val}' is not JSON (strings need quotes: {key}='\"name\"')") from None
         if key.startswith("gains."):
+            if key[6:] not in gains:
+                raise BadInput(f"--set {key}: unknown {sc.law} gain; valid: {', '.join(gains)}")
             sc.gains[key[6:]] = v
         elif key.startswith("plant."):
+            if key[6:].split(".")[0] not in plant:
+                raise BadInput(f"--set {key}: unknown plant parameter; valid: {', '.join(plant)}")
             sc.plant[key[6:]] = v
-        else:
+        elif key in top:
             setattr(sc, key, tuple(v) if isinstance(v, list) else v)
+        else:
+            raise BadInput(f"--set {key}: unknown key; valid: {', '.join(top)}, gains.<name>, plant.<name>")
     return sc
+
+
+class BadInput(ValueError):
+    """Bad command-line input: one line, exit 2."""
 
 
 def one(job):
@@ -102,7 +125,7 @@ def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out,
     for key in ("rel_base_err_x_mm", "rel_base_err_y_mm", "rms_dx_mm", "rms_dy_mm", "rms_dR_mrad", "fint_mean_N"):
         v = np.array([abs(r[key]) for r in ok if r.get(key) is not None], float)
         if len(v):
-            md.append(f"| |{key}| | {np.percentile(v, 5):.4g} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} "
+            md.append(f"| abs({key}) | {np.percentile(v, 5):.4g} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} "
                       f"| {v.max():.4g} |")
     open(out + ".md", "w").write("\n".join(md) + "\n")
     return rows, out + ".csv", out + ".md"
@@ -130,6 +153,14 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", default="bags/sweep")
     a = ap.parse_args(argv)
+    try:
+        return _main(a)
+    except (BadInput, ValueError, KeyError, TypeError) as exc:      # bad input: one line, never a traceback
+        print(f"batch: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(a):
     if a.cmd == "run":
         sc = _apply(Scenario(law=a.law, variant=a.variant, trajectory=a.trajectory, duration=a.duration), a.set)
         t0 = time.perf_counter()

@@ -212,7 +212,8 @@ def main(argv=None):
     # non-interactive shell started us with SIGINT ignored).
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(prog="python -m coop_analysis.graph", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--law", default="annr", choices=("annr", "pid", "erc"))
     ap.add_argument("--variant", default="")
     ap.add_argument("--trajectory", default="circle",

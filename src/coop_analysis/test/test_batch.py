@@ -1,5 +1,6 @@
 """batch.py on the real plant: the drive limits the paper's study never reaches, and the safe hold after motion."""
 import numpy as np
+import pytest
 
 from coop_analysis.batch import Scenario, run
 
@@ -35,3 +36,17 @@ def test_damping_only_hold_drops_the_disc():
     """The control of the test above: the old hold (damping, no stiffness, no gravity) lets the load fall."""
     worst, _ = _hold_after_motion(with_feedforward=False, seconds=3.0)
     assert worst > 0.05
+
+
+@pytest.mark.parametrize("item, said", [
+    ("nope=1", "--set nope: unknown key; valid: "), ("gains.nope=1", "--set gains.nope: unknown annr gain; valid: "),
+    ("plant.nope=1", "--set plant.nope: unknown plant parameter; valid: "), ("gains.kappa=abc", "is not JSON"),
+    ("gains.kappa", "expected KEY=JSON"), ("gains.kappa=-1.0", "kappa")])
+def test_batch_run_refuses_bad_overrides_in_one_line(item, said, capsys):
+    """Issue 12, item 7: unknown --set keys are refused with the valid ones listed; bad values are one line, exit 2."""
+    from coop_analysis.batch_cli import main
+    assert main(["run", "--duration", "0.02", "--set", item]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("batch: error: ") and said in err and "\n" not in err and "Traceback" not in err, err
+    if "valid" in said:
+        assert ("kappa" in err) if "gain" in said else ("duration" in err or "object_mass" in err)

@@ -1,7 +1,7 @@
 """flow.py: the stamp read from raw CDR, the recorder's per-topic step cursor, and the window constants."""
 import struct
 
-from coop_common.flow import FLOW_WINDOW, PROGRESS_EVERY, WRITER_DEPTH, StepCursor, stamp_ns
+from coop_common.flow import PROGRESS_EVERY, StepCursor, stamp_ns
 
 P = 4_000_000
 
