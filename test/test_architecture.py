@@ -119,3 +119,18 @@ def test_package_xml_lists_every_run_dependency_with_a_rosdep_key(pkg):
     root = ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot()
     assert "python3-pytest" in {e.text for e in root.iter("test_depend")}
     assert 'tests_require=["pytest"]' in open(os.path.join(SRC, pkg, "setup.py")).read()
+
+
+def test_colcon_test_runs_the_package_tests(tmp_path):
+    """Issue 12, item 4: `colcon test` finds and runs a package's pytest suite (it ran 0 tests without tests_require)."""
+    import shutil
+    if not shutil.which("colcon"):
+        pytest.skip("colcon is not installed")
+    r = subprocess.run(["colcon", "test", "--packages-select", "coop_annr_controller", "--test-result-base", str(tmp_path),
+                        "--event-handlers", "console_direct-"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = subprocess.run(["colcon", "test-result", "--test-result-base", str(tmp_path)], capture_output=True, text=True,
+                       timeout=60)
+    summary = r.stdout.strip().splitlines()[-1]
+    n = int(summary.split("Summary: ")[1].split(" tests")[0])
+    assert n > 20 and "0 failures" in summary and "0 errors" in summary, r.stdout
