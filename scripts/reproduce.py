@@ -82,6 +82,11 @@ def res_codes(S):
     return S.get("_literal_sim_code", "n/a")
 
 
+def _sense(lo, hi):
+    """What a squeeze range means, by the project's sign (> 0 compresses the disc)."""
+    return "tension, a pull" if hi < 0 else "compression, a push" if lo > 0 else "sometimes a push, sometimes a pull"
+
+
 def window_range(run, a=2.0, b=15.0):
     m = (run.t >= a) & (run.t <= b)
     return float(run.internal[m].min()), float(run.internal[m].max())
@@ -132,10 +137,18 @@ def claims(S, res):
             "Mean (std) |f_int| over [2, 15] s: " + "; ".join(
                 f"{t}: ANNR {fi[t + '_annr_working']:.2f} ({fs[t + '_annr_working']:.2f}) N, PID {fi[t + '_pid']:.2f} ({fs[t + '_pid']:.2f}) N, "
                 f"ERC {fi[t + '_erc']:.2f} ({fs[t + '_erc']:.2f}) N" for t in ("circle", "straight"))
-            + f". PID's squeeze swings between {window_range(res['circle_pid'][0])[0]:.0f} and "
-              f"{window_range(res['circle_pid'][0])[1]:.0f} N on the circle as the arms move: its IK references disagree by the "
-              "2 cm relative base error and its integrators push against the stiff chain. ANNR's initial spike (about 190 N "
-              "at t = 0, from the 2 cm error entering K_P β e_s) is gone within 0.2 s, as the base estimate converges."]
+            + f". PID's |f_int| swings between {window_range(res['circle_pid'][0])[0]:.0f} and "
+              f"{window_range(res['circle_pid'][0])[1]:.0f} N on the circle as the arms move, and it is "
+              f"{_sense(g(S['circle_pid'], 'internal_force', 'squeeze_min_window'), g(S['circle_pid'], 'internal_force', 'squeeze_max_window'))} (squeeze "
+              f"{g(S['circle_pid'], 'internal_force', 'squeeze_min_window'):.0f} to "
+              f"{g(S['circle_pid'], 'internal_force', 'squeeze_max_window'):.0f} N; > 0 would compress the disc): its IK "
+              "references disagree by the 2 cm relative base error and its integrators push against the stiff chain. "
+              f"Internal moment (mean over [2, 15] s): ANNR {g(c, 'internal_force', 'moment_mean_window'):.2f}, PID "
+              f"{g(S['circle_pid'], 'internal_force', 'moment_mean_window'):.2f}, ERC "
+              f"{g(S['circle_erc'], 'internal_force', 'moment_mean_window'):.2f} N m (circle). Whole-run peak |f_int|: "
+              f"ANNR {g(c, 'internal_force', 'max_all'):.0f} N (at t = 0, from the 2 cm error entering K_P β e_s; gone "
+              "within 0.2 s as the base estimate converges), PID "
+              f"{g(S['circle_pid'], 'internal_force', 'max_all'):.0f} N, ERC {g(S['circle_erc'], 'internal_force', 'max_all'):.0f} N."]
     # 5. base estimate, circle better than straight
     ec = max(abs(v) for v in g(c, "base", "relative", "error"))
     es = max(abs(v) for v in g(s, "base", "relative", "error"))

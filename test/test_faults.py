@@ -436,7 +436,9 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
           f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
           f"holds {probe.run_state[-1].holds}")
     assert last.step == 3750 and all(np.all(np.isfinite(m.object_twist)) for m in probe.status)
-    assert last.rejected_commands[0] >= 0.995 * stray.sent        # every one (those sent after the end are not seen)
+    # every one that reached the sim (those sent after the end are not seen); a loaded host beside the default
+    # EventsExecutor loses some before the sim sees them (93 % arrived once, with a soak running): see the stray test
+    assert 0.9 * stray.sent <= last.rejected_commands[0] <= stray.sent, (last.rejected_commands[0], stray.sent)
     assert last.rejected_commands[1] == 0
     assert last.saturated_commands.tolist() == [0, 0] and max(late) < 40e-3   # bounded; a clean run: 7.8 mm
     for c in (c1, c2):

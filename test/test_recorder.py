@@ -441,3 +441,66 @@ def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
     (the loss that issue 12 found), so the test above can fail."""
     steps, _ = _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps
+
+
+def _shape(v):
+    """The structure of a YAML value: mapping keys (recursively), list element shapes, scalar types."""
+    if isinstance(v, dict):
+        return {k: _shape(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_shape(v[0])] if v else []
+    return "number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__
+
+
+def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives(e2e_bag, tmp_path):
+    """Issue 12, item 2: metadata.yaml key for key as rosbags' Writer(version=9, MCAP) writes it (QoS profiles a list
+    of mappings with enum names, RIHS01 type hashes), and the MCAP file carries the same metadata in a 'rosbag2'
+    metadata record; rosbags, mcap_ros2 and the mcap reader read both bags."""
+    from mcap.reader import make_reader
+    from mcap_ros2.reader import read_ros2_messages
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    from coop_analysis.bagio import mcap_path
+    bag, _ = e2e_bag
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ref = tmp_path / "ref"
+    inf = QosTime(9223372036, 854775807)
+    qos = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE, QosDurability.VOLATILE, inf, inf,
+              QosLiveliness.AUTOMATIC, inf, False)
+    with Writer(ref, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        w.set_custom_data("run_id", "x")
+        c = w.add_connection("/arm1/joint_states", "sensor_msgs/msg/JointState", typestore=ts, offered_qos_profiles=[qos])
+        msg = ts.types["sensor_msgs/msg/JointState"]
+        stamp = ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+        hdr = ts.types["std_msgs/msg/Header"](stamp=stamp, frame_id="")
+        w.write(c, 1, ts.serialize_cdr(msg(header=hdr, name=["a"], position=np.zeros(1), velocity=np.zeros(1),
+                                           effort=np.zeros(1)), "sensor_msgs/msg/JointState"))
+    ours = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))
+    theirs = yaml.safe_load(open(ref / "metadata.yaml"))
+    a, b = _shape(ours)["rosbag2_bagfile_information"], _shape(theirs)["rosbag2_bagfile_information"]
+    a["custom_data"] = b["custom_data"] = "mapping"                     # its keys are each writer's own
+    assert a == b
+    info = ours["rosbag2_bagfile_information"]
+    js = next(t["topic_metadata"] for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] ==
+              "/arm1/joint_states")
+    ref_js = theirs["rosbag2_bagfile_information"]["topics_with_message_count"][0]["topic_metadata"]
+    assert js["type_description_hash"] == ref_js["type_description_hash"]            # rosidl's hash = rosbags' own
+    q = js["offered_qos_profiles"][0]        # as discovered: DDS discovery carries no history, so (as rosbag2) unknown
+    assert q["history"] in ("unknown", "keep_last") and q["reliability"] == "reliable" and q["durability"] == "volatile"
+    latched = next(t["topic_metadata"] for t in info["topics_with_message_count"] if t["topic_metadata"]["name"] ==
+                   "/sim/run")
+    assert latched["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert all(t["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+               for t in info["topics_with_message_count"])
+    for path in (mcap_path(bag), str(next(ref.glob("*.mcap")))):
+        with open(path, "rb") as f:
+            records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+        assert set(records) == {"rosbag2"} and "serialized_metadata" in records["rosbag2"]
+        inner = yaml.safe_load(records["rosbag2"]["serialized_metadata"])
+        assert inner["version"] == 9 and inner["message_count"] >= 1
+        assert sum(1 for _ in read_ros2_messages(path)) == inner["message_count"]
+    with AnyReader([Path(bag), ref]) as r:
+        assert sum(1 for _ in r.messages()) == info["message_count"] + 1

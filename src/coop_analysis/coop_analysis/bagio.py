@@ -14,11 +14,12 @@ import yaml
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-DEFAULT_QOS_YAML = (
-    "- history: 1\n  depth: 100\n  reliability: 1\n  durability: 2\n"
-    "  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"
-    "  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n"
-    "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
+ROS_DISTRO = "jazzy"
+
+_INF = "\n    sec: 9223372036\n    nsec: 854775807"
+DEFAULT_QOS_YAML = (                   # rosbag2 version-9 encoding: enum names, not the version-8 integers
+    "- history: keep_last\n  depth: 100\n  reliability: reliable\n  durability: volatile\n"
+    f"  deadline:{_INF}\n  lifespan:{_INF}\n  liveliness: automatic\n  liveliness_lease_duration:{_INF}\n"
     "  avoid_ros_namespace_conventions: false\n")
 
 
@@ -29,7 +30,8 @@ class BagExistsError(FileExistsError):
 class BagWriter:
     """Write a bag directory. Never overwrites: an existing directory is an error."""
 
-    def __init__(self, bag_dir: str, chunk_size: int = 256 * 1024, min_free_bytes: int = 16 * 1024 * 1024):
+    def __init__(self, bag_dir: str, chunk_size: int = 256 * 1024, min_free_bytes: int = 16 * 1024 * 1024,
+                 file_name: str | None = None):
         self.dir = os.path.abspath(bag_dir)
         if os.path.exists(self.dir):
             raise BagExistsError(f"bag '{self.dir}' already exists; refusing to overwrite it (choose another run name)")
@@ -43,7 +45,7 @@ class BagWriter:
             raise OSError(f"only {free / 1e6:.1f} MB free under '{parent}', need {min_free_bytes / 1e6:.1f} MB")
         os.mkdir(self.dir)
         self.name = os.path.basename(self.dir)
-        self.file_name = f"{self.name}_0.mcap"
+        self.file_name = file_name or f"{self.name}_0.mcap"
         self.f = open(os.path.join(self.dir, self.file_name), "wb")
         self.w = Writer(self.f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self.w.start(profile="ros2", library="coop_analysis")
@@ -54,15 +56,18 @@ class BagWriter:
         self.last_ns = None
         self.closed = False
 
-    def add_topic(self, topic: str, type_name: str, schema_text: str, qos_yaml: str = DEFAULT_QOS_YAML):
+    def add_topic(self, topic: str, type_name: str, schema_text: str, qos_yaml: str = DEFAULT_QOS_YAML,
+                  type_hash: str = ""):
+        """`qos_yaml`: the publishers' QoS profiles as rosbag2 v9 YAML text (`qos_yaml(profile)`); `type_hash`: the
+        type's RIHS01 hash (schema.type_hash)."""
         if topic in self.channels:
             return self.channels[topic][0]
         if type_name not in self.schemas:
             self.schemas[type_name] = self.w.register_schema(name=type_name, encoding="ros2msg",
                                                              data=schema_text.encode())
         cid = self.w.register_channel(topic=topic, message_encoding="cdr", schema_id=self.schemas[type_name],
-                                      metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": ""})
-        self.channels[topic] = (cid, type_name, qos_yaml)
+                                      metadata={"offered_qos_profiles": qos_yaml, "topic_type_hash": type_hash})
+        self.channels[topic] = (cid, type_name, qos_yaml, type_hash)
         self.counts[topic] = 0
         return cid
 
@@ -84,18 +89,28 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
+        info = self.metadata(custom_data or {})
+        # rosbag2's MCAP storage keeps the same metadata in the file, as a 'rosbag2' metadata record
+        self.w.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info["rosbag2_bagfile_information"],
+                                                                              sort_keys=False),
+                                        "ros_distro": ROS_DISTRO})
         self.w.finish()
         self.f.close()
-        self.write_metadata(custom_data or {})
+        tmp = os.path.join(self.dir, "metadata.yaml.tmp")
+        with open(tmp, "w") as f:
+            yaml.safe_dump(info, f, sort_keys=False)
+        os.replace(tmp, os.path.join(self.dir, "metadata.yaml"))
 
-    def write_metadata(self, custom_data: dict):
+    def metadata(self, custom_data: dict) -> dict:
+        """metadata.yaml as rosbag2 Jazzy writes it (version 9: QoS profiles as a list of mappings with enum names)."""
         start = self.first_ns or 0
         dur = (self.last_ns - start) if self.last_ns is not None else 0
         total = sum(self.counts.values())
         topics = [{"topic_metadata": {"name": t, "type": typ, "serialization_format": "cdr",
-                                      "offered_qos_profiles": qos, "type_description_hash": ""},
-                   "message_count": self.counts[t]} for t, (_, typ, qos) in self.channels.items()]
-        info = {"rosbag2_bagfile_information": {
+                                      "offered_qos_profiles": yaml.safe_load(qos) or [],
+                                      "type_description_hash": th},
+                   "message_count": self.counts[t]} for t, (_, typ, qos, th) in self.channels.items()]
+        return {"rosbag2_bagfile_information": {
             "version": 9, "storage_identifier": "mcap",
             "duration": {"nanoseconds": int(dur)}, "starting_time": {"nanoseconds_since_epoch": int(start)},
             "message_count": total, "topics_with_message_count": topics,
@@ -103,22 +118,20 @@ class BagWriter:
             "relative_file_paths": [self.file_name],
             "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(start)},
                        "duration": {"nanoseconds": int(dur)}, "message_count": total}],
-            "custom_data": {k: str(v) for k, v in custom_data.items()}, "ros_distro": "jazzy"}}
-        tmp = os.path.join(self.dir, "metadata.yaml.tmp")
-        with open(tmp, "w") as f:
-            yaml.safe_dump(info, f, sort_keys=False)
-        os.replace(tmp, os.path.join(self.dir, "metadata.yaml"))
+            "custom_data": {k: str(v) for k, v in custom_data.items()}, "ros_distro": ROS_DISTRO}}
 
 
 def qos_yaml(q) -> str:
-    """A publisher's QoS profile (rclpy QoSProfile) as the metadata.yaml text the recorder writes."""
+    """A publisher's QoS profile (rclpy QoSProfile) in rosbag2's version-9 YAML: policies by their lower-case enum
+    names (keep_last, reliable, transient_local, automatic, ...), as rosbag2 Jazzy and rosbags' v9 writer write them."""
     def dur(d):
         ns = d.nanoseconds
         return f"\n    sec: {ns // 10**9}\n    nsec: {ns % 10**9}"
-    return (f"- history: {int(q.history)}\n  depth: {q.depth}\n  reliability: {int(q.reliability)}\n"
-            f"  durability: {int(q.durability)}\n  deadline:{dur(q.deadline)}\n  lifespan:{dur(q.lifespan)}\n"
-            f"  liveliness: {int(q.liveliness)}\n  liveliness_lease_duration:{dur(q.liveliness_lease_duration)}\n"
-            f"  avoid_ros_namespace_conventions: false\n")
+    name = lambda e: e.name.lower()                         # noqa: E731
+    return (f"- history: {name(q.history)}\n  depth: {q.depth}\n  reliability: {name(q.reliability)}\n"
+            f"  durability: {name(q.durability)}\n  deadline:{dur(q.deadline)}\n  lifespan:{dur(q.lifespan)}\n"
+            f"  liveliness: {name(q.liveliness)}\n  liveliness_lease_duration:{dur(q.liveliness_lease_duration)}\n"
+            f"  avoid_ros_namespace_conventions: {str(bool(q.avoid_ros_namespace_conventions)).lower()}\n")
 
 
 def mcap_path(bag: str) -> str:
@@ -201,7 +214,7 @@ def reindex(bag: str) -> dict:
     tmp = bag + ".reindex.tmp"
     if os.path.exists(tmp):
         shutil.rmtree(tmp)
-    out = BagWriter(tmp, min_free_bytes=0)
+    out = BagWriter(tmp, min_free_bytes=0, file_name=os.path.basename(src))   # the name it will have in the bag
     schemas, channels, n = {}, {}, 0
     try:
         with open(src, "rb") as f:
@@ -214,24 +227,22 @@ def reindex(bag: str) -> dict:
                     ch = channels[rec.channel_id]
                     sc = schemas[ch.schema_id]
                     out.add_topic(ch.topic, sc.name, sc.data.decode(),
-                                  ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML))
+                                  ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML),
+                                  ch.metadata.get("topic_type_hash", ""))
                     out.write(ch.topic, rec.data, rec.log_time, rec.publish_time)
                     n += 1
         for ch in channels.values():                              # topics that never carried a message
             sc = schemas[ch.schema_id]
-            out.add_topic(ch.topic, sc.name, sc.data.decode(), ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML))
+            out.add_topic(ch.topic, sc.name, sc.data.decode(), ch.metadata.get("offered_qos_profiles", DEFAULT_QOS_YAML),
+                          ch.metadata.get("topic_type_hash", ""))
         out.close({"reindexed_from": os.path.basename(src)})
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     kept = src + ".damaged"
     os.replace(src, kept)
-    os.replace(os.path.join(tmp, out.file_name), os.path.join(bag, os.path.basename(src)))
-    name = os.path.basename(src)
-    meta = open(os.path.join(tmp, "metadata.yaml")).read().replace(out.file_name, name)
-    with open(os.path.join(bag, "metadata.yaml.tmp"), "w") as f:
-        f.write(meta)
-    os.replace(os.path.join(bag, "metadata.yaml.tmp"), os.path.join(bag, "metadata.yaml"))
+    os.replace(os.path.join(tmp, out.file_name), src)
+    os.replace(os.path.join(tmp, "metadata.yaml"), os.path.join(bag, "metadata.yaml"))
     shutil.rmtree(tmp, ignore_errors=True)
     return {"messages": n, "topics": dict(out.counts), "kept": kept}
 

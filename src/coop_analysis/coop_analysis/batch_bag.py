@@ -12,7 +12,7 @@ from coop_common.identity import new_run_id
 from coop_msgs.msg import ControllerStatus, SimStatus
 
 from .bagio import BagWriter
-from .schema import full_text
+from .schema import full_text, type_hash
 
 ARMS = (1, 2)
 TYPES = {t: typ for t, typ in C.topic_types(ARMS).items() if t != C.CLOCK}   # the batch has no /clock
@@ -23,7 +23,7 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
     run_id = run_id or new_run_id()
     bag = BagWriter(bag_dir)
     for topic, typ in TYPES.items():
-        bag.add_topic(topic, typ, full_text(typ))
+        bag.add_topic(topic, typ, full_text(typ), type_hash=type_hash(typ))
     period_ns = C.period_ns(rec["rate_hz"])
     names = {a: C.joint_names(a) for a in ARMS}
     status = {a: ControllerStatus(run_id=run_id, arm=a, law=rec["law"], variant=rec["variant"]) for a in ARMS}

@@ -29,8 +29,12 @@ def summary_text(name, s) -> str:
         lines.append(f"{'Δ' + ax:5s} {_fmt(t['rms_all'], 1e3):>10s} {_fmt(t['max_all'], 1e3):>10s} "
                      f"{_fmt(t['rms_window'], 1e3):>11s} {_fmt(t['max_window'], 1e3):>11s} "
                      f"{_fmt(t['settle_time'], 1, 2) + ('' if t['settle_time'] is None else ' s'):>9s}  ({unit})")
-    lines.append(f"internal force [2,15] s: mean {_fmt(fi['mean_window'], 1, 2)} N, max {_fmt(fi['max_window'], 1, 2)} N, "
-                 f"std {_fmt(fi['std_window'], 1, 2)} N")
+    g = lambda k: _fmt(fi.get(k), 1, 2)                      # noqa: E731
+    lines.append(f"internal force [2,15] s: |f_int| mean {g('mean_window')} N, max {g('max_window')} N (whole run "
+                 f"{g('max_all')} N), std {g('std_window')} N; squeeze (> 0 compresses, < 0 pulls) mean "
+                 f"{g('squeeze_mean_window')} N, range [{g('squeeze_min_window')}, {g('squeeze_max_window')}] N; "
+                 f"internal moment mean {g('moment_mean_window')} N m, range [{g('moment_min_window')}, "
+                 f"{g('moment_max_window')}] N m")
     for key, v in b.items():
         err = v.get("error")
         lines.append(f"base {key}: final {[round(x, 6) for x in v['final']]} m"

@@ -31,6 +31,8 @@ class Run:
     pose: np.ndarray               # true object pose [x, y, R]
     xd: np.ndarray                 # desired pose
     internal: np.ndarray           # |f_int| (N)
+    squeeze: np.ndarray = None     # f_int along grasp 1 -> 2 (N); > 0 compresses the disc, < 0 is tension
+    moment: np.ndarray = None      # internal moment (m_1 - m_2) / 2 (N m)
     q: dict = field(default_factory=dict)        # arm -> (n, 3)
     qd: dict = field(default_factory=dict)
     tau: dict = field(default_factory=dict)
@@ -104,6 +106,13 @@ def summarize(run: Run, window=WINDOW) -> dict:
                 "max_window": float(np.max(fi[m])) if m.any() else None,
                 "std_window": float(np.std(fi[m])) if m.any() else None,
                 "mean_all": float(np.mean(fi)) if len(fi) else None, "max_all": float(np.max(fi)) if len(fi) else None}
+    for name, v in (("squeeze", run.squeeze), ("moment", run.moment)):   # signed: squeeze > 0 compresses
+        v = np.asarray(v if v is not None else [], float)
+        w = v[m] if len(v) == len(m) and m.any() else v[:0]
+        internal[f"{name}_mean_window"] = float(np.mean(w)) if len(w) else None
+        internal[f"{name}_min_window"] = float(np.min(w)) if len(w) else None
+        internal[f"{name}_max_window"] = float(np.max(w)) if len(w) else None
+        internal[f"{name}_max_abs_all"] = float(np.max(np.abs(v))) if len(v) else None
     base = {}
     for arm, b in run.base.items():
         if len(b):
@@ -179,11 +188,13 @@ def run_from_messages(by_topic: dict) -> Run:
         k = _step_of(m.header.stamp, period)
         pose[k] = np.array([m.pose.position.x, m.pose.position.y,
                             2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w)])
-    fint = {m.step: m.magnitude for _, m in by_topic.get(C.OBJECT_INTERNAL_FORCE, [])}
+    fmsgs = {m.step: m for _, m in by_topic.get(C.OBJECT_INTERNAL_FORCE, [])}
     ks = sorted(set(xd) & set(pose))
     run = Run(t=np.array([k * period for k in ks], dtype=float) / 1e9, pose=np.array([pose[k] for k in ks]).reshape(-1, 3),
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
-              internal=np.array([fint.get(k, np.nan) for k in ks]), period=period * 1e-9)
+              internal=np.array([fmsgs[k].magnitude if k in fmsgs else np.nan for k in ks]), period=period * 1e-9,
+              squeeze=np.array([fmsgs[k].squeeze if k in fmsgs else np.nan for k in ks]),
+              moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]))
     for a in ARMS:
         st = {m.step: m for _, m in status[a]}
         js = {}
@@ -216,8 +227,8 @@ def run_from_messages(by_topic: dict) -> Run:
         # each state, so a missing step on its topics (and /clock) was lost on the way to the recorder; on a
         # controller's topics it may also be a state that controller never answered (realtime, start-up, restart).
         expected = set(range(int(last.step) + 1))
-        sim_topics = {t for t in C.per_step_topics(ARMS) if t.split("/")[-1] not in
-                      (C.EFFORT_COMMAND, C.ESTIMATE, C.STATUS)}
+        sim_topics = set(C.per_step_topics(ARMS)) - {C.arm_topic(a, n) for a in ARMS
+                                                      for n in (C.EFFORT_COMMAND, C.ESTIMATE, C.STATUS)}
         steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)
                      for _, m in by_topic[t]] for t in C.per_step_topics(ARMS) if t in by_topic}
         missing = {t: sorted(expected - set(v)) for t, v in steps.items()}

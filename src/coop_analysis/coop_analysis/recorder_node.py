@@ -31,7 +31,7 @@ from coop_common.params import declare
 from coop_common.spec import Spec
 
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
-from .schema import full_text
+from .schema import full_text, type_hash
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.topic_types(D.ARMS).items()]
 
@@ -121,7 +121,8 @@ class RecorderNode(Node):
             if topic in self.pending:
                 self.register(topic)
             self.last_rx_ns = time.time_ns()
-            self.beat.beat()
+            if topic not in C.LATCHED_TOPICS:                   # the run has started: from now on silence is loss
+                self.beat.beat()
             self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns)
         except OSError as exc:
             self.fail(exc)
@@ -155,7 +156,7 @@ class RecorderNode(Node):
         """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml)."""
         typ, text = self.pending.pop(topic)
         infos = self.get_publishers_info_by_topic(topic)
-        self.bag.add_topic(topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML)
+        self.bag.add_topic(topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML, type_hash(typ))
 
     def flush(self):
         if self.failed:

@@ -57,3 +57,19 @@ def full_text(type_name: str) -> str:
     for dp, dn, t in order:
         chunks.append(f"{SEP}\nMSG: {dp}/{dn}\n{t.rstrip(chr(10))}\n")
     return "".join(chunks)
+
+
+def type_hash(type_name: str) -> str:
+    """The type's RIHS01 type description hash (REP-2011), as rosidl generated it into share/<pkg>/msg/<Type>.json;
+    '' if there is none (an interface built without type descriptions)."""
+    import json
+    parts = type_name.split("/")
+    pkg, name = parts[0], parts[-1]
+    try:
+        path = os.path.join(os.path.dirname(_msg_path(pkg, name)), name + ".json")
+        for h in json.load(open(path)).get("type_hashes", []):
+            if h.get("type_name") == f"{pkg}/msg/{name}":
+                return h.get("hash_string", "")
+    except (OSError, ValueError, LookupError):
+        pass
+    return ""

@@ -30,7 +30,7 @@ class ArmParams:
     masses: tuple = field(default=(1.2, 1.0, 0.4), metadata=doc("link masses (our choice)", "kg", **_POS))
     com: tuple = field(default=(0.3, 0.3, 0.1), metadata=doc("centre of mass of each link from its proximal joint",
                                                              "m", **_NONNEG))
-    inertias: tuple = field(default=(0.036, 0.0833333333333, 0.00133333333333),
+    inertias: tuple = field(default=(0.036, 0.03, 0.00133333333333),
                             metadata=doc("link inertia about its centre of mass (m l^2 / 12)", "kg m^2", **_POS))
     rotor_inertias: tuple = field(default=(0.5, 0.5, 0.3),
                                   metadata=doc("reflected actuator (rotor) inertia per joint (our choice)", "kg m^2",
