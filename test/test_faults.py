@@ -451,3 +451,38 @@ def _hdr(k):
     h = Header()
     h.stamp.sec, h.stamp.nanosec = divmod(max(k, 0) * 4_000_000, 10**9)
     return h
+
+
+def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, procs):
+    """A whole second graph started on the same domain mid-run: its sim refuses (exit 5), and its two controllers,
+    which then bind to the first graph's run (its latched RunInfo) and answer its states like restarted ones, are
+    rejected by the sim (foreign_instance) and by the first graph's controllers (estimates of another instance of
+    their peer). The first graph's trajectory is bit-identical to a run without the intruders."""
+    def poses(intrude):
+        probe = Probe(rclpy_ctx, full=True)
+        c1, c2 = controller(procs, 1), controller(procs, 2)
+        s = sim(procs, "-p", "duration:=12.0", "-p", "extra_subscribers:=1")
+        others = []
+        try:
+            if intrude:
+                assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
+                others = [controller(procs, 1), controller(procs, 2), sim(procs, "-p", "duration:=5.0")]
+                assert probe.until(lambda: others[2].poll() is not None, 60.0), "the second sim did not refuse"
+            probe.until(lambda: s.poll() is not None, 120.0)
+            probe.until(lambda: probe.status and probe.status[-1].step >= 3000, 10.0)
+        finally:
+            probe.close()
+        assert s.wait(timeout=10) == 0
+        for c in (c1, c2, *others[:2]):
+            c.send_signal(signal.SIGINT)
+        outs = [c.wait(timeout=30) for c in (c1, c2, *others[:2])]   # an intruder may give up (3: its law failed)
+        assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
+        if intrude:
+            assert others[2].wait() == 5
+            logs = [c.stdout.read() for c in (c1, c2)]
+            assert any(b"not the peer bound to" in x for x in logs), logs[0][-2000:]
+        return {m.step: tuple(m.object_twist) for m in probe.status}, probe.status[-1]
+    clean, _ = poses(False)
+    dirty, last = poses(True)
+    assert len(clean) == 3001 and sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
+    assert last.rejected_commands[0] > 0 and last.rejected_commands[1] > 0   # the intruders' commands, all refused

@@ -68,8 +68,7 @@ class ControllerNode(Node):
                                                                                      variant=self.ctrl.variant)
         self.pending = self.unsent_est = None   # (k, stamp, q, qd, own) waiting for the peer; its ArmEstimate until sent
         self.sent_est = collections.deque(maxlen=2)   # the last two published (k-1, k): a restarted peer needs them
-        self.last_answer = None       # (k, JointState) for idempotent re-answers
-        self.rejected = self.steps = 0
+        self.last_answer, self.rejected, self.steps = None, 0, 0   # (k, command) for idempotent re-answers
         self.started = self.diverged = False          # graph readiness is checked before the first answer only
         self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
         runtime.wall_timer(self, 0.5, self.check_sim)
@@ -131,7 +130,7 @@ class ControllerNode(Node):
         own = self.ctrl.estimate(k, q, qd)                     # Eqs. 3-4
         self.publish_estimate()                                # realtime: never drop an unsent estimate
         self.pending = (k, msg.header.stamp, q, qd, own)
-        self.unsent_est = M.arm_estimate(self.arm, k, msg.header.stamp, own, self.sup.run.run_id)
+        self.unsent_est = M.arm_estimate(self.arm, k, msg.header.stamp, own, self.sup.run.run_id, self.instance)
         if k == 0 or not self.ctrl.needs_peer:
             self.publish_estimate()                            # step 0: the peer waits for this one
         self.try_answer()
@@ -147,8 +146,9 @@ class ControllerNode(Node):
             return self.reject(f"peer estimate (arm {msg.arm}, step {msg.step})")
         if not self.sup.run.accept(msg.run_id):
             return self.reject(f"peer estimate of run {msg.run_id} (bound to {self.sup.run.run_id})")
-        self.exchange.put(Estimate(msg.arm, msg.step, np.asarray(msg.pose, float), np.asarray(msg.pose_rate, float),
-                                   np.asarray(msg.base_estimate, float)))
+        if not self.exchange.put(Estimate(msg.arm, msg.step, np.asarray(msg.pose, float), np.asarray(msg.pose_rate, float),
+                                          np.asarray(msg.base_estimate, float)), msg.instance):
+            return self.reject(f"estimate of arm {msg.arm} from instance {msg.instance:#x}: not the peer bound to")
         self.try_answer()
 
     # -- the step -------------------------------------------------------------------------------
@@ -163,9 +163,7 @@ class ControllerNode(Node):
             return                                             # lockstep: wait for the peer's estimate
         t0 = time.perf_counter()
         try:
-            res = self.sup.step(k, lambda: self.ctrl.step(self.sup.trajectory_time(k), q, qd, own, peer))
-            if not np.all(np.isfinite(res.tau)):
-                raise ValueError(f"non-finite torque {res.tau.tolist()}")
+            res = self.sup.step(k, lambda: self.ctrl.step(self.sup.trajectory_time(k), q, qd, own, peer))  # checked
         except (ValueError, np.linalg.LinAlgError) as exc:      # never send garbage, never crash the graph
             self.pending = self.unsent_est = None
             self.diverged = self.sup.law_failed(k, exc)

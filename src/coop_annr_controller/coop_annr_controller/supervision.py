@@ -81,8 +81,10 @@ class Supervisor:
             set_state(self.ctrl, before)
         else:
             res = law_step()
-            if self.file and k % self.every == 0:
-                self.save(k)
+        if not np.all(np.isfinite(res.tau)):          # a failure like a raise: it must not reset the count below
+            raise ValueError(f"non-finite torque {res.tau.tolist()}")
+        if not self.hold and self.file and k % self.every == 0:
+            self.save(k)
         self.failures = 0
         return res
 

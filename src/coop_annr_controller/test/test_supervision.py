@@ -82,3 +82,19 @@ def test_checkpoint_in_a_missing_directory_is_refused_and_a_failing_write_stops_
     assert s.file == "" and s.saved == 0                                   # logged once, checkpoints stop, control goes on
     s.save(2)
     assert s.saved == 0
+
+
+def test_a_law_returning_non_finite_torques_counts_as_failing_until_it_has_diverged():
+    """A NaN torque is a failure like an exception: the count of failures in a row must not be reset by it (the
+    literal law returned NaN at step 192 and its controller logged '1 in a row' forever while the sim re-sent)."""
+    from types import SimpleNamespace
+    s = Supervisor(law(), 250.0, max_law_failures=3)
+    nan = lambda: SimpleNamespace(tau=np.array([np.nan, 0.0, 0.0]))     # noqa: E731
+    verdicts = []
+    for _ in range(3):
+        with pytest.raises(ValueError, match="non-finite torque"):
+            s.step(192, nan)
+        verdicts.append(s.law_failed(192, "nan"))
+    assert verdicts == [False, False, True]
+    s.step(193, lambda: SimpleNamespace(tau=np.zeros(3)))               # a good step resets it
+    assert s.failures == 0

@@ -11,6 +11,10 @@ takes the newest older one within `STALE_WINDOW` steps and counts it as stale.
 """
 from __future__ import annotations
 
+import time
+
+from .identity import InstanceGate
+
 PEER_HISTORY = 50      # peer estimates kept per peer (steps behind the newest)
 STALE_WINDOW = 40      # realtime: the oldest peer estimate still usable, in steps before peer_step_for(k)
 OWN_HISTORY = PEER_HISTORY + 14   # own estimates a law keeps to time-align e_s with any usable peer step
@@ -26,11 +30,16 @@ class PeerExchange:
     """Peer estimates by arm id and step; `pick(k)` applies the timing rule. Anything with `.arm` and
     `.step` can be stored (the controller's Estimate)."""
 
-    def __init__(self, peers, realtime: bool = False):
+    def __init__(self, peers, realtime: bool = False, rebind_after: float = 0.5, clock=time.monotonic):
         self.peers = tuple(int(p) for p in peers)
         if len(set(self.peers)) != len(self.peers):
             raise ValueError(f"peer list has duplicates: {list(self.peers)}")
         self.realtime = bool(realtime)
+        # one controller instance per peer (the first one heard; another only once it has been silent for
+        # rebind_after s: a restart): a second graph's controller on this domain, bound to this run because its
+        # own sim refused, publishes estimates with this run's id and must not become our peer
+        self.gate = InstanceGate(len(self.peers), rebind_after, clock)
+        self.foreign = 0              # estimates of another instance of a peer arm (rejected)
         self.store = {p: {} for p in self.peers}
         self.stale = 0                # steps answered with an older peer estimate (realtime)
         self.skipped = 0              # steps answered with a newer one: the peer skipped the step (a restart)
@@ -38,11 +47,17 @@ class PeerExchange:
     def accepts(self, arm: int) -> bool:
         return arm in self.store
 
-    def put(self, est) -> bool:
-        """Store a peer estimate; False (not stored) if it is not from one of our peers."""
+    def put(self, est, instance: int = 0) -> bool:
+        """Store a peer estimate; False (not stored) if it is not from one of our peers, or from another instance
+        of that peer than the bound one (counted in `foreign`)."""
         table = self.store.get(est.arm)
         if table is None:
             return False
+        i = self.peers.index(est.arm)
+        if self.gate.admit(i, int(instance)) == "foreign":
+            self.foreign += 1
+            return False
+        self.gate.heard(i)
         table[est.step] = est
         for old in [s for s in table if s < est.step - PEER_HISTORY]:
             del table[old]

@@ -41,10 +41,10 @@ def effort_command(names, st: Time, tau, run_id: str, instance: int) -> EffortCo
     return cmd
 
 
-def arm_estimate(arm: int, step: int, st: Time, est, run_id: str) -> ArmEstimate:
+def arm_estimate(arm: int, step: int, st: Time, est, run_id: str, instance: int = 0) -> ArmEstimate:
     """`est`: pose, pose_rate, base (coop_annr_controller.laws.Estimate)."""
-    m = ArmEstimate(run_id=run_id, arm=arm, step=step, pose=est.pose.tolist(), pose_rate=est.pose_rate.tolist(),
-                    base_estimate=est.base.tolist())
+    m = ArmEstimate(run_id=run_id, instance=int(instance), arm=arm, step=step, pose=est.pose.tolist(),
+                    pose_rate=est.pose_rate.tolist(), base_estimate=est.base.tolist())
     m.header.stamp = st
     m.header.frame_id = WORLD_FRAME
     return m

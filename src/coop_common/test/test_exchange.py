@@ -56,3 +56,18 @@ def test_lockstep_takes_the_next_newer_step_when_the_peer_skipped_one_and_counts
     assert ex.pick(10) == {2: Est(2, 10)} and ex.skipped == 1   # the oldest newer one
     ex.put(Est(2, 9))
     assert ex.pick(10) == {2: Est(2, 9)} and ex.skipped == 1    # the exact step wins when it is there
+
+
+def test_one_instance_per_peer_a_second_graphs_controller_is_rejected_and_a_restart_is_taken():
+    """A controller of a second graph on this domain (its own sim refused) binds to this run and publishes estimates
+    with this run's id, as arm 2: they are rejected while our arm 2 is alive; a restart (the bound instance silent
+    for rebind_after) is taken over."""
+    t = [0.0]
+    ex = PeerExchange([2], rebind_after=0.5, clock=lambda: t[0])
+    assert ex.put(Est(2, 0), instance=7)                   # the first one heard binds
+    assert not ex.put(Est(2, 1), instance=9) and ex.foreign == 1 and 1 not in ex.store[2]   # a stranger: rejected
+    t[0] = 0.3
+    assert ex.put(Est(2, 1), instance=7)
+    t[0] = 0.9                                             # ours silent for 0.6 s: it was restarted
+    assert ex.put(Est(2, 2), instance=9) and ex.gate.rebinds == [1]
+    assert not ex.put(Est(2, 3), instance=7) and ex.foreign == 2   # the old one, back, is the stranger now

@@ -4,6 +4,7 @@
 
 std_msgs/Header header     # stamp: sim time of the joint state this estimate was computed from
 string run_id              # RunInfo.run_id of the run this message belongs to
+uint64 instance            # the publishing controller's instance id (EffortCommand.instance): a peer binds to one
 uint8 arm                  # arm index, 1 or 2
 uint64 step                # control step k this estimate belongs to (stamp = k * control period)
 float64[3] pose            # estimated object pose [x (m), y (m), R (rad)] in the world frame
