@@ -63,18 +63,21 @@ def summary_text(name, s) -> str:
 
 
 def compare_table(names, sums) -> str:
-    head = ("| run | law | ΔX rms (mm) | ΔY rms (mm) | ΔR rms (mrad) | ΔX max (mm) | |f_int| mean (N) | |f_int| max (N) "
-            "| rel. base error (mm) | chatter (rad/s) | max abs tau (N m) |")
-    rows = [head, "|" + "---|" * 11]
+    head = ("| run | law | ΔX rms (mm) | ΔY rms (mm) | ΔR rms (mrad) | ΔX max (mm) | ΔX max, whole run (mm) "
+            "| mean abs f_int (N) | max abs f_int (N) | max abs f_int, whole run (N) | squeeze mean (N) "
+            "| internal moment mean (N m) | rel. base error (mm) | chatter (rad/s) | max abs tau (N m) |")
+    rows = [head, "|" + "---|" * 15]
     for n, s in zip(names, sums):
-        tr = s["tracking"]
+        tr, fi = s["tracking"], s["internal_force"]
         rel = s["base"].get("relative", {}).get("error")
         relmm = "n/a" if rel is None else f"{max(abs(v) for v in rel) * 1e3:.3f}"
         ch = max((v for v in s["joint_velocity_chatter"].values() if v is not None), default=None)
         rows.append(f"| {n} | {s['law']}/{s['variant']} | {_fmt(tr['x']['rms_window'], 1e3)} "
                     f"| {_fmt(tr['y']['rms_window'], 1e3)} "
                     f"| {_fmt(tr['R']['rms_window'], 1e3)} | {_fmt(tr['x']['max_window'], 1e3)} "
-                    f"| {_fmt(s['internal_force']['mean_window'], 1, 2)} | {_fmt(s['internal_force']['max_window'], 1, 2)} "
+                    f"| {_fmt(tr['x']['max_all'], 1e3)} "
+                    f"| {_fmt(fi['mean_window'], 1, 2)} | {_fmt(fi['max_window'], 1, 2)} | {_fmt(fi.get('max_all'), 1, 2)} "
+                    f"| {_fmt(fi.get('squeeze_mean_window'), 1, 2)} | {_fmt(fi.get('moment_mean_window'), 1, 2)} "
                     f"| {relmm} | {'n/a' if ch is None else f'{ch:.3g}'} | {s['max_abs_torque']:.3g} |")
     return "\n".join(rows)
 
