@@ -4,6 +4,7 @@ import os
 import signal
 import stat
 import subprocess
+import sys
 import time
 
 import pytest
@@ -397,25 +398,28 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     assert got == [float(i) for i in range(100)]
 
 
-def _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args):
+def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
     time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
     speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
     from ament_index_python.packages import get_package_share_directory as share
     exe = lambda pkg, n: os.path.join(get_package_prefix(pkg), "lib", pkg, n)     # noqa: E731
     cfg = lambda pkg, n: os.path.join(share(pkg), "config", n)                    # noqa: E731
+    for _ in range(hogs):                            # CPU-bound neighbours, killed with the rest at the end
+        procs([sys.executable, "-c", "while 1: pass"])
     rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}"])
+    m = ("-p", f"mode:={mode}")
     ctrls = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
-                    cfg("coop_annr_controller", f"arm{a}.yaml"), "-p", "extra_subscribers:=1"]) for a in (1, 2)]
+                    cfg("coop_annr_controller", f"arm{a}.yaml"), "-p", "extra_subscribers:=1", *m]) for a in (1, 2)]
     sim = procs([exe("coop_plant_sim", "sim"), "--ros-args", "--params-file", cfg("coop_plant_sim", "circle.yaml"),
-                 "-p", "duration:=6.0", "-p", "extra_subscribers:=1", *sim_args])
+                 "-p", "duration:=6.0", "-p", "extra_subscribers:=1", *m, *sim_args])
     deadline, seen = time.monotonic() + 90, b""
     while time.monotonic() < deadline and b"progress: t = 1.0" not in seen:
         time.sleep(0.05)
         seen += sim.stdout.read()
     assert b"progress: t = 1.0" in seen, seen[-3000:]
     os.kill(rec.pid, signal.SIGSTOP)
-    time.sleep(2.0)
+    time.sleep(freeze)
     os.kill(rec.pid, signal.SIGCONT)
     assert sim.wait(timeout=120) == 0
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
@@ -425,10 +429,10 @@ def _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args):
 
 
 def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(procs, tmp_path):
-    """Issue 12, item 1: the lockstep sim never runs more than flow_window steps ahead of the recorder's progress,
-    so a stalled recorder stalls the run instead of losing samples: every step 0..1500 on every per-step topic,
-    /clock included."""
-    steps, log = _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, "flow")
+    """Issue 12, item 1 (the CPU-contention test): beside two CPU-bound processes, the lockstep sim never runs more
+    than flow_window steps ahead of the recorder's progress, so a stalled recorder stalls the run instead of losing
+    samples: every step 0..1500 on every per-step topic, /clock included."""
+    steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "flow", hogs=2)
     for t in ("/sim/run", "/sim/run_state"):
         steps.pop(t)
     assert len(steps) == 14 and set(steps.values()) == {1501}, steps
@@ -439,7 +443,7 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
 def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
     """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
     (the loss that issue 12 found), so the test above can fail."""
-    steps, _ = _lockstep_graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
+    steps, _ = _graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps
 
 
@@ -504,3 +508,17 @@ def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives
         assert sum(1 for _ in read_ros2_messages(path)) == inner["message_count"]
     with AnyReader([Path(bag), ref]) as r:
         assert sum(1 for _ in r.messages()) == info["message_count"] + 1
+
+
+def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(procs, tmp_path):
+    """Realtime cannot wait: a recorder SIGSTOPped for 0.5 s (125 steps, more than the writers' 100-sample
+    histories) loses samples, and the summary counts and names exactly the steps missing from the bag."""
+    import json
+    _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
+    bag = os.path.join(tmp_path, "rt")
+    out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
+    tm = json.loads(out.stdout)["timing"]
+    counted = distinct_steps(bag)
+    truth = {t: tm["sim_steps"] + 1 - d for t, (_, d) in counted.items() if t in tm["lost_messages"]}
+    assert tm["lost_messages"] == truth and sum(truth.values()) > 0, (tm["lost_messages"], truth)
+    assert set(tm["missing_steps"]) >= {t for t, n in truth.items() if n}          # every gap is named
