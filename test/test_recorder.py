@@ -423,7 +423,10 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
     os.kill(rec.pid, signal.SIGCONT)
     assert sim.wait(timeout=120) == 0
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
-        assert p.wait(timeout=60) == 0, p.stdout.read()[-3000:]
+        try:
+            assert p.wait(timeout=60) == 0, p.stdout.read()[-3000:]
+        except subprocess.TimeoutExpired:
+            raise AssertionError(p.stdout.read()[-3000:].decode(errors="replace")) from None
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
     return steps, (seen + sim.stdout.read()).decode(errors="replace")
 
@@ -445,6 +448,7 @@ def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
     (the loss that issue 12 found), so the test above can fail."""
     steps, _ = _graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps
+    assert _reported_equals_truth(os.path.join(tmp_path, "noflow")) > 0            # and the summary says exactly that
 
 
 def _shape(v):
@@ -510,15 +514,20 @@ def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives
         assert sum(1 for _ in r.messages()) == info["message_count"] + 1
 
 
-def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(procs, tmp_path):
-    """Realtime cannot wait: a recorder SIGSTOPped for 0.5 s (125 steps, more than the writers' 100-sample
-    histories) loses samples, and the summary counts and names exactly the steps missing from the bag."""
+def _reported_equals_truth(bag):
+    """The summary's per-topic loss (sim topics and /clock) equals what the bag really lacks; returns the loss."""
     import json
-    _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
-    bag = os.path.join(tmp_path, "rt")
     out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
     tm = json.loads(out.stdout)["timing"]
-    counted = distinct_steps(bag)
-    truth = {t: tm["sim_steps"] + 1 - d for t, (_, d) in counted.items() if t in tm["lost_messages"]}
-    assert tm["lost_messages"] == truth and sum(truth.values()) > 0, (tm["lost_messages"], truth)
+    truth = {t: tm["sim_steps"] + 1 - d for t, (_, d) in distinct_steps(bag).items() if t in tm["lost_messages"]}
+    assert len(truth) == 8 and tm["lost_messages"] == truth, (tm["lost_messages"], truth)
     assert set(tm["missing_steps"]) >= {t for t, n in truth.items() if n}          # every gap is named
+    return sum(truth.values())
+
+
+def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(procs, tmp_path):
+    """Realtime cannot wait for the recorder: frozen for 0.5 s (125 steps) it must report exactly what the bag lacks.
+    (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen
+    for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open, see issue 12.)"""
+    _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
+    _reported_equals_truth(os.path.join(tmp_path, "rt"))
