@@ -398,6 +398,7 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
     # missing from the sim's count in about half of the runs while the real commands all arrive (no re-sends): the
     # sim then does not see them at all (issue 11's note: not solved, the middleware's or the executor's loss).
     assert stray.sent > 400 and 100 <= last.rejected_commands[0] <= stray.sent, (stray.sent, last.rejected_commands)
+    print(f"stray: sent {stray.sent}, rejected {last.rejected_commands[0]}")
     if os.environ.get("COOP_EXECUTOR") == "single":
         assert last.rejected_commands[0] >= stray.sent - 5
     assert len(clean) == 751
@@ -417,9 +418,7 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
     probe, stray = Probe(rclpy_ctx), None
     rt = ("-p", "mode:=realtime")
     c1, c2 = controller(procs, 1, *rt), controller(procs, 2, *rt)
-    # this sim spins rclpy's SingleThreadedExecutor: under the default EventsExecutor a loaded host lost up to 20 %
-    # of a 1500 commands/s stream before the sim saw it (see the stray test); with it, 98.7-100 % arrive
-    s = sim(procs, *rt, "-p", "duration:=15.0", env={**os.environ, "COOP_EXECUTOR": "single"})
+    s = sim(procs, *rt, "-p", "duration:=15.0")
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
         stray = Stray(rclpy_ctx, flood, instance=777)
@@ -438,9 +437,9 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
           f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
           f"holds {probe.run_state[-1].holds}")
     assert last.step == 3750 and all(np.all(np.isfinite(m.object_twist)) for m in probe.status)
-    # every one that arrives is rejected; on a loaded host up to 1.3 % never reach the sim (its reader history is 100
-    # deep; not counted yet: the next step is rmw's message-lost event), and those sent after the end are not seen
-    assert 0.95 * stray.sent <= last.rejected_commands[0] <= stray.sent, (last.rejected_commands[0], stray.sent)
+    # every one (those sent after the end are not seen). With the sim's command readers 100 deep, 7-20 % of this
+    # flood never reached the sim on a loaded host; 1000 deep (sim_node.COMMAND_QOS), 99.9 % arrive
+    assert 0.99 * stray.sent <= last.rejected_commands[0] <= stray.sent, (last.rejected_commands[0], stray.sent)
     assert last.rejected_commands[1] == 0
     assert last.saturated_commands.tolist() == [0, 0] and max(late) < 40e-3   # bounded; a clean run: 7.8 mm
     for c in (c1, c2):

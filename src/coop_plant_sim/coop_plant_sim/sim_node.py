@@ -40,6 +40,7 @@ from .stepper import SPECS as STEPPER_SPECS, Stepper
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                        durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)  # floods
 SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
 LINGER_S = 2.0       # a refusing sim stays visible this long, so that the other one sees it and refuses too
 NODE_SPECS = STEPPER_SPECS + [
@@ -100,7 +101,7 @@ class SimNode(Node):
         self.msg_status.true_base_1, self.msg_status.true_base_2 = ([float(v) for v in arm.base]
                                                                     for _, arm in self.plant.params.arms)
         self.subs = [self.create_subscription(EffortCommand, C.arm_topic(a, C.EFFORT_COMMAND),
-                                              lambda m, i=i: self.on_command(i, m), STATE_QOS)
+                                              lambda m, i=i: self.on_command(i, m), COMMAND_QOS)
                      for i, a in enumerate(self.arms)]
         if p["mode"] == "lockstep":
             runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)     # never on its own sim time
