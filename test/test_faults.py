@@ -6,6 +6,7 @@ domain (refused), a stray publisher (never the answer) and a flood of bad and hu
 import os
 import re
 import signal
+import subprocess
 import time
 
 import numpy as np
@@ -474,8 +475,11 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
         finally:
             probe.close()
         assert s.wait(timeout=10) == 0
-        for c in (c1, c2, *others[:2]):
-            c.send_signal(signal.SIGINT)
+        for c in (c1, c2, *others[:2]):             # they leave with the run (exit_with_sim); Ctrl-C the slow ones
+            try:
+                c.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                c.send_signal(signal.SIGINT)
         outs = [c.wait(timeout=30) for c in (c1, c2, *others[:2])]   # an intruder may give up (3: its law failed)
         assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
         if intrude:
