@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 
-from .identity import InstanceGate
+from .identity import REBIND_AFTER_S, InstanceGate
 
 PEER_HISTORY = 50      # peer estimates kept per peer (steps behind the newest)
 STALE_WINDOW = 40      # realtime: the oldest peer estimate still usable, in steps before peer_step_for(k)
@@ -30,7 +30,7 @@ class PeerExchange:
     """Peer estimates by arm id and step; `pick(k)` applies the timing rule. Anything with `.arm` and
     `.step` can be stored (the controller's Estimate)."""
 
-    def __init__(self, peers, realtime: bool = False, rebind_after: float = 0.5, clock=time.monotonic):
+    def __init__(self, peers, realtime: bool = False, rebind_after: float = REBIND_AFTER_S, clock=time.monotonic):
         self.peers = tuple(int(p) for p in peers)
         if len(set(self.peers)) != len(self.peers):
             raise ValueError(f"peer list has duplicates: {list(self.peers)}")

@@ -57,9 +57,12 @@ class RunBinding:
         return False
 
 
-REBIND_SPEC = Spec("rebind_after", 0.5, "a command from a new controller instance of an arm is taken (a restart) only "
-                   "once the bound instance has sent nothing for this long; before, it is rejected (foreign_instance)",
-                   "s", lo=0.0, read_only=False)
+# 2 s: a restart takes longer than that anyway (process start, imports), while an alive controller on a loaded host
+# can take 0.5 s for one lockstep step; with 0.5 s a second graph's fast controller once took over a slow arm
+REBIND_AFTER_S = 2.0
+REBIND_SPEC = Spec("rebind_after", REBIND_AFTER_S, "a command from a new controller instance of an arm is taken (a "
+                   "restart) only once the bound instance has sent nothing for this long; before, it is rejected "
+                   "(foreign_instance)", "s", lo=0.0, read_only=False)
 
 
 class InstanceGate:
@@ -67,7 +70,7 @@ class InstanceGate:
     instance. A command of another instance is foreign while the bound one is alive; once the bound one has been
     silent for `rebind_after` s, the new one is taken over (a restarted controller) and `admit` says so."""
 
-    def __init__(self, n_arms: int, rebind_after: float = 0.5, clock=time.monotonic):
+    def __init__(self, n_arms: int, rebind_after: float = REBIND_AFTER_S, clock=time.monotonic):
         self.bound = [None] * n_arms
         self.last = [None] * n_arms    # clock time of the bound instance's last valid command
         self.rebind_after, self.clock = float(rebind_after), clock

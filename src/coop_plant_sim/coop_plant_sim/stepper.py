@@ -25,7 +25,7 @@ import numpy as np
 
 from coop_common.contract import step_of_ns
 from coop_common.flow import FLOW_WINDOW, WRITER_DEPTH
-from coop_common.identity import REBIND_SPEC, InstanceGate
+from coop_common.identity import REBIND_AFTER_S, REBIND_SPEC, InstanceGate
 from coop_common.spec import Spec
 
 REJECT_KINDS = ("non_finite", "wrong_length", "unknown_arm", "stale", "future", "foreign_run", "foreign_instance")
@@ -72,8 +72,8 @@ class Stepper:
                  watchdog_periods=3, max_command_age=2, late_periods=5, release_periods=10,
                  silence_timeout=10.0, on_silence="wait",
                  hold_stiffness=(3000.0, 3000.0, 1000.0), hold_damping=(60.0, 60.0, 30.0),
-                 release_ramp=50, rebind_after=0.5, flow_window=0, flow_timeout=5.0, run_id="", on_run_state=None,
-                 clock=time.monotonic):
+                 release_ramp=50, rebind_after=REBIND_AFTER_S, flow_window=0, flow_timeout=5.0, run_id="",
+                 on_run_state=None, clock=time.monotonic):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got '{mode}'")
         self.plant, self.names, self.mode = plant, [list(n) for n in joint_names], mode
