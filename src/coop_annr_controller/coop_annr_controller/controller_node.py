@@ -189,7 +189,8 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged or node.sup.leave, on_stop=node.report,
+    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged or node.sup.leave(
+        node.last_answer[0] if node.last_answer else None), on_stop=node.report,
                       realtime_priority=node.realtime_priority)
     return 3 if node.diverged else 4 if node.sim_lost else 0
 

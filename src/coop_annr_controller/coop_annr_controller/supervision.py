@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 
@@ -44,6 +45,7 @@ class Supervisor:
         self.hold, self.hold_step, self.held_time, self.holds = False, 0, 0.0, 0
         self.state_known = False          # a RunState of the bound run has come: the hold is known (see ready())
         self.resumed_from = None          # step of the checkpoint this controller resumed from
+        self.final_step, self.finished_at = None, None   # the run's last step, and when 'finished' came
         self.saved = 0
 
     # -- run state -------------------------------------------------------------------------
@@ -57,13 +59,18 @@ class Supervisor:
         if finished and not self.finished and self.log is not None:
             self.log.info(f"the sim says run {run_id} is over (step {step})"
                           + ("; exiting (exit_with_sim)" if self.exit_with_sim else "; staying (exit_with_sim: false)"))
+        if finished and not self.finished:
+            self.final_step, self.finished_at = int(step), time.monotonic()
         self.finished = self.finished or bool(finished)
         return True
 
-    @property
-    def leave(self) -> bool:
-        """The run is over and this node was asked to leave with it."""
-        return self.finished and self.exit_with_sim
+    def leave(self, answered) -> bool:
+        """The run is over, this node was asked to leave with it, and it has answered the run's last state (step
+        `answered`; that state and the 'finished' run state come on different topics, in either order), or 1 s
+        has passed without it."""
+        if not (self.finished and self.exit_with_sim):
+            return False
+        return answered is not None and answered >= self.final_step or time.monotonic() - self.finished_at > 1.0
 
     def trajectory_time(self, k: int) -> float:
         """Trajectory time of step k: t_k - held_time; frozen at the hold's first step while the sim holds."""
