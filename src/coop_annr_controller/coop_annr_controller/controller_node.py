@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, liveness, messages as M, runtime
+from coop_common import contract as C, flow, liveness, messages as M, runtime
 from coop_common.exchange import PeerExchange
 from coop_common.identity import new_instance
 from coop_common.params import declare
@@ -31,7 +31,7 @@ from .laws import Estimate
 from .node_params import HEAD_SPECS, arm_specs, check_peers
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
-QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH)
 
 
 class ControllerNode(Node):

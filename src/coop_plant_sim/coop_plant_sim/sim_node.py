@@ -25,7 +25,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPo
 from sensor_msgs.msg import JointState
 from coop_msgs.msg import EffortCommand, RecorderProgress, RunInfo, RunState
 
-from coop_common import contract as C, defaults as D, messages as M, runtime
+from coop_common import contract as C, defaults as D, flow, messages as M, runtime
 from coop_common.identity import new_run_id
 from coop_common.params import declare, watch
 from coop_common.spec import Spec, specs_of
@@ -38,7 +38,7 @@ from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper
 
-STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH,
                        durability=DurabilityPolicy.VOLATILE)
 COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)  # floods
 SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
