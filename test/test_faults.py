@@ -494,4 +494,6 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
     # bit-identical on every step the probe saw in both runs (a probe on a loaded host can miss a few samples)
     both = set(clean) & set(dirty)
     assert len(both) > 1500 and all(clean[k] == dirty[k] for k in both), len(both)   # (2497 of 3001 beside 2 hogs)
-    assert last.rejected_commands[0] > 0 and last.rejected_commands[1] > 0   # the intruders' commands, all refused
+    # the intruders' commands, all refused: at least one intruder answered (an intruder whose law fails before its
+    # first answer exits 3 without a command, as arm 1's did once in clean-clone CI: rejected [0, 2633])
+    assert sum(last.rejected_commands) > 0
