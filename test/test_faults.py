@@ -47,7 +47,7 @@ class Probe:
         from geometry_msgs.msg import PoseStamped, WrenchStamped
         from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("fault_probe")
-        from coop_msgs.msg import EffortCommand
+        from coop_msgs.msg import ArmEstimate, EffortCommand
         self.status, self.run, self.run_state, self.effort, self.cmds = [], [], [], {1: {}, 2: {}}, {1: {}, 2: {}}
         self.node.create_subscription(SimStatus, "/sim/status", self.status.append, QOS)
         self.node.create_subscription(RunInfo, "/sim/run", self.run.append, LATCHED_QOS)
@@ -57,6 +57,10 @@ class Probe:
                 (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
             self.node.create_subscription(EffortCommand, f"/arm{a}/effort_command", lambda m, a=a: self.cmds[a].__setitem__(
                 (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
+        self.instances = {1: set(), 2: set()}                        # the writers of each arm's estimates
+        for a in (1, 2):
+            self.node.create_subscription(ArmEstimate, f"/arm{a}/estimate", lambda m, a=a: self.instances[a].add(
+                m.instance), QOS)
         if full:
             for typ, topic in ((WrenchStamped, "/arm1/grasp_wrench"), (WrenchStamped, "/arm2/grasp_wrench"),
                                (PoseStamped, "/object/pose"), (InternalForce, "/object/internal_force")):
@@ -89,7 +93,12 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
     held = [m for m in st if m.watchdog_hold[0]]
     assert held, "arm 1 was never held"
     k_hold = held[0].step
-    assert (held[0].publish_wall_ns - t_kill) * 1e-9 < 0.3               # within 0.3 s of the kill (3 periods + load)
+    # within 0.3 s of sim time of the kill (3 silent periods + the probe's lag; k_kill <= the sim's step at the kill,
+    # so this over-counts). Not in wall time: the sim itself can stall for ~1 s of wall time right after a reader
+    # process is killed (clean-clone CI: hold at step 504, published 1.02 s after the kill; Fast DDS's shared-memory
+    # port health check defaults to 1000 ms), and the plant does not advance while the sim is stalled.
+    gaps = np.diff([m.publish_wall_ns for m in st]) * 1e-9
+    assert k_hold - k_kill <= 75, (k_hold, k_kill, gaps.max() if gaps.size else None)
     pose = np.array([m.object_twist[:3] for m in st if m.step >= k_hold])
     steps = [m.step for m in st if m.step >= k_hold]
     assert steps[-1] - steps[0] >= 2500
@@ -487,8 +496,15 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
             print([ln for ln in s.stdout.read().decode(errors="replace").splitlines() if "now bound" in ln or "done" in ln])
             assert others[2].wait() == 5
             logs = [c.stdout.read() for c in (c1, c2)]
-            assert any(b"not the peer bound to" in x for x in logs), logs[0][-2000:]
+            rejected = [int(re.search(rb"rejected inputs (\d+)", x).group(1)) for x in logs]
+            # an intruder arm whose estimates the probe saw was refused by the first graph's other arm (clean-clone
+            # CI once had no intruder estimate reach arm 1's log: check what was sent, not a log line)
+            for a, peer in ((1, 1), (2, 0)):
+                if len(probe.instances[a]) > 1:
+                    assert rejected[peer] > 0, (a, probe.instances, logs[peer][-2000:])
+            intruded.extend(a for a in (1, 2) if len(probe.instances[a]) > 1)
         return {m.step: tuple(m.object_twist) for m in probe.status}, probe.status[-1]
+    intruded = []
     clean, _ = poses(False)
     dirty, last = poses(True)
     # bit-identical on every step the probe saw in both runs (a probe on a loaded host can miss a few samples)
@@ -496,4 +512,4 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
     assert len(both) > 1500 and all(clean[k] == dirty[k] for k in both), len(both)   # (2497 of 3001 beside 2 hogs)
     # the intruders' commands, all refused: at least one intruder answered (an intruder whose law fails before its
     # first answer exits 3 without a command, as arm 1's did once in clean-clone CI: rejected [0, 2633])
-    assert sum(last.rejected_commands) > 0
+    assert sum(last.rejected_commands) > 0 or intruded, "the intruders never reached the first graph"
