@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from graphutil import spin_until
 
@@ -346,7 +346,9 @@ class Stray:
         self.node = rclpy.create_node("stray")
         self.C, self.make, self.run_id, self.instance, self.sent = EffortCommand, make, "", instance, 0
         self.own = instance
-        self.pub = self.node.create_publisher(EffortCommand, "/arm1/effort_command", QOS)
+        # KEEP_ALL: the flood is never dropped from the stray's own history, so whatever is missing was lost by the sim
+        self.pub = self.node.create_publisher(EffortCommand, "/arm1/effort_command", QoSProfile(
+            reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL))
         self.node.create_subscription(RunInfo, "/sim/run", lambda m: setattr(self, "run_id", m.run_id), LATCHED_QOS)
         self.node.create_subscription(EffortCommand, "/arm1/effort_command", self.learn, QOS)
         self.node.create_subscription(JointState, "/arm1/joint_states", self.on_state, QOS)

@@ -1,4 +1,4 @@
-"""In-process batch runner: the plant core and two controller cores stepped directly, with the
+"""In-process batch runner: the plant core and N controller cores stepped directly, with the
 same order and exchange timing as the lockstep DDS graph (docs/architecture.md, "timing"):
 
     step k: the sim has state k -> each arm computes its estimate k from its own joints,
@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coop_common import defaults as D
+from coop_common import defaults as D, topology
 from coop_common.contract import step_time
 from coop_common.exchange import PeerExchange, peer_step_for
 from coop_plant_sim.params import PlantParams
-from coop_plant_sim.plant import Plant
+from coop_plant_sim.plant import Plant, check_layout
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
 
@@ -34,6 +34,9 @@ class Scenario:
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
     command_delay: int = 0          # extra periods between a command and the state it is applied to (delay margin)
+    arms: int = 2                   # N arms (the plant's layout: coop_common.defaults, or plant.armK)
+    topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
+    believed_bases: dict = field(default_factory=dict)   # arm (>= 3) -> believed base; default: defaults.py
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -41,28 +44,49 @@ class Scenario:
         x, _, _ = trajectories.make(self.trajectory)(0.0)
         return tuple(float(v) for v in x)
 
+    def believed_base(self, arm: int):
+        if arm in (1, 2):
+            return getattr(self, f"believed_base_{arm}")
+        return tuple(self.believed_bases.get(arm, self.believed_bases.get(str(arm), D.believed_base(arm))))
+
+
+def layout_poses(sc: Scenario, samples: int = 301):
+    """(t, desired pose) along the run, for plant.check_layout."""
+    traj = trajectories.make(sc.trajectory)
+    return [(t, traj(t)[0]) for t in np.linspace(0.0, max(sc.duration, 1.0 / sc.rate_hz), samples)]
+
+
+def make_plant(sc: Scenario) -> Plant:
+    """The scenario's plant, its layout checked along the whole trajectory first."""
+    params = PlantParams.from_dict({"n_arms": int(sc.arms), **sc.plant})
+    check_layout(params, layout_poses(sc))
+    return Plant(params, sc.start_pose(), sc.rate_hz)
+
 
 def run(sc: Scenario, record: bool = True):
-    plant = Plant(PlantParams.from_dict(sc.plant), sc.start_pose(), sc.rate_hz)
-    ctrls = [make_controller(i, sc.law, sc.variant, sc.gains, b, sc.trajectory, sc.rate_hz,
-                             radius=plant.params.object_radius, psi=plant.psi[i - 1])
-             for i, b in ((1, sc.believed_base_1), (2, sc.believed_base_2))]
+    plant = make_plant(sc)
+    arms = [a for a, _ in plant.params.arms]
+    nbrs = topology.neighbours(len(arms), sc.topology)
+    ctrls = [make_controller(a, sc.law, sc.variant, sc.gains, sc.believed_base(a), sc.trajectory, sc.rate_hz,
+                             radius=plant.params.object_radius, psi=plant.psi[a - 1], elbow=arm.elbow,
+                             n_arms=len(arms)) for a, arm in plant.params.arms]
     n = int(round(sc.duration * sc.rate_hz))
-    keys = ("t", "pose", "twist", "xd", "q1", "q2", "qd1", "qd2", "tau1", "tau2", "applied1", "applied2", "internal",
-            "base1", "base2", "res1", "res2", "est1", "est2", "peer_step", "wrench1", "wrench2")
+    per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
+    keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "peer_step") + tuple(
+        f"{k}{a}" for k in per_arm for a in arms)
     rec = {k: [] for k in keys} if record else None
-    arms = [c.arm for c in ctrls]
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
-    exchanges = [PeerExchange(D.peers(a)) for a in arms]       # the controller node's exchange, no DDS
+    exchanges = [PeerExchange(nbrs[a]) for a in arms]          # the controller node's exchange, no DDS
     for k in range(n):
         t = step_time(k, sc.rate_hz)
-        states = [plant.joint_state(1), plant.joint_state(2)]
+        states = [plant.joint_state(a) for a in arms]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
         for ex in exchanges:                                   # every arm publishes estimate k first
             for o in own:
                 ex.put(o)
         j = peer_step_for(k)
-        peers = [ex.pick(k)[D.peers(a)[0]] for ex, a in zip(exchanges, arms)]
+        peers = [ex.pick(k) for ex in exchanges]
+        peers = [p[nbrs[a][0]] if len(nbrs[a]) == 1 else p for p, a in zip(peers, arms)]
         res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
         out0 = plant.output() if record else None
         taus = [r.tau for r in res]
@@ -70,27 +94,26 @@ def run(sc: Scenario, record: bool = True):
             break
         if record:
             rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["twist"].append(out0.object_twist)
-            rec["xd"].append(res[0].x_desired)
-            rec["q1"].append(states[0][0]); rec["q2"].append(states[1][0])
-            rec["qd1"].append(states[0][1]); rec["qd2"].append(states[1][1])
-            rec["tau1"].append(taus[0]); rec["tau2"].append(taus[1]); rec["internal"].append(out0.internal)
-            rec["applied1"].append(out0.effort[0]); rec["applied2"].append(out0.effort[1])
-            rec["wrench1"].append(out0.wrench_on_object[0]); rec["wrench2"].append(out0.wrench_on_object[1])
-            rec["base1"].append(res[0].base); rec["base2"].append(res[1].base)
-            rec["res1"].append(res[0]); rec["res2"].append(res[1]); rec["est1"].append(own[0]); rec["est2"].append(own[1])
-            rec["peer_step"].append(j)
+            rec["xd"].append(res[0].x_desired); rec["internal"].append(out0.internal)
+            rec["internal_norm"].append(out0.internal_norm); rec["peer_step"].append(j)
+            for i, a in enumerate(arms):
+                for key, v in (("q", states[i][0]), ("qd", states[i][1]), ("tau", taus[i]),
+                               ("applied", out0.effort[i]), ("wrench", out0.wrench_on_object[i]),
+                               ("base", res[i].base), ("res", res[i]), ("est", own[i])):
+                    rec[f"{key}{a}"].append(v)
         try:
             if sc.command_delay:                       # what a late graph does: the command of step k lands at k+d
                 for q, tau in zip(late, taus):
                     q.append(tau)
                 taus = [q.popleft() for q in late]
-            plant.step(taus[0], taus[1])
+            plant.step(*taus)
         except np.linalg.LinAlgError:
             break
     if record:
-        rec = {k: (v if k in ("res1", "res2", "est1", "est2") else np.asarray(v)) for k, v in rec.items()}
+        rec = {k: (v if k[:3] in ("res", "est") else np.asarray(v)) for k, v in rec.items()}
         rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
-        rec["true_base"] = (tuple(plant.params.arm1.base), tuple(plant.params.arm2.base))
+        rec["arms"], rec["edges"] = arms, topology.edges(len(arms), sc.topology)
+        rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
     return plant, ctrls, rec
 

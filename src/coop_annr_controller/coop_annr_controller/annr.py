@@ -16,7 +16,7 @@ from coop_common.exchange import OWN_HISTORY
 from coop_common.spec import doc
 
 from .kinematics import ArmModel, ADAPTED, solve3, theta_B
-from .laws import Estimate, StepResult, kinematic_estimate, smooth_sign
+from .laws import Estimate, StepResult, as_peers, kinematic_estimate, smooth_sign, sync_error
 
 # RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
 _R = lambda *v: list(v)  # noqa: E731
@@ -112,7 +112,17 @@ class AnnrController:
         return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
 
     # -- Eqs. 11-25 -------------------------------------------------------------------------
-    def step(self, t: float, q, qd, own: Estimate, peer: Estimate) -> StepResult:
+    def own_at(self, step: int, own: Estimate) -> Estimate:
+        """Our estimate of `step`, to time-align e_s with a peer estimate of that step (D5)."""
+        mine = self._own.get(step)
+        if mine is None and len(self._own) == 1:
+            mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
+        if mine is None:
+            raise ValueError(f"arm {self.arm}: no own estimate for peer step {step} (own step {own.step})")
+        return mine
+
+    def step(self, t: float, q, qd, own: Estimate, peer) -> StepResult:
+        """`peer`: the estimate of the one peer (Eq. 12), or the estimates of every neighbour (D7)."""
         g = self.g
         xd, xd_d, xd_dd = self.traj(t)
         x_hat, x_hat_d = own.pose, own.pose_rate
@@ -120,14 +130,8 @@ class AnnrController:
         e = x_hat - xd                                                     # Eq. 11 (x from own estimate)
         e_d = x_hat_d - xd_d
         # Eq. 12, time-aligned: both estimates of the peer's step j, so e_s1 = -e_s2 bit-exactly
-        # (docs/control.md D5). j = k at step 0, k - 1 afterwards (the peer's newest estimate).
-        mine = self._own.get(peer.step)
-        if mine is None and len(self._own) == 1:
-            mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
-        if mine is None:
-            raise ValueError(f"arm {self.arm}: no own estimate for peer step {peer.step} (own step {own.step})")
-        e_s = mine.pose - peer.pose
-        e_s_d = mine.pose_rate - peer.pose_rate
+        # (docs/control.md D5). j = k at step 0, k - 1 afterwards (the peer's newest estimate). N arms: D7.
+        e_s, e_s_d = sync_error(as_peers(peer), lambda j: self.own_at(j, own))
         vs = e + g.beta * (e_s + self.KI * self.int_e)                     # Eq. 13
         vs_d = e_d + g.beta * (e_s_d + self.KI * e)
         xr_d = xd_d - g.alpha * vs                                         # Eq. 14

@@ -18,7 +18,7 @@ from coop_common.defaults import load_share
 from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
-from .laws import Estimate, StepResult, kinematic_estimate
+from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 
 @dataclass
@@ -53,7 +53,7 @@ class ErcController:
     def estimate(self, step: int, q, qd) -> Estimate:
         return kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)[0]     # Eqs. 3-4
 
-    def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
+    def step(self, t: float, q, qd, own: Estimate, peer=None) -> StepResult:
         xd, xd_d, _ = self.traj(t)
         J = self.model.jacobian(q, self.theta)
         xe = own.pose - xd
@@ -65,6 +65,6 @@ class ErcController:
         s_r = s_q + self.g.alpha * self.sigma
         tau = -self.g.K_d * s_r - J.T @ self.f_d                          # Eq. 40 with K_f = 0
         self.sigma = self.sigma + self.dt * np.sign(s_q)
-        e_s = own.pose - peer.pose if peer is not None else np.zeros(3)
+        e_s = sync_error(as_peers(peer), lambda j: own)[0]                # reported only (Eq. 12 / D7)
         return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=xe, e_s=e_s, s=s_q,
                           base=self.theta[:2].copy())

@@ -38,8 +38,9 @@ def gain_specs(law: str, variant: str = "", prefix: str = "gains."):
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
                     believed_base=None, trajectory="circle", rate_hz: float = D.RATE_HZ,
                     radius: float = D.OBJECT_RADIUS, psi: float | None = None, lengths=D.LINK_LENGTHS,
-                    elbow: int | None = None):
-    """`gains`: overrides by field name, validated against the law's gain specs."""
+                    elbow: int | None = None, n_arms: int = 2):
+    """`gains`: overrides by field name, validated against the law's gain specs. `n_arms`: the arms that share
+    the disc (ERC's default f_d is a 1/n_arms share of its weight)."""
     variant = check_variant(law, variant)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be > 0, got {rate_hz}")
@@ -49,6 +50,8 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
     if bad:
         raise ParameterError(f"unknown {law} gain(s) {bad}; valid: {sorted(specs)}")
     gains = {k: specs[k].check(v) for k, v in gains.items()}
+    if law == "erc" and "f_d" not in gains:
+        gains["f_d"] = D.load_share(int(n_arms))
     base = tuple(believed_base) if believed_base is not None else D.believed_base(arm)
     if len(base) != 2 or not all(math.isfinite(b) for b in base):
         raise ValueError(f"believed base must be 2 finite numbers, got {base}")

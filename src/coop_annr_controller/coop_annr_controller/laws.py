@@ -37,6 +37,32 @@ def kinematic_estimate(model, arm: int, step: int, q, qd, theta):
     return Estimate(arm, step, model.regressor(q) @ theta, J @ qd, theta[:2].copy()), J
 
 
+def as_peers(peer) -> tuple:
+    """The peer estimates a step is given: None, one Estimate (the paper's two arms), or a sequence/dict of them."""
+    if peer is None:
+        return ()
+    if isinstance(peer, Estimate):
+        return (peer,)
+    return tuple(peer.values()) if isinstance(peer, dict) else tuple(peer)
+
+
+def sync_error(peers, own_at):
+    """Eq. 12 on a communication graph (docs/control.md D7): the degree-normalised Laplacian form
+        e_s,i = (1/d_i) sum_{j in N(i)} (x_hat_i - x_hat_j),   e_s,i_dot likewise,
+    each term time-aligned: x_hat_i of the step of x_hat_j (`own_at(step)`, D5). With one peer (d_i = 1) it is
+    Eq. 12 bit-exactly. Returns (e_s, e_s_dot); zeros without peers."""
+    if not peers:
+        return np.zeros(3), np.zeros(3)
+    e_s = e_s_d = None
+    for p in peers:
+        mine = own_at(p.step)
+        dp, dv = mine.pose - p.pose, mine.pose_rate - p.pose_rate
+        e_s, e_s_d = (dp, dv) if e_s is None else (e_s + dp, e_s_d + dv)
+    if len(peers) > 1:
+        e_s, e_s_d = e_s / len(peers), e_s_d / len(peers)
+    return e_s, e_s_d
+
+
 def smooth_sign(x, width: float):
     """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
     x = np.asarray(x, float)

@@ -12,7 +12,7 @@ import numpy as np
 from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
-from .laws import Estimate, StepResult, kinematic_estimate
+from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 
 @dataclass
@@ -39,7 +39,7 @@ class PidController:
     def estimate(self, step: int, q, qd) -> Estimate:
         return kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)[0]     # Eqs. 3-4
 
-    def step(self, t: float, q, qd, own: Estimate, peer: Estimate | None) -> StepResult:
+    def step(self, t: float, q, qd, own: Estimate, peer=None) -> StepResult:
         xd, xd_d, _ = self.traj(t)
         q_d = self.model.inverse(xd, self.theta, self.elbow)            # IK with the believed base
         qd_d = solve3(self.model.jacobian(q_d, self.theta), xd_d)
@@ -47,5 +47,5 @@ class PidController:
         tau = self.KP * qe + self.KI * self.int_q + self.KD * (qd_d - qd)  # Eq. 39
         self.int_q = self.int_q + self.dt * qe
         e = own.pose - xd
-        e_s = own.pose - peer.pose if peer is not None else np.zeros(3)
+        e_s = sync_error(as_peers(peer), lambda j: own)[0]                # reported only (Eq. 12 / D7)
         return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=e, e_s=e_s, base=self.theta[:2].copy())

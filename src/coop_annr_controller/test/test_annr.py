@@ -247,3 +247,15 @@ def test_own_history_is_bounded_to_what_a_usable_peer_step_needs(ref):
     for k in range(300):
         c.estimate(k, q, np.zeros(3))
     assert sorted(c._own) == list(range(299 - OWN_HISTORY, 300))
+
+
+def test_sync_error_on_a_graph_reduces_to_eq12_and_is_degree_normalised():
+    from coop_annr_controller.laws import sync_error
+    rng = np.random.default_rng(3)
+    own = Estimate(1, 4, rng.normal(size=3), rng.normal(size=3), np.zeros(2))
+    p2, p3 = (Estimate(a, 4, rng.normal(size=3), rng.normal(size=3), np.zeros(2)) for a in (2, 3))
+    e, ed = sync_error([p2], lambda j: own)
+    assert np.array_equal(e, own.pose - p2.pose) and np.array_equal(ed, own.pose_rate - p2.pose_rate)  # Eq. 12
+    e, ed = sync_error([p2, p3], lambda j: own)
+    assert np.allclose(e, ((own.pose - p2.pose) + (own.pose - p3.pose)) / 2)                           # (1/d) L
+    assert np.array_equal(sync_error([], lambda j: own)[0], np.zeros(3))

@@ -29,8 +29,8 @@ def test_bad_laws_variants_and_gains_are_refused(args, match):
 
 
 def test_unknown_arm_has_no_defaults():
-    with pytest.raises(ValueError, match="arm 3"):
-        make_controller(3)
+    with pytest.raises(ValueError, match="arm 7"):
+        make_controller(7)                # the layouts go up to 6 arms (coop_common.defaults)
 
 
 def test_integer_gains_are_accepted_as_floats():

@@ -1,4 +1,4 @@
-"""Rigid-body dynamics of two planar 3R arms holding a disc through stiff grasp springs.
+"""Rigid-body dynamics of N planar 3R arms (N >= 2) holding a disc through stiff grasp springs.
 
 Plain numpy + numba, no rclpy. Notation follows docs/physics.md:
 
@@ -6,11 +6,14 @@ Plain numpy + numba, no rclpy. Notation follows docs/physics.md:
 * Eq. (5) of the paper, with friction opposing motion (see docs/physics.md, "sign of tau_f"):
       M(q) q_dd + C(q, q_d) q_d + G(q) + tau_f(q_d) = tau + d(t) + J_tip^T w_grasp
 * object (Sec. 4.1):  diag(m_o, m_o, I_o) x_o_dd + [0, m_o g, 0] = sum of grasp wrenches on it
-* grasp i: spring-damper between the arm tip p_i, phi_i and the disc rim point
-      g_i = x_o + sigma_i r (cos R, sin R),  sigma_1 = -1 (left), sigma_2 = +1 (right),
-  with the gripper angle target R + psi_i (psi_i fixed by the initial inverse kinematics).
+* grasp i: spring-damper (its own k_i, k_r,i, c_i, c_r,i) between the arm tip p_i, phi_i and the rim point
+      g_i = x_o + r u_i,  u_i = (cos(R + theta_i), sin(R + theta_i))   (P6, theta_i the grasp angle:
+  the paper's arm 1 grasps at theta = pi (left), arm 2 at 0 (right)), with the gripper angle target
+  R + psi_i (psi_i fixed by the initial inverse kinematics). u_i is expanded with (cos, sin) theta_i
+  stored exactly, so N = 2 is bit-identical to the former sigma_i = -1, +1 form.
 
-State vector y (18): [q_1 (3), q_2 (3), x_o (3: x, y, R), q_1_d (3), q_2_d (3), x_o_d (3)].
+State vector y (6N + 6): [q_1 .. q_N (3 each), x_o (3: x, y, R), q_1_d .. q_N_d (3 each), x_o_d (3)].
+Arm parameters are the rows of `aps` (N x ARM_SIZE), torques the rows of `taus` (N x 3).
 """
 from __future__ import annotations
 
@@ -19,13 +22,19 @@ from numba import njit
 
 # ---- packed parameter layout (kept in one place) -------------------------------------------
 # per arm: base(2) lengths(3) masses(3) com(3) inertias(3) rotor(3) viscous(3) coulomb(3) psi(1)
+#          cos/sin of the grasp angle theta(2), grasp k, k_r, c, c_r (4)
 A_BASE, A_L, A_M, A_RC, A_I, A_IR, A_FV, A_FC, A_PSI = 0, 2, 5, 8, 11, 14, 17, 20, 23
-ARM_SIZE = 24
-# global: g, m_o, I_o, r, k, k_r, c, c_r, eps, dist_amp(3), dist_off(3), dist_w, friction_on, dist_on
+A_CTH, A_STH, A_K, A_KR, A_C, A_CR = 24, 25, 26, 27, 28, 29
+ARM_SIZE = 30
+# global: g, m_o, I_o, r, k, k_r, c, c_r (defaults of the per-arm grasp values), eps, dist_amp(3), dist_off(3), dist_w, friction_on, dist_on
 G_G, G_MO, G_IO, G_R, G_K, G_KR, G_C, G_CR, G_EPS, G_DA, G_DO, G_DW, G_FON, G_DON = \
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 15, 16, 17
 GLOBAL_SIZE = 18
-SIGMA = (-1.0, 1.0)   # grasp side on the disc diameter: arm 1 left, arm 2 right
+
+
+def n_arms(y) -> int:
+    """N from the state length 6N + 6."""
+    return (len(y) - 6) // 6
 
 
 @njit(cache=True)
@@ -106,27 +115,34 @@ def arm_tip(q, qd, ap):
 
 
 @njit(cache=True)
-def grasp_wrench(arm_pose, arm_vel, xo, xod, ap, gp, sigma, damping_on):
+def rim_direction(R, ap):
+    """u_i = (cos(R + theta_i), sin(R + theta_i)) from the stored (cos, sin) theta_i (P6)."""
+    cR = np.cos(R)
+    sR = np.sin(R)
+    return ap[A_CTH] * cR - ap[A_STH] * sR, ap[A_STH] * cR + ap[A_CTH] * sR
+
+
+@njit(cache=True)
+def grasp_wrench(arm_pose, arm_vel, xo, xod, ap, gp, damping_on):
     """Wrench [F_x, F_y, M] the grasp spring-damper applies to the ARM tip (docs/physics.md P6).
 
     The object receives the opposite force at the rim point and the opposite moment (Newton 3).
     Returns (w_arm, rim_point, rim_point_velocity).
     """
     r = gp[G_R]
-    cR = np.cos(xo[2])
-    sR = np.sin(xo[2])
+    ux, uy = rim_direction(xo[2], ap)
     rim = np.empty(2)
-    rim[0] = xo[0] + sigma * r * cR
-    rim[1] = xo[1] + sigma * r * sR
+    rim[0] = xo[0] + r * ux
+    rim[1] = xo[1] + r * uy
     rimd = np.empty(2)
-    rimd[0] = xod[0] - sigma * r * sR * xod[2]
-    rimd[1] = xod[1] + sigma * r * cR * xod[2]
-    cd = gp[G_C] if damping_on else 0.0
-    crd = gp[G_CR] if damping_on else 0.0
+    rimd[0] = xod[0] - r * uy * xod[2]
+    rimd[1] = xod[1] + r * ux * xod[2]
+    cd = ap[A_C] if damping_on else 0.0
+    crd = ap[A_CR] if damping_on else 0.0
     w = np.empty(3)
-    w[0] = gp[G_K] * (rim[0] - arm_pose[0]) + cd * (rimd[0] - arm_vel[0])
-    w[1] = gp[G_K] * (rim[1] - arm_pose[1]) + cd * (rimd[1] - arm_vel[1])
-    w[2] = gp[G_KR] * (xo[2] + ap[A_PSI] - arm_pose[2]) + crd * (xod[2] - arm_vel[2])
+    w[0] = ap[A_K] * (rim[0] - arm_pose[0]) + cd * (rimd[0] - arm_vel[0])
+    w[1] = ap[A_K] * (rim[1] - arm_pose[1]) + cd * (rimd[1] - arm_vel[1])
+    w[2] = ap[A_KR] * (xo[2] + ap[A_PSI] - arm_pose[2]) + crd * (xod[2] - arm_vel[2])
     return w, rim, rimd
 
 
@@ -167,21 +183,23 @@ def solve3(A, b):
 
 
 @njit(cache=True)
-def rhs(t, y, tau1, tau2, ap1, ap2, gp, damping_on):
-    """dy/dt of the coupled two-arm / disc system (docs/physics.md P5-P8)."""
-    xo = y[6:9]
-    xod = y[15:18]
-    dy = np.empty(18)
+def rhs(t, y, taus, aps, gp, damping_on):
+    """dy/dt of the coupled N-arm / disc system (docs/physics.md P5-P8)."""
+    n = aps.shape[0]
+    no = 3 * n                                       # x_o offset; velocities start at no + 3
+    xo = y[no:no + 3]
+    xod = y[2 * no + 3:2 * no + 6]
+    dy = np.empty(6 * n + 6)
     Fo = np.zeros(3)
     Fo[1] = -gp[G_MO] * gp[G_G]                       # object gravity (Sec. 4.1 object model)
-    for arm in range(2):
-        ap = ap1 if arm == 0 else ap2
-        tau = tau1 if arm == 0 else tau2
+    for arm in range(n):
+        ap = aps[arm]
+        tau = taus[arm]
         q = y[3 * arm:3 * arm + 3]
-        qd = y[9 + 3 * arm:9 + 3 * arm + 3]
+        qd = y[no + 3 + 3 * arm:no + 3 + 3 * arm + 3]
         M, C, G = arm_dynamics(q, qd, ap, gp[G_G])
         pose, J, vel = arm_tip(q, qd, ap)
-        w, rim, rimd = grasp_wrench(pose, vel, xo, xod, ap, gp, SIGMA[arm], damping_on)
+        w, rim, rimd = grasp_wrench(pose, vel, xo, xod, ap, gp, damping_on)
         rhs_arm = tau - C @ qd - G + J.T @ w           # Eq. (5) with tau_f, d added below
         if gp[G_FON] != 0.0:
             rhs_arm -= joint_friction(qd, ap, gp)
@@ -189,44 +207,46 @@ def rhs(t, y, tau1, tau2, ap1, ap2, gp, damping_on):
             rhs_arm += disturbance(t, gp)
         qdd = solve3(M, rhs_arm)
         dy[3 * arm:3 * arm + 3] = qd
-        dy[9 + 3 * arm:9 + 3 * arm + 3] = qdd
+        dy[no + 3 + 3 * arm:no + 3 + 3 * arm + 3] = qdd
         # reaction on the object: -F at the rim point, -M (Newton's third law)
         Fo[0] -= w[0]
         Fo[1] -= w[1]
         Fo[2] -= w[2] + ((rim[0] - xo[0]) * w[1] - (rim[1] - xo[1]) * w[0])
-    dy[6:9] = xod
-    dy[15] = Fo[0] / gp[G_MO]
-    dy[16] = Fo[1] / gp[G_MO]
-    dy[17] = Fo[2] / gp[G_IO]
+    dy[no:no + 3] = xod
+    dy[2 * no + 3] = Fo[0] / gp[G_MO]
+    dy[2 * no + 4] = Fo[1] / gp[G_MO]
+    dy[2 * no + 5] = Fo[2] / gp[G_IO]
     return dy
 
 
 @njit(cache=True)
-def rk4_step(y, tau1, tau2, t0, dt, nsub, ap1, ap2, gp, damping_on):
+def rk4_step(y, taus, t0, dt, nsub, aps, gp, damping_on):
     """Advance y by one zero-order-hold control period dt with nsub classical RK4 sub-steps."""
     h = dt / nsub
     t = t0
     for _ in range(nsub):
-        k1 = rhs(t, y, tau1, tau2, ap1, ap2, gp, damping_on)
-        k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1, tau1, tau2, ap1, ap2, gp, damping_on)
-        k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2, tau1, tau2, ap1, ap2, gp, damping_on)
-        k4 = rhs(t + h, y + h * k3, tau1, tau2, ap1, ap2, gp, damping_on)
+        k1 = rhs(t, y, taus, aps, gp, damping_on)
+        k2 = rhs(t + 0.5 * h, y + 0.5 * h * k1, taus, aps, gp, damping_on)
+        k3 = rhs(t + 0.5 * h, y + 0.5 * h * k2, taus, aps, gp, damping_on)
+        k4 = rhs(t + h, y + h * k3, taus, aps, gp, damping_on)
         y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         t = t0 + h * (_ + 1)
     return y
 
 
 @njit(cache=True)
-def energy(y, ap1, ap2, gp):
+def energy(y, aps, gp):
     """Total mechanical energy: arm and disc kinetic + gravity potential + grasp springs [J]."""
-    xo = y[6:9]
-    xod = y[15:18]
+    n = aps.shape[0]
+    no = 3 * n
+    xo = y[no:no + 3]
+    xod = y[2 * no + 3:2 * no + 6]
     g = gp[G_G]
     E = 0.5 * gp[G_MO] * (xod[0] ** 2 + xod[1] ** 2) + 0.5 * gp[G_IO] * xod[2] ** 2 + gp[G_MO] * g * xo[1]
-    for arm in range(2):
-        ap = ap1 if arm == 0 else ap2
+    for arm in range(n):
+        ap = aps[arm]
         q = y[3 * arm:3 * arm + 3]
-        qd = y[9 + 3 * arm:9 + 3 * arm + 3]
+        qd = y[no + 3 + 3 * arm:no + 3 + 3 * arm + 3]
         M, C, G = arm_dynamics(q, qd, ap, g)
         E += 0.5 * qd @ (M @ qd)
         L = ap[A_L:A_L + 3]
@@ -238,9 +258,9 @@ def energy(y, ap1, ap2, gp):
             ybase += L[i] * np.sin(acc)
         pose, J, vel = arm_tip(q, qd, ap)
         r = gp[G_R]
-        sig = SIGMA[arm]
-        dx = xo[0] + sig * r * np.cos(xo[2]) - pose[0]
-        dyy = xo[1] + sig * r * np.sin(xo[2]) - pose[1]
+        ux, uy = rim_direction(xo[2], ap)
+        dx = xo[0] + r * ux - pose[0]
+        dyy = xo[1] + r * uy - pose[1]
         dth = xo[2] + ap[A_PSI] - pose[2]
-        E += 0.5 * gp[G_K] * (dx * dx + dyy * dyy) + 0.5 * gp[G_KR] * dth * dth
+        E += 0.5 * ap[A_K] * (dx * dx + dyy * dyy) + 0.5 * ap[A_KR] * dth * dth
     return E

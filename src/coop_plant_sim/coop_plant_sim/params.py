@@ -1,4 +1,4 @@
-"""Physical parameters of the two-arm / disc plant: one spec per field (default, range, unit,
+"""Physical parameters of the N-arm / disc plant (2 <= N <= 6; the paper's is N = 2): one spec per field (default, range, unit,
 description), validated by coop_common.spec.
 
 The values the paper gives (Section 4.1 of Xu et al. 2018) come from coop_common.defaults; the ones it
@@ -40,6 +40,17 @@ class ArmParams:
     coulomb_friction: tuple = field(default=(0.02, 0.01, 0.005),
                                     metadata=doc("Coulomb joint friction levels (paper)", "N m", **_NONNEG))
     elbow: int = field(default=D.ELBOW[1], metadata=doc("inverse-kinematics branch: sign of q2", choices=(-1, 1)))
+    grasp_angle: float = field(default=D.GRASP_ANGLE[1], metadata=doc(
+        "where the arm grasps the rim: angle from the disc's x axis (paper: arm 1 pi, arm 2 0)", "rad",
+        lo=-2 * math.pi, hi=2 * math.pi))
+    grasp_stiffness: float = field(default=0.0, metadata=doc("this grasp's translational stiffness; 0 = the plant's",
+                                                             "N/m", **_NONNEG))
+    grasp_rot_stiffness: float = field(default=0.0, metadata=doc("this grasp's rotational stiffness; 0 = the plant's",
+                                                                 "N m/rad", **_NONNEG))
+    grasp_damping: float = field(default=-1.0, metadata=doc("this grasp's translational damping; -1 = the plant's",
+                                                            "N s/m", lo=-1.0))
+    grasp_rot_damping: float = field(default=-1.0, metadata=doc("this grasp's rotational damping; -1 = the plant's",
+                                                                "N m s/rad", lo=-1.0))
     torque_limit: tuple = field(default=(300.0, 300.0, 150.0), metadata=doc(
         "drive saturation |tau_j| <= limit; commands beyond it are clipped and counted (docs/physics.md)", "N m",
         lo=0.0, lo_open=True))
@@ -49,7 +60,7 @@ class ArmParams:
     @classmethod
     def for_arm(cls, arm: int, **overrides) -> "ArmParams":
         """The paper's arm `arm` (its true base and elbow branch from coop_common.defaults)."""
-        return cls(**{"base": D.true_base(arm), "elbow": D.elbow(arm), **overrides})
+        return cls(**{"base": D.true_base(arm), "elbow": D.elbow(arm), "grasp_angle": D.grasp_angle(arm), **overrides})
 
     def arrays(self):
         return {f.name: (np.asarray(getattr(self, f.name), float) if f.name != "elbow" else int(self.elbow))
@@ -62,10 +73,17 @@ class ArmParams:
             raise ParameterError(f"{name}.com: must lie on the link (0 <= com <= length), got {com.tolist()}")
 
 
+ARM_KEYS = tuple(f"arm{i}" for i in range(1, D.MAX_ARMS + 1))
+
+
 @dataclass
 class PlantParams:
     arm1: ArmParams = field(default_factory=lambda: ArmParams.for_arm(1))
     arm2: ArmParams = field(default_factory=lambda: ArmParams.for_arm(2))
+    arm3: ArmParams | None = None            # arms 3..6: present when the layout has them (`for_arms`)
+    arm4: ArmParams | None = None
+    arm5: ArmParams | None = None
+    arm6: ArmParams | None = None
     gravity: float = field(default=D.GRAVITY, metadata=doc("gravitational acceleration along -y (paper)", "m/s^2",
                                                            **_NONNEG))
     object_mass: float = field(default=D.OBJECT_MASS, metadata=doc("disc mass (paper)", "kg", **_POS))
@@ -96,12 +114,31 @@ class PlantParams:
     @property
     def arms(self) -> tuple:
         """(arm id, ArmParams) in order; arm ids are data (coop_common.contract)."""
-        return ((1, self.arm1), (2, self.arm2))
+        return tuple((i, a) for i, a in enumerate((getattr(self, k) for k in ARM_KEYS), 1) if a is not None)
+
+    @property
+    def n_arms(self) -> int:
+        return len(self.arms)
+
+    @classmethod
+    def for_arms(cls, n: int, **kw) -> "PlantParams":
+        """The layout of n arms (coop_common.defaults: the paper's two, then arms 3.. mounted around the paths)."""
+        if not (isinstance(n, int) and 2 <= n <= D.MAX_ARMS):
+            raise ParameterError(f"n_arms: must be an integer in [2, {D.MAX_ARMS}], got {n!r}")
+        return cls(**{f"arm{i}": ArmParams.for_arm(i) for i in range(3, n + 1)}, **kw)
 
     def validate(self):
-        for name, arm in (("arm1", self.arm1), ("arm2", self.arm2)):
-            arm.validate(name)
-        top = {k: v for k, v in asdict(self).items() if k not in ("arm1", "arm2")}
+        ids = [i for i, _ in self.arms]
+        if ids != list(range(1, len(ids) + 1)):
+            raise ParameterError(f"arms must be numbered 1..N without gaps, got {ids}")
+        for i, arm in self.arms:
+            arm.validate(f"arm{i}")
+        angles = sorted(math.remainder(a.grasp_angle, 2 * math.pi) for _, a in self.arms)
+        gaps = np.diff(angles + [angles[0] + 2 * math.pi])
+        if gaps.min() < 0.2:
+            raise ParameterError(f"grasp angles must be >= 0.2 rad apart on the rim, got "
+                                 f"{[round(a.grasp_angle, 4) for _, a in self.arms]}")
+        top = {k: v for k, v in asdict(self).items() if k not in ARM_KEYS}
         check_all([s for s in specs_of(self) if "." not in s.name], top)
         return self
 
@@ -111,9 +148,16 @@ class PlantParams:
     @classmethod
     def from_dict(cls, d: dict) -> "PlantParams":
         d = dict(d)
+        n = d.pop("n_arms", None)
+        named = [i for i, k in enumerate(ARM_KEYS, 1) if d.get(k) is not None]
+        n = max([2] + named) if n is None else n
+        if not (isinstance(n, int) and 2 <= n <= D.MAX_ARMS) or (named and max(named) > n):
+            raise ParameterError(f"n_arms: must be an integer in [2, {D.MAX_ARMS}] covering every armK given "
+                                 f"({[ARM_KEYS[i - 1] for i in named]}), got {n!r}")
         arms = {}
-        for arm, name in ((1, "arm1"), (2, "arm2")):
-            sub = dict(d.pop(name, {}))
+        for arm in range(1, n + 1):
+            name = f"arm{arm}"
+            sub = dict(d.pop(name, None) or {})
             unknown = set(sub) - {f.name for f in fields(ArmParams)}
             if unknown:
                 raise ParameterError(f"unknown {name} parameter(s): {sorted(unknown)}")

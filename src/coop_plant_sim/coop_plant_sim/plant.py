@@ -10,12 +10,29 @@ import math
 import numpy as np
 
 from . import dynamics as dyn
+from coop_common import defaults as D
+
 from .params import PlantParams, ParameterError
 
 
-def pack_arm(arm, psi: float) -> np.ndarray:
-    """Pack ArmParams into the float layout dynamics.py expects (A_* offsets)."""
+def _exact(v: float) -> float:
+    """cos/sin of a grasp angle with the round-off of the multiples of pi/2 removed (cos pi = -1, sin pi = 0
+    exactly), so the paper's layout is bit-identical to the former sigma = -1, +1 form."""
+    for x in (0.0, 1.0, -1.0):
+        if abs(v - x) < 1e-15:
+            return x
+    return v
+
+
+def pack_arm(arm, psi: float, p: PlantParams) -> np.ndarray:
+    """Pack ArmParams into the float layout dynamics.py expects (A_* offsets); unset grasp values (0 stiffness,
+    -1 damping) are the plant's."""
     a = np.zeros(dyn.ARM_SIZE)
+    a[dyn.A_CTH], a[dyn.A_STH] = _exact(math.cos(arm.grasp_angle)), _exact(math.sin(arm.grasp_angle))
+    a[dyn.A_K] = arm.grasp_stiffness or p.grasp_stiffness
+    a[dyn.A_KR] = arm.grasp_rot_stiffness or p.grasp_rot_stiffness
+    a[dyn.A_C] = p.grasp_damping if arm.grasp_damping < 0 else arm.grasp_damping
+    a[dyn.A_CR] = p.grasp_rot_damping if arm.grasp_rot_damping < 0 else arm.grasp_rot_damping
     a[dyn.A_BASE:dyn.A_BASE + 2] = arm.base
     a[dyn.A_L:dyn.A_L + 3] = arm.lengths
     a[dyn.A_M:dyn.A_M + 3] = arm.masses
@@ -47,13 +64,13 @@ def pack_global(p: PlantParams) -> np.ndarray:
     return gp
 
 
-def grasp_target(obj_pose, radius: float, arm_index: int):
-    """Rim grasp point and gripper angle (pointing at the disc centre) for arm 1 or 2."""
+def grasp_target(obj_pose, radius: float, grasp_angle: float):
+    """Rim grasp point of a grasp at angle theta, and the gripper angle (pointing from the rim to the centre)."""
     x, y, R = obj_pose
-    sigma = dyn.SIGMA[arm_index - 1]
-    point = np.array([x + sigma * radius * math.cos(R), y + sigma * radius * math.sin(R)])
-    angle = R if sigma < 0 else R + math.pi      # gripper points from the rim to the centre
-    return point, angle
+    c, s = _exact(math.cos(grasp_angle)), _exact(math.sin(grasp_angle))
+    cR, sR = math.cos(R), math.sin(R)
+    point = np.array([x + radius * (c * cR - s * sR), y + radius * (s * cR + c * sR)])
+    return point, R + D.psi_of(grasp_angle)
 
 
 def inverse_kinematics(base, lengths, tip_point, tip_angle, elbow: int) -> np.ndarray:
@@ -78,20 +95,23 @@ def inverse_kinematics(base, lengths, tip_point, tip_angle, elbow: int) -> np.nd
 
 @dataclass
 class StepOutput:
-    """Ground truth after a step (all SI, world frame)."""
+    """Ground truth after a step (all SI, world frame); per-arm tuples in arm order."""
     t: float
-    q: tuple            # (q_1, q_2) joint positions [rad]
-    qd: tuple           # (q_1_d, q_2_d) joint velocities [rad/s]
-    effort: tuple       # (tau_1, tau_2) applied (commanded, zero-order-held) torques [N m]
+    q: tuple            # (q_1, .., q_N) joint positions [rad]
+    qd: tuple           # (q_1_d, .., q_N_d) joint velocities [rad/s]
+    effort: tuple       # (tau_1, .., tau_N) applied (commanded, zero-order-held) torques [N m]
     object_pose: np.ndarray     # [x, y, R]
     object_twist: np.ndarray    # [x_d, y_d, R_d]
     wrench_on_object: tuple     # per grasp [F_x, F_y, M_z] applied BY the grasp TO the object
     grasp_points: tuple         # per grasp rim point [x, y]
-    internal: np.ndarray        # [squeeze, shear, moment, magnitude] (docs/physics.md P9)
+    internal: np.ndarray        # N = 2: [squeeze, shear, moment, magnitude] (docs/physics.md P9); N > 2:
+    #                             [mean neighbour-pair squeeze, 0, 0, internal_norm] (P10)
+    internal_norm: float = 0.0  # ||(I - G+ G) F|| of the stacked grasp wrenches, moments / r (P10) [N]
+    pair_squeeze: np.ndarray = None   # squeeze of each neighbouring grasp pair (Plant.pairs), > 0 compresses [N]
 
 
 class Plant:
-    """Two arms + disc. `step(tau1, tau2)` integrates one control period with the torques held."""
+    """N arms + disc. `step(tau_1, .., tau_N)` integrates one control period with the torques held."""
 
     def __init__(self, params: PlantParams, initial_object_pose=(0.2, 0.8, 0.0), rate_hz: float = 250.0):
         params.validate()
@@ -101,49 +121,73 @@ class Plant:
         self.dt = 1.0 / rate_hz
         self.nsub = int(params.substeps)
         r = params.object_radius
+        arms = [a for _, a in params.arms]
+        self.n = n = len(arms)
         qs, psis = [], []
-        for i, arm in ((1, params.arm1), (2, params.arm2)):
-            pt, ang = grasp_target(initial_object_pose, r, i)
-            q = inverse_kinematics(arm.base, arm.lengths, pt, ang, arm.elbow)
+        for i, arm in params.arms:
+            pt, ang = grasp_target(initial_object_pose, r, arm.grasp_angle)
+            try:
+                q = inverse_kinematics(arm.base, arm.lengths, pt, ang, arm.elbow)
+            except ParameterError as exc:
+                raise ParameterError(f"arm {i} at the initial pose: {exc}") from None
             qs.append(q)
             psis.append(float(np.sum(q)) - initial_object_pose[2])   # gripper angle = R + psi_i
         self.psi = tuple(psis)
-        self.ap1 = pack_arm(params.arm1, psis[0])
-        self.ap2 = pack_arm(params.arm2, psis[1])
+        self.pairs = neighbour_pairs([a.grasp_angle for a in arms])   # (i, j) 0-based, for the pair squeezes
+        self.aps = np.ascontiguousarray([pack_arm(a, ps, params) for a, ps in zip(arms, psis)])
         self.gp = pack_global(params)
         self.damping_on = bool(params.grasp_damping_on)
-        self.y = np.zeros(18)
-        self.y[0:3], self.y[3:6] = qs
-        self.y[6:9] = initial_object_pose
+        self.no = 3 * n                    # offset of x_o in y; the velocities start at no + 3
+        self.y = np.zeros(6 * n + 6)
+        for i, q in enumerate(qs):
+            self.y[3 * i:3 * i + 3] = q
+        self.y[self.no:self.no + 3] = initial_object_pose
         self.t = 0.0
         self.k = 0
-        self.last_tau = (np.zeros(3), np.zeros(3))
-        arms = (params.arm1, params.arm2)
+        self.last_tau = tuple(np.zeros(3) for _ in arms)
         self.tau_max = [np.asarray(a.torque_limit, float) for a in arms]
         self.dtau_max = [np.asarray(a.torque_rate_limit, float) * self.dt for a in arms]
-        self.saturated = [0, 0]            # per arm: steps whose command was clipped by a drive limit
+        self.saturated = [0] * n           # per arm: steps whose command was clipped by a drive limit
         self._tau_max_f = [tuple(m.tolist()) for m in self.tau_max]
         self._no_slew = [not np.any(s > 0) for s in self.dtau_max]
 
+    @property
+    def ap1(self):
+        return self.aps[0]
+
+    @property
+    def ap2(self):
+        return self.aps[1]
+
     def warm_up(self):
         """Load/compile the numba kernels now (a throwaway step on a copy), not inside the first period."""
-        y = dyn.rk4_step(self.y.copy(), np.zeros(3), np.zeros(3), 0.0, self.dt, 1, self.ap1, self.ap2, self.gp,
-                         self.damping_on)
-        dyn.energy(y, self.ap1, self.ap2, self.gp)
+        y = dyn.rk4_step(self.y.copy(), np.zeros((self.n, 3)), 0.0, self.dt, 1, self.aps, self.gp, self.damping_on)
+        dyn.energy(y, self.aps, self.gp)
         self.output()
 
     # -- state access ----------------------------------------------------------------------
+    def views(self, a: int, y=None):
+        """Views of arm a's (0-based) q and q_dot in y."""
+        y = self.y if y is None else y
+        o, v = 3 * a, self.no + 3 + 3 * a
+        return y[o:o + 3], y[v:v + 3]
+
     def joint_state(self, arm_index: int):
-        o = 3 * (arm_index - 1)
-        return self.y[o:o + 3].copy(), self.y[9 + o:9 + o + 3].copy()
+        q, qd = self.views(arm_index - 1)
+        return q.copy(), qd.copy()
+
+    @property
+    def object_state(self):
+        """(x_o, x_o_dot) views."""
+        return self.y[self.no:self.no + 3], self.y[2 * self.no + 3:2 * self.no + 6]
 
     def set_state(self, y, t=0.0, k=0):
         self.y = np.asarray(y, float).copy()
         self.t, self.k = float(t), int(k)
 
     # -- stepping ---------------------------------------------------------------------------
-    def step(self, tau1, tau2) -> StepOutput:
-        self.advance(tau1, tau2)
+    def step(self, *taus) -> StepOutput:
+        self.advance(*taus)
         return self.output()
 
     def saturate(self, a: int, tau) -> np.ndarray:
@@ -163,33 +207,35 @@ class Plant:
             self.saturated[a] += 1
         return np.ascontiguousarray(out)
 
-    def advance(self, tau1, tau2) -> None:
+    def advance(self, *taus) -> None:
         """`step` without computing the outputs (the sim node publishes joint states before them). The drives
         saturate first (`saturate`): a finite command beyond the limits is never integrated."""
-        tau1 = self.saturate(0, tau1)
-        tau2 = self.saturate(1, tau2)
-        self.y = dyn.rk4_step(self.y, tau1, tau2, self.t, self.dt, self.nsub,
-                              self.ap1, self.ap2, self.gp, self.damping_on)
+        if len(taus) != self.n:
+            raise ValueError(f"{self.n} torque vectors expected (one per arm), got {len(taus)}")
+        taus = tuple(self.saturate(a, t) for a, t in enumerate(taus))
+        self.y = dyn.rk4_step(self.y, np.ascontiguousarray(taus), self.t, self.dt, self.nsub,
+                              self.aps, self.gp, self.damping_on)
         self.k += 1
         self.t = self.k * self.dt          # no accumulated round-off in time
-        self.last_tau = (tau1.copy(), tau2.copy())
+        self.last_tau = tuple(t.copy() for t in taus)
 
-    def rhs(self, t, y, tau1, tau2):
-        return dyn.rhs(t, np.asarray(y, float), np.asarray(tau1, float), np.asarray(tau2, float),
-                       self.ap1, self.ap2, self.gp, self.damping_on)
+    def rhs(self, t, y, *taus):
+        return dyn.rhs(t, np.asarray(y, float), np.ascontiguousarray(taus, dtype=float), self.aps, self.gp,
+                       self.damping_on)
 
     def energy(self, y=None) -> float:
-        return float(dyn.energy(self.y if y is None else np.asarray(y, float), self.ap1, self.ap2, self.gp))
+        return float(dyn.energy(self.y if y is None else np.asarray(y, float), self.aps, self.gp))
 
     # -- ground-truth outputs ----------------------------------------------------------------
     def grasp_wrenches(self, y=None):
         """Per arm: (wrench on the arm tip, rim point, tip Jacobian)."""
         y = self.y if y is None else y
+        xo, xod = y[self.no:self.no + 3], y[2 * self.no + 3:2 * self.no + 6]
         out = []
-        for i, ap in ((0, self.ap1), (1, self.ap2)):
-            q, qd = y[3 * i:3 * i + 3], y[9 + 3 * i:12 + 3 * i]
-            pose, J, vel = dyn.arm_tip(q, qd, ap)
-            w, rim, _ = dyn.grasp_wrench(pose, vel, y[6:9], y[15:18], ap, self.gp, dyn.SIGMA[i], self.damping_on)
+        for i in range(self.n):
+            q, qd = self.views(i, y)
+            pose, J, vel = dyn.arm_tip(q, qd, self.aps[i])
+            w, rim, _ = dyn.grasp_wrench(pose, vel, xo, xod, self.aps[i], self.gp, self.damping_on)
             out.append((w, rim, J))
         return out
 
@@ -197,50 +243,54 @@ class Plant:
         gw = self.grasp_wrenches()
         on_obj = tuple(-w for w, _, _ in gw)
         rims = tuple(rim for _, rim, _ in gw)
+        xo, xod = self.object_state
+        _, norm, squeeze = internal_wrenches(on_obj, rims, xo, self.params.object_radius, self.pairs)
+        internal = (internal_force(on_obj[0], on_obj[1], rims[0], rims[1]) if self.n == 2 else
+                    np.array([float(np.mean(squeeze)), 0.0, 0.0, norm]))
         return StepOutput(
             t=self.t,
-            q=(self.y[0:3].copy(), self.y[3:6].copy()),
-            qd=(self.y[9:12].copy(), self.y[12:15].copy()),
+            q=tuple(self.views(i)[0].copy() for i in range(self.n)),
+            qd=tuple(self.views(i)[1].copy() for i in range(self.n)),
             effort=self.last_tau,
-            object_pose=self.y[6:9].copy(),
-            object_twist=self.y[15:18].copy(),
+            object_pose=xo.copy(),
+            object_twist=xod.copy(),
             wrench_on_object=on_obj,
             grasp_points=rims,
-            internal=internal_force(on_obj[0], on_obj[1], rims[0], rims[1]),
+            internal=internal, internal_norm=norm, pair_squeeze=squeeze,
         )
 
     def hold_torque(self, a: int, q_hold, kp, kd) -> np.ndarray:
         """The safe hold of drive `a` (0-based), what a real drive does on a fault: a stiff joint-space PD about
         the pose `q_hold` it had then, plus gravity feed-forward of its links and of its share of the disc
-        weight (1/n of m_o g, carried through the tip Jacobian). It keeps the load where it was."""
-        p, ap = self.params, (self.ap1, self.ap2)[a]
-        o = 3 * a
-        q, qd = self.y[o:o + 3], self.y[9 + o:12 + o]
+        weight (1/N of m_o g, carried through the tip Jacobian). It keeps the load where it was."""
+        p, ap = self.params, self.aps[a]
+        q, qd = self.views(a)
         _, _, G = dyn.arm_dynamics(q, np.zeros(3), ap, p.gravity)
         _, J, _ = dyn.arm_tip(q, np.zeros(3), ap)
-        share = np.array([0.0, p.object_mass * p.gravity / 2.0, 0.0])       # the grasp pushes the disc up
+        share = np.array([0.0, p.object_mass * p.gravity / self.n, 0.0])     # the grasp pushes the disc up
         return np.asarray(kp, float) * (np.asarray(q_hold, float) - q) - np.asarray(kd, float) * qd + G + J.T @ share
 
     # -- static equilibrium -------------------------------------------------------------------
     def static_hold(self):
         """Equilibrium with the disc hanging in the grasp springs, and the torques that hold it.
 
-        Each grasp carries half the disc weight (symmetric split, zero internal force). Returns
-        (y_eq, tau1, tau2); y_eq has the disc lowered by m g / (2 k) from the unloaded pose.
+        Each grasp carries 1/N of the disc weight (equal stiffness: symmetric split, zero internal force).
+        Returns (y_eq, tau_1, .., tau_N); y_eq has the disc lowered by m g / (N k) from the unloaded pose.
         """
         p = self.params
         y = self.y.copy()
-        y[9:] = 0.0
-        half = 0.5 * p.object_mass * p.gravity
-        y[7] -= half / p.grasp_stiffness
+        y[self.no + 3:] = 0.0
+        share = p.object_mass * p.gravity / self.n
+        y[self.no + 1] -= share / p.grasp_stiffness
         taus = []
-        for i, ap in ((0, self.ap1), (1, self.ap2)):
-            q = y[3 * i:3 * i + 3]
+        for i in range(self.n):
+            ap = self.aps[i]
+            q, _ = self.views(i, y)
             _, _, G = dyn.arm_dynamics(q, np.zeros(3), ap, p.gravity)
             pose, J, vel = dyn.arm_tip(q, np.zeros(3), ap)
-            w, _, _ = dyn.grasp_wrench(pose, vel, y[6:9], y[15:18], ap, self.gp, dyn.SIGMA[i], False)
+            w, _, _ = dyn.grasp_wrench(pose, vel, y[self.no:self.no + 3], y[2 * self.no + 3:], ap, self.gp, False)
             taus.append(G - J.T @ w)       # M q_dd = tau - G + J^T w = 0
-        return y, taus[0], taus[1]
+        return (y, *taus)
 
 
 def internal_force(f1, f2, g1, g2) -> np.ndarray:
@@ -259,3 +309,62 @@ def internal_force(f1, f2, g1, g2) -> np.ndarray:
     squeeze = float(fi @ u)
     shear = float(fi @ n)
     return np.array([squeeze, shear, 0.5 * (f1[2] - f2[2]), math.hypot(squeeze, shear)])
+
+
+def grasp_matrix(rims, centre) -> np.ndarray:
+    """G (3 x 3N): the stacked grasp wrenches [f_x, f_y, m] (applied TO the object at the rim points) to the
+    resultant wrench about the disc centre, w_o = G F (docs/physics.md P10)."""
+    rims = np.asarray(rims, float)
+    G = np.zeros((3, 3 * len(rims)))
+    for i, g in enumerate(rims):
+        rx, ry = g - np.asarray(centre, float)[:2]
+        G[:, 3 * i:3 * i + 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-ry, rx, 1.0]]
+    return G
+
+
+def neighbour_pairs(grasp_angles) -> list:
+    """Pairs (i, j), 0-based, of grasps next to each other on the rim, counter-clockwise; N = 2: [(0, 1)]."""
+    n = len(grasp_angles)
+    if n == 2:
+        return [(0, 1)]
+    order = sorted(range(n), key=lambda i: math.remainder(grasp_angles[i], 2 * math.pi))
+    return [(order[k], order[(k + 1) % n]) for k in range(n)]
+
+
+def internal_wrenches(on_object, rims, centre, radius: float, pairs):
+    """The internal (null-space) part of N grasp wrenches (docs/physics.md P10): F_int = W^-1 (I - G~+ G~) W F,
+    G~ = G W^-1, W = diag(1, 1, 1/r) per grasp, so that forces and moments are weighed in one unit (N).
+    Returns (F_int (N x 3), ||W F_int|| (N), the squeeze of each pair (i, j): (f_int,i - f_int,j)/2 along the
+    unit vector from grasp i to grasp j, > 0 compresses). For N = 2 the squeeze is exactly P9's."""
+    F = np.asarray(on_object, float).reshape(-1)
+    n = len(F) // 3
+    w = np.tile([1.0, 1.0, 1.0 / radius], n)
+    Gt = grasp_matrix(rims, centre) / w
+    Ft = w * F
+    Ft_int = Ft - np.linalg.pinv(Gt) @ (Gt @ Ft)
+    F_int = (Ft_int / w).reshape(n, 3)
+    rims = np.asarray(rims, float)
+    squeeze = []
+    for i, j in pairs:
+        u = rims[j] - rims[i]
+        u = u / np.linalg.norm(u)
+        squeeze.append(float(0.5 * (F_int[i, :2] - F_int[j, :2]) @ u))
+    return F_int, float(np.linalg.norm(Ft_int)), np.array(squeeze)
+
+
+SINGULAR_SIN_Q2 = 0.05     # |sin q2| below this is called singular (elbow stretched or folded)
+
+
+def check_layout(params: PlantParams, poses) -> None:
+    """Refuse a layout that cannot follow the object along `poses` [(t, [x, y, R]), ...]: a grasp out of reach
+    or an elbow at a singularity, naming the arm and the first time it happens (ParameterError)."""
+    for t, pose in poses:
+        for i, arm in params.arms:
+            pt, ang = grasp_target(pose, params.object_radius, arm.grasp_angle)
+            try:
+                q = inverse_kinematics(arm.base, arm.lengths, pt, ang, arm.elbow)
+            except ParameterError as exc:
+                raise ParameterError(f"arm {i} cannot follow the object at t = {t:.3f} s: {exc}") from None
+            if abs(math.sin(q[1])) < SINGULAR_SIN_Q2:
+                raise ParameterError(f"arm {i} is singular at t = {t:.3f} s (q2 = {q[1]:.4f} rad, |sin q2| < "
+                                     f"{SINGULAR_SIN_Q2}): move its base or change its elbow branch")

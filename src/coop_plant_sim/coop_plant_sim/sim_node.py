@@ -40,7 +40,7 @@ from .stepper import SPECS as STEPPER_SPECS, Stepper
 
 STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH,
                        durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)  # floods
+COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)  # floods: none lost
 SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
 LINGER_S = 2.0       # a refusing sim stays visible this long, so that the other one sees it and refuses too
 NODE_SPECS = STEPPER_SPECS + [
@@ -167,13 +167,12 @@ class SimNode(Node):
 
     def publish_state(self):
         wall_ns = time.time_ns()
-        k, y = self.plant.k, self.plant.y
+        k = self.plant.k
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
         # Joint states first, straight from the state vector: they are the controllers' critical path.
         for i, pub in enumerate(self.pub_js):
-            o = 3 * i
-            pub.publish(M.joint_state(self.msg_js[i], st, y[o:o + 3].tolist(), y[9 + o:12 + o].tolist(),
-                                      self.plant.last_tau[i].tolist()))
+            q, qd = self.plant.views(i)
+            pub.publish(M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist()))
         out = self.plant.output()                     # ground truth for the record (nothing waits for it)
         for i, pub in enumerate(self.pub_wr):
             pub.publish(M.wrench(st, out.wrench_on_object[i]))

@@ -20,12 +20,14 @@ def plant():
 
 
 
-def test_forward_inverse_kinematics_round_trip(plant):
+@pytest.mark.parametrize("n", [2, 4, 6])
+def test_forward_inverse_kinematics_round_trip(n):
+    plant = Plant(PlantParams.for_arms(n))
     p = plant.params
     for _ in range(30):
         pose = (RNG.uniform(-0.2, 0.2), RNG.uniform(0.6, 1.0), RNG.uniform(-0.3, 0.3))
-        for i, arm, ap in ((1, p.arm1, plant.ap1), (2, p.arm2, plant.ap2)):
-            pt, ang = grasp_target(pose, p.object_radius, i)
+        for (i, arm), ap in zip(p.arms, plant.aps):
+            pt, ang = grasp_target(pose, p.object_radius, arm.grasp_angle)
             q = inverse_kinematics(arm.base, arm.lengths, pt, ang, arm.elbow)
             tip, _, _ = dyn.arm_tip(q, np.zeros(3), ap)
             assert np.allclose(tip[:2], pt, atol=1e-12)
@@ -154,3 +156,80 @@ def test_a_stream_of_huge_finite_commands_stays_bounded():
         pl.advance(big, -big)
     assert np.all(np.isfinite(pl.y)) and pl.saturated == [500, 500]
     assert np.abs(pl.y[9:15]).max() < 50.0                       # bounded joint rates [rad/s]
+
+
+# ---- N arms (docs/physics.md P10) -----------------------------------------------------------------------------
+
+def test_three_arms_conserve_energy_and_hold_statically():
+    pl = Plant(PlantParams.for_arms(3, friction_on=False, disturbance_on=False, grasp_damping_on=False))
+    assert pl.y.shape == (24,)
+    E0 = pl.energy()
+    for _ in range(250):
+        pl.step(*[np.zeros(3)] * 3)
+    assert abs(pl.energy() - E0) < 1e-3 and np.max(np.abs(pl.y[12:21])) > 0.5   # it fell, energy kept
+    pl = Plant(PlantParams.for_arms(3, friction_on=False, disturbance_on=False))
+    y0, *taus = pl.static_hold()
+    pl.set_state(y0)
+    for _ in range(250):
+        pl.step(*taus)
+    assert np.max(np.abs(pl.y - y0)) < 1e-6 and min(np.linalg.norm(t) for t in taus) > 1.0
+
+
+def test_three_arms_agree_with_radau():
+    pl = Plant(PlantParams.for_arms(3))
+    y0, *hold = pl.static_hold()
+    pl.set_state(y0)
+    y = y0.copy()
+    for k in range(125):
+        taus = [h + 3 * np.sin(0.7 * k * 0.004 + np.arange(3) + i) for i, h in enumerate(hold)]
+        sol = solve_ivp(lambda t, yy: pl.rhs(t, yy, *taus), (k * pl.dt, (k + 1) * pl.dt), y, method="Radau",
+                        rtol=1e-11, atol=1e-13)
+        y = sol.y[:, -1]
+        pl.step(*taus)
+    assert np.max(np.abs(pl.y[9:12] - y[9:12])) < 1e-6 and np.max(np.abs(pl.y[9:11] - y0[9:11])) > 1e-4
+
+
+def test_two_arms_as_a_layout_are_the_paper_plant_bit_for_bit():
+    a, b = Plant(PlantParams()), Plant(PlantParams.from_dict({"n_arms": 2}))
+    for k in range(50):
+        taus = [RNG.normal(0, 20, 3), RNG.normal(0, 20, 3)]
+        a.step(*taus)
+        b.step(*taus)
+    assert np.array_equal(a.y, b.y) and a.aps.shape == (2, dyn.ARM_SIZE)
+    assert (a.aps[0, dyn.A_CTH], a.aps[0, dyn.A_STH], a.aps[1, dyn.A_CTH], a.aps[1, dyn.A_STH]) == (-1, 0, 1, 0)
+
+
+def test_null_space_internal_force_reduces_to_the_two_grasp_squeeze():
+    from coop_plant_sim.plant import grasp_matrix, internal_wrenches
+    rims, c = np.array([[-0.2, 0.8], [0.2, 0.8]]), np.array([0.0, 0.8])
+    for _ in range(20):
+        F = RNG.normal(0, 30, (2, 3))
+        F_int, norm, sq = internal_wrenches(F, rims, c, 0.2, [(0, 1)])
+        assert np.isclose(sq[0], internal_force(F[0], F[1], rims[0], rims[1])[0], atol=1e-9)
+        assert np.allclose(grasp_matrix(rims, c) @ F_int.reshape(-1), 0, atol=1e-9)   # internal: no resultant
+    # pure squeeze is internal through and through; a pure load (each grasp carries 1/N) has none
+    _, norm, sq = internal_wrenches([[5, 0, 0], [-5, 0, 0]], rims, c, 0.2, [(0, 1)])
+    assert np.isclose(sq[0], 5) and np.isclose(norm, np.sqrt(50))
+    pl = Plant(PlantParams.for_arms(4))
+    rims4 = np.array([g for _, g, _ in pl.grasp_wrenches()])
+    load = np.tile([0.0, 1.5 * 9.8 / 4, 0.0], (4, 1))
+    _, norm, sq = internal_wrenches(load, rims4, pl.y[12:15], 0.2, pl.pairs)
+    assert norm < 1e-9 and np.allclose(sq, 0, atol=1e-9) and len(pl.pairs) == 4
+
+
+def test_layout_out_of_reach_or_singular_is_refused_with_arm_and_time():
+    from coop_plant_sim.params import ParameterError
+    from coop_plant_sim.plant import check_layout
+    p = PlantParams.for_arms(3)
+    path = [(t, (0.2 * np.cos(0.2 * np.pi * t), 0.8 + 0.2 * np.sin(0.2 * np.pi * t), 0.0)) for t in np.linspace(0, 15, 61)]
+    check_layout(p, path)                                              # the shipped layout follows the circle
+    p.arm3.base = (0.0, 2.3)                                           # too far: out of reach near the bottom
+    with pytest.raises(ParameterError, match=r"arm 3 cannot follow the object at t = 5\.750 s"):
+        check_layout(p, path)
+    p.arm3.base = (0.0, 2.1998)                                        # the elbow straightens at the bottom
+    with pytest.raises(ParameterError, match=r"arm 3 is singular at t = 7\.\d+ s"):
+        check_layout(p, path)
+    with pytest.raises(ParameterError, match="n_arms"):
+        PlantParams.from_dict({"n_arms": 7})
+    with pytest.raises(ParameterError, match="0.2 rad apart"):
+        PlantParams.from_dict({"n_arms": 3, "arm3": {"grasp_angle": 0.05}}).validate()

@@ -1,0 +1,61 @@
+"""More than two arms (issue #13), in process: the acceptance numbers of the N-arm study on the batch path, which
+steps the same cores and the same exchange as the DDS graph (docs/control.md D7, docs/physics.md P10)."""
+import numpy as np
+import pytest
+
+from coop_analysis.batch import Scenario, run
+from coop_common import defaults as D
+
+
+def _window(rec, t0=2.0):
+    m = rec["t"] >= t0
+    return m, (rec["pose"] - rec["xd"])[m]
+
+
+def _base_errors(rec, k):
+    return np.array([rec[f"base{a}"][k] for a in rec["arms"]]) - np.array(rec["true_base"])
+
+
+@pytest.fixture(scope="module")
+def sag():
+    """The mean tracking error of each N with exact believed bases: what gravity alone leaves (docs/control.md)."""
+    out = {}
+    for n in (2, 3, 4):
+        exact = {a: D.TRUE_BASE[a] for a in range(3, n + 1)}
+        _, _, rec = run(Scenario(arms=n, topology="ring", believed_base_1=D.TRUE_BASE[1],
+                                 believed_base_2=D.TRUE_BASE[2], believed_bases=exact, duration=8.0))
+        out[n] = _window(rec)[1].mean(axis=0)
+    return out
+
+
+@pytest.mark.parametrize("n, topo, traj", [(3, "ring", "circle"), (4, "ring", "straight"), (4, "complete", "circle")])
+def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag):
+    _, _, rec = run(Scenario(arms=n, topology=topo, trajectory=traj))
+    assert len(rec["t"]) == 3750 and rec["arms"] == list(range(1, n + 1))
+    m, e = _window(rec)
+    rms = np.sqrt((e ** 2).mean(axis=0))
+    assert rms[0] <= 1e-3 and rms[2] <= 1e-3, rms                      # ΔX <= 1 mm, ΔR <= 1 mrad over [2, 15] s
+    err2 = _base_errors(rec, 500)                                      # t = 2 s
+    assert max(np.abs(err2[i] - err2[j]).max() for i in range(n) for j in range(n)) < 1e-3
+    # the common mode (the mean base error: invariant on a regular graph) is unobservable and shows in the mean
+    # error, with the sag of this N on top of it
+    common = _base_errors(rec, 0).mean(axis=0)
+    assert np.allclose(e[:, :2].mean(axis=0), -common + sag[n][:2], atol=3e-4), (e.mean(axis=0), common, sag[n])
+    assert np.allclose(_base_errors(rec, -1).mean(axis=0), common, atol=1e-9)
+    _, _, two = run(Scenario(trajectory=traj))
+    assert rec["internal_norm"][m].mean() <= 2 * two["internal_norm"][two["t"] >= 2.0].mean()
+
+
+def test_pid_and_erc_run_for_three_arms_without_peers():
+    for law in ("pid", "erc"):
+        _, ctrls, rec = run(Scenario(arms=3, law=law, duration=3.0))
+        assert len(rec["t"]) == 750 and np.all(np.isfinite(rec["pose"])) and not any(c.needs_peer for c in ctrls)
+    assert np.allclose(ctrls[0].f_d, [0.0, -1.5 * 9.8 / 3, 0.0])       # ERC's share is 1/N of the weight
+
+
+def test_a_disconnected_graph_or_an_unreachable_layout_is_refused():
+    from coop_common.spec import ParameterError
+    with pytest.raises(ParameterError, match="not connected"):
+        run(Scenario(arms=4, topology="1-2,3-4", duration=0.1))
+    with pytest.raises(ParameterError, match="arm 3 cannot follow the object at t ="):
+        run(Scenario(arms=3, plant={"arm3": {"base": [0.0, 2.5]}}, duration=15.0))
