@@ -124,19 +124,20 @@ def test_invalid_sim_parameters_fail_at_startup(rclpy_ctx):
             SimNode(parameter_overrides=params(**bad))
 
 
-def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle"):
+def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle", arms=2, topology="complete"):
     from coop_annr_controller.controller_node import ControllerNode
+    from coop_common.topology import neighbours
     from coop_msgs.msg import ArmEstimate, ControllerStatus
     from geometry_msgs.msg import PoseStamped
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
-    sim = SimNode(parameter_overrides=params(duration=duration))
-    ctrls = [ControllerNode(namespace=f"/arm{a}",
-                            parameter_overrides=params(arm=a, law=law, **{"trajectory.type": trajectory}))
-             for a in (1, 2)]
+    sim = SimNode(parameter_overrides=params(duration=duration, n_arms=arms))
+    nbrs = neighbours(arms, topology)
+    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(
+        arm=a, law=law, n_arms=arms, peers=list(nbrs[a]), **{"trajectory.type": trajectory})) for a in nbrs]
     probe = rclpy.create_node("probe")
-    rec = {"est1": [], "est2": [], "st1": [], "st2": [], "pose": []}
-    for a in (1, 2):
+    rec = {"pose": [], **{f"{k}{a}": [] for k in ("est", "st") for a in nbrs}}
+    for a in nbrs:
         probe.create_subscription(ArmEstimate, f"/arm{a}/estimate", rec[f"est{a}"].append, QOS)
         probe.create_subscription(ControllerStatus, f"/arm{a}/status", rec[f"st{a}"].append, QOS)
     probe.create_subscription(PoseStamped, "/object/pose", rec["pose"].append, QOS)
@@ -144,7 +145,7 @@ def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle"):
     for n in (sim, probe, *ctrls):
         ex.add_node(n)
     assert spin_until(ex, lambda: sim.done, 120.0)
-    spin_until(ex, lambda: len(rec["st2"]) >= sim.plant.k + 1 and len(rec["st1"]) >= sim.plant.k + 1, 5.0)
+    spin_until(ex, lambda: all(len(rec[f"st{a}"]) >= sim.plant.k + 1 for a in nbrs), 5.0)
     ex.shutdown()
     k = sim.plant.k
     for n in (sim, probe, *ctrls):
@@ -179,6 +180,43 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
     assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
     tau = np.array([m.effort for m in rec["st1"]])[:150]
     assert np.max(np.abs(tau - b["tau1"])) <= 1e-9
+
+
+def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):
+    """N = 3 (issue #13): three controller nodes, each waiting for both neighbours' estimates of step k - 1 over DDS,
+    give the batch runner's trajectory to round-off, and every status names the arm's neighbours."""
+    from coop_analysis.batch import Scenario, run
+    k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6, arms=3, topology="ring")
+    _, _, b = run(Scenario(law="annr", duration=0.6, arms=3, topology="ring"))
+    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]
+    assert len(dds_pose) == len(b["t"]) == 150
+    assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
+    for a in (1, 2, 3):
+        assert np.max(np.abs(np.array([m.effort for m in rec[f"st{a}"]])[:150] - b[f"tau{a}"])) <= 1e-9
+        assert list(rec[f"st{a}"][0].peers) == sorted({1, 2, 3} - {a})
+        assert [m.peer_step for m in rec[f"st{a}"]][:150] == [0] + list(range(149))
+
+
+def test_a_controller_outside_the_sims_layout_refuses(rclpy_ctx):
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_plant_sim.sim_node import SimNode
+    from coop_common.runtime import make_executor
+    sim = SimNode(parameter_overrides=params(duration=0.1, n_arms=3))
+    ctrls = [ControllerNode(namespace="/arm4", parameter_overrides=params(arm=4, n_arms=4, peers=[1])),
+             ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, n_arms=4, peers=[2, 4]))]
+    ex = make_executor()
+    for n in (sim, *ctrls):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: all(c.refused for c in ctrls), 20.0)
+    finally:
+        ex.shutdown()
+        for n in (sim, *ctrls):
+            n.destroy_node()
+    assert "the sim's layout has 3 arms [1, 2, 3], this controller was set n_arms = 4" in ctrls[0].refused
+    with pytest.raises(Exception, match="distinct other arms of 1..3"):
+        ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, n_arms=3, peers=[2, 5]))
+    assert not any(c.sup.run.bound for c in ctrls)
 
 
 def _absurd_torque_graph(rclpy_ctx, **sim_params):
@@ -328,12 +366,13 @@ def test_a_peer_restarted_between_its_command_and_its_estimate_does_not_deadlock
     from coop_common import messages as M
     from coop_plant_sim.plant import Plant, PlantParams
     from sensor_msgs.msg import JointState
+    from coop_msgs.msg import RunInfo
     plant = Plant(PlantParams(), (0.2, 0.8, 0.0), 250.0)
     q, qd = plant.joint_state(2)
     ctrl = ControllerNode(namespace="/arm2", parameter_overrides=params(arm=2))
     ctrl.pub_cmd, ctrl.pub_est, ctrl.pub_status = Recorder(), Recorder(), Recorder()
     ctrl.ready = lambda k: True
-    ctrl.bind("run-a")
+    ctrl.bind(RunInfo(run_id="run-a", arms=[1, 2]))
     state = lambda k: M.joint_state(JointState(name=ctrl.joint_names), M.stamp(k * 4_000_000), q.tolist(),  # noqa: E731
                                     qd.tolist(), [0.0] * 3)
     peer = lambda k: M.arm_estimate(1, k, M.stamp(k * 4_000_000), Estimate(  # noqa: E731

@@ -72,7 +72,7 @@ def run(sc: Scenario, record: bool = True):
                              n_arms=len(arms)) for a, arm in plant.params.arms]
     n = int(round(sc.duration * sc.rate_hz))
     per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
-    keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "peer_step") + tuple(
+    keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
         f"{k}{a}" for k in per_arm for a in arms)
     rec = {k: [] for k in keys} if record else None
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
@@ -85,8 +85,7 @@ def run(sc: Scenario, record: bool = True):
             for o in own:
                 ex.put(o)
         j = peer_step_for(k)
-        peers = [ex.pick(k) for ex in exchanges]
-        peers = [p[nbrs[a][0]] if len(nbrs[a]) == 1 else p for p, a in zip(peers, arms)]
+        peers = [ex.pick(k) for ex in exchanges]               # {peer: estimate}, what the node hands its law
         res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
         out0 = plant.output() if record else None
         taus = [r.tau for r in res]
@@ -95,7 +94,8 @@ def run(sc: Scenario, record: bool = True):
         if record:
             rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["twist"].append(out0.object_twist)
             rec["xd"].append(res[0].x_desired); rec["internal"].append(out0.internal)
-            rec["internal_norm"].append(out0.internal_norm); rec["peer_step"].append(j)
+            rec["internal_norm"].append(out0.internal_norm); rec["pair_squeeze"].append(out0.pair_squeeze)
+            rec["peer_step"].append(j)
             for i, a in enumerate(arms):
                 for key, v in (("q", states[i][0]), ("qd", states[i][1]), ("tau", taus[i]),
                                ("applied", out0.effort[i]), ("wrench", out0.wrench_on_object[i]),
@@ -113,6 +113,7 @@ def run(sc: Scenario, record: bool = True):
         rec = {k: (v if k[:3] in ("res", "est") else np.asarray(v)) for k, v in rec.items()}
         rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
         rec["arms"], rec["edges"] = arms, topology.edges(len(arms), sc.topology)
+        rec["pairs"] = [(arms[i], arms[j]) for i, j in plant.pairs]
         rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
     return plant, ctrls, rec

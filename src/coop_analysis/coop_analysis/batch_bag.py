@@ -14,23 +14,24 @@ from coop_msgs.msg import ControllerStatus, SimStatus
 from .bagio import BagWriter
 from .schema import full_text, type_hash
 
-ARMS = (1, 2)
-TYPES = {t: typ for t, typ in C.topic_types(ARMS).items() if t != C.CLOCK}   # the batch has no /clock
-
-
 def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
     """`run_id`: the id written into every message of the run (a new one if empty)."""
     run_id = run_id or new_run_id()
     bag = BagWriter(bag_dir)
-    for topic, typ in TYPES.items():
+    ARMS = tuple(rec.get("arms", (1, 2)))
+    for topic, typ in C.topic_types(ARMS).items():
+        if topic == C.CLOCK:                                                  # the batch has no /clock
+            continue
         bag.add_topic(topic, typ, full_text(typ), type_hash=type_hash(typ))
     period_ns = C.period_ns(rec["rate_hz"])
     names = {a: C.joint_names(a) for a in ARMS}
-    status = {a: ControllerStatus(run_id=run_id, arm=a, law=rec["law"], variant=rec["variant"]) for a in ARMS}
-    sim = SimStatus(run_id=run_id, mode="batch", true_base_1=list(map(float, rec["true_base"][0])),
-                    true_base_2=list(map(float, rec["true_base"][1])))
+    peers = {a: sorted({j for e in rec.get("edges", [(1, 2)]) if a in e for j in e} - {a}) for a in ARMS}
+    status = {a: ControllerStatus(run_id=run_id, arm=a, law=rec["law"], variant=rec["variant"], peers=peers[a])
+              for a in ARMS}
+    sim = M.true_bases(SimStatus(run_id=run_id, mode="batch"), rec["true_base"])
     try:
-        bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], ARMS, "", 0, 0)), 0)
+        bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], list(ARMS), "", 0, 0)),
+                  0)
         bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
         for k in range(len(rec["t"])):
             ns = C.step_ns(k, period_ns)
@@ -47,7 +48,8 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
                 w(C.arm_topic(a, C.GRASP_WRENCH), M.wrench(st, rec[f"wrench{a}"][k]))
             x = rec["pose"][k]
             w(C.OBJECT_POSE, M.object_pose(st, x))
-            w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k]))
+            w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k], rec["internal_norm"][k],
+                                                        rec["pairs"], rec["pair_squeeze"][k]))
             w(C.SIM_STATUS, M.sim_status(sim, st, k, x, rec["twist"][k]))
     finally:
         bag.close({"source": "coop_analysis.batch"})

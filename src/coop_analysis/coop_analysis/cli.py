@@ -35,7 +35,12 @@ def summary_text(name, s) -> str:
                  f"{g('squeeze_mean_window')} N, range [{g('squeeze_min_window')}, {g('squeeze_max_window')}] N; "
                  f"internal moment mean {g('moment_mean_window')} N m, range [{g('moment_min_window')}, "
                  f"{g('moment_max_window')}] N m")
+    if fi.get("norm_mean_window") is not None:
+        lines.append(f"internal-force norm ||(I - G+G) F|| [2,15] s (docs/physics.md P10): mean {g('norm_mean_window')}"
+                     f" N, max {g('norm_max_window')} N")
     for key, v in b.items():
+        if key in ("pairs", "common_mode_error"):
+            continue
         err = v.get("error")
         lines.append(f"base {key}: final {[round(x, 6) for x in v['final']]} m"
                      + (f", error {[round(x * 1e3, 4) for x in err]} mm" if err is not None else ""))
@@ -43,6 +48,13 @@ def summary_text(name, s) -> str:
     if "within_1mm_time" in rel:
         lines.append(f"relative base within 1 mm of truth from t = {_fmt(rel['within_1mm_time'], 1, 3)} s; "
                      f"error at 2 s: {_fmt(rel.get('error_at_2s'), 1e3, 4)} mm")
+    for pair, v in (b.get("pairs") or {}).items():
+        lines.append(f"relative base {pair}{' (edge)' if v['edge'] else ''}: error at 2 s "
+                     f"{_fmt(v['error_at_2s'], 1e3, 4)} mm, final {_fmt(v['error_final'], 1e3, 4)} mm, within 1 mm "
+                     f"from t = {_fmt(v['within_1mm_time'], 1, 3)} s")
+    if b.get("common_mode_error") is not None:
+        lines.append(f"common-mode base error (mean over the arms; unobservable from encoders, docs/control.md D7): "
+                     f"{[round(x * 1e3, 4) for x in b['common_mode_error']]} mm")
     lines.append(f"max |tau|: {s['max_abs_torque']:.2f} N m   joint-velocity chatter (rms 2nd difference): "
                  + ", ".join(f"{k} {'n/a' if v is None else f'{v:.3g}'} rad/s"
                              for k, v in s["joint_velocity_chatter"].items()))

@@ -135,8 +135,25 @@ def check_consistency(sim: dict, controllers: dict) -> None:
                                    f"{[float(v) for v in x0]} ({err:.3g} off); derive it from the trajectory")
 
 
+def _layout(arms, topology, trajectory, duration):
+    """The communication graph ({arm: neighbours}) of N arms, after checking that the layout can follow the whole
+    trajectory (plant.check_layout): a bad one is refused here, before any process starts."""
+    from coop_analysis.batch import Scenario, layout_poses
+    from coop_common import topology as T
+    from coop_plant_sim.params import PlantParams
+    from coop_plant_sim.plant import check_layout
+    from coop_common.spec import ParameterError
+    try:
+        check_layout(PlantParams.for_arms(int(arms)), layout_poses(Scenario(trajectory=trajectory,
+                                                                            duration=duration if duration > 0 else 15)))
+        return T.neighbours(int(arms), topology)
+    except ParameterError as exc:
+        raise GraphConfigError(str(exc)) from None
+
+
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
-        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0):
+        rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
+        arms=2, topology="complete"):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it."""
@@ -152,15 +169,19 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     traj_args = [a for k, v in tr.to_params(trajectory).items() for a in ("-p", f"{k}:={_yaml_value(v)}")]
     pose0 = [float(v) for v in tr.make(trajectory)(0.0)[0]]
     sim_cfg = config("coop_plant_sim", "straight.yaml" if trajectory == "straight" else "circle.yaml")
+    nbrs = _layout(arms, topology, trajectory, duration)
     ctrl_argv = {f"controller_arm{arm}": executable("coop_annr_controller", "controller") + [
-        "--ros-args", "-r", f"__ns:=/arm{arm}", "--params-file", config("coop_annr_controller", f"arm{arm}.yaml"),
+        "--ros-args", "-r", f"__ns:=/arm{arm}",
+        *(["--params-file", config("coop_annr_controller", f"arm{arm}.yaml")] if arm in D.ARMS else []),
+        "-p", f"arm:={arm}", "-p", f"n_arms:={arms}", "-p", f"peers:={_yaml_value(list(nbrs[arm]))}",
         "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
         "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt,
         "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}",
         "-p", "exit_with_sim:=false", *extra_ctrl_args]     # this runner stops every node itself, the recorder last
-        for arm in D.ARMS}
+        for arm in nbrs}
     sim_argv = executable("coop_plant_sim", "sim") + [
-        "--ros-args", "--params-file", sim_cfg, "-p", f"duration:={float(duration)}", "-p", f"mode:={mode}",
+        "--ros-args", "--params-file", sim_cfg, "-p", f"n_arms:={arms}", "-p", f"duration:={float(duration)}",
+        "-p", f"mode:={mode}",
         "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
         *rt, *extra_sim_args]
     check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
@@ -220,6 +241,9 @@ def main(argv=None):
                     help="circle | straight | hold, or a JSON object such as '{\"type\": \"sinusoid\", \"offset\": "
                          "[0, 0.7, 0], \"amplitude\": [0.1, 0, 0], \"frequency\": [1, 0, 0]}'")
     ap.add_argument("--duration", type=float, default=15.0)
+    ap.add_argument("--arms", type=int, default=2, help="N arms, 2..6 (layouts: coop_common.defaults)")
+    ap.add_argument("--topology", default="complete",
+                    help="communication graph: complete | ring | line | an edge list such as '1-2,2-3,3-1'")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--name", default=time.strftime("run_%Y%m%d_%H%M%S", time.gmtime()))
@@ -236,10 +260,11 @@ def main(argv=None):
         except json.JSONDecodeError as exc:
             ap.error(f"--trajectory: invalid JSON: {exc}")
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
-          f"@ {a.rate} Hz; 4 processes; logs in {os.path.join(a.bag_root, a.name)}.logs/")
+          f"@ {a.rate} Hz; {a.arms} arms ({a.topology}), {a.arms + 2} processes; logs in "
+          f"{os.path.join(a.bag_root, a.name)}.logs/")
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
-                               a.timeout, realtime_priority=a.realtime_priority)
+                               a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology)
     except (GraphConfigError, ValueError) as exc:
         print(f"[graph] refused: {exc}", file=sys.stderr)
         return 2

@@ -8,7 +8,9 @@ Definitions (docs/analysis.md):
 * internal force: |f_int| from /object/internal_force;
 * chatter: rms over the window of the second difference of each joint velocity, q_d[k+1] - 2 q_d[k] + q_d[k-1]
   (rad/s; a smooth trajectory's own acceleration cancels, step-to-step reversals remain), max over joints;
-* base: final estimates per arm and relative B2 - B1, with errors against the true bases in /sim/status.
+* base: final estimates per arm and relative B2 - B1, with errors against the true bases in /sim/status;
+  N arms: the relative base error of every pair (edges of the communication graph marked) and the common mode;
+* internal-force norm: ||(I - G+ G) F|| (docs/physics.md P10) from /object/internal_force null_space_norm.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import numpy as np
 
 from coop_common import contract as C
 
-ARMS = (1, 2)     # the analysed graph's arm ids (N arms: issue 13)
+ARMS = (1, 2)     # the arm ids of a bag without a RunInfo (the paper's two); otherwise the RunInfo's
 
 WINDOW = (2.0, 15.0)
 SCHEMA_VERSION = 1
@@ -42,6 +44,9 @@ class Run:
     true_base: dict = field(default_factory=dict)  # arm -> (2,)
     law: str = ""
     variant: str = ""
+    arms: tuple = ARMS                           # the layout's arm ids
+    edges: list = field(default_factory=list)    # the communication graph [(i, j), ...] (from the statuses' peers)
+    internal_norm: np.ndarray = None             # ||(I - G+ G) F|| (N), docs/physics.md P10
     timing: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
 
@@ -113,6 +118,9 @@ def summarize(run: Run, window=WINDOW) -> dict:
         internal[f"{name}_min_window"] = float(np.min(w)) if len(w) else None
         internal[f"{name}_max_window"] = float(np.max(w)) if len(w) else None
         internal[f"{name}_max_abs_all"] = float(np.max(np.abs(v))) if len(v) else None
+    nrm = np.asarray(run.internal_norm if run.internal_norm is not None else [], float)
+    if len(nrm) == len(m) and m.any():
+        internal["norm_mean_window"], internal["norm_max_window"] = float(np.mean(nrm[m])), float(np.max(nrm[m]))
     base = {}
     for arm, b in run.base.items():
         if len(b):
@@ -132,6 +140,10 @@ def summarize(run: Run, window=WINDOW) -> dict:
             at2 = np.searchsorted(tb, 2.0)
             entry["error_at_2s"] = float(dev[at2]) if at2 < n else None
         base["relative"] = entry
+    if len(run.base) > 2 and run.true_base:
+        base["pairs"] = _pairs(run)
+        errs = [np.asarray(base[f"arm{a}"]["error"]) for a in sorted(run.base) if base.get(f"arm{a}", {}).get("error")]
+        base["common_mode_error"] = np.mean(errs, axis=0).tolist() if errs else None
     chatter, max_tau = {}, 0.0
     for arm in sorted(run.qd):
         chatter[f"arm{arm}"] = _chatter(run, arm, window)
@@ -144,6 +156,21 @@ def summarize(run: Run, window=WINDOW) -> dict:
             "window": list(window), "bounded": bounded, "tracking": tracking, "internal_force": internal,
             "base": base, "max_abs_torque": max_tau, "joint_velocity_chatter": chatter, "timing": run.timing,
             "warnings": list(run.warnings)}
+
+
+def _pairs(run: Run) -> dict:
+    """Relative base error B_j - B_i against the truth, for every pair i < j ("i-j"), edges marked."""
+    out = {}
+    arms = sorted(a for a in run.base if len(run.base[a]) and a in run.true_base)
+    for x, i in enumerate(arms):
+        for j in arms[x + 1:]:
+            n = min(len(run.base[i]), len(run.base[j]))
+            dev = np.max(np.abs(run.base[j][:n] - run.base[i][:n] - (run.true_base[j] - run.true_base[i])), axis=1)
+            at2 = np.searchsorted(run.t[:n], 2.0)
+            out[f"{i}-{j}"] = {"edge": (i, j) in run.edges, "error_final": float(dev[-1]),
+                               "error_at_2s": float(dev[at2]) if at2 < n else None,
+                               "within_1mm_time": settle_time(run.t[:n], dev, 1e-3)}
+    return out
 
 
 def load_bag(bag: str) -> Run:
@@ -172,11 +199,13 @@ def _step_of(stamp, period_ns):
 
 def run_from_messages(by_topic: dict) -> Run:
     """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}."""
+    infos = by_topic.get(C.RUN_INFO, [])
+    ARMS = tuple(int(a) for a in infos[-1][1].arms) if infos else globals()["ARMS"]   # the layout, N arms
     status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in ARMS}
     poses = by_topic.get(C.OBJECT_POSE, [])
     sims = by_topic.get(C.SIM_STATUS, [])
     # The step grid: the controller status carries the step; period from two consecutive stamps.
-    ref = status[1] or status[2]
+    ref = next((v for v in status.values() if v), [])
     if not ref or not poses:
         raise ValueError("bag lacks /arm*/status or /object/pose: not a coop_annr run")
     stamps = [C.join_ns(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in ref]
@@ -194,7 +223,11 @@ def run_from_messages(by_topic: dict) -> Run:
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
               internal=np.array([fmsgs[k].magnitude if k in fmsgs else np.nan for k in ks]), period=period * 1e-9,
               squeeze=np.array([fmsgs[k].squeeze if k in fmsgs else np.nan for k in ks]),
-              moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]))
+              moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]), arms=ARMS,
+              internal_norm=np.array([getattr(fmsgs[k], "null_space_norm", np.nan) if k in fmsgs else np.nan
+                                      for k in ks]))
+    run.edges = sorted({tuple(sorted((a, int(p)))) for a in ARMS if status[a]
+                        for p in getattr(status[a][0][1], "peers", [])})
     for a in ARMS:
         st = {m.step: m for _, m in status[a]}
         js = {}
@@ -210,7 +243,8 @@ def run_from_messages(by_topic: dict) -> Run:
             run.law, run.variant = status[a][0][1].law, status[a][0][1].variant
     if sims:
         last = sims[-1][1]
-        run.true_base = {1: np.asarray(last.true_base_1), 2: np.asarray(last.true_base_2)}
+        tb = list(getattr(last, "true_bases", [])) or list(last.true_base_1) + list(last.true_base_2)
+        run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(ARMS) if 2 * i + 2 <= len(tb)}
         walls = [ns for ns, _ in sims]
         dur = (walls[-1] - walls[0]) * 1e-9
         run.timing = {"mode": last.mode, "sim_steps": int(last.step),

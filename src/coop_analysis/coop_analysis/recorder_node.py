@@ -16,8 +16,6 @@ import os
 import sys
 import time
 
-import importlib
-
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from rclpy.serialization import deserialize_message
@@ -31,20 +29,9 @@ from coop_common.params import declare
 from coop_common.spec import Spec
 
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
-from .schema import full_text, type_hash
+from .schema import full_text, get_message, type_hash
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.topic_types(D.ARMS).items()]
-
-
-def get_message(type_name: str):
-    """'pkg/msg/Type' -> the generated Python class."""
-    parts = type_name.split("/")
-    if len(parts) != 3 or parts[1] != "msg":
-        raise ValueError(f"type '{type_name}' must be 'pkg/msg/Type'")
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
-    except (ImportError, AttributeError):
-        raise ValueError(f"unknown message type '{type_name}'") from None
 
 
 SPECS = [
@@ -78,7 +65,7 @@ class RecorderNode(Node):
             wanted.append((topic, typ, get_message(typ), full_text(typ)))
         self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
         self.exit_with_sim, self.finished = p["exit_with_sim"], False
-        self.run_typed = {t: cls for t, _, cls, _ in wanted if "run_id" in cls.get_fields_and_field_types()}
+        self.run_typed, self.learn_arms = {}, list(topics) == DEFAULT_TOPICS   # N arms: from the sim's RunInfo
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
         self.pending = {}
@@ -88,16 +75,21 @@ class RecorderNode(Node):
         self.pub_progress = self.create_publisher(RecorderProgress, C.RECORDER_PROGRESS, QOS)   # lockstep flow control
         self.drain_from_ns = None
         for topic, typ, cls, text in wanted:
-            self.pending[topic] = (typ, text)                   # channel registered on the first message
-            qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS else QOS
-            self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data),
-                                                      qos, raw=True))
+            self.subscribe(topic, typ, cls, text)
         runtime.wall_timer(self, self.flush_period, self.flush)
         self.beat, self.on_lost, self.lost = liveness.Heartbeat(p["graph_timeout"]), p["on_graph_lost"], False
         runtime.wall_timer(self, 0.5, self.check_graph)
         # use_sim_time: log times are sim time (/clock), as `ros2 bag record --use-sim-time` does; else wall time
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
+
+    def subscribe(self, topic, typ, cls, text):
+        """Record `topic` (raw CDR); its channel is registered on the first message."""
+        self.pending[topic] = (typ, text)
+        if "run_id" in cls.get_fields_and_field_types():
+            self.run_typed[topic] = cls
+        qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS else QOS
+        self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data), qos, raw=True))
 
     def on_msg(self, topic, data):
         # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
@@ -113,6 +105,9 @@ class RecorderNode(Node):
                 return
             if topic == C.RUN_INFO and self.cursor is None:
                 self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
+                for t, typ in C.topic_types(list(m.arms)).items() if self.learn_arms else ():
+                    if t not in self.bag.counts and t not in self.pending:       # the layout's other arms
+                        self.subscribe(t, typ, get_message(typ), full_text(typ))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
                 self.get_logger().info("the sim says the run is over" + ("; finalising the bag once the graph is "

@@ -2,6 +2,7 @@
 the type's own .msg text, then each dependency once after a line of 80 '=' and 'MSG: pkg/Type'."""
 from __future__ import annotations
 
+import importlib
 import os
 import re
 
@@ -73,3 +74,14 @@ def type_hash(type_name: str) -> str:
     except (OSError, ValueError, LookupError):
         pass
     return ""
+
+
+def get_message(type_name: str):
+    """'pkg/msg/Type' -> the generated Python class."""
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] != "msg":
+        raise ValueError(f"type '{type_name}' must be 'pkg/msg/Type'")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError):
+        raise ValueError(f"unknown message type '{type_name}'") from None

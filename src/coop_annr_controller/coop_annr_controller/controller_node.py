@@ -1,12 +1,10 @@
 """Per-arm controller node: a thin ROS shell around one control-law core and the peer exchange.
 
-Run one per arm, in the arm's namespace:
-  ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file <arm1.yaml>
+Run one per arm, in its namespace: ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file ..
 
-Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory
-(parameters), the run's identity and state (/sim/run, /sim/run_state, latched). Outputs every step:
-effort_command (coop_msgs/EffortCommand: stamp = the answered state's, run id, instance id), estimate, status.
-Never reads another arm's joints or the true object pose. Timing: coop_common.exchange; holds etc.: supervision.py.
+Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the run's
+identity and state (/sim/run, /sim/run_state, latched). Outputs every step: effort_command (stamp = the answered
+state's, run id, instance id), estimate, status. Never reads another arm's joints or the true object pose.
 """
 from __future__ import annotations
 
@@ -28,7 +26,7 @@ from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo,
 from . import trajectory
 from .factory import gain_specs, make_controller
 from .laws import Estimate
-from .node_params import HEAD_SPECS, arm_specs, check_peers
+from .node_params import HEAD_SPECS, arm_specs, check_peers, layout_error
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH)
@@ -40,13 +38,14 @@ class ControllerNode(Node):
         p = declare(self, HEAD_SPECS)
         p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS))
         traj = trajectory.from_params(declare(self, trajectory.SPECS))
-        gains = {k.split(".", 1)[1]: v for k, v in declare(self, gain_specs(p["law"], p["variant"])).items()}
+        gains = {k.split(".", 1)[1]: v for k, v in declare(self, gain_specs(p["law"], p["variant"],
+                                                                             n_arms=p["n_arms"])).items()}
         self.arm, self.mode, self.rate = p["arm"], p["mode"], p["rate"]
         self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
-        check_peers(self.arm, p["peers"])
+        check_peers(self.arm, p["peers"], p["n_arms"])
         self.ctrl = make_controller(self.arm, p["law"], p["variant"], gains, p["believed_base"], traj, self.rate,
-                                    radius=p["object_radius"], psi=p["grasp_angle_offset"])
-        self.peer, self.instance = p["peers"][0], new_instance()
+                                    radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"])
+        self.layout, self.instance, self.refused = (p["peers"], p["n_arms"]), new_instance(), None
         self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
                               p["max_law_failures"], p["exit_with_sim"])
         self.exchange = PeerExchange(p["peers"], realtime=self.mode == "realtime")
@@ -58,14 +57,14 @@ class ControllerNode(Node):
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, QOS)
         self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, QOS)
-        self.create_subscription(RunInfo, C.RUN_INFO, lambda m: self.bind(m.run_id), runtime.LATCHED_QOS)
+        self.create_subscription(RunInfo, C.RUN_INFO, self.bind, runtime.LATCHED_QOS)
         self.create_subscription(RunState, C.RUN_STATE, lambda m: self.sup.on_run_state(
             m.run_id, m.step, m.hold, m.held_time, m.holds, m.finished) or self.reject(f"run state of {m.run_id}"),
             runtime.LATCHED_QOS)
         self.sub_peer = [self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, QOS)
                          for j in p["peers"]]
-        self.joint_names, self.msg_status = C.joint_names(self.arm), ControllerStatus(arm=self.arm, law=self.ctrl.law,
-                                                                                     variant=self.ctrl.variant)
+        self.joint_names, self.msg_status = C.joint_names(self.arm), ControllerStatus(
+            arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"]))
         self.pending = self.unsent_est = None   # (k, stamp, q, qd, own) waiting for the peer; its ArmEstimate until sent
         self.sent_est = collections.deque(maxlen=2)   # the last two published (k-1, k): a restarted peer needs them
         self.last_answer, self.rejected, self.steps = None, 0, 0   # (k, command) for idempotent re-answers
@@ -76,10 +75,13 @@ class ControllerNode(Node):
                                f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
                                f"instance={self.instance:#x}")
 
-    def bind(self, run_id: str):
-        if not self.sup.run.bind(run_id):
-            return self.reject(f"run info of run {run_id} (bound to {self.sup.run.run_id}): another sim on this domain")
-        self.msg_status.run_id = run_id
+    def bind(self, m: RunInfo):
+        if self.refused is None and (why := layout_error(self.arm, *self.layout, list(m.arms))):
+            self.refused = why                             # a controller that is not part of this layout: exit 2
+            return self.get_logger().error(f"run {m.run_id}: {why}; exiting")
+        if not self.sup.run.bind(m.run_id):
+            return self.reject(f"run info of run {m.run_id} (bound to {self.sup.run.run_id}): another sim on this domain")
+        self.msg_status.run_id = m.run_id
 
     def ready(self, k: int) -> bool:       # joining after step 0 (a restart): the hold must be known first
         ok = self.sup.run.bound and (k == 0 or self.sup.state_known)
@@ -156,14 +158,13 @@ class ControllerNode(Node):
         if self.pending is None:
             return
         k, stamp, q, qd, own = self.pending
-        peers = self.exchange.pick(k)
-        peer = peers[self.peer] if peers else None
-        if peer is None and self.ctrl.needs_peer:
+        peers = self.exchange.pick(k)                          # {peer: estimate}: the law takes them all (D7)
+        if peers is None and self.ctrl.needs_peer:
             self.publish_estimate()                            # never hold ours back while we wait
             return                                             # lockstep: wait for the peer's estimate
         t0 = time.perf_counter()
         try:
-            res = self.sup.step(k, lambda: self.ctrl.step(self.sup.trajectory_time(k), q, qd, own, peer))  # checked
+            res = self.sup.step(k, lambda: self.ctrl.step(self.sup.trajectory_time(k), q, qd, own, peers))  # checked
         except (ValueError, np.linalg.LinAlgError) as exc:      # never send garbage, never crash the graph
             self.pending = self.unsent_est = None
             self.diverged = self.sup.law_failed(k, exc)
@@ -173,8 +174,8 @@ class ControllerNode(Node):
         self.pub_cmd.publish(cmd)                              # the sim's critical path first,
         self.publish_estimate()                                # then estimate k (the peer needs it at k+1)
         self.pending, self.last_answer = None, (k, cmd)
-        self.pub_status.publish(M.controller_status(self.msg_status, stamp, k, peer.step if peer is not None else k,
-                                                    res, dt))
+        self.pub_status.publish(M.controller_status(self.msg_status, stamp, k, min(e.step for e in (peers or {
+            k: own}).values()), res, dt))
         self.steps += 1
 
     def report(self):
@@ -189,10 +190,10 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.sim_lost or node.diverged or node.sup.leave(
+    runtime.spin_node(node, stop_when=lambda: node.refused or node.sim_lost or node.diverged or node.sup.leave(
         node.last_answer[0] if node.last_answer else None), on_stop=node.report,
                       realtime_priority=node.realtime_priority)
-    return 3 if node.diverged else 4 if node.sim_lost else 0
+    return 2 if node.refused else 3 if node.diverged else 4 if node.sim_lost else 0
 
 
 if __name__ == "__main__":

@@ -25,14 +25,17 @@ def check_variant(law: str, variant: str) -> str:
     return variant
 
 
-def default_gains(law: str, variant: str = ""):
+def default_gains(law: str, variant: str = "", n_arms: int = 2):
+    """`n_arms`: the arms that share the disc (ERC's f_d is a 1/n_arms share of its weight)."""
     variant = check_variant(law, variant)
-    return AnnrGains.variant(variant) if law == "annr" else {"pid": PidGains, "erc": ErcGains}[law]()
+    if law == "erc":
+        return ErcGains(f_d=D.load_share(int(n_arms)))
+    return AnnrGains.variant(variant) if law == "annr" else PidGains()
 
 
-def gain_specs(law: str, variant: str = "", prefix: str = "gains."):
+def gain_specs(law: str, variant: str = "", prefix: str = "gains.", n_arms: int = 2):
     """The `gains.*` parameters of a law/variant, defaults from its gains dataclass."""
-    return specs_of(default_gains(law, variant), prefix)
+    return specs_of(default_gains(law, variant, n_arms), prefix)
 
 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
@@ -50,8 +53,6 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
     if bad:
         raise ParameterError(f"unknown {law} gain(s) {bad}; valid: {sorted(specs)}")
     gains = {k: specs[k].check(v) for k, v in gains.items()}
-    if law == "erc" and "f_d" not in gains:
-        gains["f_d"] = D.load_share(int(n_arms))
     base = tuple(believed_base) if believed_base is not None else D.believed_base(arm)
     if len(base) != 2 or not all(math.isfinite(b) for b in base):
         raise ValueError(f"believed base must be 2 finite numbers, got {base}")
@@ -60,7 +61,7 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
     traj = trajectory if callable(trajectory) else trajectories.make(trajectory)
     dt = 1.0 / rate_hz
     common = dict(radius=radius, psi=psi, lengths=lengths)
-    g = default_gains(law, variant)
+    g = default_gains(law, variant, n_arms)
     for k, v in gains.items():
         setattr(g, k, v)
     if law == "annr":

@@ -25,15 +25,32 @@ HEAD_SPECS = [
 
 
 def arm_specs(arm: int):
-    """Per-arm settings; their defaults are the paper's for arms 1 and 2 (coop_common.defaults)."""
-    if arm not in D.ARMS:
-        raise ParameterError(f"arm {arm}: the two-arm plant and laws know arms {list(D.ARMS)}")
-    return [Spec("peers", list(D.peers(arm)), "ids of the arms whose estimates this arm uses for e_s (Eq. 12)",
+    """Per-arm settings; their defaults are the layout's (coop_common.defaults: the paper's for arms 1 and 2)."""
+    if not 1 <= arm <= D.MAX_ARMS:
+        raise ParameterError(f"arm {arm}: the layouts know arms 1..{D.MAX_ARMS}")
+    return [Spec("n_arms", 2, "arms in the sim's layout (checked against its RunInfo): ERC's load share is 1/n_arms",
+                 lo=2, hi=D.MAX_ARMS),
+            Spec("peers", list(D.peers(arm)) if arm in D.PEERS else [], "ids of the arms whose estimates this arm "
+                 "uses for e_s (Eq. 12; N arms: its neighbours in the communication graph, docs/control.md D7)",
                  length=-1, elem="int"),
             Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m"),
             Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad")]
 
 
-def check_peers(arm: int, peers):
-    if len(peers) != 1 or arm in peers:
-        raise ParameterError(f"peers = {list(peers)}: the two-arm laws take exactly one other arm")
+def check_peers(arm: int, peers, n_arms: int = 2):
+    """A peer list: at least one other arm of 1..n_arms, no duplicates (topology.check_peers checks the layout)."""
+    if not peers or arm in peers or len(set(peers)) != len(peers) or not all(1 <= p <= n_arms for p in peers):
+        raise ParameterError(f"arm {arm}: peers = {list(peers)} must be distinct other arms of 1..{n_arms} "
+                             f"(n_arms = {n_arms}), at least one")
+
+
+def layout_error(arm: int, peers, n_arms: int, run_arms) -> str | None:
+    """Why this controller cannot take part in a run with these arms (its RunInfo), or None."""
+    from coop_common.topology import check_peers as in_layout
+    if len(run_arms) != n_arms:
+        return f"the sim's layout has {len(run_arms)} arms {list(run_arms)}, this controller was set n_arms = {n_arms}"
+    try:
+        in_layout(arm, peers, run_arms)
+    except ParameterError as exc:
+        return str(exc)
+    return None

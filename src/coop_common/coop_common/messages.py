@@ -82,10 +82,21 @@ def object_pose(st: Time, x) -> PoseStamped:
     return p
 
 
-def internal_force(st: Time, step: int, fi) -> InternalForce:
-    m = InternalForce(step=step, squeeze=float(fi[0]), shear=float(fi[1]), moment=float(fi[2]), magnitude=float(fi[3]))
+def internal_force(st: Time, step: int, fi, norm=0.0, pairs=(), squeeze=()) -> InternalForce:
+    """`fi`: [squeeze, shear, moment, magnitude]; `norm`, `pairs` (arm ids) and `squeeze`: the N-grasp part (P10)."""
+    m = InternalForce(step=step, squeeze=float(fi[0]), shear=float(fi[1]), moment=float(fi[2]), magnitude=float(fi[3]),
+                      null_space_norm=float(norm), pair_first=[int(i) for i, _ in pairs],
+                      pair_second=[int(j) for _, j in pairs], pair_squeeze=[float(v) for v in squeeze])
     m.header.stamp, m.header.frame_id = st, WORLD_FRAME
     return m
+
+
+def true_bases(msg: SimStatus, bases) -> SimStatus:
+    """Set the true bases of every arm (arm order) once: true_bases, and true_base_1/2 for the first two."""
+    bases = [[float(v) for v in b] for b in bases]
+    msg.true_base_1, msg.true_base_2 = bases[0], bases[1]
+    msg.true_bases = [v for b in bases for v in b]
+    return msg
 
 
 def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, step_wall_time=0.0, wall_ns=0):

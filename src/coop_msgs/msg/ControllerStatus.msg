@@ -2,15 +2,17 @@
 
 std_msgs/Header header     # stamp: sim time of the joint state this step answered
 string run_id              # RunInfo.run_id of the run this message belongs to
-uint8 arm                  # arm index, 1 or 2
+uint8 arm                  # arm id
+uint8[] peers              # the arms whose estimates enter e_s: its neighbours in the communication graph (D7)
 uint64 step                # control step k
-uint64 peer_step           # step of the peer estimate used for e_s at this step
+uint64 peer_step           # step of the (oldest) peer estimate used for e_s at this step
 string law                 # control law: annr | pid | erc
 string variant             # law variant, e.g. working | literal (annr), paper (pid, erc)
 float64[3] x_desired       # desired object pose x_d [m, m, rad]
 float64[3] x_estimate      # this arm's estimated object pose x_hat_i [m, m, rad]
 float64[3] e               # task-space error e = x_hat_i - x_d (Eq. 11) [m, m, rad]
-float64[3] e_s             # synchronisation error e_si = x_hat_i - x_hat_peer (Eq. 12) [m, m, rad]
+float64[3] e_s             # synchronisation error e_si = x_hat_i - x_hat_peer (Eq. 12; N arms: the degree-
+                           # normalised sum over the peers, docs/control.md D7) [m, m, rad]
 float64[3] varsigma        # cross-coupling error (Eq. 13) [m, m, rad]; zeros for pid
 float64[3] s               # joint-space sliding vector (Eq. 16) [rad/s]; zeros for pid
 float64[3] effort          # applied joint torque tau_i [N m]

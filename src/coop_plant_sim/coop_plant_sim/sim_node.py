@@ -6,7 +6,7 @@ Publishes (absolute names, coop_common.contract):
   /object/pose             geometry_msgs/PoseStamped    (planar; yaw R as a quaternion about z)
   /object/internal_force   coop_msgs/InternalForce
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
-  /clock                   rosgraph_msgs/Clock          (publish_clock: true)
+  /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
   /sim/run                 coop_msgs/RunInfo            (latched: the run id, made at start)
   /sim/run_state           coop_msgs/RunState           (latched, on change: safe hold, held time)
 Subscribes:
@@ -29,9 +29,8 @@ from coop_common import contract as C, defaults as D, flow, messages as M, runti
 from coop_common.identity import new_run_id
 from coop_common.params import declare, watch
 from coop_common.spec import Spec, specs_of
-from coop_msgs.msg import SimStatus
+from coop_msgs.msg import InternalForce, SimStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from coop_msgs.msg import InternalForce
 from rosgraph_msgs.msg import Clock
 
 from .params import PlantParams
@@ -47,6 +46,8 @@ NODE_SPECS = STEPPER_SPECS + [
     Spec("rate", D.RATE_HZ, "control (zero-order-hold) rate; every controller must use the same", "Hz",
          lo=0.0, lo_open=True, hi=10_000.0),
     Spec("duration", D.DURATION_S, "simulated time to run, then exit; <= 0 runs forever", "s"),
+    Spec("n_arms", 2, "arms in the layout (2: the paper's; 3..6: coop_common.defaults, each armK.* settable)",
+         lo=2, hi=D.MAX_ARMS),
     Spec("initial_pose", list(D.INITIAL_POSE), "initial disc pose [x, y, R]; must be the trajectory's start",
          "m, m, rad"),
     Spec("publish_clock", True, "publish /clock (sim time)"),
@@ -68,8 +69,8 @@ class SimNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("plant_sim", **node_kwargs)
         p = declare(self, NODE_SPECS)
-        plant_specs = specs_of(PlantParams())
-        self.plant = Plant(plant_params(declare(self, plant_specs)), p["initial_pose"], p["rate"])  # validates
+        plant_values = {"n_arms": p["n_arms"], **declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))}
+        self.plant = Plant(plant_params(plant_values), p["initial_pose"], p["rate"])  # validates
         self.plant.warm_up()
         self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
         self.arms = [a for a, _ in self.plant.params.arms]
@@ -97,9 +98,9 @@ class SimNode(Node):
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, lambda m: m.run_id == self.run_id and
                                  self.stepper.on_progress(m.step), STATE_QOS)        # lockstep flow control
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]      # built once, refilled
-        self.msg_status = SimStatus(run_id=self.run_id, mode=p["mode"])
-        self.msg_status.true_base_1, self.msg_status.true_base_2 = ([float(v) for v in arm.base]
-                                                                    for _, arm in self.plant.params.arms)
+        self.msg_status = M.true_bases(SimStatus(run_id=self.run_id, mode=p["mode"]), [a.base for _, a in
+                                                                                       self.plant.params.arms])
+        self.pair_ids = [(self.arms[i], self.arms[j]) for i, j in self.plant.pairs]
         self.subs = [self.create_subscription(EffortCommand, C.arm_topic(a, C.EFFORT_COMMAND),
                                               lambda m, i=i: self.on_command(i, m), COMMAND_QOS)
                      for i, a in enumerate(self.arms)]
@@ -177,7 +178,7 @@ class SimNode(Node):
         for i, pub in enumerate(self.pub_wr):
             pub.publish(M.wrench(st, out.wrench_on_object[i]))
         self.pub_pose.publish(M.object_pose(st, out.object_pose))
-        self.pub_fint.publish(M.internal_force(st, k, out.internal))
+        self.pub_fint.publish(M.internal_force(st, k, out.internal, out.internal_norm, self.pair_ids, out.pair_squeeze))
         self.pub_status.publish(M.sim_status(self.msg_status, st, k, out.object_pose, out.object_twist,
                                              self.stepper.counters(), self.stepper.last_wall, wall_ns))
         if self.pub_clock is not None:
