@@ -15,6 +15,7 @@ from coop_analysis.plots import fig_base, fig_errors, fig_joints
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUNS = [("annr", "working"), ("annr", "literal"), ("pid", ""), ("erc", "")]
+N_ARMS_MARK = "<!-- section written by scripts/reproduce_n_arms.py -->"
 
 
 def main():
@@ -71,7 +72,10 @@ def write_results(res, figs, bag_root):
     L += ["## Fig. 6: relative base estimate", "", f"![Fig. 6]({rel(figs['base'])})", ""]
     L += ["## Claim by claim", ""]
     L += claims(S, res)
-    open(os.path.join(ROOT, "docs", "results.md"), "w").write("\n".join(L) + "\n")
+    path = os.path.join(ROOT, "docs", "results.md")
+    old = open(path).read() if os.path.exists(path) else ""
+    tail = old[old.index(N_ARMS_MARK):] if N_ARMS_MARK in old else ""     # scripts/reproduce_n_arms.py's section
+    open(path, "w").write("\n".join(L) + "\n" + ("\n" + tail if tail else ""))
 
 
 def mm(v):

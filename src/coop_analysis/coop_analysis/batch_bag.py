@@ -48,8 +48,9 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
                 w(C.arm_topic(a, C.GRASP_WRENCH), M.wrench(st, rec[f"wrench{a}"][k]))
             x = rec["pose"][k]
             w(C.OBJECT_POSE, M.object_pose(st, x))
-            w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k], rec["internal_norm"][k],
-                                                        rec["pairs"], rec["pair_squeeze"][k]))
+            nk = rec["internal_norm"][k] if "internal_norm" in rec else 0.0        # (a synthetic rec may lack P10)
+            w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k], nk, rec.get("pairs", ()),
+                                                        rec["pair_squeeze"][k] if "pair_squeeze" in rec else ()))
             w(C.SIM_STATUS, M.sim_status(sim, st, k, x, rec["twist"][k]))
     finally:
         bag.close({"source": "coop_analysis.batch"})

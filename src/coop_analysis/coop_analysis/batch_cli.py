@@ -1,6 +1,7 @@
 """batch: run scenarios in-process (same cores as the nodes, no DDS), optionally writing bags, and sweeps.
 
-  batch run   --law annr --trajectory circle [--duration 15] [--bag bags/NAME] [--set KEY=JSON ...]
+  batch run   --law annr --trajectory circle [--duration 15] [--arms N --topology ring] [--bag bags/NAME]
+              [--set KEY=JSON ...]
   batch sweep --runs 100 --base-error 0.03 [--law annr] [--workers 2] --out bench/out/sweep
 """
 from __future__ import annotations
@@ -20,11 +21,12 @@ from .metrics import Run, summarize
 
 
 def run_to_metrics(rec) -> dict:
+    arms = list(rec.get("arms", (1, 2)))
+    per = lambda k: {a: rec[f"{k}{a}"] for a in arms}                  # noqa: E731
     r = Run(t=rec["t"], pose=rec["pose"], xd=rec["xd"], internal=rec["internal"][:, 3] if len(rec["t"]) else np.zeros(0),
-            q={1: rec["q1"], 2: rec["q2"]}, qd={1: rec["qd1"], 2: rec["qd2"]}, tau={1: rec["tau1"], 2: rec["tau2"]},
-            base={1: rec["base1"], 2: rec["base2"]},
-            true_base={1: np.asarray(rec["true_base"][0]), 2: np.asarray(rec["true_base"][1])},
-            law=rec["law"], variant=rec["variant"])
+            q=per("q"), qd=per("qd"), tau=per("tau"), base=per("base"),
+            true_base={a: np.asarray(b) for a, b in zip(arms, rec["true_base"])}, law=rec["law"], variant=rec["variant"],
+            arms=tuple(arms), edges=list(rec.get("edges", [])), internal_norm=rec.get("internal_norm"))
     return summarize(r)
 
 
@@ -139,6 +141,8 @@ def main(argv=None):
     p.add_argument("--variant", default="")
     p.add_argument("--trajectory", default="circle")
     p.add_argument("--duration", type=float, default=15.0)
+    p.add_argument("--arms", type=int, default=2, help="N arms, 2..6 (layouts: coop_common.defaults)")
+    p.add_argument("--topology", default="complete", help="complete | ring | line | an edge list '1-2,2-3'")
     p.add_argument("--bag", default=None, help="write a bag directory here (must not exist)")
     p.add_argument("--set", action="append", help="override: KEY=JSON, e.g. gains.kappa=0.1 or plant.object_mass=3")
     p.add_argument("--json", action="store_true")
@@ -162,7 +166,8 @@ def main(argv=None):
 
 def _main(a):
     if a.cmd == "run":
-        sc = _apply(Scenario(law=a.law, variant=a.variant, trajectory=a.trajectory, duration=a.duration), a.set)
+        sc = _apply(Scenario(law=a.law, variant=a.variant, trajectory=a.trajectory, duration=a.duration, arms=a.arms,
+                             topology=a.topology), a.set)
         t0 = time.perf_counter()
         _, _, rec = run(sc)
         wall = time.perf_counter() - t0

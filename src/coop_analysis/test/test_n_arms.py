@@ -59,3 +59,24 @@ def test_a_disconnected_graph_or_an_unreachable_layout_is_refused():
         run(Scenario(arms=4, topology="1-2,3-4", duration=0.1))
     with pytest.raises(ParameterError, match="arm 3 cannot follow the object at t ="):
         run(Scenario(arms=3, plant={"arm3": {"base": [0.0, 2.5]}}, duration=15.0))
+
+
+def test_a_four_arm_ring_bag_round_trips_into_the_n_arm_summary(tmp_path):
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.batch_cli import run_to_metrics
+    from coop_analysis.cli import summary_text
+    from coop_analysis.metrics import load_bag, summarize
+    _, _, rec = run(Scenario(arms=4, topology="ring", duration=2.2))
+    direct = run_to_metrics(rec)
+    run_ = load_bag(write_bag(rec, str(tmp_path / "n4")))
+    s = summarize(run_)
+    assert run_.arms == (1, 2, 3, 4) and run_.edges == [(1, 2), (1, 4), (2, 3), (3, 4)]
+    assert sorted(s["base"]["pairs"]) == ["1-2", "1-3", "1-4", "2-3", "2-4", "3-4"]
+    assert [p for p, v in s["base"]["pairs"].items() if v["edge"]] == ["1-2", "1-4", "2-3", "3-4"]
+    for p, v in s["base"]["pairs"].items():
+        assert v["error_at_2s"] == pytest.approx(direct["base"]["pairs"][p]["error_at_2s"], abs=1e-12) and \
+            v["error_at_2s"] < 1e-3
+    assert s["base"]["common_mode_error"] == pytest.approx([0.0, 0.0025], abs=2e-5)   # (10 + 0 + 10 - 10 mm) / 4
+    assert s["internal_force"]["norm_mean_window"] == pytest.approx(direct["internal_force"]["norm_mean_window"])
+    text = summary_text("n4", s)
+    assert "relative base 1-4 (edge)" in text and "relative base 1-3:" in text and "common-mode base error" in text

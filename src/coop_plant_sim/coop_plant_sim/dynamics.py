@@ -26,7 +26,8 @@ from numba import njit
 A_BASE, A_L, A_M, A_RC, A_I, A_IR, A_FV, A_FC, A_PSI = 0, 2, 5, 8, 11, 14, 17, 20, 23
 A_CTH, A_STH, A_K, A_KR, A_C, A_CR = 24, 25, 26, 27, 28, 29
 ARM_SIZE = 30
-# global: g, m_o, I_o, r, k, k_r, c, c_r (defaults of the per-arm grasp values), eps, dist_amp(3), dist_off(3), dist_w, friction_on, dist_on
+# global: g, m_o, I_o, r, k, k_r, c, c_r (defaults of the per-arm grasp values), eps, dist_amp(3), dist_off(3),
+#         dist_w, friction_on, dist_on
 G_G, G_MO, G_IO, G_R, G_K, G_KR, G_C, G_CR, G_EPS, G_DA, G_DO, G_DW, G_FON, G_DON = \
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 15, 16, 17
 GLOBAL_SIZE = 18

@@ -1,4 +1,4 @@
-"""Physical parameters of the N-arm / disc plant (2 <= N <= 6; the paper's is N = 2): one spec per field (default, range, unit,
+"""Physical parameters of the N-arm / disc plant (N = 2..6; the paper's is N = 2): one spec per field (default, range, unit,
 description), validated by coop_common.spec.
 
 The values the paper gives (Section 4.1 of Xu et al. 2018) come from coop_common.defaults; the ones it
