@@ -19,6 +19,7 @@ reproduce-n: bootstrap
 
 bench: bootstrap
 	@scripts/with_env.sh python bench/run_all.py
+	@scripts/with_env.sh python bench/n_arms.py
 
 clean:
 	rm -rf build install log

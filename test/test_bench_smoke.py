@@ -42,3 +42,18 @@ def test_canary_coincidence_counts_windows_that_overlap_a_stall():
     assert canary.coincidence(stalls, windows) == 2 / 4          # the touching one at 8 ms and the one inside
     assert canary.coincidence(stalls, windows, min_late_s=0.1e-3) == 3 / 4
     assert canary.coincidence([], windows) == 0.0 and canary.coincidence(stalls, []) == 0.0
+
+
+def test_n_arms_bench_smoke(tmp_path):
+    out = tmp_path / "n_arms.json"
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "n_arms.py"), "--smoke", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, f"n-arm bench smoke failed (rc {r.returncode}):\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}"
+    res = json.loads(out.read_text())
+    assert [(c["arms"], c["topology"]) for c in res["cases"]] == [(2, "complete"), (3, "ring"), (4, "ring"),
+                                                                  (6, "ring"), (6, "complete")]
+    for c in res["cases"]:
+        assert set(c["codes"].values()) == {0} and len(c["codes"]) == c["arms"] + 2 and c["lost"] == 0, c
+    # every arm adds its 5 per-step topics (joint_states, grasp_wrench, command, estimate, status) to the sim's 4;
+    # each carries every step (a state the sim re-sent to a slow starter is counted apart)
+    assert [c["per_step_topics"] for c in res["cases"]] == [5 * c["arms"] + 4 for c in res["cases"]], res["cases"]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -41,16 +42,17 @@ def fig_errors(runs, names, out):
 
 def fig_joints(runs, names, out):
     """Fig. 3/4: (a) joint angles, (b) joint velocities, per arm."""
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    arms = sorted({a for run in runs for a in run.q}) or [1, 2]      # one column per arm (N arms)
+    fig, ax = plt.subplots(2, len(arms), figsize=(5.5 * len(arms), 7), sharex=True, squeeze=False)
     for run, name in zip(runs, names):
-        for col, arm in enumerate((1, 2)):
+        for col, arm in enumerate(arms):
             if arm not in run.q or not len(run.q[arm]):
                 continue
             t = run.t[:len(run.q[arm])]
             for j in range(3):
                 ax[0, col].plot(t, run.q[arm][:, j], label=f"{_label(run, name)} q{j + 1}")
                 ax[1, col].plot(t, run.qd[arm][:, j])
-    for col, arm in enumerate((1, 2)):
+    for col, arm in enumerate(arms):
         ax[0, col].set_title(f"arm {arm}")
         ax[0, col].set_ylabel("(a) joint angle (rad)")
         ax[1, col].set_ylabel("(b) joint velocity (rad/s)")
@@ -80,6 +82,28 @@ def fig_base(runs, names, out):
     return _save(fig, out, "fig6_base.png")
 
 
+def fig_pairs(runs, names, out):
+    """N arms: the relative base error max(|B_j - B_i - (true_j - true_i)|) of every pair against time (log)."""
+    fig, ax = plt.subplots(1, 1, figsize=(8, 4.5))
+    for run, name in zip(runs, names):
+        arms = sorted(a for a in run.base if len(run.base[a]) and a in run.true_base)
+        for x, i in enumerate(arms):
+            for j in arms[x + 1:]:
+                n = min(len(run.base[i]), len(run.base[j]))
+                dev = np.max(np.abs(run.base[j][:n] - run.base[i][:n] - (run.true_base[j] - run.true_base[i])), axis=1)
+                edge = (i, j) in run.edges
+                ax.semilogy(run.t[:n], np.maximum(dev, 1e-9) * 1e3, ls="-" if edge else ":",
+                            label=f"{_label(run, name)} {i}-{j}{' (edge)' if edge else ''}")
+    ax.axhline(1.0, color="k", ls="--", lw=0.8)
+    ax.set_ylabel("relative base error (mm)")
+    ax.set_xlabel("time (s)")
+    ax.legend(fontsize=6, ncol=2)
+    return _save(fig, out, "fig_pairs_base.png")
+
+
 def all_figures(runs, names, out):
     os.makedirs(out, exist_ok=True)
-    return [fig_errors(runs, names, out), fig_joints(runs, names, out), fig_base(runs, names, out)]
+    figs = [fig_errors(runs, names, out), fig_joints(runs, names, out), fig_base(runs, names, out)]
+    if any(len(run.base) > 2 for run in runs):
+        figs.append(fig_pairs(runs, names, out))
+    return figs

@@ -1,5 +1,7 @@
 """More than two arms (issue #13), in process: the acceptance numbers of the N-arm study on the batch path, which
 steps the same cores and the same exchange as the DDS graph (docs/control.md D7, docs/physics.md P10)."""
+import os
+
 import numpy as np
 import pytest
 
@@ -80,3 +82,15 @@ def test_a_four_arm_ring_bag_round_trips_into_the_n_arm_summary(tmp_path):
     assert s["internal_force"]["norm_mean_window"] == pytest.approx(direct["internal_force"]["norm_mean_window"])
     text = summary_text("n4", s)
     assert "relative base 1-4 (edge)" in text and "relative base 1-3:" in text and "common-mode base error" in text
+
+
+def test_plots_draw_every_arm_and_every_pair(tmp_path):
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.metrics import load_bag
+    from coop_analysis.plots import all_figures
+    _, _, rec = run(Scenario(arms=3, topology="line", duration=0.5))
+    r = load_bag(write_bag(rec, str(tmp_path / "n3")))
+    paths = all_figures([r], ["n3"], str(tmp_path / "fig"))
+    assert [os.path.basename(p) for p in paths] == ["fig2_5_errors.png", "fig3_4_joints.png", "fig6_base.png",
+                                                     "fig_pairs_base.png"]
+    assert all(os.path.getsize(p) > 10_000 for p in paths) and r.edges == [(1, 2), (2, 3)]
