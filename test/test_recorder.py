@@ -39,7 +39,10 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     # identity once and its state twice (start, finished; no hold in lockstep), latched
     latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
     assert latched == {"/sim/run": 1, "/sim/run_state": 2}                 # the run state at start and at the end
-    assert set(counts.values()) == {251}, counts
+    # a state the sim re-sent (resend_period: a controller silent for 0.5 s, e.g. a loaded host at start-up) is
+    # recorded again, and answered again: as many extra messages as the sim says it re-sent, never fewer than 251
+    resends = int(re.search(r"resends=(\d+)", open(f"{bag}.logs/sim.log").read()).group(1))
+    assert min(counts.values()) == 251 and max(counts.values()) <= 251 + resends, (counts, resends)
     assert meta["custom_data"]["rejected_other_run"] == "{}" and len(meta["custom_data"]["run_id"]) == 32
     for node in codes:                    # every node's last messages were acknowledged before it exited
         log = open(f"{bag}.logs/{node}.log").read()
