@@ -26,3 +26,18 @@ def test_every_field_is_a_documented_spec_with_the_paper_defaults():
         PlantParams.from_dict({"grasp_stifness": 1.0})
     with pytest.raises(ParameterError, match="arm1.com"):
         Plant(PlantParams.from_dict({"arm1": {"com": (0.7, 0.3, 0.1)}}))     # off the 0.6 m link
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_shipped_layout_files_are_the_default_layouts(n):
+    """config/layout_<n>arms.yaml (what a user edits) loads to the same plant as PlantParams.for_arms(n)."""
+    import os
+    import yaml
+    from ament_index_python.packages import get_package_share_directory
+    path = os.path.join(get_package_share_directory("coop_plant_sim"), "config", f"layout_{n}arms.yaml")
+    values = yaml.safe_load(open(path))["/**"]["ros__parameters"]
+    d = {"n_arms": values.pop("n_arms")}
+    for name, v in values.items():
+        arm, _, key = name.partition(".")
+        d.setdefault(arm, {})[key] = tuple(v) if isinstance(v, list) else v
+    assert PlantParams.from_dict(d) == PlantParams.for_arms(n)
