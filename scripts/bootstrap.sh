@@ -22,6 +22,23 @@ else
   MODE=wheels
 fi
 
+# ---- 0. System tools for `graph --hosts netns` (issue #14): iproute2 (ip, tc) and iptables -----------------
+# Installed from the distribution's packages when we run as root and they are missing; otherwise named, and the
+# netns mode and its tests say why they cannot run. Never fatal: everything else works without them.
+need=()
+command -v ip >/dev/null 2>&1 || need+=(iproute2)
+command -v iptables >/dev/null 2>&1 || need+=(iptables)
+if [ "${#need[@]}" -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    log "installing ${need[*]} (apt-get; for --hosts netns)"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need[@]}" >/dev/null 2>&1 \
+      || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need[@]}" \
+           >/dev/null 2>&1; } || log "could not install ${need[*]}: --hosts netns will be unavailable"
+  else
+    log "missing ${need[*]} (Debian packages); --hosts netns needs them and root"
+  fi
+fi
+
 # ---- 1. Python environment -------------------------------------------------------------
 if [ "$MODE" = system ]; then
   set +u; source /opt/ros/jazzy/setup.bash; set -u

@@ -68,6 +68,8 @@ def summary_text(name, s) -> str:
                      f"p50 {_fmt(tm.get('controller_compute_p50_us'), 1, 1)} µs, "
                      f"p99 {_fmt(tm.get('controller_compute_p99_us'), 1, 1)} µs; "
                      f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
+        if tm.get("annotations"):
+            lines.append(f"annotations (graph runner): {tm['annotations']}")
         if tm.get("run_id"):
             lines.append(f"run id {tm['run_id']}; safe holds {tm.get('holds', 0)}, held {_fmt(tm.get('held_time'), 1, 3)} s")
     lines += [f"WARNING: {w}" for w in s.get("warnings") or []]

@@ -9,13 +9,17 @@ also on Ctrl-C. With a real /opt/ros/jazzy the same executables are what `ros2 r
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 
 from coop_common import defaults as D
+
+from . import netns
 
 
 def executable(pkg: str, exe: str) -> list:
@@ -153,13 +157,23 @@ def _layout(arms, topology, trajectory, duration):
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
-        arms=2, topology="complete"):
+        arms=2, topology="complete", hosts=None, faults=()):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
-    (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it."""
+    (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
+    on its own network host (coop_analysis.netns), DDS over UDP only; `faults`: netns.parse_fault strings."""
     from coop_annr_controller import trajectory as tr
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    faults = [netns.parse_fault(f) if isinstance(f, str) else f for f in faults]
+    if hosts not in (None, "netns"):
+        raise GraphConfigError(f"--hosts: only 'netns' is known, got '{hosts}'")
+    if faults and hosts is None:
+        raise GraphConfigError("--fault needs --hosts netns (faults are injected on a node's own network host)")
+    if hosts and (why := netns.unavailable_reason()):
+        raise netns.Unavailable(why)                  # before anything else: one clear line
+    if hosts:
+        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")   # no shared memory
     bag_dir = os.path.abspath(os.path.join(bag_root, name))
     for taken in (bag_dir, bag_dir + ".logs"):          # never overwrite an earlier run's bag or logs
         if os.path.exists(taken):
@@ -185,17 +199,32 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
         *rt, *extra_sim_args]
     check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
+    names = (["recorder"] if record else []) + list(ctrl_argv) + ["sim"]
+    bad = sorted({f["node"] for f in faults} - set(names))
+    if bad:
+        raise GraphConfigError(f"--fault on {bad}: no such node (nodes: {names})")
+    net = netns.Hosts(names) if hosts else None      # raises netns.Unavailable with the reason
+    pre = (lambda n: net.prefix(n)) if net else (lambda n: [])   # noqa: E731
     g = Graph(bag_dir + ".logs")
     t0 = time.monotonic()
     codes = {}
+    pending = sorted(faults, key=lambda f: f["at"])
     try:
+        if net:
+            net.__enter__()
+            for f in [f for f in pending if f["at"] <= 0 and f["kind"] != "down"]:
+                _inject(net, f)
+            pending = [f for f in pending if not (f["at"] <= 0 and f["kind"] != "down")]
         if record:
-            g.start("recorder", executable("coop_analysis", "recorder") + [
+            note = json.dumps([f"{f['host']}:{f['kind']}={f['value']}" + (f"@{f['at']:g}" if f["at"] else "")
+                               for f in faults]) if faults else ""
+            g.start("recorder", pre("recorder") + executable("coop_analysis", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}",
-                "-p", "exit_with_sim:=false"], env)
+                "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
         for n, argv in ctrl_argv.items():
-            g.start(n, argv, env)
-        sim = g.start("sim", sim_argv, env)
+            g.start(n, pre(n) + argv, env)
+        sim = g.start("sim", pre("sim") + sim_argv, env)
+        sim_t = -1.0
         deadline = None if timeout is None else t0 + timeout
         shown = 0
         sim_log = os.path.join(g.log_dir, "sim.log")
@@ -209,19 +238,32 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                 print(f"[graph] {', '.join(dead)} exited early; see {g.log_dir}", file=sys.stderr)
                 codes["graph"] = f"{', '.join(dead)} exited early"
                 break
-            if progress:
-                lines = open(sim_log).read().splitlines()
-                for line in lines[shown:]:
-                    if "progress" in line or "done" in line or "ERROR" in line:
-                        print("[sim]", line.split("]: ", 1)[-1], flush=True)
-                shown = len(lines)
-            time.sleep(0.2)
+            lines = open(sim_log).read().splitlines()
+            for line in lines[shown:]:
+                m = re.search(r"progress: t = ([0-9.]+) s", line)
+                sim_t = float(m.group(1)) if m else sim_t
+                if progress and ("progress" in line or "done" in line or "ERROR" in line):
+                    print("[sim]", line.split("]: ", 1)[-1], flush=True)
+            shown = len(lines)
+            while pending and sim_t >= pending[0]["at"]:     # a fault at T: once the sim reports t >= T
+                _inject(net, pending.pop(0))
+            time.sleep(0.05 if pending else 0.2)
     finally:
         # publishers first, the recorder last: it must still be there to take the controllers' final messages
         for n in sorted(g.procs, key=lambda n: (n == "recorder", n != "sim")):
             codes[n] = g.stop(n)
+        if net:
+            json.dump({"faults": net.faults, "traffic": net.traffic() if net.up else {}, "hosts": net.addr},
+                      open(os.path.join(g.log_dir, "network.json"), "w"), indent=1)    # (bags/<name>.logs/)
+            net.down()
     wall = time.monotonic() - t0
     return (bag_dir if record else None), codes, wall
+
+
+def _inject(net, f):
+    {"loss": net.loss, "rate": net.rate, "down": net.link_down}[f["kind"]](f["node"], f["value"])
+    print(f"[graph] fault: {f['host']} {f['kind']} {f['value']}" + (f" at t >= {f['at']:g} s" if f["at"] else ""),
+          file=sys.stderr, flush=True)
 
 
 def _interrupt(signum, frame):
@@ -244,6 +286,11 @@ def main(argv=None):
     ap.add_argument("--arms", type=int, default=2, help="N arms, 2..6 (layouts: coop_common.defaults)")
     ap.add_argument("--topology", default="complete",
                     help="communication graph: complete | ring | line | an edge list such as '1-2,2-3,3-1'")
+    ap.add_argument("--hosts", default=None, choices=("netns",),
+                    help="netns: every node on its own network host (a network namespace), DDS over UDP; needs root")
+    ap.add_argument("--fault", action="append", default=[],
+                    help="with --hosts netns: HOST:loss=P, HOST:down=SECONDS[@T] (once the sim reports t >= T s) or "
+                         "HOST:rate=RATE (tc tbf, e.g. 1mbit); HOST is sim, recorder or arm<i>; repeatable")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--name", default=time.strftime("run_%Y%m%d_%H%M%S", time.gmtime()))
@@ -264,7 +311,11 @@ def main(argv=None):
           f"{os.path.join(a.bag_root, a.name)}.logs/")
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
-                               a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology)
+                               a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
+                               hosts=a.hosts, faults=a.fault)
+    except netns.Unavailable as exc:
+        print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
+        return 2
     except (GraphConfigError, ValueError) as exc:
         print(f"[graph] refused: {exc}", file=sys.stderr)
         return 2

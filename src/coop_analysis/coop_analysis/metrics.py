@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+import os
 
 import numpy as np
 
@@ -187,6 +188,12 @@ def load_bag(bag: str) -> Run:
             cache[sname] = dec.decoder_for("cdr", schemas[sname])
         by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
     run = run_from_messages(by_topic)
+    meta = os.path.join(bag, "metadata.yaml")
+    if os.path.isdir(bag) and os.path.exists(meta):              # what the runner injected (graph --fault)
+        import yaml
+        note = ((yaml.safe_load(open(meta)) or {}).get("rosbag2_bagfile_information", {}).get("custom_data") or {})
+        if note.get("annotations"):
+            run.timing["annotations"] = note["annotations"]
     if not is_complete(bag):
         run.warnings.append("incomplete bag: the recorder did not finish it (killed?); what it flushed is analysed "
                             "here; `coop_bag reindex` makes it complete")

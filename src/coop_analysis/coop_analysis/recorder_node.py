@@ -42,6 +42,8 @@ SPECS = [
     *liveness.specs("graph", 10.0),
     Spec("exit_with_sim", True, "finalise the bag and exit (code 0) once the sim says the run is over (/sim/run_state "
          "finished) and the graph has gone quiet; false = record until Ctrl-C"),
+    Spec("annotations", "", "text stored in the bag's metadata (custom_data 'annotations'), e.g. the graph runner's "
+         "injected network faults"),
     Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
          "absorb the lag)", lo=0, hi=19),
 ]
@@ -64,7 +66,7 @@ class RecorderNode(Node):
                 raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
             wanted.append((topic, typ, get_message(typ), full_text(typ)))
         self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
-        self.exit_with_sim, self.finished = p["exit_with_sim"], False
+        self.exit_with_sim, self.finished, self.annotations = p["exit_with_sim"], False, p["annotations"]
         self.run_typed, self.learn_arms = {}, list(topics) == DEFAULT_TOPICS   # N arms: from the sim's RunInfo
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
         self.subs = []
@@ -173,7 +175,7 @@ class RecorderNode(Node):
             for topic in list(self.pending):          # topics that never carried a message
                 self.register(topic)
             self.bag.close({"dropped_or_failed": bool(self.failed), "run_id": self.run.run_id or "",
-                            "rejected_other_run": dict(self.foreign)})
+                            "rejected_other_run": dict(self.foreign), "annotations": self.annotations})
         except OSError as exc:
             self.get_logger().error(f"could not finalise the bag: {exc}")
             return
