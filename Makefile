@@ -20,6 +20,7 @@ reproduce-n: bootstrap
 bench: bootstrap
 	@scripts/with_env.sh python bench/run_all.py
 	@scripts/with_env.sh python bench/n_arms.py
+	@scripts/with_env.sh python bench/netns.py
 
 clean:
 	rm -rf build install log

@@ -172,8 +172,10 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         raise GraphConfigError("--fault needs --hosts netns (faults are injected on a node's own network host)")
     if hosts and (why := netns.unavailable_reason()):
         raise netns.Unavailable(why)                  # before anything else: one clear line
-    if hosts:
-        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")   # no shared memory
+    if hosts:                                         # no shared memory; 10 ms heartbeats (fastdds_network.xml)
+        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
+                   FASTRTPS_DEFAULT_PROFILES_FILE=config("coop_common", "fastdds_network.xml"))
+        env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
     bag_dir = os.path.abspath(os.path.join(bag_root, name))
     for taken in (bag_dir, bag_dir + ".logs"):          # never overwrite an earlier run's bag or logs
         if os.path.exists(taken):

@@ -1,0 +1,23 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS profile for nodes on separate network hosts (graph --hosts netns, or real machines; README "Running
+  each arm on its own computer"). Use it instead of fastdds.xml:
+      export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix coop_common)/share/coop_common/config/fastdds_network.xml
+  Why it differs: a reliable reader repairs a lost sample only after the writer's next heartbeat, and in lockstep
+  every lost sample stalls the whole loop until it is repaired. fastdds.xml's 100 ms heartbeat made a lockstep run
+  with 5 % loss on one arm's link 8x slower than without loss; 10 ms here, and readers answer a heartbeat at once.
+  Transports: UDPv4 only (set FASTDDS_BUILTIN_TRANSPORTS=UDPv4 as well: no shared memory between hosts).
+-->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <publisher profile_name="coop_network_publisher" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>10000000</nanosec></heartbeatPeriod>
+      <nackResponseDelay><sec>0</sec><nanosec>0</nanosec></nackResponseDelay>
+    </times>
+  </publisher>
+  <subscriber profile_name="coop_network_subscriber" is_default_profile="true">
+    <times>
+      <heartbeatResponseDelay><sec>0</sec><nanosec>0</nanosec></heartbeatResponseDelay>
+    </times>
+  </subscriber>
+</profiles>
