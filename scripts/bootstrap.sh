@@ -31,9 +31,10 @@ command -v iptables >/dev/null 2>&1 || need+=(iptables)
 if [ "${#need[@]}" -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
     log "installing ${need[*]} (apt-get; for --hosts netns)"
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need[@]}" >/dev/null 2>&1 \
-      || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${need[@]}" \
-           >/dev/null 2>&1; } || log "could not install ${need[*]}: --hosts netns will be unavailable"
+    DEBIAN_FRONTEND=noninteractive timeout 300 apt-get install -y -q "${need[@]}" >/dev/null 2>&1 \
+      || { timeout 300 apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive timeout 300 \
+           apt-get install -y -q "${need[@]}" >/dev/null 2>&1; } \
+      || log "could not install ${need[*]}: --hosts netns will be unavailable"
   else
     log "missing ${need[*]} (Debian packages); --hosts netns needs them and root"
   fi

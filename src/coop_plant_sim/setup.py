@@ -19,5 +19,6 @@ setup(
     maintainer_email="maintainers@coop-annr.example.org",
     description="Plant simulator: two planar 3R arms rigidly holding a disc (stiff grasp springs).",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["sim = coop_plant_sim.sim_node:main"]},
+    entry_points={"console_scripts": ["sim = coop_plant_sim.sim_node:main",
+                                      "tracker = coop_plant_sim.tracker_node:main"]},
 )

@@ -17,6 +17,7 @@ from coop_common.contract import step_time
 from coop_common.exchange import PeerExchange, peer_step_for
 from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant, check_layout
+from coop_plant_sim.tracker import Tracker, TrackerParams
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
 
@@ -37,6 +38,7 @@ class Scenario:
     arms: int = 2                   # N arms (the plant's layout: coop_common.defaults, or plant.armK)
     topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
     believed_bases: dict = field(default_factory=dict)   # arm (>= 3) -> believed base; default: defaults.py
+    object_sensor: dict | None = None   # the object tracker's TrackerParams fields ({} = its defaults); None = off
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -77,7 +79,12 @@ def run(sc: Scenario, record: bool = True):
     rec = {k: [] for k in keys} if record else None
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
     exchanges = [PeerExchange(nbrs[a]) for a in arms]          # the controller node's exchange, no DDS
+    tracker = Tracker(TrackerParams(**sc.object_sensor), sc.rate_hz) if sc.object_sensor is not None else None
+    measured = []                                              # (delivery step, Measurement), as the node sends them
     for k in range(n):
+        if tracker is not None:                                # the tracker node samples /sim/status of state k
+            tracker.sample(k, plant.object_state[0])
+            measured += [(k, m) for m in tracker.deliver(k)]
         t = step_time(k, sc.rate_hz)
         states = [plant.joint_state(a) for a in arms]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
@@ -109,11 +116,15 @@ def run(sc: Scenario, record: bool = True):
             plant.step(*taus)
         except np.linalg.LinAlgError:
             break
+    if tracker is not None and plant.k == n:                    # the sim also publishes its final state n
+        tracker.sample(n, plant.object_state[0])
+        measured += [(n, m) for m in tracker.deliver(n)]
     if record:
         rec = {k: (v if k[:3] in ("res", "est") else np.asarray(v)) for k, v in rec.items()}
         rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
         rec["arms"], rec["edges"] = arms, topology.edges(len(arms), sc.topology)
         rec["pairs"] = [(arms[i], arms[j]) for i, j in plant.pairs]
+        rec["measured"] = measured
         rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
     return plant, ctrls, rec

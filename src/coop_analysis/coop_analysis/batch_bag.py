@@ -19,7 +19,11 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
     run_id = run_id or new_run_id()
     bag = BagWriter(bag_dir)
     ARMS = tuple(rec.get("arms", (1, 2)))
-    for topic, typ in C.topic_types(ARMS).items():
+    measured = {}
+    for k, m in rec.get("measured", []):
+        measured.setdefault(k, []).append(m)
+    sensor = C.SENSOR_TOPIC_TYPES if measured else {}
+    for topic, typ in {**C.topic_types(ARMS), **sensor}.items():
         if topic == C.CLOCK:                                                  # the batch has no /clock
             continue
         bag.add_topic(topic, typ, full_text(typ), type_hash=type_hash(typ))
@@ -52,6 +56,8 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
             w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k], nk, rec.get("pairs", ()),
                                                         rec["pair_squeeze"][k] if "pair_squeeze" in rec else ()))
             w(C.SIM_STATUS, M.sim_status(sim, st, k, x, rec["twist"][k]))
+            for m in measured.get(k, []):                       # the object tracker's, delivered at step k
+                w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance))
     finally:
         bag.close({"source": "coop_analysis.batch"})
     return bag.dir

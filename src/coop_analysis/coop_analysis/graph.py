@@ -157,7 +157,7 @@ def _layout(arms, topology, trajectory, duration):
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
-        arms=2, topology="complete", hosts=None, faults=()):
+        arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=()):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -201,7 +201,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
         *rt, *extra_sim_args]
     check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
-    names = (["recorder"] if record else []) + list(ctrl_argv) + ["sim"]
+    names = (["recorder"] if record else []) + list(ctrl_argv) + (["tracker"] if object_sensor else []) + ["sim"]
     bad = sorted({f["node"] for f in faults} - set(names))
     if bad:
         raise GraphConfigError(f"--fault on {bad}: no such node (nodes: {names})")
@@ -225,6 +225,9 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
         for n, argv in ctrl_argv.items():
             g.start(n, pre(n) + argv, env)
+        if object_sensor:                                 # the object tracker (issue #15): on the sim's rate
+            g.start("tracker", pre("tracker") + executable("coop_plant_sim", "tracker") + [
+                "--ros-args", "-p", f"control_rate:={float(rate)}", "-p", "exit_with_sim:=false", *sensor_args], env)
         sim = g.start("sim", pre("sim") + sim_argv, env)
         sim_t = -1.0
         deadline = None if timeout is None else t0 + timeout
@@ -293,6 +296,8 @@ def main(argv=None):
     ap.add_argument("--fault", action="append", default=[],
                     help="with --hosts netns: HOST:loss=P, HOST:down=SECONDS[@T] (once the sim reports t >= T s) or "
                          "HOST:rate=RATE (tc tbf, e.g. 1mbit); HOST is sim, recorder or arm<i>; repeatable")
+    ap.add_argument("--object-sensor", action="store_true",
+                    help="start the object tracker (coop_plant_sim tracker: /object/pose_measured, 50 Hz, 20 ms)")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--name", default=time.strftime("run_%Y%m%d_%H%M%S", time.gmtime()))
@@ -314,7 +319,7 @@ def main(argv=None):
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
-                               hosts=a.hosts, faults=a.fault)
+                               hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

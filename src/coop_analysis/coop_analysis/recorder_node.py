@@ -31,7 +31,7 @@ from coop_common.spec import Spec
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
 from .schema import full_text, get_message, type_hash
 
-DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.topic_types(D.ARMS).items()]
+DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in {**C.topic_types(D.ARMS), **C.SENSOR_TOPIC_TYPES}.items()]
 
 
 SPECS = [
@@ -172,8 +172,8 @@ class RecorderNode(Node):
         if self.bag.closed:
             return
         try:
-            for topic in list(self.pending):          # topics that never carried a message
-                self.register(topic)
+            for topic in [t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES]:   # never carried a message
+                self.register(topic)                                                    # (opt-in sensors: left out)
             self.bag.close({"dropped_or_failed": bool(self.failed), "run_id": self.run.run_id or "",
                             "rejected_other_run": dict(self.foreign), "annotations": self.annotations})
         except OSError as exc:

@@ -12,6 +12,8 @@ RUN_INFO = "/sim/run"              # latched (coop_common.identity)
 RUN_STATE = "/sim/run_state"       # latched, on change
 CLOCK = "/clock"
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
+OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
+SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
 
 # per-arm topics, relative to the arm's namespace /arm<i>
 JOINT_STATES = "joint_states"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -80,6 +80,24 @@ def object_pose(st: Time, x) -> PoseStamped:
     p.pose.position.x, p.pose.position.y = float(x[0]), float(x[1])
     p.pose.orientation.z, p.pose.orientation.w = math.sin(x[2] / 2), math.cos(x[2] / 2)
     return p
+
+
+def pose_measured(st: Time, pose, covariance) -> PoseWithCovarianceStamped:
+    """A planar pose measurement [x, y, R] with its 3 x 3 covariance (x, y, R) as a PoseWithCovarianceStamped
+    (6 x 6 row-major over x, y, z, roll, pitch, yaw; the unmeasured z, roll, pitch get 1e6)."""
+    out = PoseWithCovarianceStamped()
+    out.header.stamp, out.header.frame_id = st, WORLD_FRAME
+    p = out.pose.pose
+    p.position.x, p.position.y = float(pose[0]), float(pose[1])
+    p.orientation.z, p.orientation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
+    cov = [0.0] * 36
+    idx = (0, 1, 5)
+    for i in range(3):
+        for j in range(3):
+            cov[6 * idx[i] + idx[j]] = float(covariance[i][j])
+    cov[14] = cov[21] = cov[28] = 1e6
+    out.pose.covariance = cov
+    return out
 
 
 def internal_force(st: Time, step: int, fi, norm=0.0, pairs=(), squeeze=()) -> InternalForce:

@@ -47,10 +47,12 @@ def declare(node, specs) -> dict:
             default = list(default)
         if spec.kind == "float_array":
             default = [float(v) for v in default]
+        d = descriptor(spec)
         if isinstance(default, list) and not default:
-            default = _ARRAY_TYPES[spec.kind]            # an empty array needs its type spelled out
+            default = _ARRAY_TYPES[spec.kind]            # an empty array needs its type spelled out (and then
+            d.dynamic_typing = False                     # rclpy refuses dynamic typing: a float array stays one)
         try:
-            value = node.declare_parameter(spec.name, default, descriptor(spec)).value
+            value = node.declare_parameter(spec.name, default, d).value
         except (ParameterException, TypeError, ValueError) as exc:   # wrong type or out of range
             raise ParameterError(f"parameter '{spec.name}': {exc} (expected: {spec.bounds_text() or spec.kind})") \
                 from None

@@ -1,0 +1,73 @@
+"""Object tracker node: a thin ROS shell around tracker.Tracker (a simulated motion-capture / camera sensor).
+
+  ros2 run coop_plant_sim tracker --ros-args -p rate:=50.0 -p latency:=0.02 -p outlier_fraction:=0.01
+
+Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc) and publishes
+/object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `world`, stamp = the measurement time,
+delivered `latency` s of sim time later). Keyed to the step, so lockstep runs are reproducible. It exits with the
+run (the sim's /sim/run_state finished), unless -p exit_with_sim:=false.
+"""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from coop_common import contract as C, defaults as D, messages as M, runtime
+from coop_common.identity import RunBinding
+from coop_common.params import declare
+from coop_common.spec import Spec, specs_of
+from coop_msgs.msg import RunState, SimStatus
+
+from .tracker import Tracker, TrackerParams
+
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
+SPECS = [Spec("control_rate", D.RATE_HZ, "the sim's control rate (the step grid the samples lie on)", "Hz",
+              lo=0.0, lo_open=True, hi=10_000.0),
+         Spec("exit_with_sim", True, "exit (code 0) once the sim says the run is over")]
+
+
+class TrackerNode(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__("object_tracker", **node_kwargs)
+        p = declare(self, SPECS)
+        tp = declare(self, specs_of(TrackerParams()))
+        self.tracker = Tracker(TrackerParams(**tp), p["control_rate"])           # validates
+        self.period_ns, self.exit_with_sim, self.finished = C.period_ns(p["control_rate"]), p["exit_with_sim"], False
+        self.run, self.last_step = RunBinding(), -1
+        self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, QOS)
+        self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, QOS)
+        self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, runtime.LATCHED_QOS)
+        self.get_logger().info(f"object tracker: {tp['rate']} Hz, latency {tp['latency']} s, noise "
+                               f"{tp['noise_position']} m / {tp['noise_angle']} rad, outliers {tp['outlier_fraction']}")
+
+    def on_status(self, msg: SimStatus):
+        if not self.run.accept(msg.run_id) or msg.step <= self.last_step:   # another run's, or a re-sent state
+            return
+        self.last_step = k = int(msg.step)
+        self.tracker.sample(k, msg.object_twist[:3])
+        for m in self.tracker.deliver(k):
+            self.pub.publish(M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance))
+
+    def on_run_state(self, msg: RunState):
+        if self.run.accept(msg.run_id) and msg.finished:
+            self.finished = True
+
+    def report(self):
+        t = self.tracker
+        self.get_logger().info(f"object tracker: {t.taken} measurements ({t.outliers} outliers), {t.dropped} dropped "
+                               f"in dropout bursts, {len(t.pending)} undelivered at the end")
+
+
+def main(args=None):
+    node = runtime.make_node(TrackerNode, "coop_plant_sim tracker: invalid parameters", args)
+    if node is None:
+        return 2
+    runtime.spin_node(node, stop_when=lambda: node.finished and node.exit_with_sim, on_stop=node.report)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

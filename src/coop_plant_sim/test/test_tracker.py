@@ -1,0 +1,46 @@
+"""tracker.py: the simulated object-pose sensor (issue #15, part 1)."""
+import numpy as np
+import pytest
+
+from coop_common.spec import ParameterError
+from coop_plant_sim.tracker import Tracker, TrackerParams
+
+
+def _run(params, steps=1000, rate=250.0):
+    t = Tracker(params, rate)
+    out = []
+    for k in range(steps):
+        t.sample(k, [0.2, 0.8, 0.0])
+        out += [(k, m) for m in t.deliver(k)]
+    return t, out
+
+
+def test_rate_latency_noise_and_reproducibility():
+    t, out = _run(TrackerParams())                                   # 50 Hz, 20 ms, 1 mm / 1 mrad
+    assert [m.step for _, m in out] == list(range(0, 995, 5))        # every 5th step; the last one still in flight
+    assert all(k == m.step + 5 for k, m in out)                      # delivered 20 ms (5 steps) later
+    err = np.array([m.pose - [0.2, 0.8, 0.0] for _, m in out])
+    assert 0.8e-3 < err[:, 0].std() < 1.2e-3 and 0.8e-3 < err[:, 2].std() < 1.2e-3 and abs(err[:, 1].mean()) < 3e-4
+    assert np.allclose(out[0][1].covariance, np.diag([1e-6, 1e-6, 1e-6]))
+    _, again = _run(TrackerParams())
+    assert all(np.array_equal(a.pose, b.pose) for (_, a), (_, b) in zip(out, again))   # keyed to the step
+    _, other = _run(TrackerParams(seed=2))
+    assert not np.array_equal(out[0][1].pose, other[0][1].pose)
+
+
+def test_dropouts_and_outliers_are_what_was_asked_and_counted():
+    t, out = _run(TrackerParams(dropout_start=[1.0, 3.0], dropout_length=0.5, outlier_fraction=0.1), steps=1250)
+    steps = [m.step for _, m in out]
+    assert not [k for k in steps if 250 <= k < 375 or 750 <= k < 875]           # nothing in [1, 1.5) or [3, 3.5) s
+    assert t.dropped == 2 * 25 and t.taken == 250 - 50
+    outl = [m for _, m in out if m.outlier]
+    assert len(outl) == t.outliers and 10 <= len(outl) <= 35                    # ~10 % of 200
+    off = [np.hypot(*(m.pose[:2] - [0.2, 0.8])) for m in outl]
+    assert min(off) > 0.045 and max(off) < 0.055                                # 5 cm (+ 1 mm noise)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ParameterError, match="must divide the control rate"):
+        Tracker(TrackerParams(rate=60.0), 250.0)
+    with pytest.raises(ParameterError, match="outlier_fraction"):
+        Tracker(TrackerParams(outlier_fraction=1.5), 250.0)

@@ -1,0 +1,57 @@
+"""The object tracker node over DDS (issue #15, part 1): in lockstep it publishes exactly the batch runner's
+measurements (same steps, stamps, delivery, values), and a bag keeps them."""
+import numpy as np
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from graphutil import spin_until
+
+
+def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from coop_analysis.batch import Scenario, run
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_common.runtime import make_executor
+    from coop_plant_sim.sim_node import SimNode
+    from coop_plant_sim.tracker_node import TrackerNode
+    from coop_msgs.msg import SimStatus
+    sensor = {"outlier_fraction": 0.05, "dropout_start": [0.3], "dropout_length": 0.2}
+    P = lambda **kw: [Parameter(k, value=v) for k, v in kw.items()]   # noqa: E731
+    sim = SimNode(parameter_overrides=P(duration=1.0))
+    nodes = [sim, TrackerNode(parameter_overrides=P(**sensor)),
+             *[ControllerNode(namespace=f"/arm{a}", parameter_overrides=P(arm=a)) for a in (1, 2)]]
+    probe = rclpy_ctx.create_node("probe")
+    got, status = [], []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    probe.create_subscription(PoseWithCovarianceStamped, "/object/pose_measured", got.append, qos)
+    probe.create_subscription(SimStatus, "/sim/status", status.append, qos)
+    ex = make_executor()
+    for n in (*nodes, probe):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: sim.done, 120.0)
+        spin_until(ex, lambda: len(got) >= 40, 3.0)
+    finally:
+        ex.shutdown()
+        for n in (*nodes, probe):
+            n.destroy_node()
+    _, _, rec = run(Scenario(duration=1.0, object_sensor=sensor))
+    want = [m for _, m in rec["measured"]]
+    stamp = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000   # noqa: E731
+    # states 0..250, one sample every 5 steps: 10 in the 0.2 s dropout, the last one still in flight
+    assert [stamp(m) for m in got] == [m.step for m in want] and len(want) == 51 - 10 - 1
+    pose = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
+                      2 * np.arctan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)] for m in got])
+    assert np.max(np.abs(pose - np.array([m.pose for m in want]))) <= 1e-12
+    assert all(m.header.frame_id == "world" and m.pose.covariance[0] == 1e-6 for m in got)
+
+
+def test_a_batch_bag_keeps_the_measurements(tmp_path):
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.bagio import read_raw
+    _, _, rec = run(Scenario(duration=0.5, object_sensor={}))
+    bag = write_bag(rec, str(tmp_path / "s"))
+    got = [(topic, log_ns) for topic, _, log_ns, _ in read_raw(bag) if topic == "/object/pose_measured"]
+    # the batch bag, like the rest of it, covers steps 0..n-1 (the DDS graph's also holds the final state n)
+    assert [ns // 4_000_000 for _, ns in got] == [k for k, _ in rec["measured"] if k < 125] == list(range(5, 121, 5))
