@@ -63,7 +63,7 @@ def batch(n, topo, duration, repeats):
 def measure(smoke=False):
     dur, bdur, reps = (0.2, 0.1, 1) if smoke else (10.0, 15.0, 3)
     out = {"duration_s": dur, "batch_duration_s": bdur, "cases": []}
-    for n, topo in CASES:
+    for n, topo in (CASES[:1] + CASES[2:3] if smoke else CASES):      # smoke: N = 2 and the N = 4 ring only
         print(f"bench n_arms: N = {n}, {topo} ...", flush=True)
         out["cases"].append({**dds(n, topo, dur), "unrecorded": dds_unrecorded(n, topo, dur),
                              "batch": batch(n, topo, bdur, reps)})

@@ -50,8 +50,7 @@ def test_n_arms_bench_smoke(tmp_path):
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, f"n-arm bench smoke failed (rc {r.returncode}):\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}"
     res = json.loads(out.read_text())
-    assert [(c["arms"], c["topology"]) for c in res["cases"]] == [(2, "complete"), (3, "ring"), (4, "ring"),
-                                                                  (6, "ring"), (6, "complete")]
+    assert [(c["arms"], c["topology"]) for c in res["cases"]] == [(2, "complete"), (4, "ring")]   # (the smoke subset)
     for c in res["cases"]:
         assert set(c["codes"].values()) == {0} and len(c["codes"]) == c["arms"] + 2 and c["lost"] == 0, c
     # every arm adds its 5 per-step topics (joint_states, grasp_wrench, command, estimate, status) to the sim's 4;

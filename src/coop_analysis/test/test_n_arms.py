@@ -30,8 +30,18 @@ def sag():
     return out
 
 
+@pytest.fixture(scope="module")
+def two_arm_norm():
+    """The N = 2 internal-force norm mean over [2, 15] s per trajectory (the acceptance's reference)."""
+    out = {}
+    for traj in ("circle", "straight"):
+        _, _, two = run(Scenario(trajectory=traj))
+        out[traj] = two["internal_norm"][two["t"] >= 2.0].mean()
+    return out
+
+
 @pytest.mark.parametrize("n, topo, traj", [(3, "ring", "circle"), (4, "ring", "straight"), (4, "complete", "circle")])
-def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag):
+def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag, two_arm_norm):
     _, _, rec = run(Scenario(arms=n, topology=topo, trajectory=traj))
     assert len(rec["t"]) == 3750 and rec["arms"] == list(range(1, n + 1))
     m, e = _window(rec)
@@ -44,8 +54,7 @@ def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag
     common = _base_errors(rec, 0).mean(axis=0)
     assert np.allclose(e[:, :2].mean(axis=0), -common + sag[n][:2], atol=3e-4), (e.mean(axis=0), common, sag[n])
     assert np.allclose(_base_errors(rec, -1).mean(axis=0), common, atol=1e-9)
-    _, _, two = run(Scenario(trajectory=traj))
-    assert rec["internal_norm"][m].mean() <= 2 * two["internal_norm"][two["t"] >= 2.0].mean()
+    assert rec["internal_norm"][m].mean() <= 2 * two_arm_norm[traj]
 
 
 def test_pid_and_erc_run_for_three_arms_without_peers():
