@@ -2,6 +2,18 @@
 import time
 
 
+def exe(pkg, name):
+    """An installed executable's path (what `ros2 run pkg name` starts): coop_analysis.graph.executable."""
+    from coop_analysis.graph import executable
+    return executable(pkg, name)[0]
+
+
+def cfg(pkg, name):
+    """An installed config file: coop_analysis.graph.config."""
+    from coop_analysis.graph import config
+    return config(pkg, name)
+
+
 def spin_until(executor, cond, timeout=30.0, poll=None):
     end = time.monotonic() + timeout
     while not cond() and time.monotonic() < end:

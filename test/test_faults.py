@@ -11,20 +11,11 @@ import time
 
 import numpy as np
 import pytest
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from graphutil import spin_until
+from graphutil import cfg, exe, spin_until
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def exe(pkg, name):
-    return os.path.join(get_package_prefix(pkg), "lib", pkg, name)
-
-
-def cfg(pkg, name):
-    return os.path.join(get_package_share_directory(pkg), "config", name)
 
 
 def controller(procs, arm, *extra):

@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from graphutil import distinct_steps, spin_until
+from graphutil import cfg, distinct_steps, exe, spin_until
 
 RECORDER = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
 COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
@@ -406,9 +406,6 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
     time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
     speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
-    from ament_index_python.packages import get_package_share_directory as share
-    exe = lambda pkg, n: os.path.join(get_package_prefix(pkg), "lib", pkg, n)     # noqa: E731
-    cfg = lambda pkg, n: os.path.join(share(pkg), "config", n)                    # noqa: E731
     for _ in range(hogs):                            # CPU-bound neighbours, killed with the rest at the end
         procs([sys.executable, "-c", "while 1: pass"])
     rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}"])

@@ -4,11 +4,9 @@ import os
 import time
 
 import yaml
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ament_index_python.packages import get_package_share_directory
 
-
-def exe(pkg, name):
-    return os.path.join(get_package_prefix(pkg), "lib", pkg, name)
+from graphutil import exe
 
 
 def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path):
