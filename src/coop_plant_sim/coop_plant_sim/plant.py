@@ -341,7 +341,7 @@ def internal_wrenches(on_object, rims, centre, radius: float, pairs):
     w = np.tile([1.0, 1.0, 1.0 / radius], n)
     Gt = grasp_matrix(rims, centre) / w
     Ft = w * F
-    Ft_int = Ft - np.linalg.pinv(Gt) @ (Gt @ Ft)
+    Ft_int = Ft - Gt.T @ np.linalg.solve(Gt @ Gt.T, Gt @ Ft)   # G~+ = G~^T (G~ G~^T)^-1: full row rank, no SVD
     F_int = (Ft_int / w).reshape(n, 3)
     rims = np.asarray(rims, float)
     squeeze = []
