@@ -207,8 +207,8 @@ def _step_of(stamp, period_ns):
 def run_from_messages(by_topic: dict) -> Run:
     """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}."""
     infos = by_topic.get(C.RUN_INFO, [])
-    ARMS = tuple(int(a) for a in infos[-1][1].arms) if infos else globals()["ARMS"]   # the layout, N arms
-    status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in ARMS}
+    arms = tuple(int(a) for a in infos[-1][1].arms) if infos else ARMS   # the layout's arm ids (N arms)
+    status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in arms}
     poses = by_topic.get(C.OBJECT_POSE, [])
     sims = by_topic.get(C.SIM_STATUS, [])
     # The step grid: the controller status carries the step; period from two consecutive stamps.
@@ -230,12 +230,12 @@ def run_from_messages(by_topic: dict) -> Run:
               xd=np.array([xd[k] for k in ks]).reshape(-1, 3),
               internal=np.array([fmsgs[k].magnitude if k in fmsgs else np.nan for k in ks]), period=period * 1e-9,
               squeeze=np.array([fmsgs[k].squeeze if k in fmsgs else np.nan for k in ks]),
-              moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]), arms=ARMS,
+              moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]), arms=arms,
               internal_norm=np.array([getattr(fmsgs[k], "null_space_norm", np.nan) if k in fmsgs else np.nan
                                       for k in ks]))
-    run.edges = sorted({tuple(sorted((a, int(p)))) for a in ARMS if status[a]
+    run.edges = sorted({tuple(sorted((a, int(p)))) for a in arms if status[a]
                         for p in getattr(status[a][0][1], "peers", [])})
-    for a in ARMS:
+    for a in arms:
         st = {m.step: m for _, m in status[a]}
         js = {}
         for _, m in by_topic.get(C.arm_topic(a, C.JOINT_STATES), []):
@@ -251,7 +251,7 @@ def run_from_messages(by_topic: dict) -> Run:
     if sims:
         last = sims[-1][1]
         tb = list(getattr(last, "true_bases", [])) or list(last.true_base_1) + list(last.true_base_2)
-        run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(ARMS) if 2 * i + 2 <= len(tb)}
+        run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(arms) if 2 * i + 2 <= len(tb)}
         walls = [ns for ns, _ in sims]
         dur = (walls[-1] - walls[0]) * 1e-9
         run.timing = {"mode": last.mode, "sim_steps": int(last.step),
@@ -259,7 +259,7 @@ def run_from_messages(by_topic: dict) -> Run:
                       "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
                       "missing_commands": list(last.missing_commands),
                       "saturated_commands": list(getattr(last, "saturated_commands", [0, 0]))}
-        ct = np.array([m.compute_time for a in ARMS for _, m in status[a]])
+        ct = np.array([m.compute_time for a in arms for _, m in status[a]])
         if len(ct):
             run.timing["controller_compute_p50_us"] = float(np.percentile(ct, 50) * 1e6)
             run.timing["controller_compute_p99_us"] = float(np.percentile(ct, 99) * 1e6)
@@ -268,10 +268,10 @@ def run_from_messages(by_topic: dict) -> Run:
         # each state, so a missing step on its topics (and /clock) was lost on the way to the recorder; on a
         # controller's topics it may also be a state that controller never answered (realtime, start-up, restart).
         expected = set(range(int(last.step) + 1))
-        sim_topics = set(C.per_step_topics(ARMS)) - {C.arm_topic(a, n) for a in ARMS
+        sim_topics = set(C.per_step_topics(arms)) - {C.arm_topic(a, n) for a in arms
                                                       for n in (C.EFFORT_COMMAND, C.ESTIMATE, C.STATUS)}
         steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)
-                     for _, m in by_topic[t]] for t in C.per_step_topics(ARMS) if t in by_topic}
+                     for _, m in by_topic[t]] for t in C.per_step_topics(arms) if t in by_topic}
         missing = {t: sorted(expected - set(v)) for t, v in steps.items()}
         run.timing["lost_messages"] = {t: len(v) for t, v in missing.items() if t in sim_topics}
         run.timing["missing_steps"] = {t: _gaps(v) for t, v in missing.items() if v}
