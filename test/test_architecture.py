@@ -84,7 +84,8 @@ def test_the_block_is_real():
 
 def test_node_files_are_thin_shells():
     nodes = [f for f in py_files() if f.endswith("_node.py")]
-    assert len(nodes) == 3
+    assert sorted(os.path.basename(f) for f in nodes) == ["controller_node.py", "recorder_node.py", "sim_node.py",
+                                                          "tracker_node.py"]
     sizes = {os.path.relpath(f, SRC): sum(1 for _ in open(f)) for f in nodes}
     assert max(sizes.values()) <= 200, sizes
 
