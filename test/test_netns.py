@@ -79,7 +79,9 @@ def test_realtime_link_down_on_one_controller_holds_and_resumes(tmp_path):
     assert [t for t in stamp(r"arm2: commands resumed") if t > t_up], "arm 2 never resumed after its link came back"
     from coop_analysis.metrics import summarize
     s = summarize(r)
-    assert s["bounded"] and r.timing["sim_steps"] == 1500
+    # the sim ran its 1500 steps (its own log; a recorder starved on a loaded host may lose the bag's tail, which
+    # the summary then counts as lost from the sim's 'finished' run state)
+    assert s["bounded"] and "done: 1500 steps" in log
     # the disc was carried through it: within 5 cm of the (re-timed) path over the whole run, holds included
     # (a clean one-host realtime run: 7.7 mm, mostly the common-mode base error)
     err = np.abs(r.pose - r.xd)[:, :2]

@@ -254,7 +254,9 @@ def run_from_messages(by_topic: dict) -> Run:
         run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(arms) if 2 * i + 2 <= len(tb)}
         walls = [ns for ns, _ in sims]
         dur = (walls[-1] - walls[0]) * 1e-9
-        run.timing = {"mode": last.mode, "sim_steps": int(last.step),
+        # the run's last step: the sim's own 'finished' run state names it, also when the recorder lost the tail
+        final = max([int(m.step) for _, m in by_topic.get(C.RUN_STATE, []) if m.finished] + [int(last.step)])
+        run.timing = {"mode": last.mode, "sim_steps": final,
                       "wall_time": dur, "steps_per_second": (len(sims) - 1) / dur if dur > 0 else None,
                       "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
                       "missing_commands": list(last.missing_commands),
@@ -267,7 +269,7 @@ def run_from_messages(by_topic: dict) -> Run:
         # Losses, from the step numbers: every per-step topic should carry every step 0..sim_steps. The sim publishes
         # each state, so a missing step on its topics (and /clock) was lost on the way to the recorder; on a
         # controller's topics it may also be a state that controller never answered (realtime, start-up, restart).
-        expected = set(range(int(last.step) + 1))
+        expected = set(range(final + 1))
         sim_topics = set(C.per_step_topics(arms)) - {C.arm_topic(a, n) for a in arms
                                                       for n in (C.EFFORT_COMMAND, C.ESTIMATE, C.STATUS)}
         steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)

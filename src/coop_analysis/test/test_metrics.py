@@ -147,3 +147,24 @@ def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metri
     inw = (run.q_steps[1] >= 500) & (run.q_steps[1] <= 3750)        # what the old metric did: diff across the gap
     naive = float(np.max(np.sqrt(np.mean(np.diff(run.qd[1][inw], 2, axis=0) ** 2, axis=0))))
     assert naive != pytest.approx(0.04, rel=1e-6)
+
+
+def test_a_lost_tail_is_counted_from_the_sims_finished_run_state(bag):
+    """A recorder that fell behind and lost the run's last 40 steps on every topic (realtime over a network, issue
+    14): the sim's latched 'finished' run state names the last step, so the tail counts as lost, per topic."""
+    from types import SimpleNamespace
+    from coop_analysis.metrics import run_from_messages
+    from coop_common import contract as C
+    by_topic = _decoded(bag)
+    step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
+    last = max(step(m) for _, m in by_topic[C.SIM_STATUS])
+    for t in list(by_topic):
+        if t not in C.LATCHED_TOPICS:
+            by_topic[t] = [(ns, m) for ns, m in by_topic[t] if step(m) <= last - 40]
+    fin = [m for _, m in by_topic.get(C.RUN_STATE, []) if m.finished]
+    if not fin:                                                    # a batch bag's run state: add the sim's 'finished'
+        by_topic.setdefault(C.RUN_STATE, []).append((0, SimpleNamespace(step=last, finished=True, holds=0,
+                                                                         held_time=0.0, run_id="")))
+    s = summarize(run_from_messages(by_topic))
+    assert s["timing"]["sim_steps"] == last
+    assert s["timing"]["lost_messages"][C.OBJECT_POSE] == 40 and s["timing"]["lost_messages"][C.SIM_STATUS] == 40
