@@ -36,3 +36,40 @@ def test_working_variant_tracks_x_and_r():
     rec, _ = metrics("working", 4.0)
     m = run_to_metrics(rec)["tracking"]
     assert m["x"]["rms_window"] < 1e-3 and m["R"]["rms_window"] < 1e-3
+
+
+def test_learning_network_carries_the_load_and_the_sag_goes():
+    """Variant `learning` (docs/control.md L1-L4): the network's torque takes over the gravity load of the arms and
+    the disc, so the steady ΔY is the unobservable common-mode base error (+5 mm believed on both arms) alone."""
+    from coop_plant_sim import dynamics as dyn
+    from coop_annr_controller.annr import AnnrController
+    seen, step = {}, AnnrController.step
+
+    def spy(self, t, q, qd, own, peer):              # h_hat as the law applies it (the weights before the update)
+        h = self.Theta.T @ self.rbf(np.asarray(q) / np.pi) if self.joint_inputs else np.zeros(3)
+        seen.setdefault(self.arm, []).append(h)
+        return step(self, t, q, qd, own, peer)
+    out = {}
+    for variant in ("working", "learning"):
+        seen.clear()
+        AnnrController.step = spy
+        try:
+            plant, _, rec = run(Scenario(law="annr", variant=variant, duration=8.0))
+        finally:
+            AnnrController.step = step
+        p = plant.params
+        ey = (rec["pose"][:, 1] - rec["xd"][:, 1])[rec["t"] >= 3.0]
+        carried = load = 0.0                              # vertical force at the tips, summed over arms and steps
+        for i, (a, _) in enumerate(p.arms):
+            for k in range(int(3.0 * 250), len(rec["t"]), 25):
+                q = rec[f"q{a}"][k]
+                _, _, G = dyn.arm_dynamics(q, np.zeros(3), plant.aps[i], p.gravity)
+                _, J, _ = dyn.arm_tip(q, np.zeros(3), plant.aps[i])
+                carried += np.linalg.solve(J.T, seen[a][k])[1]
+                load += np.linalg.solve(J.T, G)[1] + p.object_mass * p.gravity / 2
+        out[variant] = (ey.mean() + 0.005, carried / load, np.abs(rec["tau1"]).max())
+    (sag_w, share_w, _), (sag_l, share_l, tau_l) = out["working"], out["learning"]
+    assert sag_w < -0.002 and abs(share_w) < 0.01          # working: the printed net is silent, 2.7 mm of sag
+    # learning (2026-12-15): sag -0.51 mm, the network carries 81 % of the vertical load over [3, 8] s
+    assert abs(sag_l) < 0.8e-3 and 0.7 < share_l < 1.2
+    assert tau_l < 300.0

@@ -27,6 +27,13 @@ PRINTED_CENTRES = np.array(
 N_INPUTS = 27
 Y_B = np.zeros((3, 9))
 Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
+LEARNING_SCALE = 40.0                     # learning variant: activation amplitude (L3), in N m
+
+
+def joint_grid(n: int) -> tuple:
+    """L2: the centres of one joint's input q / pi, evenly on [-1, 1], and their spacing (the RBF width)."""
+    c = np.linspace(-1.0, 1.0, int(n))
+    return c, float(c[1] - c[0])
 
 
 @dataclass
@@ -57,6 +64,15 @@ class AnnrGains:
     nn_weight_bound: float = field(default=0.0, metadata=doc(       # projection of Theta_hat (not in the paper)
         "projection of the NN weights onto ||Theta_hat||_F <= bound after each update (D6); 0 = none (literal)",
         lo=0.0))
+    rbf_inputs: str = field(default="paper", metadata=doc(         # Xi of Eqs. 6-8 (gap G1; learning: L1)
+        "NN input: paper (the 27 printed inputs, printed centres) | joints (q / pi on a grid of centres, L1)",
+        choices=("paper", "joints")))
+    rbf_grid: int = field(default=9, metadata=doc(                  # L2: centres per joint on [-1, 1]
+        "joints input: centres per joint, evenly on q / pi in [-1, 1] (grid^3 nodes; width = the spacing, L2)",
+        lo=2, hi=25))
+    rbf_output_scale: float = field(default=1.0, metadata=doc(      # L3: psi -> scale * psi (units of h_hat)
+        "amplitude of every RBF activation (Eq. 8 times this; L3): sets the learning speed eta * scale^2", "N m",
+        lo=0.0, lo_open=True))
 
     @classmethod
     def variant(cls, name: str) -> "AnnrGains":
@@ -66,8 +82,12 @@ class AnnrGains:
         elif name == "working":
             g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=True,
                     nn_weight_bound=1.0)
+        elif name == "learning":    # working + a network that can learn (docs/control.md, table L)
+            g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=False,
+                    nn_weight_bound=1.0, rbf_inputs="joints", rbf_grid=9,
+                    rbf_output_scale=LEARNING_SCALE)
         else:
-            raise ValueError(f"unknown ANNR variant '{name}', expected 'literal' or 'working'")
+            raise ValueError(f"unknown ANNR variant '{name}', expected 'literal', 'working' or 'learning'")
         return g
 
 
@@ -87,15 +107,21 @@ class AnnrController:
         self.dt = float(dt)
         self.model = ArmModel(radius, psi)
         self.theta = theta_B(believed_base, lengths)           # theta_hat_Bi (Eq. 3)
-        self.Theta = np.zeros((5, 3))                          # NN weights Theta_hat_i (Eq. 10)
+        self.Theta = None                                      # NN weights Theta_hat_i (Eq. 10), set below
         self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
         self._theta_F = 0.0                                    # ||Theta_hat||_F, kept current
         self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
         self.centres = PRINTED_CENTRES[:N_INPUTS]
+        self.joint_inputs = gains.rbf_inputs == "joints"
+        if self.joint_inputs:                                  # L1-L2: q / pi on a grid^3 of centres
+            self.grid, width = joint_grid(gains.rbf_grid)
+            self._inv_b2_joint = 1.0 / width ** 2
+        n_nodes = gains.rbf_grid ** 3 if self.joint_inputs else 5
         self.last_psi_max = 0.0
         self._own = {}                                         # own estimates by step (last OWN_HISTORY)
         self._J = None
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
+        self.Theta = np.zeros((n_nodes, 3))
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
@@ -108,6 +134,11 @@ class AnnrController:
 
     # -- Eqs. 6-8 ---------------------------------------------------------------------------
     def rbf(self, xi):
+        """Eq. 8. Printed: 5 nodes over the 27 inputs. Joints (L1-L3): a grid^3 of nodes over q / pi; the
+        Gaussian of a grid node factors per joint, so psi is the outer product of three 1-D profiles."""
+        if self.joint_inputs:
+            f = np.exp(-((xi[:, None] - self.grid) ** 2) * self._inv_b2_joint)    # 3 x grid
+            return self.g.rbf_output_scale * np.einsum("i,j,k->ijk", f[0], f[1], f[2]).ravel()
         d2 = ((xi[:, None] - self.centres) ** 2).sum(axis=0)               # ||Xi - c_j||^2, j = 1..5
         return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
 
@@ -139,9 +170,10 @@ class AnnrController:
         s = solve3(J, s_x)                                                 # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
         E = self.KV * vs_d + self.KP * vs                                  # E_i (Eq. 21)
         # NN input Xi (gap G1): [q, q_d, x_d, x_d_dot, x_d_ddot, e_s, theta_hat_B] (27)
-        xi = np.concatenate((q, qd, xd, xd_d, xd_dd, e_s, self.theta))
+        xi = np.asarray(q, float) / math.pi if self.joint_inputs else np.concatenate(
+            (q, qd, xd, xd_d, xd_dd, e_s, self.theta))                     # L1: joints only, normalised
         psi = self.rbf(xi)
-        self.last_psi_max = float(psi.max())
+        self.last_psi_max = float(psi.max()) / g.rbf_output_scale
         h_hat = self.Theta.T @ psi                                         # Eq. 10
         sgn = smooth_sign(s, g.sign_width)
         s_norm = math.sqrt(float(s @ s))

@@ -13,7 +13,7 @@ from .erc import ErcController, ErcGains
 from .pid import PidController, PidGains
 
 LAWS = ("annr", "pid", "erc")
-VARIANTS = {"annr": ("working", "literal"), "pid": ("paper",), "erc": ("paper",)}
+VARIANTS = {"annr": ("working", "literal", "learning"), "pid": ("paper",), "erc": ("paper",)}
 
 
 def check_variant(law: str, variant: str) -> str:

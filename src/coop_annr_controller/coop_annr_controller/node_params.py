@@ -11,7 +11,7 @@ from .factory import LAWS
 HEAD_SPECS = [
     Spec("arm", 1, "this arm's id (its namespace is /arm<id>)", lo=1, hi=255),
     Spec("law", "annr", "control law", choices=LAWS),
-    Spec("variant", "", "law variant: annr: working (default) | literal; pid, erc: paper"),
+    Spec("variant", "", "law variant: annr: working (default) | literal | learning; pid, erc: paper"),
     Spec("mode", "lockstep", "lockstep (wait for the peer estimate) | realtime (use the newest)",
          choices=("lockstep", "realtime")),
     Spec("rate", D.RATE_HZ, "control rate; must match the sim", "Hz", lo=0.0, lo_open=True, hi=10_000.0),

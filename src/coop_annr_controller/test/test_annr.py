@@ -259,3 +259,20 @@ def test_sync_error_on_a_graph_reduces_to_eq12_and_is_degree_normalised():
     e, ed = sync_error([p2, p3], lambda j: own)
     assert np.allclose(e, ((own.pose - p2.pose) + (own.pose - p3.pose)) / 2)                           # (1/d) L
     assert np.array_equal(sync_error([], lambda j: own)[0], np.zeros(3))
+
+
+def test_learning_network_has_live_activations_and_factored_centres(ref):
+    """The learning variant's network (docs/control.md L1-L3): q / pi on a 9^3 grid, width = spacing, so every
+    joint pose in [-pi, pi]^3 activates some node (the printed one: < 1e-30), and psi factors per joint."""
+    c = make_controller(1, "annr", "learning", believed_base=(-0.4, 0.0), trajectory="hold", psi=0.0)
+    assert c.Theta.shape == (729, 3) and c.g.nn_leak_term is False and c.g.rbf_output_scale == 40.0
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-np.pi, np.pi, size=(50, 3)):
+        psi = c.rbf(q / np.pi) / c.g.rbf_output_scale
+        assert psi.max() > 0.6                                     # within half a spacing of a node on each joint
+        i = np.unravel_index(np.argmax(psi), (9, 9, 9))
+        c_near = np.linspace(-1, 1, 9)[list(i)]
+        assert np.isclose(psi.max(), np.exp(-np.sum((q / np.pi - c_near) ** 2) / 0.25 ** 2), rtol=1e-12)
+    q = ref.static_grasp()[0]                                      # the printed network at the same pose: silent
+    assert make_controller(1, "annr", "working", believed_base=(-0.4, 0.0), trajectory="hold", psi=0.0).rbf(
+        np.concatenate((q, np.zeros(24)))).max() < 1e-30
