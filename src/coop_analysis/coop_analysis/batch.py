@@ -39,6 +39,8 @@ class Scenario:
     topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
     believed_bases: dict = field(default_factory=dict)   # arm (>= 3) -> believed base; default: defaults.py
     object_sensor: dict | None = None   # the object tracker's TrackerParams fields ({} = its defaults); None = off
+    calibration: dict | None = None     # ANNR: calibrate the absolute base from the sensor (CalibrationParams fields,
+                                        # {} = defaults; docs/control.md D8); None = the sensor is only recorded
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -65,13 +67,23 @@ def make_plant(sc: Scenario) -> Plant:
     return Plant(params, sc.start_pose(), sc.rate_hz)
 
 
+def calibration_for(sc: Scenario):
+    """The controllers' CalibrationParams fields: the sensor's rate, and an apply delay of its latency + 20 ms."""
+    if sc.calibration is None:
+        return None
+    if sc.object_sensor is None:
+        raise ValueError("calibration needs the object sensor (object_sensor)")
+    tp = TrackerParams(**sc.object_sensor)
+    return {"rate": tp.rate, "apply_delay": round(tp.latency + 0.02, 9), **sc.calibration}
+
+
 def run(sc: Scenario, record: bool = True):
     plant = make_plant(sc)
     arms = [a for a, _ in plant.params.arms]
     nbrs = topology.neighbours(len(arms), sc.topology)
     ctrls = [make_controller(a, sc.law, sc.variant, sc.gains, sc.believed_base(a), sc.trajectory, sc.rate_hz,
                              radius=plant.params.object_radius, psi=plant.psi[a - 1], elbow=arm.elbow,
-                             n_arms=len(arms)) for a, arm in plant.params.arms]
+                             n_arms=len(arms), sensor=calibration_for(sc)) for a, arm in plant.params.arms]
     n = int(round(sc.duration * sc.rate_hz))
     per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
     keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
@@ -84,7 +96,10 @@ def run(sc: Scenario, record: bool = True):
     for k in range(n):
         if tracker is not None:                                # the tracker node samples /sim/status of state k
             tracker.sample(k, plant.object_state[0])
-            measured += [(k, m) for m in tracker.deliver(k)]
+            for m in tracker.deliver(k):
+                measured.append((k, m))
+                for c in ctrls if sc.calibration is not None else ():     # what the controllers' inboxes get
+                    c.sensor.put(m.step, m.pose if m.available else None, m.covariance)
         t = step_time(k, sc.rate_hz)
         states = [plant.joint_state(a) for a in arms]
         own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]

@@ -57,7 +57,8 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
                                                         rec["pair_squeeze"][k] if "pair_squeeze" in rec else ()))
             w(C.SIM_STATUS, M.sim_status(sim, st, k, x, rec["twist"][k]))
             for m in measured.get(k, []):                       # the object tracker's, delivered at step k
-                w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance))
+                w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance,
+                                                           m.available))
     finally:
         bag.close({"source": "coop_analysis.batch"})
     return bag.dir

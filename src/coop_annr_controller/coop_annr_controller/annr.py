@@ -15,6 +15,7 @@ import numpy as np
 from coop_common.exchange import OWN_HISTORY
 from coop_common.spec import doc
 
+from .calibration import BaseCalibration
 from .kinematics import ArmModel, ADAPTED, solve3, theta_B
 from .laws import Estimate, StepResult, as_peers, kinematic_estimate, smooth_sign, sync_error
 
@@ -28,6 +29,7 @@ N_INPUTS = 27
 Y_B = np.zeros((3, 9))
 Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
 LEARNING_SCALE = 40.0                     # learning variant: activation amplitude (L3), in N m
+LEARNING_ALPHA = 1.0                      # learning variant: the position weight of s (Eq. 14), so Eq. 24 integrates (L5)
 
 
 def joint_grid(n: int) -> tuple:
@@ -85,7 +87,7 @@ class AnnrGains:
         elif name == "learning":    # working + a network that can learn (docs/control.md, table L)
             g = cls(base_law_uses_e_s=True, w1_damping=0.05, w1_enabled=True, sign_width=0.0, nn_leak_term=False,
                     nn_weight_bound=1.0, rbf_inputs="joints", rbf_grid=9,
-                    rbf_output_scale=LEARNING_SCALE)
+                    rbf_output_scale=LEARNING_SCALE, alpha=LEARNING_ALPHA)
         else:
             raise ValueError(f"unknown ANNR variant '{name}', expected 'literal', 'working' or 'learning'")
         return g
@@ -99,7 +101,9 @@ class AnnrController:
     needs_peer = True
 
     def __init__(self, arm: int, believed_base, gains: AnnrGains, trajectory, dt: float,
-                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "working"):
+                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "working",
+                 sensor=None):
+        """`sensor`: calibration.CalibrationParams to calibrate the absolute base from an object-pose sensor (D8)."""
         self.arm = int(arm)
         self.g = gains
         self.variant = variant
@@ -122,9 +126,12 @@ class AnnrController:
         self._J = None
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
         self.Theta = np.zeros((n_nodes, 3))
+        self.sensor = None if sensor is None else BaseCalibration(sensor, 1.0 / self.dt, believed_base)
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
+        if self.sensor is not None:
+            self.sensor.apply_due(step, self._own)                         # D8.1-D8.2: samples due by this step
         est, J = kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)   # Eqs. 3-4
         self._J = (step, J)                                                # reused by step() (same q, theta)
         self._own[step] = est
@@ -196,6 +203,8 @@ class AnnrController:
             dtheta = -g.kappa * (Y_B.T @ e_s)                                # Eq. 25, working (D1)
         else:
             dtheta = -g.kappa * YbT_esd * sTsgn                              # Eq. 25 as printed
+        if self.sensor is not None:
+            dtheta[:2] += self.sensor.pull(self.theta)                      # D8.3: the absolute base
         # Eq. 25's kappa Y_k^T E term is zero in the base columns (Y_k = dY/dt, test_kinematics), and only the
         # base is adapted (Assumption 2, ADAPTED), so it drops out exactly.
         self.Theta = self.Theta + self.dt * dTheta

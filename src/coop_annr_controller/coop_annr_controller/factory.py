@@ -9,6 +9,7 @@ from coop_common.spec import ParameterError, specs_of
 
 from . import trajectory as trajectories
 from .annr import AnnrController, AnnrGains
+from .calibration import CalibrationParams
 from .erc import ErcController, ErcGains
 from .pid import PidController, PidGains
 
@@ -41,9 +42,10 @@ def gain_specs(law: str, variant: str = "", prefix: str = "gains.", n_arms: int 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
                     believed_base=None, trajectory="circle", rate_hz: float = D.RATE_HZ,
                     radius: float = D.OBJECT_RADIUS, psi: float | None = None, lengths=D.LINK_LENGTHS,
-                    elbow: int | None = None, n_arms: int = 2):
+                    elbow: int | None = None, n_arms: int = 2, sensor: dict | None = None):
     """`gains`: overrides by field name, validated against the law's gain specs. `n_arms`: the arms that share
-    the disc (ERC's default f_d is a 1/n_arms share of its weight)."""
+    the disc (ERC's default f_d is a 1/n_arms share of its weight). `sensor`: CalibrationParams fields ({} = its
+    defaults) to calibrate ANNR's absolute base from the object-pose sensor (docs/control.md D8); None = off."""
     variant = check_variant(law, variant)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be > 0, got {rate_hz}")
@@ -64,8 +66,11 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
     g = default_gains(law, variant, n_arms)
     for k, v in gains.items():
         setattr(g, k, v)
+    if sensor is not None and law != "annr":
+        raise ParameterError(f"the object sensor calibrates ANNR's base estimate; law '{law}' estimates no base")
     if law == "annr":
-        return AnnrController(arm, base, g, traj, dt, variant=variant, **common)
+        cal = None if sensor is None else CalibrationParams(**sensor)
+        return AnnrController(arm, base, g, traj, dt, variant=variant, sensor=cal, **common)
     if law == "pid":
         return PidController(arm, base, g, traj, dt, elbow=elbow, variant=variant, **common)
     return ErcController(arm, base, g, traj, dt, variant=variant, **common)

@@ -269,7 +269,7 @@ def test_learning_network_has_live_activations_and_factored_centres(ref):
     rng = np.random.default_rng(3)
     for q in rng.uniform(-np.pi, np.pi, size=(50, 3)):
         psi = c.rbf(q / np.pi) / c.g.rbf_output_scale
-        assert psi.max() > 0.6                                     # within half a spacing of a node on each joint
+        assert psi.max() >= np.exp(-0.75)                          # worst: half a spacing from a node on each joint
         i = np.unravel_index(np.argmax(psi), (9, 9, 9))
         c_near = np.linspace(-1, 1, 9)[list(i)]
         assert np.isclose(psi.max(), np.exp(-np.sum((q / np.pi - c_near) ** 2) / 0.25 ** 2), rtol=1e-12)

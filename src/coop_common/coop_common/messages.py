@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
@@ -82,10 +84,18 @@ def object_pose(st: Time, x) -> PoseStamped:
     return p
 
 
-def pose_measured(st: Time, pose, covariance) -> PoseWithCovarianceStamped:
+def pose_measured(st: Time, pose, covariance, available: bool = True) -> PoseWithCovarianceStamped:
     """A planar pose measurement [x, y, R] with its 3 x 3 covariance (x, y, R) as a PoseWithCovarianceStamped
-    (6 x 6 row-major over x, y, z, roll, pitch, yaw; the unmeasured z, roll, pitch get 1e6)."""
+    (6 x 6 row-major over x, y, z, roll, pitch, yaw; the unmeasured z, roll, pitch get 1e6). A sample the sensor
+    lost (`available` False) goes out as a "no data" marker: NaN pose, covariance[0] = -1 (the sensor_msgs
+    convention for a missing quantity), so a lockstep consumer knows not to wait for it."""
     out = PoseWithCovarianceStamped()
+    if not available:
+        out.header.stamp, out.header.frame_id = st, WORLD_FRAME
+        p = out.pose.pose
+        p.position.x = p.position.y = p.orientation.z = p.orientation.w = math.nan
+        out.pose.covariance = [-1.0] + [0.0] * 35
+        return out
     out.header.stamp, out.header.frame_id = st, WORLD_FRAME
     p = out.pose.pose
     p.position.x, p.position.y = float(pose[0]), float(pose[1])
@@ -98,6 +108,16 @@ def pose_measured(st: Time, pose, covariance) -> PoseWithCovarianceStamped:
     cov[14] = cov[21] = cov[28] = 1e6
     out.pose.covariance = cov
     return out
+
+
+def planar_measurement(msg: PoseWithCovarianceStamped):
+    """`pose_measured`'s inverse: (pose [x, y, R], 3 x 3 covariance) or None for a "no data" marker."""
+    if msg.pose.covariance[0] == -1.0:
+        return None
+    p, c = msg.pose.pose, msg.pose.covariance
+    pose = np.array([p.position.x, p.position.y, 2.0 * math.atan2(p.orientation.z, p.orientation.w)])
+    idx = (0, 1, 5)
+    return pose, np.array([[c[6 * i + j] for j in idx] for i in idx])
 
 
 def internal_force(st: Time, step: int, fi, norm=0.0, pairs=(), squeeze=()) -> InternalForce:

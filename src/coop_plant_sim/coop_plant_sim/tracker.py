@@ -45,10 +45,13 @@ class Measurement:
     pose: np.ndarray          # measured [x, y, R]
     covariance: np.ndarray    # 3 x 3 (x, y, R) the sensor claims: noise_position^2, noise_angle^2
     outlier: bool = False     # for the record (a consumer never sees this)
+    available: bool = True    # False: a sample lost in a dropout; still delivered, as a "no data" marker, so a
+                              # lockstep consumer knows it will not come (covariance[0] = -1 on the topic)
 
 
 class Tracker:
-    """`sample(k, true_pose)` at every control step k; `deliver(k)` the measurements due at step k."""
+    """`sample(k, true_pose)` at every control step k; `deliver(k)` the measurements due at step k (including the
+    "no data" markers of samples lost in a dropout: `available` False)."""
 
     def __init__(self, params: TrackerParams, control_rate_hz: float):
         self.p = params.validate()
@@ -69,7 +72,9 @@ class Tracker:
             return None
         if self.in_dropout(k * self.dt):
             self.dropped += 1
-            return None
+            m = Measurement(k, k + self.delay, np.full(3, np.nan), np.full((3, 3), np.nan), available=False)
+            self.pending.append(m)
+            return m
         rng = np.random.default_rng([self.p.seed, k])
         noise = rng.normal(size=3) * [self.p.noise_position, self.p.noise_position, self.p.noise_angle]
         pose = np.asarray(true_pose, float)[:3] + noise

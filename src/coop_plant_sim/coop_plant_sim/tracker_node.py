@@ -49,7 +49,8 @@ class TrackerNode(Node):
         self.last_step = k = int(msg.step)
         self.tracker.sample(k, msg.object_twist[:3])
         for m in self.tracker.deliver(k):
-            self.pub.publish(M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance))
+            self.pub.publish(M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance,
+                                             m.available))
 
     def on_run_state(self, msg: RunState):
         if self.run.accept(msg.run_id) and msg.finished:

@@ -30,9 +30,12 @@ def test_rate_latency_noise_and_reproducibility():
 
 def test_dropouts_and_outliers_are_what_was_asked_and_counted():
     t, out = _run(TrackerParams(dropout_start=[1.0, 3.0], dropout_length=0.5, outlier_fraction=0.1), steps=1250)
-    steps = [m.step for _, m in out]
+    steps = [m.step for _, m in out if m.available]
     assert not [k for k in steps if 250 <= k < 375 or 750 <= k < 875]           # nothing in [1, 1.5) or [3, 3.5) s
     assert t.dropped == 2 * 25 and t.taken == 250 - 50
+    lost = [m for _, m in out if not m.available]                               # but a "no data" marker for each
+    assert [m.step for m in lost] == [k for k in range(0, 1250, 5) if 250 <= k < 375 or 750 <= k < 875]
+    assert all(np.all(np.isnan(m.pose)) and not m.outlier for m in lost)
     outl = [m for _, m in out if m.outlier]
     assert len(outl) == t.outliers and 10 <= len(outl) <= 35                    # ~10 % of 200
     off = [np.hypot(*(m.pose[:2] - [0.2, 0.8])) for m in outl]
