@@ -1,5 +1,6 @@
-"""The object tracker node over DDS (issue #15, part 1): in lockstep it publishes exactly the batch runner's
-measurements (same steps, stamps, delivery, values), and a bag keeps them."""
+"""The object tracker node over DDS (issue #15, parts 1-2): in lockstep it publishes exactly the batch runner's
+measurements (same steps, stamps, delivery, values), the controllers calibrate their bases from them exactly as
+the batch runner's cores do, and a bag keeps them."""
 import numpy as np
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -14,36 +15,49 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     from coop_common.runtime import make_executor
     from coop_plant_sim.sim_node import SimNode
     from coop_plant_sim.tracker_node import TrackerNode
-    from coop_msgs.msg import SimStatus
+    from coop_msgs.msg import ControllerStatus, SimStatus
     sensor = {"outlier_fraction": 0.05, "dropout_start": [0.3], "dropout_length": 0.2}
     P = lambda **kw: [Parameter(k, value=v) for k, v in kw.items()]   # noqa: E731
     sim = SimNode(parameter_overrides=P(duration=1.0))
     nodes = [sim, TrackerNode(parameter_overrides=P(**sensor)),
-             *[ControllerNode(namespace=f"/arm{a}", parameter_overrides=P(arm=a)) for a in (1, 2)]]
+             *[ControllerNode(namespace=f"/arm{a}", parameter_overrides=P(arm=a, object_sensor=True)) for a in (1, 2)]]
     probe = rclpy_ctx.create_node("probe")
     got, status = [], []
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     probe.create_subscription(PoseWithCovarianceStamped, "/object/pose_measured", got.append, qos)
     probe.create_subscription(SimStatus, "/sim/status", status.append, qos)
+    base = {1: {}, 2: {}}
+    for a in (1, 2):
+        probe.create_subscription(ControllerStatus, f"/arm{a}/status",
+                                  lambda m, a=a: base[a].__setitem__(m.step, list(m.base_estimate)), qos)
     ex = make_executor()
     for n in (*nodes, probe):
         ex.add_node(n)
     try:
         assert spin_until(ex, lambda: sim.done, 120.0)
-        spin_until(ex, lambda: len(got) >= 40, 3.0)
+        spin_until(ex, lambda: len(got) >= 50, 3.0)
     finally:
         ex.shutdown()
         for n in (*nodes, probe):
             n.destroy_node()
-    _, _, rec = run(Scenario(duration=1.0, object_sensor=sensor))
+    _, ctrls, rec = run(Scenario(duration=1.0, object_sensor=sensor, calibration={}))
     want = [m for _, m in rec["measured"]]
     stamp = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000   # noqa: E731
-    # states 0..250, one sample every 5 steps: 10 in the 0.2 s dropout, the last one still in flight
-    assert [stamp(m) for m in got] == [m.step for m in want] and len(want) == 51 - 10 - 1
+    # states 0..250, one sample every 5 steps (10 of them "no data" markers of the 0.2 s dropout), the last in flight
+    assert [stamp(m) for m in got] == [m.step for m in want] and len(want) == 51 - 1
+    assert [m.pose.covariance[0] == -1.0 for m in got] == [not m.available for m in want] and sum(
+        not m.available for m in want) == 10
+    real = [(g, w) for g, w in zip(got, want) if w.available]
     pose = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
-                      2 * np.arctan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)] for m in got])
-    assert np.max(np.abs(pose - np.array([m.pose for m in want]))) <= 1e-12
-    assert all(m.header.frame_id == "world" and m.pose.covariance[0] == 1e-6 for m in got)
+                      2 * np.arctan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)] for m, _ in real])
+    assert np.max(np.abs(pose - np.array([m.pose for _, m in real]))) <= 1e-12
+    assert all(m.header.frame_id == "world" and m.pose.covariance[0] == 1e-6 for m, _ in real)
+    # the controllers' base estimates, calibrated from these samples: the batch runner's, step for step
+    assert all(c.sensor.counters()["applied"] > 30 for c in ctrls)
+    for a in (1, 2):
+        steps = sorted(base[a])[:250]                          # the DDS graph also answers the final state 250
+        assert steps == list(range(250))
+        assert np.max(np.abs(np.array([base[a][k] for k in steps]) - rec[f"base{a}"])) <= 1e-12
 
 
 def test_a_batch_bag_keeps_the_measurements(tmp_path):

@@ -143,7 +143,9 @@ def main(argv=None):
     p.add_argument("--duration", type=float, default=15.0)
     p.add_argument("--arms", type=int, default=2, help="N arms, 2..6 (layouts: coop_common.defaults)")
     p.add_argument("--topology", default="complete", help="complete | ring | line | an edge list '1-2,2-3'")
-    p.add_argument("--object-sensor", action="store_true", help="simulate the object tracker (/object/pose_measured)")
+    p.add_argument("--object-sensor", action="store_true", help="simulate the object tracker (/object/pose_measured); "
+                   "ANNR calibrates its absolute base from it (docs/control.md D8)")
+    p.add_argument("--no-calibration", action="store_true", help="with --object-sensor: record it only")
     p.add_argument("--bag", default=None, help="write a bag directory here (must not exist)")
     p.add_argument("--set", action="append", help="override: KEY=JSON, e.g. gains.kappa=0.1 or plant.object_mass=3")
     p.add_argument("--json", action="store_true")
@@ -168,7 +170,8 @@ def main(argv=None):
 def _main(a):
     if a.cmd == "run":
         sc = _apply(Scenario(law=a.law, variant=a.variant, trajectory=a.trajectory, duration=a.duration, arms=a.arms,
-                             topology=a.topology, object_sensor={} if a.object_sensor else None), a.set)
+                             topology=a.topology, object_sensor={} if a.object_sensor else None,
+                             calibration={} if a.object_sensor and a.law == "annr" and not a.no_calibration else None), a.set)
         t0 = time.perf_counter()
         _, _, rec = run(sc)
         wall = time.perf_counter() - t0

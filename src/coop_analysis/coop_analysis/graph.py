@@ -155,13 +155,29 @@ def _layout(arms, topology, trajectory, duration):
         raise GraphConfigError(str(exc)) from None
 
 
+def _calibration_args(law, on, sensor_args):
+    """The controllers' object_sensor / sensor.* parameters, matched to the tracker's rate and latency (D8)."""
+    if not on or law != "annr":
+        return []
+    from coop_plant_sim.tracker import TrackerParams
+    tp = {"rate": TrackerParams.rate, "latency": TrackerParams.latency}
+    for arg in sensor_args:                               # "-p", "rate:=100.0", ...
+        k, sep, v = str(arg).partition(":=")
+        if sep and k in tp:
+            tp[k] = float(v)
+    return ["-p", "object_sensor:=true", "-p", f"sensor.rate:={float(tp['rate'])}",
+            "-p", f"sensor.apply_delay:={round(tp['latency'] + 0.02, 9)}"]
+
+
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
-        arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=()):
+        arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
-    on its own network host (coop_analysis.netns), DDS over UDP only; `faults`: netns.parse_fault strings."""
+    on its own network host (coop_analysis.netns), DDS over UDP only; `faults`: netns.parse_fault strings.
+    `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
+    calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False."""
     from coop_annr_controller import trajectory as tr
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -193,7 +209,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
         "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt,
         "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}",
-        "-p", "exit_with_sim:=false", *extra_ctrl_args]     # this runner stops every node itself, the recorder last
+        "-p", "exit_with_sim:=false", *_calibration_args(law, object_sensor and calibrate, sensor_args),
+        *extra_ctrl_args]                                   # this runner stops every node itself, the recorder last
         for arm in nbrs}
     sim_argv = executable("coop_plant_sim", "sim") + [
         "--ros-args", "--params-file", sim_cfg, "-p", f"n_arms:={arms}", "-p", f"duration:={float(duration)}",
@@ -297,7 +314,10 @@ def main(argv=None):
                     help="with --hosts netns: HOST:loss=P, HOST:down=SECONDS[@T] (once the sim reports t >= T s) or "
                          "HOST:rate=RATE (tc tbf, e.g. 1mbit); HOST is sim, recorder or arm<i>; repeatable")
     ap.add_argument("--object-sensor", action="store_true",
-                    help="start the object tracker (coop_plant_sim tracker: /object/pose_measured, 50 Hz, 20 ms)")
+                    help="start the object tracker (coop_plant_sim tracker: /object/pose_measured, 50 Hz, 20 ms); ANNR "
+                         "controllers calibrate their absolute base from it (docs/control.md D8)")
+    ap.add_argument("--no-calibration", action="store_true",
+                    help="with --object-sensor: record the measurements only, the controllers do not use them")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--name", default=time.strftime("run_%Y%m%d_%H%M%S", time.gmtime()))
@@ -319,7 +339,8 @@ def main(argv=None):
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
-                               hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor)
+                               hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
+                               calibrate=not a.no_calibration)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

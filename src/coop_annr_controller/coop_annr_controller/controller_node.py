@@ -1,10 +1,9 @@
-"""Per-arm controller node: a thin ROS shell around one control-law core and the peer exchange.
-
-Run one per arm, in its namespace: ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file ..
+"""Per-arm controller node: a thin ROS shell around one control-law core and the peer exchange. Run one per arm,
+in its namespace: ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file ..
 
 Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the run's
-identity and state (/sim/run, /sim/run_state, latched). Outputs every step: effort_command (stamp = the answered
-state's, run id, instance id), estimate, status. Never reads another arm's joints or the true object pose.
+identity and state (/sim/run, /sim/run_state, latched), opt-in the measured object pose (sensor_input.py). Outputs
+every step: effort_command (stamp = the answered state's, run id, instance id), estimate, status.
 """
 from __future__ import annotations
 
@@ -26,7 +25,8 @@ from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo,
 from . import trajectory
 from .factory import gain_specs, make_controller
 from .laws import Estimate
-from .node_params import HEAD_SPECS, arm_specs, check_peers, layout_error
+from .node_params import HEAD_SPECS, arm_specs, gain_values, law_options, layout_error, namespace_problem
+from .sensor_input import SPECS as SENSOR_SPECS, SensorInput
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
 QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH)
@@ -36,23 +36,20 @@ class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("controller", **node_kwargs)
         p = declare(self, HEAD_SPECS)
-        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS))
-        traj = trajectory.from_params(declare(self, trajectory.SPECS))
-        gains = {k.split(".", 1)[1]: v for k, v in declare(self, gain_specs(p["law"], p["variant"],
-                                                                             n_arms=p["n_arms"])).items()}
-        self.arm, self.mode, self.rate = p["arm"], p["mode"], p["rate"]
+        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS + SENSOR_SPECS))
+        gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
+        self.arm, self.mode, self.rate, self.period_ns = p["arm"], p["mode"], p["rate"], C.period_ns(p["rate"])
         self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
-        check_peers(self.arm, p["peers"], p["n_arms"])
-        self.ctrl = make_controller(self.arm, p["law"], p["variant"], gains, p["believed_base"], traj, self.rate,
-                                    radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"])
+        self.ctrl = make_controller(self.arm, p["law"], p["variant"], gains, p["believed_base"], trajectory.from_params(
+            declare(self, trajectory.SPECS)), self.rate, **law_options(p))
         self.layout, self.instance, self.refused = (p["peers"], p["n_arms"]), new_instance(), None
         self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
                               p["max_law_failures"], p["exit_with_sim"])
         self.exchange = PeerExchange(p["peers"], realtime=self.mode == "realtime")
-        self.period_ns = C.period_ns(self.rate)
-        if self.get_namespace() != C.arm_namespace(self.arm):
-            self.get_logger().warning(f"namespace is '{self.get_namespace()}', expected '{C.arm_namespace(self.arm)}' "
-                                      f"(run with -r __ns:={C.arm_namespace(self.arm)})")
+        self.sensor = getattr(self.ctrl, "sensor", None) and SensorInput(self, self.ctrl, self.period_ns, QOS,
+                                                                         self.on_state)
+        if why := namespace_problem(self.get_namespace(), self.arm):
+            self.get_logger().warning(why)
         self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, QOS)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, QOS)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, QOS)
@@ -86,7 +83,7 @@ class ControllerNode(Node):
     def ready(self, k: int) -> bool:       # joining after step 0 (a restart): the hold must be known first
         ok = self.sup.run.bound and (k == 0 or self.sup.state_known)
         ok = ok and self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
-        ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs
+        ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs and (not self.sensor or self.sensor.ready())
         if self.ctrl.needs_peer:
             ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + self.extra_subs
             ok = ok and all(s.get_publisher_count() >= 1 for s in self.sub_peer)
@@ -127,6 +124,8 @@ class ControllerNode(Node):
         self.started = self.started or self.ready(k)
         if not self.started:
             return self.get_logger().info("waiting for the graph (run id+state, peer, recorder)", throttle_duration_sec=2)
+        if self.sensor and self.sensor.blocks(k, self.mode == "lockstep", msg):
+            return                                             # lockstep: a sample due by step k is not in yet
         if self.steps == 0 and self.pending is None and self.sup.resumed_from is None:
             self.sup.resume()                                  # a restart in the same run: the law's last state
         own = self.ctrl.estimate(k, q, qd)                     # Eqs. 3-4
@@ -183,7 +182,8 @@ class ControllerNode(Node):
         self.sup.save_last(self.last_answer[0] if self.last_answer else None)
         self.get_logger().info(f"arm {self.arm}: answered {self.steps} steps; rejected inputs {self.rejected} (of other "
                                f"runs {self.sup.run.rejected}); steps that used an older peer estimate {self.exchange.stale}"
-                               f"; steps a restarted peer skipped {self.exchange.skipped}; holds seen {self.sup.holds}")
+                               f"; steps a restarted peer skipped {self.exchange.skipped}; holds seen {self.sup.holds}"
+                               + (self.sensor.summary() if self.sensor else ""))
 
 
 def main(args=None):

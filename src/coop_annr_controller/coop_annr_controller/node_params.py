@@ -54,3 +54,20 @@ def layout_error(arm: int, peers, n_arms: int, run_arms) -> str | None:
     except ParameterError as exc:
         return str(exc)
     return None
+
+
+def law_options(p: dict) -> dict:
+    """make_controller's keyword options from the declared parameters (the peer list checked first)."""
+    from .sensor_input import sensor_params
+    check_peers(p["arm"], p["peers"], p["n_arms"])
+    return dict(radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"], sensor=sensor_params(p))
+
+
+def namespace_problem(namespace: str, arm: int) -> str | None:
+    want = f"/arm{arm}"
+    return None if namespace == want else f"namespace is '{namespace}', expected '{want}' (run with -r __ns:={want})"
+
+
+def gain_values(declared: dict) -> dict:
+    """The law's gain overrides by field name, from the declared `gains.*` parameters."""
+    return {k.split(".", 1)[1]: v for k, v in declared.items()}
