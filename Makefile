@@ -1,6 +1,6 @@
 # coop_annr: the two quick-start commands, plus helpers. Every target bootstraps first (idempotent).
 SHELL := /bin/bash
-.PHONY: bootstrap demo test reproduce reproduce-n bench soak mutate lint clean
+.PHONY: bootstrap demo test reproduce reproduce-beyond reproduce-n bench soak mutate lint clean
 
 bootstrap:
 	@bash scripts/bootstrap.sh
@@ -13,6 +13,10 @@ test: bootstrap
 
 reproduce: bootstrap
 	@scripts/with_env.sh python scripts/reproduce.py
+	@scripts/with_env.sh python scripts/reproduce_beyond.py
+
+reproduce-beyond: bootstrap
+	@scripts/with_env.sh python scripts/reproduce_beyond.py
 
 reproduce-n: bootstrap
 	@scripts/with_env.sh python scripts/reproduce_n_arms.py

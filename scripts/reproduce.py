@@ -8,14 +8,13 @@ import os
 import sys
 import time
 
-from coop_analysis import graph
+from coop_analysis import graph, sections
 from coop_analysis.cli import compare_table
 from coop_analysis.metrics import load_bag, summarize
 from coop_analysis.plots import fig_base, fig_errors, fig_joints
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RUNS = [("annr", "working"), ("annr", "literal"), ("pid", ""), ("erc", "")]
-N_ARMS_MARK = "<!-- section written by scripts/reproduce_n_arms.py -->"
 
 
 def main():
@@ -72,10 +71,7 @@ def write_results(res, figs, bag_root):
     L += ["## Fig. 6: relative base estimate", "", f"![Fig. 6]({rel(figs['base'])})", ""]
     L += ["## Claim by claim", ""]
     L += claims(S, res)
-    path = os.path.join(ROOT, "docs", "results.md")
-    old = open(path).read() if os.path.exists(path) else ""
-    tail = old[old.index(N_ARMS_MARK):] if N_ARMS_MARK in old else ""     # scripts/reproduce_n_arms.py's section
-    open(path, "w").write("\n".join(L) + "\n" + ("\n" + tail if tail else ""))
+    sections.write(os.path.join(ROOT, "docs", "results.md"), None, "\n".join(L))   # the other sections are kept
 
 
 def mm(v):

@@ -9,12 +9,12 @@ import os
 import sys
 import time
 
-from coop_analysis import graph
+from coop_analysis import graph, sections
 from coop_analysis.metrics import load_bag, summarize
 from coop_analysis.plots import fig_errors
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-MARK = "<!-- section written by scripts/reproduce_n_arms.py -->"
+MARK = sections.marker("scripts/reproduce_n_arms.py")
 CASES = [(2, "complete", law) for law in ("annr", "pid", "erc")] + \
         [(n, topo, "annr") for n in (3, 4) for topo in ("ring", "complete")] + \
         [(n, "ring", law) for n in (3, 4) for law in ("pid", "erc")]
@@ -82,10 +82,7 @@ def write_section(res, figs, bag_root):
         L += ["", *[f"![{traj}]({rel(p)})" for p in figs[traj]], ""]
     L += [f"Bags: `{os.path.relpath(bag_root, ROOT)}` (not committed). PID and ERC need no peers; their relative "
           "base error stays at the initial 1-2 cm because they do not adapt the base.", ""]
-    path = os.path.join(ROOT, "docs", "results.md")
-    old = open(path).read()
-    head = old[:old.index(MARK)].rstrip("\n") + "\n\n" if MARK in old else old.rstrip("\n") + "\n\n"
-    open(path, "w").write(head + "\n".join(L))
+    sections.write(os.path.join(ROOT, "docs", "results.md"), MARK, "\n".join(L))
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>coop_msgs</exec_depend>
   <exec_depend>coop_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

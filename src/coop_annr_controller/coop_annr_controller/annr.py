@@ -196,9 +196,12 @@ class AnnrController:
         tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
         # ---- adaptation (explicit Euler over one control period) -------------------------
         sTsgn = float(s @ sgn)
-        dTheta = -g.eta * (np.outer(psi, s) + s_norm * self.Theta)        # Eq. 24, first two terms
+        # Eq. 24, explicit Euler: Theta + dt * (-eta (psi s^T + |s| Theta + ||theta_B|| s^T sgn s)), written with
+        # two temporaries (the learning network has 729 x 3 weights)
+        rate = self.dt * g.eta
+        Theta = self.Theta * (1.0 - rate * s_norm) - np.outer(psi, rate * s)
         if g.nn_leak_term:
-            dTheta -= g.eta * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
+            Theta -= rate * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
         if g.base_law_uses_e_s:
             dtheta = -g.kappa * (Y_B.T @ e_s)                                # Eq. 25, working (D1)
         else:
@@ -207,7 +210,7 @@ class AnnrController:
             dtheta[:2] += self.sensor.pull(self.theta)                      # D8.3: the absolute base
         # Eq. 25's kappa Y_k^T E term is zero in the base columns (Y_k = dY/dt, test_kinematics), and only the
         # base is adapted (Assumption 2, ADAPTED), so it drops out exactly.
-        self.Theta = self.Theta + self.dt * dTheta
+        self.Theta = Theta
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
         self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))

@@ -69,6 +69,7 @@ class BaseCalibration:
         self.waiting_since = None
         self.applied = self.outliers = self.markers = self.missed = self.late = self.unusable = 0
         self.last_applied, self.last_used = -1, None
+        self.first_due = math.inf                                # the step the oldest sample in the inbox is due at
 
     # -- inputs ---------------------------------------------------------------------------------
     def put(self, step: int, pose=None, cov=None):
@@ -85,6 +86,7 @@ class BaseCalibration:
             self.late += 1                                       # realtime: after its step (counted, not applied)
             return None
         self.inbox[step] = pose
+        self.first_due = min(self.first_due, step + self.delay)
         return None
 
     def start(self, k: int):
@@ -112,7 +114,10 @@ class BaseCalibration:
     # -- the law's side ----------------------------------------------------------------------------
     def apply_due(self, k: int, own):
         """D8.1-D8.2 for every sample stamped j <= k - delay, in stamp order. `own`: the law's estimates by step."""
-        self.start(k)
+        if self.next_due is None:
+            self.start(k)
+        if k < self.first_due:                                   # the common case: nothing due (one compare)
+            return
         for j in sorted(s for s in self.inbox if s + self.delay <= k):
             sample = self.inbox.pop(j)
             self.last_applied = max(self.last_applied, j)
@@ -137,6 +142,7 @@ class BaseCalibration:
             self.b = self.b + K @ nu
             self.P = (np.eye(2) - K) @ self.P
             self.applied += 1
+        self.first_due = min(self.inbox, default=math.inf) + self.delay
 
     def pull(self, base) -> np.ndarray:
         """D8.3's sensor term: d b_hat / dt contribution -gain (b_hat - b_kf), once a sample has been applied."""
