@@ -39,6 +39,7 @@ class Scenario:
     topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
     believed_bases: dict = field(default_factory=dict)   # arm (>= 3) -> believed base; default: defaults.py
     object_sensor: dict | None = None   # the object tracker's TrackerParams fields ({} = its defaults); None = off
+    believed_yaws: dict = field(default_factory=dict)    # arm -> believed base yaw (rad; D9); default 0
     calibration: dict | None = None     # ANNR: calibrate the absolute base from the sensor (CalibrationParams fields,
                                         # {} = defaults; docs/control.md D8); None = the sensor is only recorded
 
@@ -83,7 +84,9 @@ def run(sc: Scenario, record: bool = True):
     nbrs = topology.neighbours(len(arms), sc.topology)
     ctrls = [make_controller(a, sc.law, sc.variant, sc.gains, sc.believed_base(a), sc.trajectory, sc.rate_hz,
                              radius=plant.params.object_radius, psi=plant.psi[a - 1], elbow=arm.elbow,
-                             n_arms=len(arms), sensor=calibration_for(sc)) for a, arm in plant.params.arms]
+                             n_arms=len(arms), sensor=calibration_for(sc),
+                             believed_yaw=float(sc.believed_yaws.get(a, sc.believed_yaws.get(str(a), 0.0))))
+             for a, arm in plant.params.arms]
     n = int(round(sc.duration * sc.rate_hz))
     per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
     keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
@@ -141,6 +144,7 @@ def run(sc: Scenario, record: bool = True):
         rec["pairs"] = [(arms[i], arms[j]) for i, j in plant.pairs]
         rec["measured"] = measured
         rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
+        rec["true_yaw"] = tuple(float(arm.base_yaw) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
     return plant, ctrls, rec
 

@@ -31,3 +31,24 @@ def test_outliers_are_gated_and_a_dropout_holds_the_estimate():
     k0, k1 = int(4.04 * 250), int(6.04 * 250)                  # the last sample before it is applied at 4.04 s
     for e in e_drop.values():
         assert np.max(np.abs(e[k0:k1] - e[k0])) < 0.2e-3       # held within 0.2 mm through the 2 s dropout
+
+
+def test_base_yaw_relative_from_e_s_absolute_from_the_sensor():
+    """D9: true yaws -2 and +3 deg, believed 0 (errors +2, -3 deg). Encoders + e_s: the relative yaw converges,
+    the common mode (-0.5 deg) stays; with the sensor both yaws end within 0.05 deg and the tracking bars hold."""
+    from coop_analysis.batch_cli import run_to_metrics
+    d = np.deg2rad
+    base = dict(variant="learning", duration=6.0, gains={"kappa_yaw": 5.0},
+                plant={"arm1": {"base_yaw": d(-2.0)}, "arm2": {"base_yaw": d(3.0)}})
+    out = {}
+    for sensor in (False, True):
+        _, _, rec = run(Scenario(object_sensor={} if sensor else None, calibration={"yaw": True} if sensor else None,
+                                 **base))
+        err = np.array([[r.yaw for r in rec[f"res{a}"]] for a in (1, 2)]).T - np.array(rec["true_yaw"])
+        out[sensor] = (err, run_to_metrics(rec)["tracking"])
+    (e0, _), (e1, tr) = out[False], out[True]
+    assert abs(e0[0, 0] - e0[0, 1] - d(5.0)) < d(0.5)                  # it starts 5 deg apart
+    assert abs(e0[-1, 0] - e0[-1, 1]) < d(0.15)                        # relative: observable from e_s (0.07 deg)
+    assert abs(e0[-1].mean() - d(-0.5)) < d(0.05)                      # common mode: unobservable, stays
+    assert np.max(np.abs(e1[-1])) < d(0.05)                            # absolute, with the sensor
+    assert all(tr[k]["rms_window"] < 1e-3 for k in ("x", "y", "R"))

@@ -66,6 +66,9 @@ class AnnrGains:
     nn_weight_bound: float = field(default=0.0, metadata=doc(       # projection of Theta_hat (not in the paper)
         "projection of the NN weights onto ||Theta_hat||_F <= bound after each update (D6); 0 = none (literal)",
         lo=0.0))
+    kappa_yaw: float = field(default=0.0, metadata=doc(             # D9: the base yaw, not adapted in the paper
+        "rate of the base-yaw estimate, d yaw_hat / dt = -kappa_yaw e_s,R (D9); 0 = not adapted (paper)", "1/s",
+        lo=0.0, hi=100.0))
     rbf_inputs: str = field(default="paper", metadata=doc(         # Xi of Eqs. 6-8 (gap G1; learning: L1)
         "NN input: paper (the 27 printed inputs, printed centres) | joints (q / pi on a grid of centres, L1)",
         choices=("paper", "joints")))
@@ -97,19 +100,19 @@ class AnnrController:
     """One arm's ANNR law. Call `estimate()` first each step (publish it), then `step()`."""
 
     law = "annr"
-    STATE = ("theta", "Theta", "int_e", "_theta_F")   # adapted or integrated (laws.get_state)
+    STATE = ("theta", "Theta", "int_e", "_theta_F", "yaw")   # adapted or integrated (laws.get_state)
     needs_peer = True
 
     def __init__(self, arm: int, believed_base, gains: AnnrGains, trajectory, dt: float,
                  radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "working",
-                 sensor=None):
+                 sensor=None, believed_yaw: float = 0.0):
         """`sensor`: calibration.CalibrationParams to calibrate the absolute base from an object-pose sensor (D8)."""
         self.arm = int(arm)
         self.g = gains
         self.variant = variant
         self.traj = trajectory
         self.dt = float(dt)
-        self.model = ArmModel(radius, psi)
+        self.model = ArmModel(radius, psi, believed_yaw)
         self.theta = theta_B(believed_base, lengths)           # theta_hat_Bi (Eq. 3)
         self.Theta = None                                      # NN weights Theta_hat_i (Eq. 10), set below
         self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
@@ -126,7 +129,16 @@ class AnnrController:
         self._J = None
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
         self.Theta = np.zeros((n_nodes, 3))
-        self.sensor = None if sensor is None else BaseCalibration(sensor, 1.0 / self.dt, believed_base)
+        self.sensor = None if sensor is None else BaseCalibration(sensor, 1.0 / self.dt, believed_base, believed_yaw)
+
+    @property
+    def yaw(self) -> float:
+        """The base-yaw estimate (D9; the believed yaw unless kappa_yaw > 0 or the sensor calibrates it)."""
+        return self.model.yaw
+
+    @yaw.setter
+    def yaw(self, v):
+        self.model.yaw = float(v)
 
     # -- Eqs. 3-4 ---------------------------------------------------------------------------
     def estimate(self, step: int, q, qd) -> Estimate:
@@ -177,7 +189,7 @@ class AnnrController:
         s = solve3(J, s_x)                                                 # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
         E = self.KV * vs_d + self.KP * vs                                  # E_i (Eq. 21)
         # NN input Xi (gap G1): [q, q_d, x_d, x_d_dot, x_d_ddot, e_s, theta_hat_B] (27)
-        xi = np.asarray(q, float) / math.pi if self.joint_inputs else np.concatenate(
+        xi = np.asarray(self.model.absolute(q), float) / math.pi if self.joint_inputs else np.concatenate(
             (q, qd, xd, xd_d, xd_dd, e_s, self.theta))                     # L1: joints only, normalised
         psi = self.rbf(xi)
         self.last_psi_max = float(psi.max()) / g.rbf_output_scale
@@ -213,9 +225,12 @@ class AnnrController:
         self.Theta = Theta
         self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
         self.int_e = self.int_e + self.dt * e
+        if g.kappa_yaw or self.sensor is not None and self.sensor.yaw:     # D9: the base yaw (relative, absolute)
+            self.model.yaw += self.dt * (-g.kappa_yaw * float(e_s[2]) + (self.sensor.pull_yaw(self.model.yaw)
+                                                                         if self.sensor is not None else 0.0))
         self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))
         if 0.0 < g.nn_weight_bound < self._theta_F:                       # D6: radial projection onto the ball
             self.Theta = self.Theta * (g.nn_weight_bound / self._theta_F)  # (Ioannou & Sun 1996, Sec. 8.5)
             self._theta_F = g.nn_weight_bound
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
-                          nn_weight_norm=self._theta_F, base=self.theta[:2].copy())
+                          nn_weight_norm=self._theta_F, base=self.theta[:2].copy(), yaw=self.model.yaw)

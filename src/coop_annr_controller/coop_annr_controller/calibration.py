@@ -46,6 +46,10 @@ class CalibrationParams:
     process_noise: float = field(default=1e-8, metadata=doc("random-walk intensity of the true base", "m^2/s", lo=0.0))
     gate_alpha: float = field(default=0.001, metadata=doc("chi-square gate: a sample this improbable is an outlier",
                                                           lo=0.0, lo_open=True, hi=1.0))
+    yaw: bool = field(default=False, metadata=doc("also calibrate the base yaw from the measured orientation (D9): "
+                                                  "the filter's state is then [B_x, B_y, yaw]"))
+    initial_sigma_yaw: float = field(default=0.05, metadata=doc("standard deviation of the believed yaw (P_0)", "rad",
+                                                                lo=0.0, lo_open=True))
     wait_timeout: float = field(default=1.0, metadata=doc("lockstep: wait at most this long (wall) for a due sample, "
                                                           "then go on without it (counted)", "s", lo=0.0, lo_open=True))
 
@@ -54,16 +58,19 @@ class BaseCalibration:
     """One arm's absolute-base filter. `put()` every sample the sensor delivers (or its marker); the law calls
     `apply_due(k, own)` once per step; `pull(theta_base)` is D8.3's second term."""
 
-    def __init__(self, params: CalibrationParams, control_rate_hz: float, believed_base, clock=time.monotonic):
+    def __init__(self, params: CalibrationParams, control_rate_hz: float, believed_base, believed_yaw: float = 0.0,
+                 clock=time.monotonic):
         check_all(specs_of(params), {k: getattr(params, k) for k in params.__dataclass_fields__})
         every = control_rate_hz / params.rate
         if abs(every - round(every)) > 1e-9 or round(every) < 1:
             raise ParameterError(f"sensor rate {params.rate} Hz must divide the control rate {control_rate_hz} Hz")
         self.p, self.every, self.dt = params, int(round(every)), 1.0 / control_rate_hz
         self.delay = max(1, int(math.ceil(params.apply_delay * control_rate_hz - 1e-9)))
-        self.b = np.array(believed_base, float)[:2]
-        self.P = np.eye(2) * params.initial_sigma ** 2
-        self.gate = -2.0 * math.log(params.gate_alpha)           # chi-square, 2 dof: 1 - exp(-x/2) = 1 - alpha
+        self.yaw, n = bool(params.yaw), 3 if params.yaw else 2
+        self.b = np.array([*np.asarray(believed_base, float)[:2], believed_yaw][:n])   # [B_x, B_y(, yaw)]
+        self.P = np.diag([params.initial_sigma ** 2] * 2 + [params.initial_sigma_yaw ** 2] * (n - 2))
+        self.Q = np.diag([params.process_noise] * 2 + [params.process_noise] * (n - 2))  # per second (yaw: rad^2/s)
+        self.gate = chi2_quantile(n, 1.0 - params.gate_alpha)
         self.inbox, self.clock = {}, clock
         self.next_due = None                                     # oldest expected sample stamp not yet applied
         self.waiting_since = None
@@ -78,7 +85,8 @@ class BaseCalibration:
         if step % self.every or step < 0:
             return f"sample stamped at step {step}: not on the sensor's {self.every}-step grid"
         if pose is not None:
-            z, R = np.asarray(pose, float)[:2], np.asarray(cov, float)[:2, :2]
+            n = 3 if self.yaw else 2
+            z, R = np.asarray(pose, float)[:n], np.asarray(cov, float)[:n, :n]
             if not (np.all(np.isfinite(z)) and np.all(np.isfinite(R)) and R[0, 0] > 0 and np.linalg.det(R) > 0):
                 return f"sample stamped at step {step}: pose {z.tolist()}, covariance {R.tolist()} unusable"
             pose = (z, R)
@@ -131,16 +139,25 @@ class BaseCalibration:
                 continue
             z, R = sample
             if self.last_used is not None:                                                 # random walk since
-                self.P = self.P + np.eye(2) * self.p.process_noise * self.dt * (j - self.last_used)
+                self.P = self.P + self.Q * self.dt * (j - self.last_used)
             self.last_used = j
-            y = np.asarray(est.base, float) - (np.asarray(est.pose, float)[:2] - z)        # D8.1
-            nu, S = y - self.b, self.P + R
+            pose = np.asarray(est.pose, float)
+            if self.yaw:                                                                   # D9: linearised in yaw
+                d = pose[:2] - est.base                                                    # base -> estimate
+                H = np.array([[1.0, 0.0, -d[1]], [0.0, 1.0, d[0]], [0.0, 0.0, 1.0]])
+                y = H @ np.array([*est.base, est.yaw]) - (pose - z)
+                nu, S = y - H @ self.b, H @ self.P @ H.T + R
+            else:
+                H = None
+                y = np.asarray(est.base, float) - (pose[:2] - z)                          # D8.1
+                nu, S = y - self.b, self.P + R
             if float(nu @ np.linalg.solve(S, nu)) > self.gate:                             # chi-square gate
                 self.outliers += 1
                 continue
-            K = self.P @ np.linalg.inv(S)                                                  # D8.2
+            PH = self.P if H is None else self.P @ H.T
+            K = PH @ np.linalg.inv(S)                                                      # D8.2
             self.b = self.b + K @ nu
-            self.P = (np.eye(2) - K) @ self.P
+            self.P = self.P - K @ PH.T
             self.applied += 1
         self.first_due = min(self.inbox, default=math.inf) + self.delay
 
@@ -148,8 +165,25 @@ class BaseCalibration:
         """D8.3's sensor term: d b_hat / dt contribution -gain (b_hat - b_kf), once a sample has been applied."""
         if self.applied == 0:
             return np.zeros(2)
-        return -self.p.gain * (np.asarray(base, float)[:2] - self.b)
+        return -self.p.gain * (np.asarray(base, float)[:2] - self.b[:2])
+
+    def pull_yaw(self, yaw: float) -> float:
+        """D9's sensor term for the yaw estimate (0 unless the filter estimates the yaw)."""
+        return -self.p.gain * (yaw - float(self.b[2])) if self.yaw and self.applied else 0.0
 
     def counters(self) -> dict:
         return dict(applied=self.applied, outliers=self.outliers, markers=self.markers, missed=self.missed,
-                    late=self.late, unusable=self.unusable, sigma=float(math.sqrt(max(self.P[0, 0], self.P[1, 1]))))
+                    late=self.late, unusable=self.unusable, sigma=float(math.sqrt(max(self.P[0, 0], self.P[1, 1]))),
+                    **({"sigma_yaw": float(math.sqrt(self.P[2, 2]))} if self.yaw else {}))
+
+
+def chi2_quantile(dof: int, p: float) -> float:
+    """The chi-square quantile for 2 or 3 degrees of freedom (closed-form CDFs; bisection for 3)."""
+    if dof == 2:
+        return -2.0 * math.log(1.0 - p)
+    cdf = lambda x: math.erf(math.sqrt(x / 2)) - math.sqrt(2 * x / math.pi) * math.exp(-x / 2)   # noqa: E731, 3 dof
+    lo, hi = 0.0, 200.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if cdf(mid) < p else (lo, mid)
+    return 0.5 * (lo + hi)

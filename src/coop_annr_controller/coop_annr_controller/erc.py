@@ -39,11 +39,12 @@ class ErcController:
     needs_peer = False
 
     def __init__(self, arm: int, believed_base, gains: ErcGains, trajectory, dt: float,
-                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "paper"):
+                 radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "paper",
+                 believed_yaw: float = 0.0):
         if gains.K_f != 0.0:
             raise ValueError("ERC with K_f != 0 needs a measured contact force, which this graph does not provide")
         self.arm, self.dt, self.traj, self.g, self.variant = int(arm), float(dt), trajectory, gains, variant
-        self.model = ArmModel(radius, psi)
+        self.model = ArmModel(radius, psi, believed_yaw)
         self.theta = theta_B(believed_base, lengths)
         self.gamma = np.asarray(gains.gamma, float)
         self.f_d = np.asarray(gains.f_d, float)

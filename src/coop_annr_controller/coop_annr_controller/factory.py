@@ -42,10 +42,11 @@ def gain_specs(law: str, variant: str = "", prefix: str = "gains.", n_arms: int 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
                     believed_base=None, trajectory="circle", rate_hz: float = D.RATE_HZ,
                     radius: float = D.OBJECT_RADIUS, psi: float | None = None, lengths=D.LINK_LENGTHS,
-                    elbow: int | None = None, n_arms: int = 2, sensor: dict | None = None):
+                    elbow: int | None = None, n_arms: int = 2, sensor: dict | None = None, believed_yaw: float = 0.0):
     """`gains`: overrides by field name, validated against the law's gain specs. `n_arms`: the arms that share
     the disc (ERC's default f_d is a 1/n_arms share of its weight). `sensor`: CalibrationParams fields ({} = its
-    defaults) to calibrate ANNR's absolute base from the object-pose sensor (docs/control.md D8); None = off."""
+    defaults) to calibrate ANNR's absolute base from the object-pose sensor (docs/control.md D8); None = off.
+    `believed_yaw`: the yaw of the base frame the law believes (rad; D9)."""
     variant = check_variant(law, variant)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be > 0, got {rate_hz}")
@@ -62,7 +63,9 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
     elbow = D.elbow(arm) if elbow is None else int(elbow)
     traj = trajectory if callable(trajectory) else trajectories.make(trajectory)
     dt = 1.0 / rate_hz
-    common = dict(radius=radius, psi=psi, lengths=lengths)
+    if not (math.isfinite(believed_yaw) and abs(believed_yaw) <= 0.5):
+        raise ParameterError(f"believed yaw must be finite and within +-0.5 rad, got {believed_yaw}")
+    common = dict(radius=radius, psi=psi, lengths=lengths, believed_yaw=float(believed_yaw))
     g = default_gains(law, variant, n_arms)
     for k, v in gains.items():
         setattr(g, k, v)

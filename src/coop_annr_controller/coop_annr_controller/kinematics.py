@@ -42,14 +42,21 @@ def theta_B(base, lengths=(0.6, 0.6, 0.2)) -> np.ndarray:
 
 
 class ArmModel:
-    """Kinematic regressor of one arm. `radius` is the disc radius, `psi` the gripper offset."""
+    """Kinematic regressor of one arm. `radius` is the disc radius, `psi` the gripper offset, `yaw` the believed
+    (or estimated) yaw of the base frame: link 1's absolute angle is yaw + q1 (docs/control.md D9)."""
 
-    def __init__(self, radius: float, psi: float):
+    def __init__(self, radius: float, psi: float, yaw: float = 0.0):
         self.r = float(radius)
         self.psi = float(psi)
+        self.yaw = float(yaw)
+
+    def absolute(self, q):
+        """The joint angles with the base yaw added to q1 (the angles Eqs. 1-4 are written in)."""
+        return q if self.yaw == 0.0 else (q[0] + self.yaw, q[1], q[2])
 
     def regressor(self, q):
         """Y(q_bar) (Eq. 3), 3 x 9."""
+        q = self.absolute(q)
         p1 = q[0]; p2 = p1 + q[1]; p3 = p2 + q[2]
         c1, c2, c3 = math.cos(p1), math.cos(p2), math.cos(p3)
         s1, s2, s3 = math.sin(p1), math.sin(p2), math.sin(p3)
@@ -59,6 +66,7 @@ class ArmModel:
 
     def velocity_regressor(self, q, qd):
         """Y_k(q_bar, q_bar_dot) = dY/dt (Eq. 4), 3 x 9; zero in the base columns."""
+        q = self.absolute(q)
         p1 = q[0]; p2 = p1 + q[1]; p3 = p2 + q[2]
         w1 = qd[0]; w2 = w1 + qd[1]; w3 = w2 + qd[2]
         c1, c2, c3 = math.cos(p1), math.cos(p2), math.cos(p3)
@@ -70,6 +78,7 @@ class ArmModel:
     def jacobian(self, q, theta):
         """J_hat(q) = d(Y theta)/dq, 3 x 3 (independent of the base)."""
         l1, l2, l3 = theta[2], theta[3], theta[4] + self.r * theta[5]
+        q = self.absolute(q)
         p1 = q[0]; p2 = p1 + q[1]; p3 = p2 + q[2]
         c1, c2, c3 = math.cos(p1), math.cos(p2), math.cos(p3)
         s1, s2, s3 = math.sin(p1), math.sin(p2), math.sin(p3)
@@ -87,4 +96,4 @@ class ArmModel:
         c2 = min(1.0, max(-1.0, c2))
         q2 = elbow * math.acos(c2)
         q1 = math.atan2(wy, wx) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-        return np.array([q1, q2, phi - q1 - q2])
+        return np.array([q1 - self.yaw, q2, phi - q1 - q2])           # encoder angles

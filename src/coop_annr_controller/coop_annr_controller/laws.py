@@ -15,6 +15,7 @@ class Estimate:
     pose: np.ndarray        # x_hat_i (Eq. 3)
     pose_rate: np.ndarray   # x_hat_dot_i (Eq. 4)
     base: np.ndarray        # [B_x, B_y] estimate
+    yaw: float = 0.0        # the base-yaw estimate the pose was computed with (D9)
 
 
 @dataclass
@@ -29,12 +30,13 @@ class StepResult:
     s: np.ndarray = field(default_factory=lambda: np.zeros(3))
     nn_weight_norm: float = 0.0
     base: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    yaw: float = 0.0                # the base-yaw estimate (D9)
 
 
 def kinematic_estimate(model, arm: int, step: int, q, qd, theta):
     """Eqs. 3-4: x_hat = Y(q) theta, x_hat_dot = J_hat(q) q_dot. Returns (Estimate, J_hat)."""
     J = model.jacobian(q, theta)
-    return Estimate(arm, step, model.regressor(q) @ theta, J @ qd, theta[:2].copy()), J
+    return Estimate(arm, step, model.regressor(q) @ theta, J @ qd, theta[:2].copy(), model.yaw), J
 
 
 def as_peers(peer) -> tuple:

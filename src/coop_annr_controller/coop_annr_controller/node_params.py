@@ -34,7 +34,9 @@ def arm_specs(arm: int):
                  "uses for e_s (Eq. 12; N arms: its neighbours in the communication graph, docs/control.md D7)",
                  length=-1, elem="int"),
             Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m"),
-            Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad")]
+            Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad"),
+            Spec("believed_yaw", 0.0, "believed yaw of the base frame (q1's zero direction; docs/control.md D9)", "rad",
+                 lo=-0.5, hi=0.5)]
 
 
 def check_peers(arm: int, peers, n_arms: int = 2):
@@ -60,7 +62,8 @@ def law_options(p: dict) -> dict:
     """make_controller's keyword options from the declared parameters (the peer list checked first)."""
     from .sensor_input import sensor_params
     check_peers(p["arm"], p["peers"], p["n_arms"])
-    return dict(radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"], sensor=sensor_params(p))
+    return dict(radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"], sensor=sensor_params(p),
+                believed_yaw=p["believed_yaw"])
 
 
 def namespace_problem(namespace: str, arm: int) -> str | None:

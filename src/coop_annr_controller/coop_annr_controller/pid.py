@@ -29,9 +29,9 @@ class PidController:
 
     def __init__(self, arm: int, believed_base, gains: PidGains, trajectory, dt: float,
                  radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), elbow: int = -1,
-                 variant: str = "paper"):
+                 variant: str = "paper", believed_yaw: float = 0.0):
         self.arm, self.dt, self.traj, self.elbow, self.variant = int(arm), float(dt), trajectory, int(elbow), variant
-        self.model = ArmModel(radius, psi)
+        self.model = ArmModel(radius, psi, believed_yaw)
         self.theta = theta_B(believed_base, lengths)
         self.KP, self.KI, self.KD = (np.asarray(v, float) for v in (gains.K_P, gains.K_I, gains.K_D))
         self.int_q = np.zeros(3)

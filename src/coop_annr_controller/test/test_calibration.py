@@ -92,3 +92,24 @@ def test_bad_settings_are_refused():
         BaseCalibration(CalibrationParams(rate=60.0), 250.0, BELIEVED)
     with pytest.raises(ParameterError, match="gate_alpha"):
         BaseCalibration(CalibrationParams(gate_alpha=0.0), 250.0, BELIEVED)
+
+
+def test_with_yaw_the_filter_finds_base_and_yaw_from_position_and_angle():
+    """D9: state [B_x, B_y, yaw]; the estimate of a yawed arm is rotated about its believed base, H linearises it."""
+    from coop_annr_controller.kinematics import ArmModel, theta_B
+    from coop_annr_controller.laws import kinematic_estimate
+    true_b, true_yaw, bel_b, bel_yaw = np.array([-0.4, 0.0]), 0.0, np.array([-0.4, 0.005]), np.deg2rad(2.0)
+    cal = BaseCalibration(CalibrationParams(yaw=True), 250.0, bel_b, bel_yaw)
+    assert np.isclose(cal.gate, 16.266, atol=1e-3)                # chi2(3), 0.999
+    truth, belief = ArmModel(0.2, 0.0, true_yaw), ArmModel(0.2, 0.0, bel_yaw)
+    rng, own = np.random.default_rng(1), {}
+    for k in range(0, 1000, 5):                                   # the arm moves: q varies
+        q = np.array([2.3 + 0.2 * np.sin(k / 100), -1.6 + 0.1 * np.cos(k / 70), -0.7])
+        own[k], _ = kinematic_estimate(belief, 1, k, q, np.zeros(3), theta_B(bel_b))
+        x = truth.regressor(q) @ theta_B(true_b)
+        cal.put(k, x + rng.normal(size=3) * 1e-3, np.eye(3) * 1e-6)
+    cal.apply_due(1100, own)
+    assert cal.counters()["applied"] >= 198 and "sigma_yaw" in cal.counters()
+    # the belief stays at 2 deg here (in the loop D8.3 pulls it in): H's linearisation leaves ~0.4 mm in the base
+    assert np.max(np.abs(cal.b[:2] - true_b)) < 1e-3 and abs(cal.b[2] - true_yaw) < np.deg2rad(0.02)
+    assert cal.pull_yaw(bel_yaw) < 0 and np.isclose(cal.pull_yaw(bel_yaw), -5.0 * (bel_yaw - cal.b[2]))

@@ -55,3 +55,18 @@ def test_solve3_matches_numpy_and_refuses_singular_matrices():
         solve3(J, np.ones(3))
     with pytest.raises(np.linalg.LinAlgError):
         solve3(np.full((3, 3), np.nan), np.ones(3))
+
+
+def test_a_believed_yaw_rotates_the_estimate_about_the_base(ref):
+    """D9: link 1's absolute angle is yaw + q1, so the estimate rotates about the base by the yaw, its angle
+    grows by the yaw, the Jacobian is the rotated one, and the inverse returns encoder angles."""
+    th = theta_B((-0.4, 0.0))
+    m0, m = ArmModel(0.2, 0.0), ArmModel(0.2, 0.0, yaw=0.05)
+    q = np.array([2.3, -1.6, -0.7])
+    x0, x = m0.regressor(q) @ th, m.regressor(q) @ th
+    c, s = math.cos(0.05), math.sin(0.05)
+    rot = np.array([[c, -s], [s, c]])
+    assert np.allclose(x[:2] - th[:2], rot @ (x0[:2] - th[:2]), atol=1e-14) and np.isclose(x[2], x0[2] + 0.05)
+    assert np.allclose(m.jacobian(q, th)[:2], rot @ m0.jacobian(q, th)[:2], atol=1e-14)
+    assert np.allclose(m.inverse(x, th, -1), q, atol=1e-12)
+    assert m0.absolute(q) is q                                    # yaw 0: untouched (the paper's path)

@@ -63,6 +63,7 @@ def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int
     msg.effort = [float(v) for v in res.tau]
     msg.nn_weight_norm = float(res.nn_weight_norm)
     msg.base_estimate = [float(v) for v in res.base]
+    msg.yaw_estimate = float(res.yaw)
     msg.compute_time = float(compute_time)
     return msg
 

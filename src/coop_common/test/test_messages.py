@@ -23,8 +23,19 @@ def test_builders_fill_stamps_frames_and_values():
     assert e.run_id == "r1" and e.step == 751 and e.base_estimate.tolist() == [-0.39, 0.01] and e.header.frame_id == "world"
     res = SimpleNamespace(x_desired=np.ones(3), x_estimate=np.zeros(3), e=np.ones(3), e_s=np.zeros(3),
                           varsigma=np.zeros(3), s=np.ones(3), tau=np.array([5.0, 6.0, 7.0]), nn_weight_norm=0.5,
-                          base=np.array([1.0, 2.0]))
+                          base=np.array([1.0, 2.0]), yaw=0.03)
     s = M.controller_status(ControllerStatus(arm=1), st, 751, 750, res, 1e-5)
-    assert (s.step, s.peer_step, s.effort.tolist(), s.compute_time) == (751, 750, [5.0, 6.0, 7.0], 1e-5)
+    assert (s.step, s.peer_step, s.effort.tolist(), s.compute_time, s.yaw_estimate) == (751, 750, [5.0, 6.0, 7.0], 1e-5,
+                                                                                          0.03)
     fi = M.internal_force(st, 9, [1.0, 2.0, 3.0, math.sqrt(5.0)])
     assert fi.step == 9 and fi.squeeze == 1.0 and fi.magnitude == math.sqrt(5.0)
+
+
+def test_a_dropout_marker_and_a_measurement_round_trip():
+    st = M.stamp(4_000_000)
+    m = M.pose_measured(st, [0.2, 0.8, 0.1], np.diag([1e-6, 2e-6, 3e-6]))
+    pose, cov = M.planar_measurement(m)
+    assert np.allclose(pose, [0.2, 0.8, 0.1], atol=1e-15) and np.allclose(cov, np.diag([1e-6, 2e-6, 3e-6]))
+    marker = M.pose_measured(st, [np.nan] * 3, np.full((3, 3), np.nan), available=False)
+    assert marker.pose.covariance[0] == -1.0 and M.planar_measurement(marker) is None
+    assert marker.header.frame_id == "world" and M.ns_of(marker.header.stamp) == 4_000_000

@@ -18,4 +18,5 @@ float64[3] s               # joint-space sliding vector (Eq. 16) [rad/s]; zeros 
 float64[3] effort          # applied joint torque tau_i [N m]
 float64 nn_weight_norm     # Frobenius norm of the NN weights Theta_hat (Eq. 24); 0 for pid/erc
 float64[2] base_estimate   # translational base estimate [B_x, B_y] (m)
+float64 yaw_estimate       # base-yaw estimate (rad): the believed yaw unless it is adapted (docs/control.md D9)
 float64 compute_time       # wall time spent in the control law this step (s)

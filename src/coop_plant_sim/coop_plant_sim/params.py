@@ -39,6 +39,9 @@ class ArmParams:
                                     metadata=doc("viscous joint friction coefficients (paper)", "N m s/rad", **_NONNEG))
     coulomb_friction: tuple = field(default=(0.02, 0.01, 0.005),
                                     metadata=doc("Coulomb joint friction levels (paper)", "N m", **_NONNEG))
+    base_yaw: float = field(default=0.0, metadata=doc("true yaw of the base frame in the plane: the encoders measure q1 "
+                                                      "from a zero direction rotated by this; the controllers never see it",
+                                                      "rad", lo=-0.5, hi=0.5))
     elbow: int = field(default=D.ELBOW[1], metadata=doc("inverse-kinematics branch: sign of q2", choices=(-1, 1)))
     grasp_angle: float = field(default=D.GRASP_ANGLE[1], metadata=doc(
         "where the arm grasps the rim: angle from the disc's x axis (paper: arm 1 pi, arm 2 0)", "rad",

@@ -133,6 +133,8 @@ class Plant:
             qs.append(q)
             psis.append(float(np.sum(q)) - initial_object_pose[2])   # gripper angle = R + psi_i
         self.psi = tuple(psis)
+        # the state holds absolute link angles; the encoders read q1 from the base's (yawed) zero direction
+        self.encoder_offset = [np.array([arm.base_yaw, 0.0, 0.0]) for arm in arms]
         self.pairs = neighbour_pairs([a.grasp_angle for a in arms])   # (i, j) 0-based, for the pair squeezes
         self.aps = np.ascontiguousarray([pack_arm(a, ps, params) for a, ps in zip(arms, psis)])
         self.gp = pack_global(params)
@@ -173,8 +175,10 @@ class Plant:
         return y[o:o + 3], y[v:v + 3]
 
     def joint_state(self, arm_index: int):
+        """What arm `arm_index` (1-based)'s encoders read: q1 from its base's zero direction (base_yaw)."""
         q, qd = self.views(arm_index - 1)
-        return q.copy(), qd.copy()
+        off = self.encoder_offset[arm_index - 1]
+        return (q - off if off[0] else q.copy()), qd.copy()
 
     @property
     def object_state(self):
@@ -261,14 +265,16 @@ class Plant:
 
     def hold_torque(self, a: int, q_hold, kp, kd) -> np.ndarray:
         """The safe hold of drive `a` (0-based), what a real drive does on a fault: a stiff joint-space PD about
-        the pose `q_hold` it had then, plus gravity feed-forward of its links and of its share of the disc
-        weight (1/N of m_o g, carried through the tip Jacobian). It keeps the load where it was."""
+        the pose `q_hold` it had then (encoder angles, as joint_state reads them), plus gravity feed-forward of its
+        links and of its share of the disc weight (1/N of m_o g, carried through the tip Jacobian). It keeps the load
+        where it was."""
         p, ap = self.params, self.aps[a]
         q, qd = self.views(a)
         _, _, G = dyn.arm_dynamics(q, np.zeros(3), ap, p.gravity)
         _, J, _ = dyn.arm_tip(q, np.zeros(3), ap)
         share = np.array([0.0, p.object_mass * p.gravity / self.n, 0.0])     # the grasp pushes the disc up
-        return np.asarray(kp, float) * (np.asarray(q_hold, float) - q) - np.asarray(kd, float) * qd + G + J.T @ share
+        q_hold = np.asarray(q_hold, float) + self.encoder_offset[a]                # encoder -> absolute angles
+        return np.asarray(kp, float) * (q_hold - q) - np.asarray(kd, float) * qd + G + J.T @ share
 
     # -- static equilibrium -------------------------------------------------------------------
     def static_hold(self):

@@ -172,7 +172,7 @@ class SimNode(Node):
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
         # Joint states first, straight from the state vector: they are the controllers' critical path.
         for i, pub in enumerate(self.pub_js):
-            q, qd = self.plant.views(i)
+            q, qd = self.plant.joint_state(i + 1)         # encoder angles (base_yaw)
             pub.publish(M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist()))
         out = self.plant.output()                     # ground truth for the record (nothing waits for it)
         for i, pub in enumerate(self.pub_wr):

@@ -18,7 +18,7 @@ def test_invalid_parameters_are_rejected(bad):
 
 def test_every_field_is_a_documented_spec_with_the_paper_defaults():
     specs = {s.name: s for s in specs_of(PlantParams())}
-    assert len(specs) == 2 * 16 + 16 and all(s.description for s in specs.values())
+    assert len(specs) == 2 * 17 + 16 and all(s.description for s in specs.values())   # 17 per arm: + base_yaw
     assert specs["arm1.base"].default == list(D.TRUE_BASE[1]) and specs["arm2.base"].default == list(D.TRUE_BASE[2])
     assert specs["arm2.elbow"].default == 1 and specs["grasp_stiffness"].default == 3.0e5
     assert specs["grasp_stiffness"].unit == "N/m" and specs["grasp_stiffness"].lo == 0.0

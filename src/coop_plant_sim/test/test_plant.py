@@ -233,3 +233,24 @@ def test_layout_out_of_reach_or_singular_is_refused_with_arm_and_time():
         PlantParams.from_dict({"n_arms": 7})
     with pytest.raises(ParameterError, match="0.2 rad apart"):
         PlantParams.from_dict({"n_arms": 3, "arm3": {"grasp_angle": 0.05}}).validate()
+
+
+def test_a_yawed_base_rotates_the_encoders_zero_not_the_physics():
+    """base_yaw (issue #15 part 3): the arm's geometry and dynamics are the same, its encoders read q1 from a
+    rotated zero direction, and the safe hold (given encoder angles, as the sim sees them) still holds the disc."""
+    yaw = (np.deg2rad(-2.0), np.deg2rad(3.0))
+    pl0 = Plant(PlantParams(friction_on=False, disturbance_on=False))
+    pl = Plant(PlantParams.from_dict({"friction_on": False, "disturbance_on": False,
+                                      "arm1": {"base_yaw": yaw[0]}, "arm2": {"base_yaw": yaw[1]}}))
+    assert np.array_equal(pl.y, pl0.y)                                  # the same physical pose (absolute angles)
+    for a in (1, 2):
+        q, qd = pl.joint_state(a)
+        assert np.allclose(q, pl0.joint_state(a)[0] - [yaw[a - 1], 0.0, 0.0], atol=1e-15)
+        assert np.array_equal(qd, pl0.joint_state(a)[1])
+    holds = [pl.hold_torque(a, pl.joint_state(a + 1)[0], [3000.0] * 3, [60.0] * 3) for a in (0, 1)]
+    assert all(np.allclose(h, pl0.hold_torque(a, pl0.joint_state(a + 1)[0], [3000.0] * 3, [60.0] * 3), atol=1e-12)
+               for a, h in enumerate(holds))                            # encoder frame in, same torques out
+    x0, q_hold = pl.object_state[0].copy(), [pl.joint_state(a)[0] for a in (1, 2)]
+    for _ in range(250):
+        pl.step(*[pl.hold_torque(a, q_hold[a], [3000.0] * 3, [60.0] * 3) for a in (0, 1)])
+    assert np.max(np.abs(pl.object_state[0][:2] - x0[:2])) < 1e-3      # 1 s: the disc stays (no drift by the yaw)
