@@ -42,6 +42,7 @@ class Run:
     q_steps: dict = field(default_factory=dict)  # arm -> (n,) the step of each q/qd row (gaps where lost)
     period: float = 0.004                        # step period (s)
     base: dict = field(default_factory=dict)     # arm -> (n, 2) estimates
+    yaw: dict = field(default_factory=dict)      # arm -> (n,) base-yaw estimates (D9; 0 in bags from before it)
     true_base: dict = field(default_factory=dict)  # arm -> (2,)
     law: str = ""
     variant: str = ""
@@ -128,6 +129,8 @@ def summarize(run: Run, window=WINDOW) -> dict:
             tb = run.true_base.get(arm)
             base[f"arm{arm}"] = {"final": b[-1].tolist(),
                                  "error": (b[-1] - tb).tolist() if tb is not None else None}
+            if len(run.yaw.get(arm, ())):
+                base[f"arm{arm}"]["yaw_final"] = float(run.yaw[arm][-1])
     if 1 in run.base and 2 in run.base and len(run.base[1]) and len(run.base[2]):
         n = min(len(run.base[1]), len(run.base[2]))
         rel = run.base[2][:n] - run.base[1][:n]
@@ -242,6 +245,7 @@ def run_from_messages(by_topic: dict) -> Run:
             js[_step_of(m.header.stamp, period)] = m
         kk = [k for k in ks if k in st]
         run.base[a] = np.array([st[k].base_estimate for k in kk]).reshape(-1, 2)
+        run.yaw[a] = np.array([getattr(st[k], "yaw_estimate", 0.0) for k in kk], dtype=float)
         run.tau[a] = np.array([st[k].effort for k in kk]).reshape(-1, 3)
         kj = [k for k in ks if k in js]
         run.q[a], run.q_steps[a] = np.array([js[k].position for k in kj]).reshape(-1, 3), np.array(kj, dtype=int)

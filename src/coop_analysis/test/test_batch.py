@@ -20,7 +20,7 @@ def _hold_after_motion(with_feedforward=True, seconds=10.0):
     for _ in range(int(seconds * 250)):
         taus = [plant.hold_torque(a, q_hold[a], (3000.0, 3000.0, 1000.0), (60.0, 60.0, 30.0)) for a in (0, 1)]
         if not with_feedforward:
-            taus = [-np.array([60.0, 60.0, 30.0]) * plant.joint_state(a + 1)[1] for a in (1, 2)]
+            taus = [-np.array([60.0, 60.0, 30.0]) * plant.joint_state(a)[1] for a in (1, 2)]
         plant.advance(*taus)
         worst = max(worst, float(np.abs(plant.y[6:8] - x0[:2]).max()))
     return worst, plant

@@ -176,6 +176,8 @@ class Plant:
 
     def joint_state(self, arm_index: int):
         """What arm `arm_index` (1-based)'s encoders read: q1 from its base's zero direction (base_yaw)."""
+        if not 1 <= arm_index <= self.n:
+            raise IndexError(f"arm {arm_index}: this plant has arms 1..{self.n}")
         q, qd = self.views(arm_index - 1)
         off = self.encoder_offset[arm_index - 1]
         return (q - off if off[0] else q.copy()), qd.copy()
