@@ -536,3 +536,31 @@ def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap
     for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open, see issue 12.)"""
     _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
     _reported_equals_truth(os.path.join(tmp_path, "rt"))
+
+
+def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rclpy_ctx, tmp_path):
+    """Once bound, a per-step message is accepted by its run id's CDR bytes without deserialising; a message of
+    another run is still decoded, counted as foreign and not written (docs/architecture.md "Recorder capacity")."""
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from coop_msgs.msg import ControllerStatus
+    from coop_analysis import recorder_node
+    from coop_analysis.bagio import read_raw
+    node = recorder_node.RecorderNode(parameter_overrides=[Parameter("bag_root", value=str(tmp_path)),
+                                                           Parameter("run_name", value="cdr")])
+    ours, theirs = "a" * 32, "b" * 32
+    raw = lambda rid, k: serialize_message(ControllerStatus(arm=1, run_id=rid, step=k))   # noqa: E731
+    decoded, real = [], recorder_node.deserialize_message
+    recorder_node.deserialize_message = lambda d, c: decoded.append(c) or real(d, c)
+    try:
+        node.on_msg("/arm1/status", raw(ours, 0))                   # binds (decoded once)
+        assert node.run_cdr == b"\x21\0\0\0" + ours.encode() + b"\0"
+        for k in range(1, 50):
+            node.on_msg("/arm1/status", raw(ours, k))
+        node.on_msg("/arm1/status", raw(theirs, 50))                # another run's: decoded and refused
+    finally:
+        recorder_node.deserialize_message = real
+    assert len(decoded) == 2 and node.foreign == {"/arm1/status": 1}
+    node.finalize()
+    node.destroy_node()
+    assert sum(1 for t, *_ in read_raw(str(tmp_path / "cdr")) if t == "/arm1/status") == 50

@@ -172,7 +172,8 @@ def _main(a):
     if a.cmd == "run":
         sc = _apply(Scenario(law=a.law, variant=a.variant, trajectory=a.trajectory, duration=a.duration, arms=a.arms,
                              topology=a.topology, object_sensor={} if a.object_sensor else None,
-                             calibration={} if a.object_sensor and a.law == "annr" and not a.no_calibration else None), a.set)
+                             calibration={} if a.object_sensor and a.law == "annr" and not a.no_calibration else None),
+                    a.set)
         t0 = time.perf_counter()
         _, _, rec = run(sc)
         wall = time.perf_counter() - t0

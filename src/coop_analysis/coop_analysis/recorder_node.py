@@ -1,18 +1,15 @@
 """Recorder node: subscribes to the graph's topics (raw CDR) and writes a rosbag2-style MCAP bag.
-
-  recorder --ros-args -p run_name:=demo -p bag_root:=bags
-
-On SIGINT/SIGTERM it first writes what the middleware already delivered (until 0.1 s pass without a
-message, at most 2 s), then finalises the bag (summary, index, metadata.yaml) and exits 0. Chunks are
-flushed every `flush_period` seconds, so a kill -9 keeps everything up to then. An existing bag,
-an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched. If the disk
-fills up during a run, recording stops with one error line, the node keeps running (exit 1 at the
-end), and everything flushed before stays readable (test_disk_full_mid_run_keeps_what_was_flushed).
+`recorder --ros-args -p run_name:=demo -p bag_root:=bags`. On SIGINT/SIGTERM it first writes what the middleware
+already delivered (until 0.1 s pass without a message, at most 2 s), then finalises the bag (summary, index,
+metadata.yaml) and exits 0. Chunks are flushed every `flush_period` s, so a kill -9 keeps everything up to then.
+An existing bag, an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched. A disk
+that fills up mid-run stops recording with one error line (exit 1 at the end); what was flushed stays readable.
 """
 from __future__ import annotations
 
 import errno
 import os
+import struct
 import sys
 import time
 
@@ -66,6 +63,7 @@ class RecorderNode(Node):
                 raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
             wanted.append((topic, typ, get_message(typ), full_text(typ)))
         self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
+        self.run_cdr = b""                                      # once bound: the run id as CDR (length, bytes, NUL)
         self.exit_with_sim, self.finished, self.annotations = p["exit_with_sim"], False, p["annotations"]
         self.run_typed, self.learn_arms = {}, list(topics) == DEFAULT_TOPICS   # N arms: from the sim's RunInfo
         self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
@@ -98,13 +96,18 @@ class RecorderNode(Node):
         if self.failed:
             return
         cls = self.run_typed.get(topic)
-        if cls is not None:
+        if cls is not None and not (self.run_cdr and topic not in C.LATCHED_TOPICS and self.run_cdr in data):
+            # our run's per-step messages carry our run id's CDR bytes: no deserialisation (17-44 us each); anything
+            # else (another run's, the latched run info and state) is decoded and checked
             m = deserialize_message(data, cls)
             if not self.run.accept(m.run_id):
                 self.foreign[topic] = self.foreign.get(topic, 0) + 1
                 self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
                                           f"{self.foreign}", throttle_duration_sec=5.0)
                 return
+            if self.run.bound and not self.run_cdr:
+                rid = self.run.run_id.encode()
+                self.run_cdr = struct.pack("<I", len(rid) + 1) + rid + b"\0"
             if topic == C.RUN_INFO and self.cursor is None:
                 self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
                 for t, typ in C.topic_types(list(m.arms)).items() if self.learn_arms else ():
