@@ -102,7 +102,9 @@ def test_the_flow_window_fits_inside_every_writer_history():
 
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba-pip", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "mcap": "python3-mcap-pip",
-               "mcap_ros2": "python3-mcap-ros2-support-pip", "rosbags": "python3-rosbags-pip"}
+               "mcap_ros2": "python3-mcap-ros2-support-pip", "rosbags": "python3-rosbags-pip",
+               "dask": "python3-dask-pip", "distributed": "python3-distributed-pip", "pandas": "python3-pandas",
+               "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm"}
 
 
 @pytest.mark.parametrize("pkg", ["coop_common", "coop_plant_sim", "coop_annr_controller", "coop_analysis"])

@@ -3,12 +3,11 @@
   batch run   --law annr --trajectory circle [--duration 15] [--arms N --topology ring] [--bag bags/NAME]
               [--set KEY=JSON ...]
   batch sweep --runs 100 --base-error 0.03 [--law annr] [--workers 2] --out bench/out/sweep
+  batch sweep --spec sweep.yaml --scheduler dask-local:2 | tcp://HOST:8786 --out bags/sweep   (coop_analysis.sweeps)
 """
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
-import csv
 import json
 import os
 import sys
@@ -34,32 +33,43 @@ def run_to_metrics(rec) -> dict:
 def _apply(sc: Scenario, sets):
     """--set KEY=JSON overrides; an unknown key or a value that is not JSON is refused (BadInput), listing the
     valid keys. Gain and plant values are checked when the scenario is built (make_controller, PlantParams)."""
-    from dataclasses import fields
-    from coop_plant_sim.params import PlantParams
-    from coop_annr_controller.factory import gain_specs
-    top = sorted(f.name for f in fields(Scenario) if f.name not in ("gains", "plant"))
-    gains = sorted(s.name for s in gain_specs(sc.law, sc.variant, prefix=""))
-    plant = sorted(PlantParams().to_dict())
+    values = {}
     for item in sets or []:
         key, eq, val = item.partition("=")
         if not eq:
             raise BadInput(f"--set '{item}': expected KEY=JSON, e.g. gains.kappa=0.1")
         try:
-            v = json.loads(val)
+            values[key] = json.loads(val)
         except json.JSONDecodeError:
             raise BadInput(f"--set {key}: '{val}' is not JSON (strings need quotes: {key}='\"name\"')") from None
+    return apply_overrides(sc, values, "--set ")
+
+
+def apply_overrides(sc: Scenario, values: dict, where: str = ""):
+    """Set Scenario fields, `gains.<name>` and `plant.<name>` from `values`; an unknown key is refused (BadInput)
+    with the list of valid ones (shared by --set and sweep specs)."""
+    from dataclasses import fields
+    from coop_plant_sim.params import PlantParams
+    from coop_annr_controller.factory import gain_specs
+    top = sorted(f.name for f in fields(Scenario) if f.name not in ("gains", "plant"))
+    for key, v in values.items():          # the law and variant first: they decide which gains exist
+        if key in ("law", "variant"):
+            setattr(sc, key, v)
+    gains = sorted(s.name for s in gain_specs(sc.law, sc.variant, prefix=""))
+    plant = sorted(PlantParams().to_dict())
+    for key, v in values.items():
         if key.startswith("gains."):
             if key[6:] not in gains:
-                raise BadInput(f"--set {key}: unknown {sc.law} gain; valid: {', '.join(gains)}")
+                raise BadInput(f"{where}{key}: unknown {sc.law} gain; valid: {', '.join(gains)}")
             sc.gains[key[6:]] = v
         elif key.startswith("plant."):
             if key[6:].split(".")[0] not in plant:
-                raise BadInput(f"--set {key}: unknown plant parameter; valid: {', '.join(plant)}")
+                raise BadInput(f"{where}{key}: unknown plant parameter; valid: {', '.join(plant)}")
             sc.plant[key[6:]] = v
         elif key in top:
             setattr(sc, key, tuple(v) if isinstance(v, list) else v)
         else:
-            raise BadInput(f"--set {key}: unknown key; valid: {', '.join(top)}, gains.<name>, plant.<name>")
+            raise BadInput(f"{where}{key}: unknown key; valid: {', '.join(top)}, gains.<name>, plant.<name>")
     return sc
 
 
@@ -68,7 +78,8 @@ class BadInput(ValueError):
 
 
 def one(job):
-    i, sc_dict = job
+    """One sweep run (any engine): (index, Scenario fields[, labels: the swept values, copied into the row])."""
+    i, sc_dict, labels = (*job, {})[:3]
     sc = Scenario(**sc_dict)
     t0 = time.perf_counter()
     try:
@@ -76,9 +87,11 @@ def one(job):
         s = run_to_metrics(rec)
         status = "diverged" if diverged(rec, sc) or not s["bounded"] else "ok"
     except Exception as exc:          # noqa: BLE001 - a failed run is recorded, never stops the sweep
-        return {"run": i, "status": f"failed: {exc}", **_flat_inputs(sc_dict)}
+        return {"run": i, "status": f"failed: {exc}", **labels, **_flat_inputs(sc_dict)}
     rel = s["base"].get("relative", {}).get("error") or [np.nan, np.nan]
-    return {"run": i, "status": status, **_flat_inputs(sc_dict), "wall_s": time.perf_counter() - t0,
+    cm = np.mean([np.subtract(sc.believed_base(a), tb) for a, tb in zip(rec["arms"], rec["true_base"])], axis=0)
+    return {"run": i, "status": status, **labels, **_flat_inputs(sc_dict), "wall_s": time.perf_counter() - t0,
+            "common_mode_err_x_mm": cm[0] * 1e3, "common_mode_err_y_mm": cm[1] * 1e3,
             "rms_dx_mm": _mm(s["tracking"]["x"]["rms_window"]), "rms_dy_mm": _mm(s["tracking"]["y"]["rms_window"]),
             "rms_dR_mrad": _mm(s["tracking"]["R"]["rms_window"]), "fint_mean_N": s["internal_force"]["mean_window"],
             "rel_base_err_x_mm": rel[0] * 1e3, "rel_base_err_y_mm": rel[1] * 1e3}
@@ -93,45 +106,27 @@ def _flat_inputs(d):
             "b2y": d["believed_base_2"][1]}
 
 
-def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out, progress=True):
-    rng = np.random.default_rng(seed)
-    jobs = []
-    for i in range(n):
-        e = rng.uniform(-base_error, base_error, 4)
-        sc = Scenario(law=law, variant=variant, trajectory=trajectory, duration=duration,
-                      believed_base_1=(-0.4 + e[0], 0.0 + e[1]), believed_base_2=(0.4 + e[2], 0.0 + e[3]))
-        jobs.append((i, sc.__dict__.copy()))
-    rows = []
-    t0 = time.perf_counter()
-    with cf.ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, row in enumerate(ex.map(one, jobs, chunksize=1)):
-            rows.append(row)
-            if progress:
-                done = int(40 * (k + 1) / n)
-                print(f"\r[{'#' * done}{'.' * (40 - done)}] {k + 1}/{n} runs, {time.perf_counter() - t0:.0f} s",
-                      end="", flush=True, file=sys.stderr)
-    if progress:
-        print(file=sys.stderr)
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "run", k != "status", k))
-    with open(out + ".csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-    ok = [r for r in rows if r["status"] == "ok"]
-    md = [f"# Sweep: {n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, "
-          f"base errors U(±{base_error} m) per axis",
-          "", f"wall time {time.perf_counter() - t0:.1f} s on {workers} workers; {len(ok)} ok, "
-          f"{sum(r['status'] == 'diverged' for r in rows)} diverged, "
-          f"{sum(r['status'].startswith('failed') for r in rows)} failed", "",
-          "| metric | p5 | median | p95 | max |", "|---|---|---|---|---|"]
-    for key in ("rel_base_err_x_mm", "rel_base_err_y_mm", "rms_dx_mm", "rms_dy_mm", "rms_dR_mrad", "fint_mean_N"):
-        v = np.array([abs(r[key]) for r in ok if r.get(key) is not None], float)
-        if len(v):
-            md.append(f"| abs({key}) | {np.percentile(v, 5):.4g} | {np.median(v):.4g} | {np.percentile(v, 95):.4g} "
-                      f"| {v.max():.4g} |")
-    open(out + ".md", "w").write("\n".join(md) + "\n")
-    return rows, out + ".csv", out + ".md"
+def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out, progress=True, scheduler="local",
+          spec=None):
+    """A sweep on any engine (sweeps.run_jobs): the random base-error study (n runs, errors U(+-base_error) per axis
+    of each believed base), or the runs of a YAML spec (`spec`: a path or dict; sweeps.load_spec). Writes out.csv,
+    out.parquet, out.md and the figures; returns (rows, csv path, md path)."""
+    from . import sweeps
+    if spec is not None:
+        jobs, meta = sweeps.load_spec(spec)
+    else:
+        rng = np.random.default_rng(seed)
+        jobs = []
+        for i in range(n):
+            e = rng.uniform(-base_error, base_error, 4)
+            sc = Scenario(law=law, variant=variant, trajectory=trajectory, duration=duration,
+                          believed_base_1=(-0.4 + e[0], 0.0 + e[1]), believed_base_2=(0.4 + e[2], 0.0 + e[3]))
+            jobs.append((i, sc.__dict__.copy()))
+        meta = {"name": f"{n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, base errors U(+-{base_error} m) "
+                        "per axis", "group_by": []}
+    rows, info = sweeps.run_jobs(jobs, scheduler, workers, progress)
+    paths = sweeps.write_results(rows, out, meta, info)
+    return rows, paths["csv"], paths["md"]
 
 
 def main(argv=None):
@@ -157,7 +152,10 @@ def main(argv=None):
     p.add_argument("--variant", default="")
     p.add_argument("--trajectory", default="circle")
     p.add_argument("--duration", type=float, default=15.0)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 2)
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 2, help="local: pool size")
+    p.add_argument("--scheduler", default="local", help="local | dask-local:N | tcp://HOST:PORT (a Dask scheduler)")
+    p.add_argument("--spec", default=None, help="a YAML sweep spec (grids, random draws, seeds; coop_analysis.sweeps); "
+                   "replaces --runs/--base-error/--law/...")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", default="bags/sweep")
     a = ap.parse_args(argv)
@@ -189,7 +187,7 @@ def _main(a):
             print(f"wall: {wall:.2f} s for {len(rec['t'])} steps" + (f"; bag: {a.bag}" if a.bag else ""))
         return 0 if not diverged(rec, sc) else 3
     rows, csv_path, md_path = sweep(a.runs, a.base_error, a.law, a.variant, a.trajectory, a.duration, a.workers, a.seed,
-                                    a.out)
+                                    a.out, scheduler=a.scheduler, spec=a.spec)
     print(open(md_path).read())
     print(f"table: {csv_path}")
     return 0
