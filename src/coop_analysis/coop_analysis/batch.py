@@ -131,7 +131,7 @@ def run(sc: Scenario, record: bool = True):
                 for q, tau in zip(late, taus):
                     q.append(tau)
                 taus = [q.popleft() for q in late]
-            plant.step(*taus)
+            plant.advance(*taus)                               # (the outputs are read at the next step)
         except np.linalg.LinAlgError:
             break
     if tracker is not None and plant.k == n:                    # the sim also publishes its final state n

@@ -111,6 +111,13 @@ def main(argv=None):
     p.add_argument("bag")
     p = sub.add_parser("info", help="what `ros2 bag info` prints, read with rosbags")
     p.add_argument("bag")
+    p = sub.add_parser("animate", help="an animation of the arms, the disc, the desired path and the estimated bases")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True, help="run.gif (Pillow) or run.mp4 (needs ffmpeg)")
+    p.add_argument("--speed", type=float, default=1.0, help="sim seconds per wall second")
+    p.add_argument("--from", dest="t_from", type=float, default=None, help="start (sim time, s)")
+    p.add_argument("--to", dest="t_to", type=float, default=None, help="end (sim time, s)")
+    p.add_argument("--fps", type=float, default=25.0)
     a = ap.parse_args(argv)
     try:
         if a.cmd == "summary":
@@ -125,6 +132,10 @@ def main(argv=None):
             r = reindex(a.bag)
             print(f"reindexed {a.bag}: {r['messages']} messages on {len(r['topics'])} topics; the damaged file is "
                   f"kept as {r['kept']}")
+        elif a.cmd == "animate":
+            from .animate import animate
+            print(animate(load_bag(a.bag), a.out, a.fps, a.speed, a.t_from, a.t_to,
+                          os.path.basename(a.bag.rstrip("/"))))
         elif a.cmd == "plot":
             from .plots import all_figures
             runs = [load_bag(b) for b in a.bags]

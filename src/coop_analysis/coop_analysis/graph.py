@@ -369,8 +369,12 @@ def main(argv=None):
     print(f"bag: {bag}")
     if a.figures:
         from .plots import all_figures
-        for p in all_figures([load_bag(bag)], [a.name], bag + ".figures"):
+        loaded = load_bag(bag)
+        for p in all_figures([loaded], [a.name], bag + ".figures"):
             print(f"figure: {p}")
+        from .animate import animate                  # a short GIF of the first 4 s at double speed
+        gif = os.path.join(bag + ".figures", "animation.gif")
+        print(f"animation: {animate(loaded, gif, 12.5, 2.0, 0.0, 4.0, a.name)}")
     return 1 if problems else 0
 
 

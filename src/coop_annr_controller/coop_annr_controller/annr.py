@@ -157,7 +157,9 @@ class AnnrController:
         Gaussian of a grid node factors per joint, so psi is the outer product of three 1-D profiles."""
         if self.joint_inputs:
             f = np.exp(-((xi[:, None] - self.grid) ** 2) * self._inv_b2_joint)    # 3 x grid
-            return self.g.rbf_output_scale * np.einsum("i,j,k->ijk", f[0], f[1], f[2]).ravel()
+            self._psi_max = float(f[0].max() * f[1].max() * f[2].max())         # = max(psi) / scale, cheaply
+            psi = (np.multiply.outer(f[0], f[1]).reshape(-1, 1) * f[2]).ravel()   # bit-equal to the einsum
+            return self.g.rbf_output_scale * psi
         d2 = ((xi[:, None] - self.centres) ** 2).sum(axis=0)               # ||Xi - c_j||^2, j = 1..5
         return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
 
@@ -192,7 +194,7 @@ class AnnrController:
         xi = np.asarray(self.model.absolute(q), float) / math.pi if self.joint_inputs else np.concatenate(
             (q, qd, xd, xd_d, xd_dd, e_s, self.theta))                     # L1: joints only, normalised
         psi = self.rbf(xi)
-        self.last_psi_max = float(psi.max()) / g.rbf_output_scale
+        self.last_psi_max = self._psi_max if self.joint_inputs else float(psi.max())
         h_hat = self.Theta.T @ psi                                         # Eq. 10
         sgn = smooth_sign(s, g.sign_width)
         s_norm = math.sqrt(float(s @ s))
@@ -211,7 +213,8 @@ class AnnrController:
         # Eq. 24, explicit Euler: Theta + dt * (-eta (psi s^T + |s| Theta + ||theta_B|| s^T sgn s)), written with
         # two temporaries (the learning network has 729 x 3 weights)
         rate = self.dt * g.eta
-        Theta = self.Theta * (1.0 - rate * s_norm) - np.outer(psi, rate * s)
+        Theta = self.Theta * (1.0 - rate * s_norm)
+        Theta -= np.multiply.outer(psi, rate * s)
         if g.nn_leak_term:
             Theta -= rate * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
         if g.base_law_uses_e_s:

@@ -1,0 +1,100 @@
+"""An animation of any bag (issue #16, part 6): the arms, the disc, the desired path and the estimated bases,
+drawn from the bag alone with matplotlib, with a time overlay. No rclpy.
+
+The arms are computed from the recorded joint states and the layout the bag carries (the true bases from the
+sim's status; link lengths, disc radius and grasp angles are the layout defaults, coop_common.defaults, since
+bags do not carry them), so bags from before this existed animate too. A base yaw (issue #15 part 3) is not in
+the bag: such an arm is drawn unrotated.
+
+GIF is written with Pillow (a matplotlib dependency); MP4 needs ffmpeg (Debian: `apt install ffmpeg`).
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+
+import numpy as np
+
+from coop_common import defaults as D
+
+
+def arm_points(base, q, lengths=D.LINK_LENGTHS) -> np.ndarray:
+    """Base, elbow, wrist and gripper of a planar 3R arm (4 x 2), from its joint angles (Eqs. 1-2)."""
+    pts, p, a = [np.asarray(base, float)[:2]], np.asarray(base, float)[:2].copy(), 0.0
+    for qi, li in zip(q, lengths):
+        a += qi
+        p = p + li * np.array([math.cos(a), math.sin(a)])
+        pts.append(p)
+    return np.array(pts)
+
+
+def frames(run, fps: float = 25.0, speed: float = 1.0, t_from: float | None = None, t_to: float | None = None):
+    """Indices into run.t of the frames: one every speed / fps s of sim time within [t_from, t_to]."""
+    if not len(run.t):
+        raise ValueError("the bag has no steps to animate")
+    lo = run.t[0] if t_from is None else t_from
+    hi = run.t[-1] if t_to is None else t_to
+    if not (speed > 0 and fps > 0) or hi < lo:
+        raise ValueError(f"need speed > 0, fps > 0 and --from <= --to, got {speed}, {fps}, [{lo}, {hi}]")
+    want = np.arange(lo, hi + 1e-9, speed / fps)
+    return np.unique(np.clip(np.searchsorted(run.t, want - 1e-9), 0, len(run.t) - 1))
+
+
+def animate(run, out: str, fps: float = 25.0, speed: float = 1.0, t_from=None, t_to=None, title: str = "") -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+    if out.endswith(".mp4"):
+        if shutil.which("ffmpeg") is None:
+            raise ValueError("MP4 needs ffmpeg (Debian/Ubuntu: apt install ffmpeg); or write a .gif (Pillow)")
+        writer = animation.FFMpegWriter(fps=fps)
+    elif out.endswith(".gif"):
+        writer = animation.PillowWriter(fps=fps)
+    else:
+        raise ValueError(f"--out {out}: expected a .gif or .mp4 file name")
+    idx = frames(run, fps, speed, t_from, t_to)
+    arms = [a for a in run.arms if a in run.q and len(run.q[a]) and a in run.true_base]
+    qk = {a: dict(zip(run.q_steps[a].tolist(), run.q[a])) for a in arms}     # by step: gaps stay gaps
+    step0 = int(round(run.t[0] / run.period))
+    fig, ax = plt.subplots(figsize=(6, 5))
+    ax.set_aspect("equal")
+    allpts = np.vstack([run.pose[:, :2], run.xd[:, :2], *[np.asarray(run.true_base[a])[None] for a in arms]])
+    pad = 0.4
+    ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
+    ax.set_ylim(min(allpts[:, 1].min(), 0.0) - 0.15, allpts[:, 1].max() + pad)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m), gravity along -y")
+    ax.plot(run.xd[:, 0], run.xd[:, 1], "--", color="0.6", lw=1, label="desired path")
+    lines = {a: ax.plot([], [], "o-", lw=3, ms=4, label=f"arm {a}")[0] for a in arms}
+    est = {a: ax.plot([], [], "x", ms=9, mew=2, color=lines[a].get_color())[0] for a in arms if a in run.base}
+    disc = plt.Circle((0, 0), D.OBJECT_RADIUS, fill=False, lw=2, color="k")
+    ax.add_patch(disc)
+    mark, = ax.plot([], [], "-", color="k", lw=1)
+    trail, = ax.plot([], [], "-", color="tab:red", lw=1, label="true disc centre")
+    txt = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", family="monospace")
+    ax.legend(loc="lower right", fontsize=7)
+    ax.set_title(title)
+
+    def draw(k):
+        for a in arms:
+            q = qk[a].get(step0 + int(k))
+            if q is not None:
+                pts = arm_points(run.true_base[a], q)
+                lines[a].set_data(pts[:, 0], pts[:, 1])
+            if a in est and int(k) < len(run.base[a]):
+                est[a].set_data([run.base[a][int(k)][0]], [run.base[a][int(k)][1]])
+        x, y, r = run.pose[k]
+        disc.center = (x, y)
+        mark.set_data([x, x + D.OBJECT_RADIUS * math.cos(r)], [y, y + D.OBJECT_RADIUS * math.sin(r)])
+        trail.set_data(run.pose[:k + 1, 0], run.pose[:k + 1, 1])
+        err = 1e3 * np.hypot(*(run.pose[k, :2] - run.xd[k, :2]))
+        txt.set_text(f"t = {run.t[k]:6.2f} s   |x - x_d| = {err:5.2f} mm")
+        return [*lines.values(), *est.values(), disc, mark, trail, txt]
+
+    anim = animation.FuncAnimation(fig, draw, frames=idx, blit=False)
+    os.makedirs(os.path.dirname(os.path.abspath(out)) or ".", exist_ok=True)
+    anim.save(out, writer=writer)
+    plt.close(fig)
+    return out

@@ -1,0 +1,44 @@
+"""coop_bag animate (issue #16, part 6): an animation drawn from a bag alone."""
+import math
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def bag_run(tmp_path_factory):
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_bag import write_bag
+    from coop_analysis.metrics import load_bag
+    _, _, rec = run(Scenario(duration=1.0))
+    bag = write_bag(rec, str(tmp_path_factory.mktemp("a") / "anim"))
+    return load_bag(bag)
+
+
+def test_the_arms_drawn_from_the_bag_hold_the_disc_at_its_grasp_points(bag_run):
+    """Forward kinematics from the recorded joint states and the bag's true bases lands every gripper on the
+    disc's rim where the layout grasps it (within the 300 kN/m grasp's compliance: < 1 mm)."""
+    from coop_analysis.animate import arm_points
+    from coop_common import defaults as D
+    run = bag_run
+    worst = 0.0
+    for a in run.arms:
+        for row, k in enumerate(run.q_steps[a][::10]):
+            tip = arm_points(run.true_base[a], run.q[a][row * 10])[-1]
+            x, y, r = run.pose[k]
+            th = r + D.GRASP_ANGLE[a]
+            worst = max(worst, float(np.hypot(*(tip - [x + D.OBJECT_RADIUS * math.cos(th),
+                                                      y + D.OBJECT_RADIUS * math.sin(th)]))))
+    assert worst < 1e-3
+
+
+def test_a_gif_has_one_frame_per_interval_of_sim_time(bag_run, tmp_path):
+    from PIL import Image
+    from coop_analysis.animate import animate, frames
+    out = animate(bag_run, str(tmp_path / "a.gif"), fps=10.0, speed=1.0, t_from=0.2, t_to=0.8)
+    idx = frames(bag_run, 10.0, 1.0, 0.2, 0.8)
+    assert len(idx) == 7 and np.allclose(bag_run.t[idx], np.arange(0.2, 0.81, 0.1), atol=1e-9)
+    with Image.open(out) as im:
+        assert im.n_frames == 7 and im.size[0] > 300
+    with pytest.raises(ValueError, match="ffmpeg|gif"):
+        animate(bag_run, str(tmp_path / "a.avi"))
