@@ -57,7 +57,8 @@ CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange",
          "coop_plant_sim.linear", "coop_annr_controller.annr", "coop_annr_controller.pid", "coop_annr_controller.erc",
          "coop_annr_controller.kinematics", "coop_annr_controller.trajectory", "coop_annr_controller.factory",
          "coop_annr_controller.laws", "coop_annr_controller.calibration", "coop_plant_sim.tracker",
-         "coop_analysis.metrics", "coop_analysis.sections"]
+         "coop_analysis.metrics", "coop_analysis.sections", "coop_analysis.sweeps", "coop_analysis.animate",
+         "coop_plant_sim.frames"]
 BLOCK = """
 import importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):

@@ -1,0 +1,103 @@
+"""Frames and robot descriptions for 3D views (issue #16, parts 1-2: the functional core; no rclpy).
+
+REP-103: `world` is z up. The arms move in a vertical plane whose x is world x and whose y ("up", against gravity)
+is world z: the static transform world -> plane is a rotation of +90 deg about x. In the plane (z out of it):
+
+  plane -> armN_base         the TRUE base [x, y] and base yaw (the sim's; estimates are armN_base_estimate)
+  armN_base -> armN_link1    rotation q1 about z (joint armN_joint1)
+  armN_linkK -> armN_linkK+1 translation l_K along x, rotation q_K+1 (joints 2 and 3)
+  armN_link3 -> armN_gripper translation l3 along x (fixed): the grasp point on the disc's rim
+  plane -> object            the disc pose [x, y, R]
+
+`urdf()` writes the same chain (lengths, masses, centres of mass, inertias from the plant's ArmParams) so RViz and
+Foxglove draw the arms from /tf and the joint states.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+WORLD, PLANE, OBJECT = "world", "plane", "object"
+PLANE_IN_WORLD = ((0.0, 0.0, 0.0), (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)))   # xyz, quaternion xyzw
+
+
+def arm_frame(arm: int, what: str) -> str:
+    return f"arm{arm}_{what}"
+
+
+def arm_transforms(arm: int, base, yaw: float, q, lengths):
+    """[(parent, child, x, y, angle)] of one arm's chain in the plane, from its encoder angles q."""
+    l1, l2, l3 = (float(v) for v in lengths)
+    return [(PLANE, arm_frame(arm, "base"), float(base[0]), float(base[1]), float(yaw)),
+            (arm_frame(arm, "base"), arm_frame(arm, "link1"), 0.0, 0.0, float(q[0])),
+            (arm_frame(arm, "link1"), arm_frame(arm, "link2"), l1, 0.0, float(q[1])),
+            (arm_frame(arm, "link2"), arm_frame(arm, "link3"), l2, 0.0, float(q[2])),
+            (arm_frame(arm, "link3"), arm_frame(arm, "gripper"), l3, 0.0, 0.0)]
+
+
+def compose(chain):
+    """Planar composition of [(parent, child, x, y, angle)] from the first parent: the last child's [x, y, angle]."""
+    x = y = a = 0.0
+    for _, _, tx, ty, ta in chain:
+        x, y = x + math.cos(a) * tx - math.sin(a) * ty, y + math.sin(a) * tx + math.cos(a) * ty
+        a += ta
+    return np.array([x, y, a])
+
+
+def planar_to_3d(x: float, y: float, angle: float):
+    """A planar transform as ((x, y, 0), quaternion (x, y, z, w) about z)."""
+    return (x, y, 0.0), (0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2))
+
+
+def urdf(arm: int, params) -> str:
+    """The URDF of arm `arm` (ArmParams `params`): armN_base -> three revolute joints about z -> armN_gripper."""
+    robot = ET.Element("robot", name=f"arm{arm}")
+    link = lambda name: ET.SubElement(robot, "link", name=name)  # noqa: E731
+    link(arm_frame(arm, "base"))
+    origins = [0.0, *params.lengths[:2]]
+    for k in range(3):
+        L, m, c, izz = params.lengths[k], params.masses[k], params.com[k], params.inertias[k]
+        el = link(arm_frame(arm, f"link{k + 1}"))
+        inertial = ET.SubElement(el, "inertial")
+        ET.SubElement(inertial, "origin", xyz=f"{c} 0 0", rpy="0 0 0")
+        ET.SubElement(inertial, "mass", value=f"{m}")
+        ET.SubElement(inertial, "inertia", ixx=f"{izz / 100}", ixy="0", ixz="0", iyy=f"{izz}", iyz="0", izz=f"{izz}")
+        visual = ET.SubElement(el, "visual")
+        ET.SubElement(visual, "origin", xyz=f"{L / 2} 0 0", rpy="0 0 0")
+        ET.SubElement(ET.SubElement(visual, "geometry"), "box", size=f"{L} 0.04 0.04")
+        parent = arm_frame(arm, "base") if k == 0 else arm_frame(arm, f"link{k}")
+        j = ET.SubElement(robot, "joint", name=f"arm{arm}_joint{k + 1}", type="revolute")
+        ET.SubElement(j, "parent", link=parent)
+        ET.SubElement(j, "child", link=arm_frame(arm, f"link{k + 1}"))
+        ET.SubElement(j, "origin", xyz=f"{origins[k]} 0 0", rpy="0 0 0")
+        ET.SubElement(j, "axis", xyz="0 0 1")
+        ET.SubElement(j, "limit", lower=f"{-2 * math.pi}", upper=f"{2 * math.pi}",
+                      effort=f"{params.torque_limit[k]}", velocity="10")
+    link(arm_frame(arm, "gripper"))
+    g = ET.SubElement(robot, "joint", name=f"arm{arm}_gripper_joint", type="fixed")
+    ET.SubElement(g, "parent", link=arm_frame(arm, "link3"))
+    ET.SubElement(g, "child", link=arm_frame(arm, "gripper"))
+    ET.SubElement(g, "origin", xyz=f"{params.lengths[2]} 0 0", rpy="0 0 0")
+    ET.indent(robot)
+    return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode")
+
+
+def main(argv=None):
+    """python -m coop_plant_sim.frames --arm 1 [--arms N] > arm1.urdf (the layout's defaults)."""
+    import argparse
+    from .params import PlantParams
+    ap = argparse.ArgumentParser(prog="python -m coop_plant_sim.frames", description=main.__doc__)
+    ap.add_argument("--arm", type=int, default=1)
+    ap.add_argument("--arms", type=int, default=2)
+    a = ap.parse_args(argv)
+    arms = dict(PlantParams.for_arms(a.arms).arms)
+    if a.arm not in arms:
+        ap.error(f"--arm {a.arm}: the {a.arms}-arm layout has arms {sorted(arms)}")
+    print(urdf(a.arm, arms[a.arm]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
