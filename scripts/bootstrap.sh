@@ -83,8 +83,15 @@ if [ -f install/setup.bash ] && [ "$(cat install/.coop_src_hash 2>/dev/null || t
   log "build up to date"
 else
   log "colcon build"
+  # src/tf2_msgs is a fallback (the wheels have no tf2_msgs): never built where a real one exists (a system Jazzy)
+  SKIP=()
+  if "$VENV/bin/python" -c "import os, sys, tf2_msgs
+sys.exit(os.path.realpath(tf2_msgs.__file__).startswith(os.path.realpath('install') + os.sep))" 2>/dev/null; then
+    SKIP=(--packages-skip tf2_msgs)
+    log "a real tf2_msgs is installed: the fallback src/tf2_msgs is not built"
+  fi
   # colcon reads colcon.meta from the workspace root via --metas.
-  colcon --log-base log build --base-paths src --metas colcon.meta \
+  colcon --log-base log build --base-paths src --metas colcon.meta ${SKIP[@]+"${SKIP[@]}"} \
     --cmake-args "-DPython3_EXECUTABLE=$VENV/bin/python" -DBUILD_TESTING=OFF \
     --event-handlers console_cohesion- summary+ 2>&1 | tail -n 20
   test "${PIPESTATUS[0]}" -eq 0

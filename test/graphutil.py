@@ -28,6 +28,8 @@ def distinct_steps(bag, period_ns=4_000_000):
     from coop_common.flow import stamp_ns
     seen, n = {}, {}
     for topic, _, _, data in read_raw(bag):
+        if topic in ("/tf", "/tf_static"):              # 3D views: a sequence of stamps, not one per step
+            continue
         n[topic] = n.get(topic, 0) + 1
         seen.setdefault(topic, set()).add(stamp_ns(data) // period_ns)
     return {t: (n[t], len(seen[t])) for t in n}

@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, flow, liveness, messages as M, runtime
+from coop_common import contract as C, flow, liveness, messages as M, runtime, tfout
 from coop_common.exchange import PeerExchange
 from coop_common.identity import new_instance
 from coop_common.params import declare
@@ -36,7 +36,7 @@ class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("controller", **node_kwargs)
         p = declare(self, HEAD_SPECS)
-        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS + SENSOR_SPECS))
+        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS))
         gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
         self.arm, self.mode, self.rate, self.period_ns = p["arm"], p["mode"], p["rate"], C.period_ns(p["rate"])
         self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
@@ -46,8 +46,8 @@ class ControllerNode(Node):
         self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
                               p["max_law_failures"], p["exit_with_sim"])
         self.exchange = PeerExchange(p["peers"], realtime=self.mode == "realtime")
-        self.sensor = getattr(self.ctrl, "sensor", None) and SensorInput(self, self.ctrl, self.period_ns, QOS,
-                                                                         self.on_state)
+        self.sensor = SensorInput.attach(self, self.ctrl, self.period_ns, QOS, self.on_state)   # None: no sensor
+        self.tf = tfout.TfOut(self, self.rate, p["viz_rate"])      # armN_base_estimate for 3D views
         if why := namespace_problem(self.get_namespace(), self.arm):
             self.get_logger().warning(why)
         self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, QOS)
@@ -68,9 +68,8 @@ class ControllerNode(Node):
         self.started = self.diverged = False          # graph readiness is checked before the first answer only
         self.sim_beat, self.on_sim_lost, self.sim_lost = liveness.Heartbeat(p["sim_timeout"]), p["on_sim_lost"], False
         runtime.wall_timer(self, 0.5, self.check_sim)
-        self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} "
-                               f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
-                               f"instance={self.instance:#x}")
+        self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={self.mode} peers="
+                               f"{list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} id={self.instance:#x}")
 
     def bind(self, m: RunInfo):
         if self.refused is None and (why := layout_error(self.arm, *self.layout, list(m.arms))):
@@ -175,6 +174,7 @@ class ControllerNode(Node):
         self.pending, self.last_answer = None, (k, cmd)
         self.pub_status.publish(M.controller_status(self.msg_status, stamp, k, min(e.step for e in (peers or {
             k: own}).values()), res, dt))
+        self.tf.send(k, stamp, lambda: [(C.PLANE, C.arm_frame(self.arm, "base_estimate"), *res.base, res.yaw)])
         self.steps += 1
 
     def report(self):

@@ -36,6 +36,11 @@ class SensorInput:
         self.sub = node.create_subscription(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, self.on_msg, qos)
         self.received = 0
 
+    @classmethod
+    def attach(cls, node, ctrl, period_ns: int, qos, resume):
+        """The input of a law that calibrates from the sensor (ctrl.sensor set), else None."""
+        return cls(node, ctrl, period_ns, qos, resume) if getattr(ctrl, "sensor", None) is not None else None
+
     def on_msg(self, msg: PoseWithCovarianceStamped):
         k = C.step_of_ns(M.ns_of(msg.header.stamp), self.period_ns)
         if k is None:

@@ -14,6 +14,15 @@ CLOCK = "/clock"
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
+TF, TF_STATIC = "/tf", "/tf_static"               # 3D views (issue #16): at viz_rate in sim time, not per step
+VIEW_TOPIC_TYPES = {TF: "tf2_msgs/msg/TFMessage", TF_STATIC: "tf2_msgs/msg/TFMessage"}
+WORLD, PLANE, OBJECT_FRAME = "world", "plane", "object"   # REP-103: world z up; the arms' plane upright in it
+PLANE_IN_WORLD = (0.0, 0.0, 0.0), (0.7071067811865476, 0.0, 0.0, 0.7071067811865476)   # +90 deg about x: y up -> z
+
+
+def arm_frame(arm: int, what: str) -> str:
+    """armN_base, armN_link1..3, armN_gripper, armN_base_estimate (docs/architecture.md "Frames")."""
+    return f"arm{check_arm(arm)}_{what}"
 
 # per-arm topics, relative to the arm's namespace /arm<i>
 JOINT_STATES = "joint_states"

@@ -19,12 +19,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-WORLD, PLANE, OBJECT = "world", "plane", "object"
-PLANE_IN_WORLD = ((0.0, 0.0, 0.0), (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)))   # xyz, quaternion xyzw
-
-
-def arm_frame(arm: int, what: str) -> str:
-    return f"arm{arm}_{what}"
+from coop_common.contract import OBJECT_FRAME as OBJECT, PLANE, PLANE_IN_WORLD, WORLD, arm_frame   # noqa: F401
 
 
 def arm_transforms(arm: int, base, yaw: float, q, lengths):
@@ -46,9 +41,13 @@ def compose(chain):
     return np.array([x, y, a])
 
 
-def planar_to_3d(x: float, y: float, angle: float):
-    """A planar transform as ((x, y, 0), quaternion (x, y, z, w) about z)."""
-    return (x, y, 0.0), (0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2))
+def true_frames(plant):
+    """Every arm's chain from the plant's state, and the disc: [(parent, child, x, y, angle)] in the plane."""
+    out = []
+    for a, arm in plant.params.arms:
+        out += arm_transforms(a, arm.base, arm.base_yaw, plant.joint_state(a)[0], arm.lengths)
+    x, y, r = plant.object_state[0]
+    return out + [(PLANE, OBJECT, float(x), float(y), float(r))]
 
 
 def urdf(arm: int, params) -> str:

@@ -7,8 +7,8 @@ Publishes (absolute names, coop_common.contract):
   /object/internal_force   coop_msgs/InternalForce
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
-  /sim/run                 coop_msgs/RunInfo            (latched: the run id, made at start)
-  /sim/run_state           coop_msgs/RunState           (latched, on change: safe hold, held time)
+  /sim/run, /sim/run_state coop_msgs/RunInfo, RunState (latched: the run id; on change: safe hold, held time)
+  /tf, /tf_static          tf2_msgs/TFMessage           (viz_rate, sim time: the TRUE frames, coop_plant_sim.frames)
 Subscribes:
   /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = stamp of the state it answers)
   /sim/run                 another sim's RunInfo: before step 0 both refuse (exit 5), one domain = one graph
@@ -23,16 +23,16 @@ import time
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from sensor_msgs.msg import JointState
-from coop_msgs.msg import EffortCommand, RecorderProgress, RunInfo, RunState
+from coop_msgs.msg import EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState, SimStatus
 
-from coop_common import contract as C, defaults as D, flow, messages as M, runtime
+from coop_common import contract as C, defaults as D, flow, messages as M, runtime, tfout
 from coop_common.identity import new_run_id
 from coop_common.params import declare, watch
 from coop_common.spec import Spec, specs_of
-from coop_msgs.msg import InternalForce, SimStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 
+from .frames import true_frames
 from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper
@@ -53,7 +53,7 @@ NODE_SPECS = STEPPER_SPECS + [
     Spec("publish_clock", True, "publish /clock (sim time)"),
     Spec("extra_subscribers", 0, "subscribers beyond the controllers (e.g. a recorder) to wait for before step 0",
          lo=0, hi=1000),
-    runtime.REALTIME_PRIORITY,
+    runtime.REALTIME_PRIORITY, *tfout.SPECS,
 ]
 
 
@@ -72,10 +72,10 @@ class SimNode(Node):
         plant_values = {"n_arms": p["n_arms"], **declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))}
         self.plant = Plant(plant_params(plant_values), p["initial_pose"], p["rate"])  # validates
         self.plant.warm_up()
-        self.realtime_priority, self.extra_subs = p["realtime_priority"], p["extra_subscribers"]
-        self.arms = [a for a, _ in self.plant.params.arms]
-        period = C.period_ns(p["rate"])
-        n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
+        self.realtime_priority, self.extra_subs, self.arms = p["realtime_priority"], p["extra_subscribers"], [
+            a for a, _ in self.plant.params.arms]
+        self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], static=True)
+        period, n_steps = C.period_ns(p["rate"]), (int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1)
         self.run_id, self.domain = new_run_id(), self.context.get_domain_id()
         self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
@@ -89,8 +89,7 @@ class SimNode(Node):
                                on_run_state=self.publish_run_state, **policy)
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), STATE_QOS) for a in self.arms]
-        self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS)
-                       for a in self.arms]
+        self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS) for a in self.arms]
         self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, STATE_QOS)
         self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, STATE_QOS)
         self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, STATE_QOS)
@@ -183,6 +182,7 @@ class SimNode(Node):
                                              self.stepper.counters(), self.stepper.last_wall, wall_ns))
         if self.pub_clock is not None:
             self.pub_clock.publish(M.clock(st))
+        self.tf.send(k, st, lambda: true_frames(self.plant))     # only every 1/viz_rate s of sim time
 
 
 def main(args=None):
