@@ -51,7 +51,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     pose = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
                       2 * np.arctan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)] for m, _ in real])
     assert np.max(np.abs(pose - np.array([m.pose for _, m in real]))) <= 1e-12
-    assert all(m.header.frame_id == "world" and m.pose.covariance[0] == 1e-6 for m, _ in real)
+    assert all(m.header.frame_id == "plane" and m.pose.covariance[0] == 1e-6 for m, _ in real)
     # the controllers' base estimates, calibrated from these samples: the batch runner's, step for step
     assert all(c.sensor.counters()["applied"] > 30 for c in ctrls)
     for a in (1, 2):

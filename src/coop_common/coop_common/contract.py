@@ -46,7 +46,7 @@ GLOBAL_TOPIC_TYPES = {
     RUN_STATE: "coop_msgs/msg/RunState",
     CLOCK: "rosgraph_msgs/msg/Clock",
 }
-WORLD_FRAME = "world"
+PLANE_FRAME = PLANE      # the frame of every planar message (x right, y up, angles about z): upright in `world`
 LATCHED_TOPICS = (RUN_INFO, RUN_STATE)   # reliable, transient local, depth 1
 
 

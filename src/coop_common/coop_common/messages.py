@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from coop_msgs.msg import (ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState,
                            SimStatus)
 
-from .contract import WORLD_FRAME, join_ns, split_ns
+from .contract import PLANE_FRAME, join_ns, split_ns
 
 
 def stamp(ns: int) -> Time:
@@ -48,14 +48,14 @@ def arm_estimate(arm: int, step: int, st: Time, est, run_id: str, instance: int 
     m = ArmEstimate(run_id=run_id, instance=int(instance), arm=arm, step=step, pose=est.pose.tolist(),
                     pose_rate=est.pose_rate.tolist(), base_estimate=est.base.tolist())
     m.header.stamp = st
-    m.header.frame_id = WORLD_FRAME
+    m.header.frame_id = PLANE_FRAME
     return m
 
 
 def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int, res, compute_time: float = 0.0):
     """Refill a ControllerStatus from a law's StepResult `res`."""
     msg.header.stamp = st
-    msg.header.frame_id = WORLD_FRAME
+    msg.header.frame_id = PLANE_FRAME
     msg.step = step
     msg.peer_step = peer_step
     msg.x_desired, msg.x_estimate = res.x_desired.tolist(), res.x_estimate.tolist()
@@ -69,9 +69,9 @@ def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int
 
 
 def wrench(st: Time, f) -> WrenchStamped:
-    """Planar wrench [f_x, f_y, m_z] in the world frame."""
+    """Planar wrench [f_x, f_y, m_z] in the plane frame (x right, y up)."""
     w = WrenchStamped()
-    w.header.stamp, w.header.frame_id = st, WORLD_FRAME
+    w.header.stamp, w.header.frame_id = st, PLANE_FRAME
     w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z = float(f[0]), float(f[1]), float(f[2])
     return w
 
@@ -79,7 +79,7 @@ def wrench(st: Time, f) -> WrenchStamped:
 def object_pose(st: Time, x) -> PoseStamped:
     """Planar pose [x, y, R] as a PoseStamped (yaw R as a quaternion about z)."""
     p = PoseStamped()
-    p.header.stamp, p.header.frame_id = st, WORLD_FRAME
+    p.header.stamp, p.header.frame_id = st, PLANE_FRAME
     p.pose.position.x, p.pose.position.y = float(x[0]), float(x[1])
     p.pose.orientation.z, p.pose.orientation.w = math.sin(x[2] / 2), math.cos(x[2] / 2)
     return p
@@ -92,12 +92,12 @@ def pose_measured(st: Time, pose, covariance, available: bool = True) -> PoseWit
     convention for a missing quantity), so a lockstep consumer knows not to wait for it."""
     out = PoseWithCovarianceStamped()
     if not available:
-        out.header.stamp, out.header.frame_id = st, WORLD_FRAME
+        out.header.stamp, out.header.frame_id = st, PLANE_FRAME
         p = out.pose.pose
         p.position.x = p.position.y = p.orientation.z = p.orientation.w = math.nan
         out.pose.covariance = [-1.0] + [0.0] * 35
         return out
-    out.header.stamp, out.header.frame_id = st, WORLD_FRAME
+    out.header.stamp, out.header.frame_id = st, PLANE_FRAME
     p = out.pose.pose
     p.position.x, p.position.y = float(pose[0]), float(pose[1])
     p.orientation.z, p.orientation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
@@ -126,7 +126,7 @@ def internal_force(st: Time, step: int, fi, norm=0.0, pairs=(), squeeze=()) -> I
     m = InternalForce(step=step, squeeze=float(fi[0]), shear=float(fi[1]), moment=float(fi[2]), magnitude=float(fi[3]),
                       null_space_norm=float(norm), pair_first=[int(i) for i, _ in pairs],
                       pair_second=[int(j) for _, j in pairs], pair_squeeze=[float(v) for v in squeeze])
-    m.header.stamp, m.header.frame_id = st, WORLD_FRAME
+    m.header.stamp, m.header.frame_id = st, PLANE_FRAME
     return m
 
 

@@ -12,7 +12,7 @@ def test_builders_fill_stamps_frames_and_values():
     st = M.stamp(3_004_000_000)
     assert (st.sec, st.nanosec) == (3, 4_000_000) and M.ns_of(st) == 3_004_000_000
     p = M.object_pose(st, [0.1, 0.8, 0.3])
-    assert p.header.frame_id == "world" and math.isclose(2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w), 0.3)
+    assert p.header.frame_id == "plane" and math.isclose(2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w), 0.3)
     w = M.wrench(st, [1.0, -2.0, 0.5])
     assert (w.wrench.force.x, w.wrench.force.y, w.wrench.torque.z) == (1.0, -2.0, 0.5)
     c = M.effort_command(["a", "b", "c"], st, np.array([1, 2, 3]), "ab" * 16, 7)
@@ -20,7 +20,7 @@ def test_builders_fill_stamps_frames_and_values():
     assert (c.run_id, c.instance) == ("ab" * 16, 7)
     est = SimpleNamespace(pose=np.array([0.2, 0.8, 0.0]), pose_rate=np.zeros(3), base=np.array([-0.39, 0.01]))
     e = M.arm_estimate(1, 751, st, est, "r1")
-    assert e.run_id == "r1" and e.step == 751 and e.base_estimate.tolist() == [-0.39, 0.01] and e.header.frame_id == "world"
+    assert e.run_id == "r1" and e.step == 751 and e.base_estimate.tolist() == [-0.39, 0.01] and e.header.frame_id == "plane"
     res = SimpleNamespace(x_desired=np.ones(3), x_estimate=np.zeros(3), e=np.ones(3), e_s=np.zeros(3),
                           varsigma=np.zeros(3), s=np.ones(3), tau=np.array([5.0, 6.0, 7.0]), nn_weight_norm=0.5,
                           base=np.array([1.0, 2.0]), yaw=0.03)
@@ -38,4 +38,4 @@ def test_a_dropout_marker_and_a_measurement_round_trip():
     assert np.allclose(pose, [0.2, 0.8, 0.1], atol=1e-15) and np.allclose(cov, np.diag([1e-6, 2e-6, 3e-6]))
     marker = M.pose_measured(st, [np.nan] * 3, np.full((3, 3), np.nan), available=False)
     assert marker.pose.covariance[0] == -1.0 and M.planar_measurement(marker) is None
-    assert marker.header.frame_id == "world" and M.ns_of(marker.header.stamp) == 4_000_000
+    assert marker.header.frame_id == "plane" and M.ns_of(marker.header.stamp) == 4_000_000

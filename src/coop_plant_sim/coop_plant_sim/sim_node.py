@@ -2,7 +2,7 @@
 
 Publishes (absolute names, coop_common.contract):
   /arm<i>/joint_states     sensor_msgs/JointState   (stamp = k * period; effort = torque applied over the last step)
-  /arm<i>/grasp_wrench     geometry_msgs/WrenchStamped  (wrench the grasp applies TO the disc, world frame)
+  /arm<i>/grasp_wrench     geometry_msgs/WrenchStamped  (wrench the grasp applies TO the disc, frame plane)
   /object/pose             geometry_msgs/PoseStamped    (planar; yaw R as a quaternion about z)
   /object/internal_force   coop_msgs/InternalForce
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)

@@ -3,7 +3,7 @@
   ros2 run coop_plant_sim tracker --ros-args -p rate:=50.0 -p latency:=0.02 -p outlier_fraction:=0.01
 
 Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc) and publishes
-/object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `world`, stamp = the measurement time,
+/object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `plane`, stamp = the measurement time,
 delivered `latency` s of sim time later). Keyed to the step, so lockstep runs are reproducible. It exits with the
 run (the sim's /sim/run_state finished), unless -p exit_with_sim:=false.
 """
