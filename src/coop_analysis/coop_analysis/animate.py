@@ -17,16 +17,14 @@ import shutil
 import numpy as np
 
 from coop_common import defaults as D
+from coop_plant_sim.frames import arm_transforms, compose
 
 
 def arm_points(base, q, lengths=D.LINK_LENGTHS) -> np.ndarray:
-    """Base, elbow, wrist and gripper of a planar 3R arm (4 x 2), from its joint angles (Eqs. 1-2)."""
-    pts, p, a = [np.asarray(base, float)[:2]], np.asarray(base, float)[:2].copy(), 0.0
-    for qi, li in zip(q, lengths):
-        a += qi
-        p = p + li * np.array([math.cos(a), math.sin(a)])
-        pts.append(p)
-    return np.array(pts)
+    """Base, elbow, wrist and gripper of a planar 3R arm (4 x 2), from its joint angles: the frame tree of
+    coop_plant_sim.frames (the one /tf carries), composed up to each joint (the frame names are not used)."""
+    chain = arm_transforms(1, base, 0.0, q, lengths)
+    return np.array([compose(chain[:i])[:2] for i in (1, 3, 4, 5)])
 
 
 def frames(run, fps: float = 25.0, speed: float = 1.0, t_from: float | None = None, t_to: float | None = None):

@@ -68,23 +68,30 @@ def make_plant(sc: Scenario) -> Plant:
     return Plant(params, sc.start_pose(), sc.rate_hz)
 
 
+def sensor_calibration(tracker: dict) -> dict:
+    """The controllers' CalibrationParams matched to a tracker (TrackerParams fields): its rate, and an apply delay
+    of its latency + 20 ms (the batch runner and the graph runner both use this)."""
+    tp = TrackerParams(**tracker)
+    return {"rate": tp.rate, "apply_delay": round(tp.latency + 0.02, 9)}
+
+
 def calibration_for(sc: Scenario):
-    """The controllers' CalibrationParams fields: the sensor's rate, and an apply delay of its latency + 20 ms."""
+    """The scenario's CalibrationParams fields (sensor_calibration, then the scenario's own), or None."""
     if sc.calibration is None:
         return None
     if sc.object_sensor is None:
         raise ValueError("calibration needs the object sensor (object_sensor)")
-    tp = TrackerParams(**sc.object_sensor)
-    return {"rate": tp.rate, "apply_delay": round(tp.latency + 0.02, 9), **sc.calibration}
+    return {**sensor_calibration(sc.object_sensor), **sc.calibration}
 
 
 def run(sc: Scenario, record: bool = True):
     plant = make_plant(sc)
     arms = [a for a, _ in plant.params.arms]
     nbrs = topology.neighbours(len(arms), sc.topology)
+    cal = calibration_for(sc)
     ctrls = [make_controller(a, sc.law, sc.variant, sc.gains, sc.believed_base(a), sc.trajectory, sc.rate_hz,
                              radius=plant.params.object_radius, psi=plant.psi[a - 1], elbow=arm.elbow,
-                             n_arms=len(arms), sensor=calibration_for(sc),
+                             n_arms=len(arms), sensor=cal,
                              believed_yaw=float(sc.believed_yaws.get(a, sc.believed_yaws.get(str(a), 0.0))))
              for a, arm in plant.params.arms]
     n = int(round(sc.duration * sc.rate_hz))

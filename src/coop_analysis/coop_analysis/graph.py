@@ -159,14 +159,15 @@ def _calibration_args(law, on, sensor_args):
     """The controllers' object_sensor / sensor.* parameters, matched to the tracker's rate and latency (D8)."""
     if not on or law != "annr":
         return []
-    from coop_plant_sim.tracker import TrackerParams
-    tp = {"rate": TrackerParams.rate, "latency": TrackerParams.latency}
+    from .batch import sensor_calibration
+    tracker = {}
     for arg in sensor_args:                               # "-p", "rate:=100.0", ...
         k, sep, v = str(arg).partition(":=")
-        if sep and k in tp:
-            tp[k] = float(v)
-    return ["-p", "object_sensor:=true", "-p", f"sensor.rate:={float(tp['rate'])}",
-            "-p", f"sensor.apply_delay:={round(tp['latency'] + 0.02, 9)}"]
+        if sep and k in ("rate", "latency"):
+            tracker[k] = float(v)
+    cal = sensor_calibration(tracker)
+    return ["-p", "object_sensor:=true", "-p", f"sensor.rate:={float(cal['rate'])}",
+            "-p", f"sensor.apply_delay:={cal['apply_delay']}"]
 
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",

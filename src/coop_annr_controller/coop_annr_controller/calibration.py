@@ -29,7 +29,8 @@ import time
 
 import numpy as np
 
-from coop_common.spec import ParameterError, check_all, doc, specs_of
+from coop_common.contract import steps_per_sample
+from coop_common.spec import check_all, doc, specs_of
 
 
 @dataclass
@@ -61,10 +62,7 @@ class BaseCalibration:
     def __init__(self, params: CalibrationParams, control_rate_hz: float, believed_base, believed_yaw: float = 0.0,
                  clock=time.monotonic):
         check_all(specs_of(params), {k: getattr(params, k) for k in params.__dataclass_fields__})
-        every = control_rate_hz / params.rate
-        if abs(every - round(every)) > 1e-9 or round(every) < 1:
-            raise ParameterError(f"sensor rate {params.rate} Hz must divide the control rate {control_rate_hz} Hz")
-        self.p, self.every, self.dt = params, int(round(every)), 1.0 / control_rate_hz
+        self.p, self.every, self.dt = params, steps_per_sample(params.rate, control_rate_hz), 1.0 / control_rate_hz
         self.delay = max(1, int(math.ceil(params.apply_delay * control_rate_hz - 1e-9)))
         self.yaw, n = bool(params.yaw), 3 if params.yaw else 2
         self.b = np.array([*np.asarray(believed_base, float)[:2], believed_yaw][:n])   # [B_x, B_y(, yaw)]

@@ -86,6 +86,16 @@ def topic_types(arms) -> dict:
     return out
 
 
+def steps_per_sample(rate_hz: float, control_rate_hz: float, what: str = "sensor") -> int:
+    """Control steps per sample of a source on the control grid (the tracker, and the filter expecting it); a rate
+    that does not divide the control rate is refused (ParameterError)."""
+    from .spec import ParameterError
+    every = control_rate_hz / rate_hz
+    if abs(every - round(every)) > 1e-9 or round(every) < 1:
+        raise ParameterError(f"{what} rate {rate_hz} Hz must divide the control rate {control_rate_hz} Hz")
+    return int(round(every))
+
+
 def period_ns(rate_hz: float) -> int:
     """The step period in integer nanoseconds (the grid all stamps lie on)."""
     if not (isinstance(rate_hz, (int, float)) and rate_hz > 0 and rate_hz < float("inf")):

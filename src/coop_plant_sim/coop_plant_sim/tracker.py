@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from coop_common.spec import ParameterError, check_all, doc, specs_of
+from coop_common.contract import steps_per_sample
+from coop_common.spec import check_all, doc, specs_of
 
 
 @dataclass
@@ -55,10 +56,8 @@ class Tracker:
 
     def __init__(self, params: TrackerParams, control_rate_hz: float):
         self.p = params.validate()
-        every = control_rate_hz / params.rate
-        if abs(every - round(every)) > 1e-9 or round(every) < 1:
-            raise ParameterError(f"tracker rate {params.rate} Hz must divide the control rate {control_rate_hz} Hz")
-        self.every, self.delay = int(round(every)), int(round(params.latency * control_rate_hz))
+        self.every = steps_per_sample(params.rate, control_rate_hz, "tracker")
+        self.delay = int(round(params.latency * control_rate_hz))
         self.dt = 1.0 / control_rate_hz
         self.cov = np.diag([params.noise_position ** 2, params.noise_position ** 2, params.noise_angle ** 2])
         self.pending = []
