@@ -1,6 +1,6 @@
 # coop_annr: the two quick-start commands, plus helpers. Every target bootstraps first (idempotent).
 SHELL := /bin/bash
-.PHONY: bootstrap demo test reproduce reproduce-beyond reproduce-n bench soak mutate lint clean
+.PHONY: bootstrap demo test reproduce reproduce-beyond reproduce-n readme-view bench soak mutate lint clean
 
 bootstrap:
 	@bash scripts/bootstrap.sh
@@ -14,6 +14,10 @@ test: bootstrap
 reproduce: bootstrap
 	@scripts/with_env.sh python scripts/reproduce.py
 	@scripts/with_env.sh python scripts/reproduce_beyond.py
+	@scripts/with_env.sh python scripts/readme_view.py
+
+readme-view: bootstrap
+	@scripts/with_env.sh python scripts/readme_view.py
 
 reproduce-beyond: bootstrap
 	@scripts/with_env.sh python scripts/reproduce_beyond.py

@@ -16,7 +16,6 @@ import sys
 import tempfile
 import time
 
-VIEW = ("/tf", "/tf_static")     # 3D-view frames: (N + 1) / 5 per step from the sim and controllers, not per step
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CASES = [(2, "complete"), (3, "ring"), (4, "ring"), (6, "ring"), (6, "complete")]
 
@@ -24,6 +23,7 @@ CASES = [(2, "complete"), (3, "ring"), (4, "ring"), (6, "ring"), (6, "complete")
 def dds(n, topo, duration):
     from coop_analysis import graph
     from coop_analysis.metrics import load_bag
+    from coop_common import contract as C                # 3D views: at viz_rate or latched, not per step
     from coop_common.topology import edges
     with tempfile.TemporaryDirectory() as d:
         bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, timeout=duration * 40 + 120,
@@ -34,8 +34,8 @@ def dds(n, topo, duration):
         return {"arms": n, "topology": topo, "edges": len(edges(n, topo)), "codes": codes, "wall_s": wall,
                 "steps_per_s": run.timing.get("steps_per_second"), "sim_loop_wall_s": run.timing.get("wall_time"),
                 "bag_messages_per_step": sum(counts.values()) / max(steps, 1),
-                "per_step_topics": sum(1 for t, v in counts.items() if v >= steps and t not in VIEW),   # 5 N + 4
-                "duplicates_or_resends": sum(max(v - steps, 0) for t, v in counts.items() if v >= steps and t not in VIEW),
+                "per_step_topics": sum(1 for t, v in counts.items() if v >= steps and not C.is_view_topic(t)),   # 5 N + 4
+                "duplicates_or_resends": sum(max(v - steps, 0) for t, v in counts.items() if v >= steps and not C.is_view_topic(t)),
                 "lost": sum((run.timing.get("lost_messages") or {}).values())}
 
 

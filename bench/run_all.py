@@ -101,7 +101,11 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                     sleeper.wait(30)
             t0 = time.perf_counter()
             from coop_analysis.metrics import summarize
-            run = load_bag(bag)
+            try:
+                run = load_bag(bag)
+            except ValueError as exc:         # the recorder kept no per-step message at all (starved beside FIFO)
+                return {"wall_s": wall, "codes": codes, "executor": executor, "mode": mode, "rate_hz": rate,
+                        "realtime_priority": realtime_priority, "bag_error": f"{type(exc).__name__}: {exc}"}
             try:
                 summarize(run)
                 summary_error = None
@@ -304,6 +308,8 @@ def _rt_row(name, r, target, sim_counters=False):
         extra = (f"; sim counters: {lo:.2f}-{hi:.2f} % in time over {r['sim_steps']} steps (missing per arm "
                  f"{r['sim_missing_per_arm']}); bag kept {r['bag_sim_status_messages']} of {r['sim_steps'] + 1} states"
                  + (f"; summary failed: {r['summary_error']}" if r.get("summary_error") else ""))
+    if r.get("bag_error"):
+        ok, extra = False, f"; the bag is unusable: {r['bag_error']}"
     res = (f"{r.get('both_commands_in_time_pct', 0):.2f} % in time ({r.get('steps_missed_union', '?')} missed); latency "
            f"p50/p99/max {r.get('latency_ms_p50', float('nan')):.2f}/{r.get('latency_ms_p99', float('nan')):.2f}/"
            f"{r.get('latency_ms_max', float('nan')):.2f} ms; host stall (> 1 ms) during "

@@ -52,3 +52,10 @@ python3-pyarrow-pip:
   ubuntu:
     pip:
       packages: [pyarrow]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]

@@ -95,6 +95,8 @@ sys.exit(os.path.realpath(tf2_msgs.__file__).startswith(os.path.realpath('instal
     --cmake-args "-DPython3_EXECUTABLE=$VENV/bin/python" -DBUILD_TESTING=OFF \
     --event-handlers console_cohesion- summary+ 2>&1 | tail -n 20
   test "${PIPESTATUS[0]}" -eq 0
+  # compile the numba kernels into their cache now, not in the first node or test (a few seconds, once per build)
+  bash scripts/with_env.sh python scripts/warm_numba.py || log "could not warm the numba cache (nodes compile on first use)"
   echo "$SRC_HASH" > install/.coop_src_hash
 fi
 log "ready ($MODE mode): run commands through scripts/with_env.sh"

@@ -3,7 +3,7 @@
 
   scripts/with_env.sh python scripts/mutate.py [--jobs 2] [--only annr.py] [--json out.json]
 
-For every arithmetic site inside a function of annr.py, pid.py, erc.py and kinematics.py it makes
+For every arithmetic site inside a function of annr.py, annr_kernel.py, pid.py, erc.py and kinematics.py it makes
 one mutant at a time: a sign flip (+ <-> -, unary minus dropped), a dropped term (a + b -> a,
 a - b -> a) and a doubled term (a + b -> a + 2 * b). Each mutant is a copy of the package with that one
 change, put first on PYTHONPATH, and the controller's unit tests run against it. A mutant is killed
@@ -24,7 +24,7 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PKG = os.path.join(ROOT, "src", "coop_annr_controller", "coop_annr_controller")
 TESTS = os.path.join(ROOT, "src", "coop_annr_controller", "test")
-TARGETS = ("annr.py", "pid.py", "erc.py", "kinematics.py")
+TARGETS = ("annr.py", "annr_kernel.py", "pid.py", "erc.py", "kinematics.py")
 
 
 class Sites(ast.NodeVisitor):

@@ -25,10 +25,11 @@ def distinct_steps(bag, period_ns=4_000_000):
     """{topic: (messages, distinct steps)} of a bag, steps from each raw message's stamp: a lockstep re-send
     (the sim re-publishes a state nobody answered for resend_period) is a second message of the same step."""
     from coop_analysis.bagio import read_raw
+    from coop_common import contract as C
     from coop_common.flow import stamp_ns
     seen, n = {}, {}
     for topic, _, _, data in read_raw(bag):
-        if topic in ("/tf", "/tf_static"):              # 3D views: a sequence of stamps, not one per step
+        if C.is_view_topic(topic):                       # 3D views: at viz_rate or latched, not one per step
             continue
         n[topic] = n.get(topic, 0) + 1
         seen.setdefault(topic, set()).add(stamp_ns(data) // period_ns)

@@ -36,7 +36,8 @@ def exec_depends(pkg):
 @pytest.mark.parametrize("files,forbidden", [
     (py_files("coop_common"), set(NODE_PKGS)),
     (py_files("coop_annr_controller"), {"coop_plant_sim", "coop_analysis"}),
-    ([os.path.join(SRC, "coop_analysis", "coop_analysis", "recorder_node.py")], {"coop_plant_sim", "coop_annr_controller"}),
+    ([os.path.join(SRC, "coop_analysis", "coop_analysis", n) for n in ("recorder_node.py", "viewer_node.py", "live.py")],
+     {"coop_plant_sim", "coop_annr_controller"}),
     (py_files("coop_plant_sim"), {"coop_annr_controller", "coop_analysis"}),
 ])
 def test_dependency_rule(files, forbidden):
@@ -58,7 +59,8 @@ CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange",
          "coop_annr_controller.kinematics", "coop_annr_controller.trajectory", "coop_annr_controller.factory",
          "coop_annr_controller.laws", "coop_annr_controller.calibration", "coop_plant_sim.tracker",
          "coop_analysis.metrics", "coop_analysis.sections", "coop_analysis.sweeps", "coop_analysis.animate",
-         "coop_plant_sim.frames"]
+         "coop_plant_sim.frames", "coop_annr_controller.annr_kernel", "coop_common.view", "coop_analysis.live",
+         "coop_analysis.tfcheck"]
 BLOCK = """
 import importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):
@@ -87,7 +89,7 @@ def test_the_block_is_real():
 def test_node_files_are_thin_shells():
     nodes = [f for f in py_files() if f.endswith("_node.py")]
     assert sorted(os.path.basename(f) for f in nodes) == ["controller_node.py", "recorder_node.py", "sim_node.py",
-                                                          "tracker_node.py"]
+                                                          "tracker_node.py", "viewer_node.py"]
     sizes = {os.path.relpath(f, SRC): sum(1 for _ in open(f)) for f in nodes}
     assert max(sizes.values()) <= 200, sizes
 
@@ -105,7 +107,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
                "matplotlib": "python3-matplotlib", "mcap": "python3-mcap-pip",
                "mcap_ros2": "python3-mcap-ros2-support-pip", "rosbags": "python3-rosbags-pip",
                "dask": "python3-dask-pip", "distributed": "python3-distributed-pip", "pandas": "python3-pandas",
-               "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm"}
+               "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm", "foxglove": "python3-foxglove-sdk-pip"}
 
 
 @pytest.mark.parametrize("pkg", ["coop_common", "coop_plant_sim", "coop_annr_controller", "coop_analysis"])

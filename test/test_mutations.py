@@ -12,7 +12,7 @@ spec.loader.exec_module(mutate)
 
 NAMED = {  # (code on the line, mutation kind, the site's source)
     "w2 sign flipped": ("w2 = -(", "unary", None),
-    "int e never integrated": ("self.int_e = self.int_e + self.dt * e", "drop", None),
+    "int e never integrated": ("int_e_new = int_e + dt * e", "drop", None),
     "w1 E doubled": ("tau = h_hat - J.T @ E - w1E + w2", "double", "h_hat - J.T @ E - w1E"),
 }
 
@@ -20,7 +20,7 @@ NAMED = {  # (code on the line, mutation kind, the site's source)
 @pytest.mark.parametrize("name", sorted(NAMED))
 def test_named_mutant_is_killed(name):
     code, kind, site = NAMED[name]
-    found = [m for m in mutate.mutants(os.path.join(mutate.PKG, "annr.py"))
+    found = [m for m in mutate.mutants(os.path.join(mutate.PKG, "annr_kernel.py"))   # the law's arithmetic
              if code in m["code"] and m["kind"] == kind and (site is None or m["site"] == site)]
     assert len(found) == 1, [(m["line"], m["site"]) for m in found]
     assert "2.0 * w1E" in found[0]["source"] if name == "w1 E doubled" else True
@@ -30,6 +30,6 @@ def test_named_mutant_is_killed(name):
 
 def test_the_unmutated_package_survives():
     """Control: the harness itself does not fail the tests (a broken copy would 'kill' every mutant)."""
-    path = os.path.join(mutate.PKG, "annr.py")
-    original = dict(file="annr.py", line=0, kind="none", site="", code="", source=open(path).read())
+    path = os.path.join(mutate.PKG, "annr_kernel.py")
+    original = dict(file="annr_kernel.py", line=0, kind="none", site="", code="", source=open(path).read())
     assert mutate.run_one(original)["how"] == "survived"

@@ -34,10 +34,13 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert len(counts) == 18
-    # 3D views (issue #16): world -> plane latched once; /tf every 5th step (50 Hz) from the sim and each controller
-    view = {t: counts.pop(t) for t in ("/tf", "/tf_static")}
-    assert view == {"/tf": 3 * 51, "/tf_static": 1}
+    assert len(counts) == 21
+    # 3D views (issue #16): world -> plane and each arm's URDF latched once; /tf and /markers every 5th step (50 Hz)
+    # from the sim and each controller
+    view = {t: counts.pop(t) for t in ("/tf", "/tf_static", "/markers", "/arm1/robot_description",
+                                       "/arm2/robot_description")}
+    assert view == {"/tf": 3 * 51, "/tf_static": 1, "/markers": 3 * 51, "/arm1/robot_description": 1,
+                    "/arm2/robot_description": 1}
     # lockstep: the sim published states 0..250 on each topic, the controllers answered each one; the run's
     # identity once and its state twice (start, finished; no hold in lockstep), latched
     latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}

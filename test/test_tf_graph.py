@@ -1,52 +1,91 @@
-"""TF for 3D views over the real graph (issue #16, part 1): the sim's /tf and /tf_static and the controllers'
-estimated bases, recorded in the bag, composed back into the chain world -> gripper: it lands on the disc."""
+"""3D views over the real graph (issue #16): the sim's /tf and /tf_static and the controllers' estimated bases,
+recorded in the bag, composed back into the chain world -> gripper: it lands on the disc; the markers and the
+latched URDFs in the same bag."""
 import math
 from collections import defaultdict
 
 import numpy as np
+import pytest
+
+from coop_common import contract as C, defaults as D
 
 
-def _yaw(q):
-    return 2 * math.atan2(q.z, q.w)
-
-
-def test_the_tf_chain_from_the_bag_lands_every_gripper_on_the_disc(tmp_path):
+@pytest.fixture(scope="module")
+def view_bag(tmp_path_factory):
     from coop_analysis import graph
-    from coop_analysis.bagio import read_raw
-    from coop_analysis.metrics import load_bag
-    from coop_analysis.schema import get_message
-    from coop_common import contract as C, defaults as D
-    from rclpy.serialization import deserialize_message
-    bag, codes, _ = graph.run(duration=1.0, name="tf", bag_root=str(tmp_path), timeout=120, progress=False)
+    bag, codes, _ = graph.run(duration=1.0, name="tf", bag_root=str(tmp_path_factory.mktemp("tf")), timeout=120,
+                              progress=False)
     assert all(c == 0 for n, c in codes.items() if n != "graph"), codes
-    TF = get_message("tf2_msgs/msg/TFMessage")
-    tf, static = defaultdict(dict), []
-    for topic, _, _, data in read_raw(bag):
-        if topic in (C.TF, C.TF_STATIC):
-            for t in deserialize_message(data, TF).transforms:
-                k = (t.header.stamp.sec * 10**9 + t.header.stamp.nanosec) // 4_000_000
-                (static.append(t) if topic == C.TF_STATIC else tf[k].__setitem__(t.child_frame_id, t))
+    return bag
+
+
+def _messages(bag, topic, typ):
+    from coop_analysis.bagio import read_raw
+    from coop_analysis.schema import get_message
+    from rclpy.serialization import deserialize_message
+    cls = get_message(typ)
+    return [deserialize_message(data, cls) for t, _, _, data in read_raw(bag) if t == topic]
+
+
+def test_the_tf_chain_from_the_bag_lands_every_gripper_on_the_disc(view_bag):
+    from coop_analysis.metrics import load_bag
+    from coop_analysis.tfcheck import chain_residuals, tf_by_step
+    tf, static = tf_by_step(view_bag)
     assert [(s.header.frame_id, s.child_frame_id) for s in static] == [("world", "plane")]
     q = static[0].transform.rotation                         # +90 deg about x: the plane's up (y) is world z
     assert np.allclose([q.x, q.y, q.z, q.w], [math.sqrt(0.5), 0, 0, math.sqrt(0.5)])
     sim_steps = sorted(k for k, f in tf.items() if "object" in f)
     assert sim_steps == list(range(0, 251, 5))               # 50 Hz of sim time, never every step
-    run = load_bag(bag)
-    worst = 0.0
+    run = load_bag(view_bag)
     for k in sim_steps[:-1]:
         f = tf[k]
+        o = f["object"].transform
+        assert np.allclose((o.translation.x, o.translation.y), run.pose[k, :2], atol=1e-12)
         for a in (1, 2):
-            x = y = ang = 0.0
-            for what in ("base", "link1", "link2", "link3", "gripper"):   # plane -> ... -> gripper
-                t = f[C.arm_frame(a, what)].transform
-                x, y = (x + math.cos(ang) * t.translation.x - math.sin(ang) * t.translation.y,
-                        y + math.sin(ang) * t.translation.x + math.cos(ang) * t.translation.y)
-                ang += _yaw(t.rotation)
-            o = f["object"].transform
-            th = _yaw(o.rotation) + D.GRASP_ANGLE[a]
-            grasp = (o.translation.x + D.OBJECT_RADIUS * math.cos(th), o.translation.y + D.OBJECT_RADIUS * math.sin(th))
-            worst = max(worst, math.hypot(x - grasp[0], y - grasp[1]))
-            assert np.allclose((o.translation.x, o.translation.y), run.pose[k, :2], atol=1e-12)
             est = f[C.arm_frame(a, "base_estimate")].transform.translation    # from the controllers
             assert np.allclose((est.x, est.y), run.base[a][k], atol=1e-12)
-    assert worst < 1e-3                                     # the grasp springs' deflection only
+    worst = chain_residuals(tf, (1, 2))                      # plane -> armN_base -> ... -> armN_gripper
+    assert 0 < max(worst.values()) < 1e-3, worst             # the grasp springs' deflection only
+
+
+def test_the_bag_has_the_markers_and_each_arms_urdf(view_bag):
+    """/markers: the disc (object frame), the trail on the recorded true poses, internal-force arrows at the grasps
+    that sum to zero (null space), each arm's estimated object pose = its recorded status, the desired path on the
+    paper's circle; /armN/robot_description: the URDF the plant's parameters give."""
+    from coop_analysis.metrics import load_bag
+    from coop_plant_sim.frames import urdf
+    from coop_plant_sim.params import PlantParams
+    run = load_bag(view_bag)
+    step = lambda h: (h.stamp.sec * 10**9 + h.stamp.nanosec) // 4_000_000       # noqa: E731
+    status = {(a, m.step): m for a in (1, 2)
+              for m in _messages(view_bag, f"/arm{a}/status", "coop_msgs/msg/ControllerStatus")}
+    seen = defaultdict(int)
+    for arr in _messages(view_bag, C.MARKERS, "visualization_msgs/msg/MarkerArray"):
+        marks = {(m.ns, m.id): m for m in arr.markers}
+        k = step(arr.markers[0].header)
+        if ("disc", 0) in marks:                                         # from the sim
+            assert marks["disc", 0].header.frame_id == C.OBJECT_FRAME
+            tip = marks["trail", 0].points[-1]
+            assert np.allclose((tip.x, tip.y), run.pose[k, :2], atol=1e-12)
+            arrows = [marks["internal_force", a].points for a in (1, 2)]
+            total = sum(np.array([p[1].x - p[0].x, p[1].y - p[0].y]) for p in arrows)
+            assert np.abs(total).max() < 1e-9
+            for a, (p0, _) in zip((1, 2), arrows):                       # at the grasp point on the rim
+                th = run.pose[k, 2] + D.GRASP_ANGLE[a]
+                rim = run.pose[k, :2] + D.OBJECT_RADIUS * np.array([math.cos(th), math.sin(th)])
+                assert np.hypot(p0.x - rim[0], p0.y - rim[1]) < 1e-9
+            seen["sim"] += 1
+        for a in (1, 2):
+            if ("estimate", a) in marks:                                 # from controller a
+                m = marks["estimate", a]
+                assert m.header.frame_id == C.PLANE_FRAME
+                assert np.allclose((m.pose.position.x, m.pose.position.y), status[a, k].x_estimate[:2], atol=1e-12)
+                seen[a] += 1
+        if ("desired_path", 0) in marks:
+            pts = np.array([(p.x, p.y) for p in marks["desired_path", 0].points])
+            assert len(pts) > 100 and np.allclose(np.hypot(pts[:, 0], pts[:, 1] - 0.8), 0.2, atol=1e-12)
+            seen["path"] += 1
+    assert seen["sim"] == seen[1] == seen[2] == 51 and seen["path"] == 2 * 2   # 50 Hz; the path every 50th view
+    for a, arm in PlantParams().arms:
+        texts = [m.data for m in _messages(view_bag, C.robot_description(a), "std_msgs/msg/String")]
+        assert texts == [urdf(a, arm)]

@@ -21,6 +21,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "recorder = coop_analysis.recorder_node:main",
+        "viewer = coop_analysis.viewer_node:main",
         "coop_bag = coop_analysis.cli:main",
         "batch = coop_analysis.batch_cli:main",
     ]},

@@ -15,6 +15,7 @@
   <exec_depend>coop_msgs</exec_depend>
   <exec_depend>coop_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

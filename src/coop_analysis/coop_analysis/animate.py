@@ -6,7 +6,8 @@ sim's status; link lengths, disc radius and grasp angles are the layout defaults
 bags do not carry them), so bags from before this existed animate too. A base yaw (issue #15 part 3) is not in
 the bag: such an arm is drawn unrotated.
 
-GIF is written with Pillow (a matplotlib dependency); MP4 needs ffmpeg (Debian: `apt install ffmpeg`).
+GIF is written with Pillow (a matplotlib dependency); MP4 needs ffmpeg (Debian: `apt install ffmpeg`); a .png is
+one frame: the last one of [--from, --to].
 """
 from __future__ import annotations
 
@@ -50,9 +51,28 @@ def animate(run, out: str, fps: float = 25.0, speed: float = 1.0, t_from=None, t
         writer = animation.FFMpegWriter(fps=fps)
     elif out.endswith(".gif"):
         writer = animation.PillowWriter(fps=fps)
+    elif out.endswith(".png"):
+        writer = None
     else:
-        raise ValueError(f"--out {out}: expected a .gif or .mp4 file name")
+        raise ValueError(f"--out {out}: expected a .gif, .mp4 or .png (one frame) file name")
     idx = frames(run, fps, speed, t_from, t_to)
+    fig, _, draw = scene(run, title)
+    os.makedirs(os.path.dirname(os.path.abspath(out)) or ".", exist_ok=True)
+    if writer is None:                                # one frame: the last of the selection
+        draw(idx[-1])
+        fig.savefig(out, dpi=100)
+    else:
+        animation.FuncAnimation(fig, draw, frames=idx, blit=False).save(out, writer=writer)
+    plt.close(fig)
+    return out
+
+
+def scene(run, title: str = ""):
+    """The figure, its axes and `draw(k)`, which puts the arms, the disc, its trail and the estimated bases at row k
+    of the run (the time overlay too)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
     arms = [a for a in run.arms if a in run.q and len(run.q[a]) and a in run.true_base]
     qk = {a: dict(zip(run.q_steps[a].tolist(), run.q[a])) for a in arms}     # by step: gaps stay gaps
     step0 = int(round(run.t[0] / run.period))
@@ -91,8 +111,4 @@ def animate(run, out: str, fps: float = 25.0, speed: float = 1.0, t_from=None, t
         txt.set_text(f"t = {run.t[k]:6.2f} s   |x - x_d| = {err:5.2f} mm")
         return [*lines.values(), *est.values(), disc, mark, trail, txt]
 
-    anim = animation.FuncAnimation(fig, draw, frames=idx, blit=False)
-    os.makedirs(os.path.dirname(os.path.abspath(out)) or ".", exist_ok=True)
-    anim.save(out, writer=writer)
-    plt.close(fig)
-    return out
+    return fig, ax, draw

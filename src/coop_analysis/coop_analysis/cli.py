@@ -113,7 +113,7 @@ def main(argv=None):
     p.add_argument("bag")
     p = sub.add_parser("animate", help="an animation of the arms, the disc, the desired path and the estimated bases")
     p.add_argument("bag")
-    p.add_argument("--out", required=True, help="run.gif (Pillow) or run.mp4 (needs ffmpeg)")
+    p.add_argument("--out", required=True, help="run.gif (Pillow), run.mp4 (needs ffmpeg) or frame.png (the last frame)")
     p.add_argument("--speed", type=float, default=1.0, help="sim seconds per wall second")
     p.add_argument("--from", dest="t_from", type=float, default=None, help="start (sim time, s)")
     p.add_argument("--to", dest="t_to", type=float, default=None, help="end (sim time, s)")

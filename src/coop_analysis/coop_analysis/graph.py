@@ -172,13 +172,15 @@ def _calibration_args(law, on, sensor_args):
 
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
-        arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True):
+        arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
+        live=None):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
     on its own network host (coop_analysis.netns), DDS over UDP only; `faults`: netns.parse_fault strings.
     `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
-    calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False."""
+    calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
+    the viewer (coop_analysis viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>."""
     from coop_annr_controller import trajectory as tr
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -187,6 +189,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         raise GraphConfigError(f"--hosts: only 'netns' is known, got '{hosts}'")
     if faults and hosts is None:
         raise GraphConfigError("--fault needs --hosts netns (faults are injected on a node's own network host)")
+    if live is not None and hosts:
+        raise GraphConfigError("--live serves on this host's localhost: not with --hosts netns")
     if hosts and (why := netns.unavailable_reason()):
         raise netns.Unavailable(why)                  # before anything else: one clear line
     if hosts:                                         # no shared memory; 10 ms heartbeats (fastdds_network.xml)
@@ -219,7 +223,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
         *rt, *extra_sim_args]
     check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
-    names = (["recorder"] if record else []) + list(ctrl_argv) + (["tracker"] if object_sensor else []) + ["sim"]
+    names = (["recorder"] if record else []) + (["viewer"] if live is not None else []) + list(ctrl_argv) + (
+        ["tracker"] if object_sensor else []) + ["sim"]
     bad = sorted({f["node"] for f in faults} - set(names))
     if bad:
         raise GraphConfigError(f"--fault on {bad}: no such node (nodes: {names})")
@@ -241,6 +246,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             g.start("recorder", pre("recorder") + executable("coop_analysis", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}",
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
+        if live is not None:                              # the live view (issue #16): best effort, never slows the run
+            g.start("viewer", executable("coop_analysis", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)
         for n, argv in ctrl_argv.items():
             g.start(n, pre(n) + argv, env)
         if object_sensor:                                 # the object tracker (issue #15): on the sim's rate
@@ -319,6 +326,9 @@ def main(argv=None):
                          "controllers calibrate their absolute base from it (docs/control.md D8)")
     ap.add_argument("--no-calibration", action="store_true",
                     help="with --object-sensor: record the measurements only, the controllers do not use them")
+    ap.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                    help="serve the run to the Foxglove app (ws://localhost:PORT, default 8765; coop_analysis viewer); "
+                         "with --mode realtime to watch it at its own speed")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
     ap.add_argument("--name", default=time.strftime("run_%Y%m%d_%H%M%S", time.gmtime()))
@@ -336,12 +346,12 @@ def main(argv=None):
             ap.error(f"--trajectory: invalid JSON: {exc}")
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
           f"@ {a.rate} Hz; {a.arms} arms ({a.topology}), {a.arms + 2} processes; logs in "
-          f"{os.path.join(a.bag_root, a.name)}.logs/")
+          f"{os.path.join(a.bag_root, a.name)}.logs/" + (f"; live view on ws://localhost:{a.live}" if a.live else ""))
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
-                               calibrate=not a.no_calibration)
+                               calibrate=not a.no_calibration, live=a.live)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

@@ -28,7 +28,7 @@ from coop_common.spec import Spec
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
 from .schema import full_text, get_message, type_hash
 
-DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in {**C.topic_types(D.ARMS), **C.SENSOR_TOPIC_TYPES, **C.VIEW_TOPIC_TYPES}.items()]
+DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.recorded_topic_types(D.ARMS).items()]
 
 
 SPECS = [
@@ -88,7 +88,7 @@ class RecorderNode(Node):
         self.pending[topic] = (typ, text)
         if "run_id" in cls.get_fields_and_field_types():
             self.run_typed[topic] = cls
-        qos = runtime.LATCHED_QOS if topic in (*C.LATCHED_TOPICS, C.TF_STATIC) else QOS
+        qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS or C.is_latched_view_topic(topic) else QOS
         self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data), qos, raw=True))
 
     def on_msg(self, topic, data):
@@ -110,7 +110,7 @@ class RecorderNode(Node):
                 self.run_cdr = struct.pack("<I", len(rid) + 1) + rid + b"\0"
             if topic == C.RUN_INFO and self.cursor is None:
                 self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
-                for t, typ in C.topic_types(list(m.arms)).items() if self.learn_arms else ():
+                for t, typ in C.recorded_topic_types(list(m.arms)).items() if self.learn_arms else ():
                     if t not in self.bag.counts and t not in self.pending:       # the layout's other arms
                         self.subscribe(t, typ, get_message(typ), full_text(typ))
             if topic == C.RUN_STATE and m.finished and not self.finished:
@@ -175,7 +175,7 @@ class RecorderNode(Node):
         if self.bag.closed:
             return
         try:
-            for topic in [t for t in self.pending if t not in {**C.SENSOR_TOPIC_TYPES, **C.VIEW_TOPIC_TYPES}]:
+            for topic in [t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES and not C.is_view_topic(t)]:
                 self.register(topic)                                  # never carried a message (opt-in ones: left out)
             self.bag.close({"dropped_or_failed": bool(self.failed), "run_id": self.run.run_id or "",
                             "rejected_other_run": dict(self.foreign), "annotations": self.annotations})

@@ -42,3 +42,30 @@ def test_a_gif_has_one_frame_per_interval_of_sim_time(bag_run, tmp_path):
         assert im.n_frames == 7 and im.size[0] > 300
     with pytest.raises(ValueError, match="ffmpeg|gif"):
         animate(bag_run, str(tmp_path / "a.avi"))
+
+
+def test_a_frame_has_the_arms_drawn_where_the_joint_states_put_them(bag_run, tmp_path):
+    """The frame at row k (the .png is the last frame of the range): at the middle of every link, computed from the
+    recorded joint states, the pixels have the arm's colour; a point of the plot away from everything is background."""
+    from PIL import Image
+    from matplotlib.colors import to_rgb
+    from coop_analysis.animate import animate, arm_points, scene
+    run = bag_run
+    k = len(run.t) - 1
+    fig, ax, draw = scene(run)
+    artists = draw(k)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3] / 255.0
+    h = img.shape[0]
+    for a, line in zip(run.arms, artists):
+        pts = arm_points(run.true_base[a], run.q[a][list(run.q_steps[a]).index(k)])
+        colour = np.array(to_rgb(line.get_color()))
+        for mid in (pts[:-1] + pts[1:]) / 2:
+            x, y = ax.transData.transform(mid)
+            patch = img[int(h - y) - 2:int(h - y) + 3, int(x) - 2:int(x) + 3].reshape(-1, 3)
+            assert np.min(np.linalg.norm(patch - colour, axis=1)) < 0.15, (a, mid)
+    x, y = ax.transAxes.transform((0.5, 0.02))                      # bottom middle: nothing drawn there
+    assert np.allclose(img[int(h - y), int(x)], 1.0)
+    out = animate(run, str(tmp_path / "f.png"), t_to=run.t[k])
+    with Image.open(out) as im:
+        assert im.size == (600, 500) and im.format == "PNG"

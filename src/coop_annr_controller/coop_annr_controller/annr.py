@@ -8,16 +8,16 @@ Two variants share this one implementation (docs/control.md lists every differen
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
 
 import numpy as np
 
 from coop_common.exchange import OWN_HISTORY
 from coop_common.spec import doc
 
+from . import annr_kernel as K
 from .calibration import BaseCalibration
-from .kinematics import ArmModel, ADAPTED, solve3, theta_B
-from .laws import Estimate, StepResult, as_peers, kinematic_estimate, smooth_sign, sync_error
+from .kinematics import ArmModel, ADAPTED, theta_B
+from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 # RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
 _R = lambda *v: list(v)  # noqa: E731
@@ -30,6 +30,8 @@ Y_B = np.zeros((3, 9))
 Y_B[0, 0], Y_B[1, 1] = 1200.0, 120.0      # Y_b as printed (Sec. 4.2)
 LEARNING_SCALE = 40.0                     # learning variant: activation amplitude (L3), in N m
 LEARNING_ALPHA = 1.0                      # learning variant: the position weight of s (Eq. 14), so Eq. 24 integrates (L5)
+_NO_PULL = np.zeros(2)                    # no sensor: D8.3's term is zero
+_NO_XI = np.zeros(15)                     # joints input: the printed inputs are not used
 
 
 def joint_grid(n: int) -> tuple:
@@ -129,7 +131,17 @@ class AnnrController:
         self._J = None
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
         self.Theta = np.zeros((n_nodes, 3))
+        self._grid = self.grid if self.joint_inputs else np.zeros(1)
+        self._P = K.pack_gains(gains, self.dt, self._inv_b2_joint if self.joint_inputs else self._inv_b2)
         self.sensor = None if sensor is None else BaseCalibration(sensor, 1.0 / self.dt, believed_base, believed_yaw)
+        self._warm_up()
+
+    def _warm_up(self):
+        """Load the compiled law (numba's cache: ~0.4 s, once per process) now, not inside the first control period:
+        a realtime graph would otherwise hold at step 1 (the sim's deadline) while the first step loads it."""
+        z3 = np.zeros(3)
+        K.law_step(self._P, Y_B, ADAPTED, self.centres, self._grid, z3, _NO_XI, z3, z3, z3, z3, z3, z3, np.eye(3),
+                   self.theta, self.Theta, self.int_e, 0.0, _NO_PULL)
 
     @property
     def yaw(self) -> float:
@@ -153,15 +165,11 @@ class AnnrController:
 
     # -- Eqs. 6-8 ---------------------------------------------------------------------------
     def rbf(self, xi):
-        """Eq. 8. Printed: 5 nodes over the 27 inputs. Joints (L1-L3): a grid^3 of nodes over q / pi; the
-        Gaussian of a grid node factors per joint, so psi is the outer product of three 1-D profiles."""
+        """Eq. 8 (annr_kernel): printed, 5 nodes over the 27 inputs; joints (L1-L3), a grid^3 of nodes over q / pi."""
+        xi = np.asarray(xi, float)
         if self.joint_inputs:
-            f = np.exp(-((xi[:, None] - self.grid) ** 2) * self._inv_b2_joint)    # 3 x grid
-            self._psi_max = float(f[0].max() * f[1].max() * f[2].max())         # = max(psi) / scale, cheaply
-            psi = (np.multiply.outer(f[0], f[1]).reshape(-1, 1) * f[2]).ravel()   # bit-equal to the einsum
-            return self.g.rbf_output_scale * psi
-        d2 = ((xi[:, None] - self.centres) ** 2).sum(axis=0)               # ||Xi - c_j||^2, j = 1..5
-        return np.exp(-d2 * self._inv_b2)                                  # Eq. 8
+            return K.rbf_joints(xi, self.grid, self._inv_b2_joint, self.g.rbf_output_scale)[0]
+        return K.rbf_centres(xi, self.centres, self._inv_b2)
 
     # -- Eqs. 11-25 -------------------------------------------------------------------------
     def own_at(self, step: int, own: Estimate) -> Estimate:
@@ -179,61 +187,20 @@ class AnnrController:
         xd, xd_d, xd_dd = self.traj(t)
         x_hat, x_hat_d = own.pose, own.pose_rate
         J = self._J[1] if self._J is not None and self._J[0] == own.step else self.model.jacobian(q, self.theta)
-        e = x_hat - xd                                                     # Eq. 11 (x from own estimate)
-        e_d = x_hat_d - xd_d
         # Eq. 12, time-aligned: both estimates of the peer's step j, so e_s1 = -e_s2 bit-exactly
         # (docs/control.md D5). j = k at step 0, k - 1 afterwards (the peer's newest estimate). N arms: D7.
         e_s, e_s_d = sync_error(as_peers(peer), lambda j: self.own_at(j, own))
-        vs = e + g.beta * (e_s + self.KI * self.int_e)                     # Eq. 13
-        vs_d = e_d + g.beta * (e_s_d + self.KI * e)
-        xr_d = xd_d - g.alpha * vs                                         # Eq. 14
-        s_x = x_hat_d - xr_d                                               # Eq. 15 (velocity, gap G3)
-        s = solve3(J, s_x)                                                 # Eq. 16, J_hat^+ = J_hat^-1 (3x3)
-        E = self.KV * vs_d + self.KP * vs                                  # E_i (Eq. 21)
-        # NN input Xi (gap G1): [q, q_d, x_d, x_d_dot, x_d_ddot, e_s, theta_hat_B] (27)
-        xi = np.asarray(self.model.absolute(q), float) / math.pi if self.joint_inputs else np.concatenate(
-            (q, qd, xd, xd_d, xd_dd, e_s, self.theta))                     # L1: joints only, normalised
-        psi = self.rbf(xi)
-        self.last_psi_max = self._psi_max if self.joint_inputs else float(psi.max())
-        h_hat = self.Theta.T @ psi                                         # Eq. 10
-        sgn = smooth_sign(s, g.sign_width)
-        s_norm = math.sqrt(float(s @ s))
-        # Eq. 22: w1 = (s^T)^+ (beta e_s_dot^T + beta K_I e^T), (s^T)^+ = s / |s|^2 (gap G5)
-        if g.w1_enabled and s_norm > 0.0:
-            v = g.beta * e_s_d + g.beta * self.KI * e
-            w1E = s * (float(v @ E) / (s_norm ** 2 + g.w1_damping ** 2))
-        else:
-            w1E = np.zeros(3)
-        YbT_esd = Y_B.T @ e_s_d
-        theta_F = self._theta_F                                            # ||Theta_hat||_F
-        w2 = -(g.b0 * theta_F * math.sqrt(float(YbT_esd @ YbT_esd)) + g.b1 * s_norm) * sgn   # Eq. 23
-        tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
-        # ---- adaptation (explicit Euler over one control period) -------------------------
-        sTsgn = float(s @ sgn)
-        # Eq. 24, explicit Euler: Theta + dt * (-eta (psi s^T + |s| Theta + ||theta_B|| s^T sgn s)), written with
-        # two temporaries (the learning network has 729 x 3 weights)
-        rate = self.dt * g.eta
-        Theta = self.Theta * (1.0 - rate * s_norm)
-        Theta -= np.multiply.outer(psi, rate * s)
-        if g.nn_leak_term:
-            Theta -= rate * math.sqrt(float(self.theta @ self.theta)) * sTsgn   # Eq. 24 last term (gap G4)
-        if g.base_law_uses_e_s:
-            dtheta = -g.kappa * (Y_B.T @ e_s)                                # Eq. 25, working (D1)
-        else:
-            dtheta = -g.kappa * YbT_esd * sTsgn                              # Eq. 25 as printed
-        if self.sensor is not None:
-            dtheta[:2] += self.sensor.pull(self.theta)                      # D8.3: the absolute base
-        # Eq. 25's kappa Y_k^T E term is zero in the base columns (Y_k = dY/dt, test_kinematics), and only the
-        # base is adapted (Assumption 2, ADAPTED), so it drops out exactly.
-        self.Theta = Theta
-        self.theta = self.theta + self.dt * np.where(ADAPTED, dtheta, 0.0)
-        self.int_e = self.int_e + self.dt * e
+        pull = self.sensor.pull(self.theta) if self.sensor is not None else _NO_PULL     # D8.3
+        q_abs = np.asarray(self.model.absolute(q), float)
+        xi_paper = _NO_XI if self.joint_inputs else np.concatenate((q, qd, xd, xd_d, xd_dd))   # gap G1
+        # Eqs. 11, 13-25 in annr_kernel.law_step (the one implementation of the law's arithmetic)
+        tau, e, vs, s, self.theta, self.Theta, self.int_e, self._theta_F, self.last_psi_max = K.law_step(
+            self._P, Y_B, ADAPTED, self.centres, self._grid, q_abs, xi_paper, np.asarray(x_hat, float),
+            np.asarray(x_hat_d, float), np.asarray(xd, float), np.asarray(xd_d, float), e_s, e_s_d,
+            np.ascontiguousarray(J, float), self.theta, np.ascontiguousarray(self.Theta, float), self.int_e,
+            float(self._theta_F), pull)
         if g.kappa_yaw or self.sensor is not None and self.sensor.yaw:     # D9: the base yaw (relative, absolute)
             self.model.yaw += self.dt * (-g.kappa_yaw * float(e_s[2]) + (self.sensor.pull_yaw(self.model.yaw)
                                                                          if self.sensor is not None else 0.0))
-        self._theta_F = math.sqrt(float(np.vdot(self.Theta, self.Theta)))
-        if 0.0 < g.nn_weight_bound < self._theta_F:                       # D6: radial projection onto the ball
-            self.Theta = self.Theta * (g.nn_weight_bound / self._theta_F)  # (Ioannou & Sun 1996, Sec. 8.5)
-            self._theta_F = g.nn_weight_bound
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
                           nn_weight_norm=self._theta_F, base=self.theta[:2].copy(), yaw=self.model.yaw)

@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, flow, liveness, messages as M, runtime, tfout
+from coop_common import contract as C, flow, liveness, messages as M, runtime, tfout, view as V
 from coop_common.exchange import PeerExchange
 from coop_common.identity import new_instance
 from coop_common.params import declare
@@ -171,11 +171,11 @@ class ControllerNode(Node):
         cmd = M.effort_command(self.joint_names, stamp, res.tau, self.sup.run.run_id, self.instance)
         self.pub_cmd.publish(cmd)                              # the sim's critical path first,
         self.publish_estimate()                                # then estimate k (the peer needs it at k+1)
-        self.pending, self.last_answer = None, (k, cmd)
+        self.pending, self.last_answer, self.steps = None, (k, cmd), self.steps + 1
         self.pub_status.publish(M.controller_status(self.msg_status, stamp, k, min(e.step for e in (peers or {
             k: own}).values()), res, dt))
-        self.tf.send(k, stamp, lambda: [(C.PLANE, C.arm_frame(self.arm, "base_estimate"), *res.base, res.yaw)])
-        self.steps += 1
+        self.tf.send(k, stamp, lambda: [(C.PLANE, C.arm_frame(self.arm, "base_estimate"), *res.base, res.yaw)],
+                     lambda: V.controller_marks(self.arm, res, self.ctrl.traj, self.sup.trajectory_time(k), self.tf.sent))
 
     def report(self):
         """On shutdown: what this controller did and what it rejected (realtime users need the stale count)."""

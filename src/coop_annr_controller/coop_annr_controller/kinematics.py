@@ -16,25 +16,30 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 ADAPTED = np.array([True, True, False, False, False, False, False, False, False])  # only B_x, B_y (Assumption 2)
 
 
+@njit(cache=True)
 def solve3(A, b) -> np.ndarray:
-    """x with A x = b for a 3 x 3 A, by Cramer's rule on Python floats: the same answer as
-    np.linalg.solve to round-off at a fifth of its call overhead (this runs every control step).
-    Raises np.linalg.LinAlgError when A is singular to working precision, as np.linalg.solve does."""
-    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
-    x, y, z = (float(v) for v in b)
+    """x with A x = b for a 3 x 3 A, by Cramer's rule: the same answer as np.linalg.solve to round-off without
+    its call overhead (Eq. 16's J_hat^-1 every control step; compiled, so annr_kernel calls it too).
+    Raises np.linalg.LinAlgError when A is singular to working precision (det <= 1e-14 max|A|^3, or not finite)."""
+    a, b_, c = A[0, 0], A[0, 1], A[0, 2]
+    d, e, f = A[1, 0], A[1, 1], A[1, 2]
+    g, h, i = A[2, 0], A[2, 1], A[2, 2]
     m1, m2, m3 = e * i - f * h, f * g - d * i, d * h - e * g          # cofactors of the first row
     det = a * m1 + b_ * m2 + c * m3
     scale = max(abs(a), abs(b_), abs(c), abs(d), abs(e), abs(f), abs(g), abs(h), abs(i))
     if not math.isfinite(det) or abs(det) <= 1e-14 * scale ** 3:
         raise np.linalg.LinAlgError("Singular matrix")
     inv = 1.0 / det
-    return np.array([(m1 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
-                     (m2 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
-                     (m3 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv])
+    x = np.empty(3)
+    x[0] = (m1 * b[0] + (c * h - b_ * i) * b[1] + (b_ * f - c * e) * b[2]) * inv
+    x[1] = (m2 * b[0] + (a * i - c * g) * b[1] + (c * d - a * f) * b[2]) * inv
+    x[2] = (m3 * b[0] + (b_ * g - a * h) * b[1] + (a * e - b_ * d) * b[2]) * inv
+    return x
 
 
 def theta_B(base, lengths=(0.6, 0.6, 0.2)) -> np.ndarray:

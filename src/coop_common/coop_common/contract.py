@@ -15,7 +15,10 @@ RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
 TF, TF_STATIC = "/tf", "/tf_static"               # 3D views (issue #16): at viz_rate in sim time, not per step
-VIEW_TOPIC_TYPES = {TF: "tf2_msgs/msg/TFMessage", TF_STATIC: "tf2_msgs/msg/TFMessage"}
+MARKERS = "/markers"                               # visualization_msgs/MarkerArray at viz_rate (sim, controllers)
+ROBOT_DESCRIPTION = "robot_description"            # per arm, latched: /armN/robot_description, the arm's URDF
+VIEW_TOPIC_TYPES = {TF: "tf2_msgs/msg/TFMessage", TF_STATIC: "tf2_msgs/msg/TFMessage",
+                    MARKERS: "visualization_msgs/msg/MarkerArray"}
 WORLD, PLANE, OBJECT_FRAME = "world", "plane", "object"   # REP-103: world z up; the arms' plane upright in it
 PLANE_IN_WORLD = (0.0, 0.0, 0.0), (0.7071067811865476, 0.0, 0.0, 0.7071067811865476)   # +90 deg about x: y up -> z
 
@@ -23,6 +26,29 @@ PLANE_IN_WORLD = (0.0, 0.0, 0.0), (0.7071067811865476, 0.0, 0.0, 0.7071067811865
 def arm_frame(arm: int, what: str) -> str:
     """armN_base, armN_link1..3, armN_gripper, armN_base_estimate (docs/architecture.md "Frames")."""
     return f"arm{check_arm(arm)}_{what}"
+
+def robot_description(arm: int) -> str:
+    return f"/arm{check_arm(arm)}/{ROBOT_DESCRIPTION}"
+
+
+def view_topic_types(arms) -> dict:
+    """The 3D-view topics of a graph with these arm ids (at viz_rate or latched; never per step): /tf, /tf_static,
+    /markers and each arm's /armN/robot_description."""
+    return {**VIEW_TOPIC_TYPES, **{robot_description(a): "std_msgs/msg/String" for a in arms}}
+
+
+def recorded_topic_types(arms) -> dict:
+    """What the recorder records by default: every topic of the graph, the sensor's and the 3D views'."""
+    return {**topic_types(arms), **SENSOR_TOPIC_TYPES, **view_topic_types(arms)}
+
+
+def is_view_topic(topic: str) -> bool:
+    return topic in VIEW_TOPIC_TYPES or topic.endswith("/" + ROBOT_DESCRIPTION)
+
+
+def is_latched_view_topic(topic: str) -> bool:
+    """/tf_static and the robot descriptions: reliable, transient local, depth 1 (as robot_state_publisher)."""
+    return topic == TF_STATIC or topic.endswith("/" + ROBOT_DESCRIPTION)
 
 # per-arm topics, relative to the arm's namespace /arm<i>
 JOINT_STATES = "joint_states"

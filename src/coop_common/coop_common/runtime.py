@@ -161,7 +161,10 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
         executor.shutdown(timeout_sec=1.0) if hasattr(executor, "shutdown") else None
         node.destroy_node()
         rclpy.try_shutdown()
-        for s, h in _OLD_HANDLERS.items():
-            signal.signal(s, h)
+        # The node is down and the process exits: a Ctrl-C or a runner's SIGINT landing now (interpreter and numba
+        # teardown, ~0.1 s) must not turn a clean exit into -SIGINT. Python's finalisation resets a Python handler to
+        # SIG_DFL, but leaves SIG_IGN alone.
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
         _OLD_HANDLERS.clear()
     return 0

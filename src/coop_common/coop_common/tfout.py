@@ -1,14 +1,16 @@
-"""/tf and /tf_static for 3D views (issue #16): a thin ROS helper shared by the sim (the true frames) and the
-controllers (their estimated bases). Transforms are planar [x, y, angle] in the `plane` frame (z out of it); the
-static world -> plane rotation puts the plane upright in the z-up world (REP-103). Published every 1/viz_rate s of
-sim time, never every control step; viz_rate 0 turns it off."""
+"""The 3D-view topics (issue #16): a thin ROS helper shared by the sim (the true frames, the disc, its trail, the
+internal forces, the arms' URDFs) and the controllers (their estimated bases and object poses, the desired path).
+Transforms are planar [x, y, angle] in the `plane` frame (z out of it); the static world -> plane rotation puts the
+plane upright in the z-up world (REP-103). /tf and /markers (visualization_msgs/MarkerArray, from coop_common.view's
+`Mark`s) are published every 1/viz_rate s of sim time, never every control step; /tf_static and each
+/armN/robot_description (std_msgs/String, the URDF) are latched once. viz_rate 0 turns all of it off."""
 from __future__ import annotations
 
 import math
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from . import contract as C
+from . import contract as C, view as V
 from .spec import Spec
 
 SPECS = [Spec("viz_rate", 50.0, "rate of the /tf frames for 3D views, in sim time (never every control step); 0 = off",
@@ -32,31 +34,68 @@ def planar(stamp, parent, child, x, y, angle):
     return transform(stamp, parent, child, (x, y, 0.0), (0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)))
 
 
-class TfOut:
-    """`send(k, stamp, [(parent, child, x, y, angle), ...])` publishes on /tf at steps k that are multiples of the
-    viz period; `static=True` also latches world -> plane on /tf_static (the sim)."""
+_MARKER_TYPES = {}
 
-    def __init__(self, node, control_rate: float, viz_rate: float, static: bool = False):
+
+def marker(stamp, m):
+    """visualization_msgs/Marker from a coop_common.view.Mark (lifetime 0: kept until replaced)."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker
+    if not _MARKER_TYPES:
+        _MARKER_TYPES.update({V.SPHERE: Marker.SPHERE, V.CYLINDER: Marker.CYLINDER, V.ARROW: Marker.ARROW,
+                              V.LINE_STRIP: Marker.LINE_STRIP})
+    mk = Marker(ns=m.ns, id=int(m.id), type=_MARKER_TYPES[m.kind], action=Marker.ADD, frame_locked=bool(m.frame_locked))
+    mk.header.stamp, mk.header.frame_id = stamp, m.frame
+    x, y, angle = (float(v) for v in m.pose)
+    mk.pose.position.x, mk.pose.position.y = x, y
+    mk.pose.orientation.z, mk.pose.orientation.w = math.sin(angle / 2), math.cos(angle / 2)
+    mk.scale.x, mk.scale.y, mk.scale.z = (float(v) for v in m.scale)
+    mk.color.r, mk.color.g, mk.color.b, mk.color.a = (float(v) for v in m.colour)
+    mk.points = [Point(x=float(px), y=float(py)) for px, py in m.points]
+    return mk
+
+
+class TfOut:
+    """`send(k, stamp, [(parent, child, x, y, angle), ...], marks)` publishes on /tf (and the `Mark`s on /markers) at
+    steps k that are multiples of the viz period; `static=True` also latches world -> plane on /tf_static (the sim),
+    `descriptions` {arm: URDF} each on /armN/robot_description. `sent`: the views published so far."""
+
+    def __init__(self, node, control_rate: float, viz_rate: float, static: bool = False, descriptions=None):
         self.every = 0 if viz_rate <= 0 else max(1, int(round(control_rate / viz_rate)))
         self.pub = self._msg = None
+        self.sent = self.skipped = 0              # views published; markers left out (a non-finite number)
         if not self.every:
             return
+        from std_msgs.msg import String
         from tf2_msgs.msg import TFMessage
-        self.msg = TFMessage
+        from visualization_msgs.msg import MarkerArray
+        self.msg, self.array = TFMessage, MarkerArray
         self.pub = node.create_publisher(TFMessage, C.TF, TF_QOS)
+        self.pub_markers = node.create_publisher(MarkerArray, C.MARKERS, TF_QOS)
         if static:
             from builtin_interfaces.msg import Time
             self.static = node.create_publisher(TFMessage, C.TF_STATIC, TF_STATIC_QOS)
             self.static.publish(TFMessage(transforms=[transform(Time(), C.WORLD, C.PLANE, *C.PLANE_IN_WORLD)]))
+        self.descriptions = []
+        for arm, text in (descriptions or {}).items():
+            self.descriptions.append(node.create_publisher(String, C.robot_description(arm), TF_STATIC_QOS))
+            self.descriptions[-1].publish(String(data=text))
 
     def due(self, k: int) -> bool:
         return self.pub is not None and k % self.every == 0
 
-    def send(self, k: int, stamp, planar_transforms):
-        """`planar_transforms`: the list, or a callable that makes it (called only when k is due). The message is
-        built once and refilled (same frames in the same order), as the sim refills its JointStates."""
+    def send(self, k: int, stamp, planar_transforms, marks=None):
+        """`planar_transforms`: the list, or a callable that makes it; `marks`: a callable that makes the markers
+        (both called only when k is due). The TF message is built once and refilled (same frames in the same order),
+        as the sim refills its JointStates."""
         if not self.due(k):
             return
+        if marks is not None:
+            ms = marks()
+            ok = [m for m in ms if V.is_finite(m)]
+            self.skipped += len(ms) - len(ok)
+            self.pub_markers.publish(self.array(markers=[marker(stamp, m) for m in ok]))
+        self.sent += 1
         ts = planar_transforms() if callable(planar_transforms) else planar_transforms
         if self._msg is None or len(self._msg.transforms) != len(ts) or any(
                 m.child_frame_id != t[1] for m, t in zip(self._msg.transforms, ts)):

@@ -19,7 +19,10 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from coop_common import view as V
 from coop_common.contract import OBJECT_FRAME as OBJECT, PLANE, PLANE_IN_WORLD, WORLD, arm_frame   # noqa: F401
+
+from .plant import internal_wrenches
 
 
 def arm_transforms(arm: int, base, yaw: float, q, lengths):
@@ -48,6 +51,31 @@ def true_frames(plant):
         out += arm_transforms(a, arm.base, arm.base_yaw, plant.joint_state(a)[0], arm.lengths)
     x, y, r = plant.object_state[0]
     return out + [(PLANE, OBJECT, float(x), float(y), float(r))]
+
+
+class SimView:
+    """The sim's 3D view, every 1/viz_rate s of sim time: its TRUE frames (/tf) and its markers (/markers): the disc,
+    the trail of the true pose, and the internal (null-space, docs/physics.md P10) force at each grasp, drawn
+    `force_scale` m per N from the grasp point along the force the gripper applies to the disc."""
+
+    def __init__(self, plant, force_scale: float = 0.005, trail_points: int = 100):
+        self.plant, self.scale, self.trail = plant, float(force_scale), V.Trail(trail_points)
+        self.arms = [a for a, _ in plant.params.arms]
+
+    def frames(self):
+        return true_frames(self.plant)
+
+    def markers(self, out) -> list:
+        """`out`: the plant's StepOutput of this step."""
+        pose, r = out.object_pose, self.plant.params.object_radius
+        f_int = internal_wrenches(out.wrench_on_object, out.grasp_points, pose, r, self.plant.pairs)[0]
+        return [V.disc(r), self.trail.add(pose[0], pose[1])] + [
+            V.force_arrow(a, out.grasp_points[i], f_int[i], self.scale) for i, a in enumerate(self.arms)]
+
+
+def urdfs(params) -> dict:
+    """{arm: its URDF} for every arm of PlantParams `params` (latched on /armN/robot_description by the sim)."""
+    return {a: urdf(a, arm) for a, arm in params.arms}
 
 
 def urdf(arm: int, params) -> str:

@@ -8,7 +8,7 @@ Publishes (absolute names, coop_common.contract):
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
   /sim/run, /sim/run_state coop_msgs/RunInfo, RunState (latched: the run id; on change: safe hold, held time)
-  /tf, /tf_static          tf2_msgs/TFMessage           (viz_rate, sim time: the TRUE frames, coop_plant_sim.frames)
+  /tf, /tf_static, /markers, /arm<i>/robot_description  3D views at viz_rate (frames.SimView; URDFs latched, tfout)
 Subscribes:
   /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = stamp of the state it answers)
   /sim/run                 another sim's RunInfo: before step 0 both refuse (exit 5), one domain = one graph
@@ -32,7 +32,7 @@ from coop_common.spec import Spec, specs_of
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 
-from .frames import true_frames
+from .frames import SimView, urdfs
 from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper
@@ -74,7 +74,7 @@ class SimNode(Node):
         self.plant.warm_up()
         self.realtime_priority, self.extra_subs, self.arms = p["realtime_priority"], p["extra_subscribers"], [
             a for a, _ in self.plant.params.arms]
-        self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], static=True)
+        self.tf, self.view = tfout.TfOut(self, p["rate"], p["viz_rate"], True, urdfs(self.plant.params)), SimView(self.plant)
         period, n_steps = C.period_ns(p["rate"]), (int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1)
         self.run_id, self.domain = new_run_id(), self.context.get_domain_id()
         self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
@@ -182,7 +182,7 @@ class SimNode(Node):
                                              self.stepper.counters(), self.stepper.last_wall, wall_ns))
         if self.pub_clock is not None:
             self.pub_clock.publish(M.clock(st))
-        self.tf.send(k, st, lambda: true_frames(self.plant))     # only every 1/viz_rate s of sim time
+        self.tf.send(k, st, self.view.frames, lambda: self.view.markers(out))     # every 1/viz_rate s of sim time
 
 
 def main(args=None):

@@ -1,0 +1,97 @@
+"""Live viewer node (issue #16, part 5): serves a running graph to the Foxglove app over the foxglove-sdk
+WebSocket server (coop_analysis.live). Opt-in: `graph --live`, or by hand
+
+    ros2 run coop_analysis viewer --ros-args -p port:=8765
+
+then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
+never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the
+3D views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the joint
+states and statuses; the arms of a layout with more than the default two are learned from /sim/run.
+"""
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from coop_common import contract as C, defaults as D, runtime
+from coop_common.params import declare
+from coop_common.spec import Spec
+from coop_msgs.msg import RunInfo
+
+from .live import LiveServer, header_first
+from .schema import full_text, get_message
+
+
+def live_topic_types(arms) -> dict:
+    """The default topics of the live view for these arm ids."""
+    per_arm = {C.arm_topic(a, t): C.ARM_TOPIC_TYPES[t] for a in arms for t in (C.JOINT_STATES, C.STATUS)}
+    return {**C.view_topic_types(arms), C.OBJECT_POSE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_POSE],
+            C.OBJECT_INTERNAL_FORCE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_INTERNAL_FORCE], **per_arm}
+
+
+DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in live_topic_types(D.ARMS).items()]
+SPECS = [
+    Spec("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)"),
+    Spec("port", 8765, "WebSocket port (0: any free port; the log says which)", lo=0, hi=65535),
+    Spec("topics", DEFAULT_TOPICS, "topics to serve, each 'name|pkg/msg/Type'", length=-1),
+]
+STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
+
+
+class ViewerNode(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__("viewer", **node_kwargs)
+        p = declare(self, SPECS)
+        wanted = []
+        for spec in p["topics"]:                               # validate every topic before serving anything
+            topic, _, typ = spec.partition("|")
+            if not typ:
+                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
+            wanted.append((topic, typ))
+        self.live = LiveServer(p["host"], p["port"])           # OSError: the port is taken
+        self.subs, self.learn_arms = {}, list(p["topics"]) == DEFAULT_TOPICS
+        for topic, typ in wanted:
+            self.serve(topic, typ)
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
+        runtime.wall_timer(self, 0.1, self.live.resend_latched)
+        runtime.wall_timer(self, 5.0, self.report)
+        self.get_logger().info(f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}")
+
+    def serve(self, topic, typ):
+        if topic in self.subs:
+            return
+        cls = get_message(typ)
+        latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
+        self.live.add(topic, typ, full_text(typ), latched=latched, stamped=header_first(cls))
+        qos = runtime.LATCHED_QOS if latched else STREAM_QOS
+        self.subs[topic] = self.create_subscription(cls, topic, lambda data, t=topic: self.live.log(t, data), qos,
+                                                    raw=True)
+
+    def on_run_info(self, m):
+        if self.learn_arms:                                    # N arms: the layout's other arms' topics
+            for topic, typ in live_topic_types(list(m.arms)).items():
+                self.serve(topic, typ)
+
+    def report(self):
+        if self.live.failed:
+            self.get_logger().warning(f"live view: {self.live.failed} messages not sent (last: {self.live.last_error})",
+                                      throttle_duration_sec=30.0)
+
+    def close(self):
+        self.get_logger().info(f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
+                               f"{self.live.resends} latched re-sends")
+        self.live.stop()
+
+
+def main(args=None):
+    node = runtime.make_node(ViewerNode, "coop_analysis viewer", args)
+    if node is None:
+        return 2
+    runtime.spin_node(node, on_stop=node.close)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
