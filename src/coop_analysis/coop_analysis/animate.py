@@ -78,10 +78,11 @@ def scene(run, title: str = ""):
     step0 = int(round(run.t[0] / run.period))
     fig, ax = plt.subplots(figsize=(6, 5))
     ax.set_aspect("equal")
-    allpts = np.vstack([run.pose[:, :2], run.xd[:, :2], *[np.asarray(run.true_base[a])[None] for a in arms]])
-    pad = 0.4
+    reach = [arm_points(run.true_base[a], q) for a in arms for q in run.q[a][::25]]     # every joint of the run
+    allpts = np.vstack([run.pose[:, :2], run.xd[:, :2], *[np.asarray(run.true_base[a])[None] for a in arms], *reach])
+    pad = 0.1 + D.OBJECT_RADIUS
     ax.set_xlim(allpts[:, 0].min() - pad, allpts[:, 0].max() + pad)
-    ax.set_ylim(min(allpts[:, 1].min(), 0.0) - 0.15, allpts[:, 1].max() + pad)
+    ax.set_ylim(allpts[:, 1].min() - pad, allpts[:, 1].max() + pad)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m), gravity along -y")
     ax.plot(run.xd[:, 0], run.xd[:, 1], "--", color="0.6", lw=1, label="desired path")
