@@ -99,8 +99,10 @@ def run_one(m):
         shutil.copytree(PKG, dst, ignore=shutil.ignore_patterns("__pycache__"))
         with open(os.path.join(dst, m["file"]), "w") as f:
             f.write(m["source"])
+        # the compiled kernels (annr_kernel, kinematics.solve3) run as plain Python: the same arithmetic, and no
+        # numba compilation of every mutant (~6 s each)
         env = dict(os.environ, PYTHONPATH=tmp + os.pathsep + os.environ.get("PYTHONPATH", ""),
-                   PYTHONDONTWRITEBYTECODE="1")
+                   PYTHONDONTWRITEBYTECODE="1", NUMBA_DISABLE_JIT="1")
         try:
             p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", TESTS],
                                cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)

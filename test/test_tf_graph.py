@@ -89,3 +89,37 @@ def test_the_bag_has_the_markers_and_each_arms_urdf(view_bag):
     for a, arm in PlantParams().arms:
         texts = [m.data for m in _messages(view_bag, C.robot_description(a), "std_msgs/msg/String")]
         assert texts == [urdf(a, arm)]
+
+
+def test_a_batch_bag_has_the_graphs_3d_views(view_bag, tmp_path):
+    """The batch runner records the same views with the nodes' own code (frames.SimView, view.controller_marks,
+    tfout): its bag's /tf, /markers, /tf_static and URDFs equal the lockstep graph's, frame for frame and marker for
+    marker (lockstep DDS = batch to round-off)."""
+    from coop_analysis.batch import Scenario, run
+    from coop_analysis.batch_bag import write_bag
+    _, _, rec = run(Scenario(duration=1.0))
+    batch_bag = write_bag(rec, str(tmp_path / "batch"))
+
+    def views(bag):
+        t = lambda h: h.stamp.sec * 10**9 + h.stamp.nanosec                     # noqa: E731
+        tf = {(t(x.header), x.child_frame_id): (x.transform.translation.x, x.transform.translation.y,
+                                                 x.transform.rotation.z, x.transform.rotation.w)
+              for m in _messages(bag, C.TF, "tf2_msgs/msg/TFMessage") for x in m.transforms}
+        marks = {(t(mk.header), mk.ns, mk.id): (mk.header.frame_id, mk.type, mk.pose.position.x, mk.pose.position.y,
+                                                mk.pose.orientation.z, *[v for p in mk.points for v in (p.x, p.y)])
+                 for m in _messages(bag, C.MARKERS, "visualization_msgs/msg/MarkerArray") for mk in m.markers}
+        latched = [m.transforms[0].child_frame_id for m in _messages(bag, C.TF_STATIC, "tf2_msgs/msg/TFMessage")] + [
+            m.data for a in (1, 2) for m in _messages(bag, C.robot_description(a), "std_msgs/msg/String")]
+        return tf, marks, latched
+
+    (tf_g, mk_g, lat_g), (tf_b, mk_b, lat_b) = views(view_bag), views(batch_bag)
+    last = 250 * 4_000_000                      # the graph also publishes (and answers) the final state 250; a batch
+    tf_g, mk_g = ({k: v for k, v in d.items() if k[0] < last} for d in (tf_g, mk_g))   # bag ends at step 249
+    assert lat_b == lat_g and len(lat_g) == 3
+    assert sorted(tf_b) == sorted(tf_g) and len(tf_g) == 50 * 13          # 50 views x (11 sim + 2 estimated bases)
+    assert sorted(mk_b) == sorted(mk_g) and len(mk_g) == 50 * 7 + 1       # 4 sim, 2 estimates, desired; the path
+    for key, v in tf_g.items():
+        assert np.allclose(tf_b[key], v, rtol=0, atol=1e-9), key
+    for key, v in mk_g.items():
+        assert v[:2] == mk_b[key][:2] and len(v) == len(mk_b[key]), key
+        assert np.allclose(mk_b[key][2:], v[2:], rtol=0, atol=1e-9), key

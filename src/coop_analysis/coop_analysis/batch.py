@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coop_common import defaults as D, topology
+from coop_common import defaults as D, topology, view as V
+from coop_common import contract as C
 from coop_common.contract import step_time
 from coop_common.exchange import PeerExchange, peer_step_for
+from coop_plant_sim.frames import SimView, urdfs
 from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant, check_layout
 from coop_plant_sim.tracker import Tracker, TrackerParams
@@ -42,6 +44,7 @@ class Scenario:
     believed_yaws: dict = field(default_factory=dict)    # arm -> believed base yaw (rad; D9); default 0
     calibration: dict | None = None     # ANNR: calibrate the absolute base from the sensor (CalibrationParams fields,
                                         # {} = defaults; docs/control.md D8); None = the sensor is only recorded
+    viz_rate: float = V.VIZ_RATE        # recorded runs: the 3D views (/tf, /markers) every 1/viz_rate s; 0 = none
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -99,6 +102,8 @@ def run(sc: Scenario, record: bool = True):
     keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
         f"{k}{a}" for k in per_arm for a in arms)
     rec = {k: [] for k in keys} if record else None
+    viz_every = max(1, int(round(sc.rate_hz / sc.viz_rate))) if record and sc.viz_rate > 0 else 0
+    sim_view = SimView(plant) if viz_every else None           # what the sim and the controllers' TfOut publish
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
     exchanges = [PeerExchange(nbrs[a]) for a in arms]          # the controller node's exchange, no DDS
     tracker = Tracker(TrackerParams(**sc.object_sensor), sc.rate_hz) if sc.object_sensor is not None else None
@@ -128,6 +133,11 @@ def run(sc: Scenario, record: bool = True):
             rec["xd"].append(res[0].x_desired); rec["internal"].append(out0.internal)
             rec["internal_norm"].append(out0.internal_norm); rec["pair_squeeze"].append(out0.pair_squeeze)
             rec["peer_step"].append(j)
+            if viz_every and k % viz_every == 0:               # (k, sim frames, sim marks, {arm: (frame, marks)})
+                n_views = k // viz_every
+                rec.setdefault("view", []).append((k, sim_view.frames(), sim_view.markers(out0), {
+                    a: ((C.PLANE, C.arm_frame(a, "base_estimate"), *res[i].base, res[i].yaw),
+                        V.controller_marks(a, res[i], c.traj, t, n_views)) for i, (a, c) in enumerate(zip(arms, ctrls))}))
             for i, a in enumerate(arms):
                 for key, v in (("q", states[i][0]), ("qd", states[i][1]), ("tau", taus[i]),
                                ("applied", out0.effort[i]), ("wrench", out0.wrench_on_object[i]),
@@ -145,7 +155,7 @@ def run(sc: Scenario, record: bool = True):
         tracker.sample(n, plant.object_state[0])
         measured += [(n, m) for m in tracker.deliver(n)]
     if record:
-        rec = {k: (v if k[:3] in ("res", "est") else np.asarray(v)) for k, v in rec.items()}
+        rec = {k: (v if k[:3] in ("res", "est") or k == "view" else np.asarray(v)) for k, v in rec.items()}
         rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
         rec["arms"], rec["edges"] = arms, topology.edges(len(arms), sc.topology)
         rec["pairs"] = [(arms[i], arms[j]) for i, j in plant.pairs]
@@ -153,6 +163,7 @@ def run(sc: Scenario, record: bool = True):
         rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
         rec["true_yaw"] = tuple(float(arm.base_yaw) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
+        rec["urdf"] = urdfs(plant.params) if viz_every else {}
     return plant, ctrls, rec
 
 

@@ -1,13 +1,19 @@
 """Write a batch run into the same bag format the recorder writes (same topics, types, schemas and
 message builders as the nodes: coop_common.contract and coop_common.messages), so `coop_bag summary`
-and `plot` work on it unchanged. Uses rclpy.serialization only (no node)."""
+and `plot` work on it unchanged, and the 3D views (/tf, /tf_static, /markers, /armN/robot_description) the batch
+runner recorded with the sim's and the controllers' own code (frames.SimView, view.controller_marks; built into
+messages by coop_common.tfout, as the nodes do). Uses rclpy.serialization only (no node)."""
 from __future__ import annotations
 
 import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, messages as M
+from builtin_interfaces.msg import Time
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+
+from coop_common import contract as C, messages as M, tfout
 from coop_common.identity import new_run_id
 from coop_msgs.msg import ControllerStatus, SimStatus
 
@@ -23,7 +29,9 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
     for k, m in rec.get("measured", []):
         measured.setdefault(k, []).append(m)
     sensor = C.SENSOR_TOPIC_TYPES if measured else {}
-    for topic, typ in {**C.topic_types(ARMS), **sensor}.items():
+    views = rec.get("view", [])
+    view_topics = C.view_topic_types(ARMS) if views else {}
+    for topic, typ in {**C.topic_types(ARMS), **sensor, **view_topics}.items():
         if topic == C.CLOCK:                                                  # the batch has no /clock
             continue
         bag.add_topic(topic, typ, full_text(typ), type_hash=type_hash(typ))
@@ -37,6 +45,12 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
         bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], list(ARMS), "", 0, 0)),
                   0)
         bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
+        if views:                                              # latched, once: as the sim publishes them
+            bag.write(C.TF_STATIC, serialize_message(TFMessage(transforms=[
+                tfout.transform(Time(), C.WORLD, C.PLANE, *C.PLANE_IN_WORLD)])), 0)
+            for a, text in rec.get("urdf", {}).items():
+                bag.write(C.robot_description(a), serialize_message(String(data=text)), 0)
+        views = {v[0]: v[1:] for v in views}
         for k in range(len(rec["t"])):
             ns = C.step_ns(k, period_ns)
             st = M.stamp(ns)
@@ -56,6 +70,13 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
             w(C.OBJECT_INTERNAL_FORCE, M.internal_force(st, k, rec["internal"][k], nk, rec.get("pairs", ()),
                                                         rec["pair_squeeze"][k] if "pair_squeeze" in rec else ()))
             w(C.SIM_STATUS, M.sim_status(sim, st, k, x, rec["twist"][k]))
+            if k in views:                                     # the sim's view, then each controller's
+                frames, marks, per_arm = views[k]
+                w(C.TF, TFMessage(transforms=[tfout.planar(st, *f) for f in frames]))
+                w(C.MARKERS, tfout.marker_array(st, marks)[0])
+                for a, (frame, cmarks) in per_arm.items():
+                    w(C.TF, TFMessage(transforms=[tfout.planar(st, *frame)]))
+                    w(C.MARKERS, tfout.marker_array(st, cmarks)[0])
             for m in measured.get(k, []):                       # the object tracker's, delivered at step k
                 w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance,
                                                            m.available))

@@ -81,6 +81,7 @@ def one(job):
     """One sweep run (any engine): (index, Scenario fields[, labels: the swept values, copied into the row])."""
     i, sc_dict, labels = (*job, {})[:3]
     sc = Scenario(**sc_dict)
+    sc.viz_rate = 0.0                 # a sweep writes no bag: no 3D views
     t0 = time.perf_counter()
     try:
         _, _, rec = run(sc)

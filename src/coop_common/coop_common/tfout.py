@@ -13,7 +13,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from . import contract as C, view as V
 from .spec import Spec
 
-SPECS = [Spec("viz_rate", 50.0, "rate of the /tf frames for 3D views, in sim time (never every control step); 0 = off",
+SPECS = [Spec("viz_rate", V.VIZ_RATE, "rate of the /tf frames for 3D views, in sim time (never every control step); 0 = off",
               "Hz", lo=0.0, hi=10_000.0)]
 TF_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
 TF_STATIC_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -55,6 +55,13 @@ def marker(stamp, m):
     return mk
 
 
+def marker_array(stamp, marks):
+    """(MarkerArray of the finite `Mark`s, how many were left out for a non-finite number)."""
+    from visualization_msgs.msg import MarkerArray
+    ok = [m for m in marks if V.is_finite(m)]
+    return MarkerArray(markers=[marker(stamp, m) for m in ok]), len(marks) - len(ok)
+
+
 class TfOut:
     """`send(k, stamp, [(parent, child, x, y, angle), ...], marks)` publishes on /tf (and the `Mark`s on /markers) at
     steps k that are multiples of the viz period; `static=True` also latches world -> plane on /tf_static (the sim),
@@ -69,7 +76,7 @@ class TfOut:
         from std_msgs.msg import String
         from tf2_msgs.msg import TFMessage
         from visualization_msgs.msg import MarkerArray
-        self.msg, self.array = TFMessage, MarkerArray
+        self.msg = TFMessage
         self.pub = node.create_publisher(TFMessage, C.TF, TF_QOS)
         self.pub_markers = node.create_publisher(MarkerArray, C.MARKERS, TF_QOS)
         if static:
@@ -91,10 +98,9 @@ class TfOut:
         if not self.due(k):
             return
         if marks is not None:
-            ms = marks()
-            ok = [m for m in ms if V.is_finite(m)]
-            self.skipped += len(ms) - len(ok)
-            self.pub_markers.publish(self.array(markers=[marker(stamp, m) for m in ok]))
+            arr, skipped = marker_array(stamp, marks())
+            self.skipped += skipped
+            self.pub_markers.publish(arr)
         self.sent += 1
         ts = planar_transforms() if callable(planar_transforms) else planar_transforms
         if self._msg is None or len(self._msg.transforms) != len(ts) or any(

@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 from .contract import OBJECT_FRAME, PLANE
 
+VIZ_RATE = 50.0                                 # default rate of the 3D views, in sim time (Hz): `viz_rate`
 SPHERE, CYLINDER, ARROW, LINE_STRIP = "sphere", "cylinder", "arrow", "line_strip"   # Marker types used here
 PATH_WINDOW_S, PATH_POINTS = 10.0, 200          # the desired path drawn: the next 10 s (the paper's period)
 PATH_EVERY = 50                                 # ... redrawn every 50th view (1 s at 50 Hz): markers persist
