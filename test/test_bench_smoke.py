@@ -26,7 +26,11 @@ def test_bench_smoke(tmp_path):
         assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v
     assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
     assert res["cpu_availability"]["wakeups"] > 0
-    assert "missed_steps_with_a_stall_pct" in res["realtime_250hz_60s_fifo"]["canary"]
+    # a 0.3 s SCHED_FIFO smoke on a loaded 2-core host can starve the (nice 5) recorder of every per-step message:
+    # the bench then says so (bag_error) instead of crashing; otherwise the stall attribution is there
+    fifo = res["realtime_250hz_60s_fifo"]
+    assert "missed_steps_with_a_stall_pct" in fifo["canary"] if "bag_error" not in fifo else "not a coop" in fifo[
+        "bag_error"]
     assert len(res["_table"]) == 17
     full = res["transport_floor"]["all_14_topics_sink_and_work"]
     assert full["hub_us"] == res["plant_step"]["median_us"] and full["messages_per_step"] == 14

@@ -40,6 +40,8 @@ async def _client(port, running, deadline):
                 if not running() and all(got.values()):
                     break
                 continue
+            except websockets.exceptions.ConnectionClosed:      # the run is over: the graph stopped the viewer
+                break
             if isinstance(m, str):
                 j = json.loads(m)
                 if j["op"] == "advertise":
@@ -54,7 +56,7 @@ async def _client(port, running, deadline):
             assert op == 1                                   # message data
             c = subs[sid]
             got[c["topic"]].append((log_ns, c, bytes(m[13:])))
-            if len(got["/tf"]) >= 20 and len(got["/markers"]) >= 20 and all(got.values()):
+            if len(got["/tf"]) >= 90 and len(got["/markers"]) >= 90 and all(got.values()):
                 break
     return got
 
@@ -75,6 +77,8 @@ def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(t
         th.join()
     bag, codes, _ = out["result"]
     assert codes.get("viewer") == 0 and all(c == 0 for n, c in codes.items() if n != "graph"), codes
+    print({t: len(v) for t, v in got.items()})
+    assert len(got["/tf"]) >= 45 and len(got["/markers"]) >= 45, {t: len(v) for t, v in got.items()}   # >= 15 views
     for topic, msgs in got.items():
         assert msgs, f"nothing received on {topic}"
         c = msgs[0][1]
@@ -87,7 +91,7 @@ def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(t
     stamps = [t for t, _, _ in got["/tf"]]
     assert stamps == sorted(stamps) and stamps[-1] > 0           # log times are sim time, in order
     marks = {(mk.ns, mk.id) for m in decode("/markers") for mk in m.markers}
-    assert {("disc", 0), ("trail", 0), ("internal_force", 1), ("estimate", 1), ("estimate", 2)} <= marks
+    assert {("disc", 0), ("trail", 0), ("internal_force", 0), ("estimate", 1), ("estimate", 2)} <= marks
     static = decode("/tf_static")[0].transforms[0]                 # latched: sent again to a late subscriber
     assert (static.header.frame_id, static.child_frame_id) == ("world", "plane")
     assert decode("/arm1/robot_description")[0].data == urdf(1, dict(PlantParams().arms)[1])

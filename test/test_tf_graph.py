@@ -63,11 +63,14 @@ def test_the_bag_has_the_markers_and_each_arms_urdf(view_bag):
     for arr in _messages(view_bag, C.MARKERS, "visualization_msgs/msg/MarkerArray"):
         marks = {(m.ns, m.id): m for m in arr.markers}
         k = step(arr.markers[0].header)
-        if ("disc", 0) in marks:                                         # from the sim
-            assert marks["disc", 0].header.frame_id == C.OBJECT_FRAME
-            tip = marks["trail", 0].points[-1]
-            assert np.allclose((tip.x, tip.y), run.pose[k, :2], atol=1e-12)
-            arrows = [marks["internal_force", a].points for a in (1, 2)]
+        if ("internal_force", 0) in marks:                              # from the sim
+            if ("disc", 0) in marks:                                     # every 10th view: the disc and the trail
+                assert marks["disc", 0].header.frame_id == C.OBJECT_FRAME and k % 50 == 0
+                tip = marks["trail", 0].points[-1]
+                assert np.allclose((tip.x, tip.y), run.pose[k, :2], atol=1e-12)
+                seen["trail"] += 1
+            segs = marks["internal_force", 0].points              # per grasp: the shaft, then two head strokes
+            arrows = [(segs[6 * i], segs[6 * i + 1]) for i in range(2)]
             total = sum(np.array([p[1].x - p[0].x, p[1].y - p[0].y]) for p in arrows)
             assert np.abs(total).max() < 1e-9
             for a, (p0, _) in zip((1, 2), arrows):                       # at the grasp point on the rim
@@ -86,6 +89,7 @@ def test_the_bag_has_the_markers_and_each_arms_urdf(view_bag):
             assert len(pts) > 100 and np.allclose(np.hypot(pts[:, 0], pts[:, 1] - 0.8), 0.2, atol=1e-12)
             seen["path"] += 1
     assert seen["sim"] == seen[1] == seen[2] == 51 and seen["path"] == 2 * 2   # 50 Hz; the path every 50th view
+    assert seen["trail"] == 6                                                    # views 0, 10, .., 50
     for a, arm in PlantParams().arms:
         texts = [m.data for m in _messages(view_bag, C.robot_description(a), "std_msgs/msg/String")]
         assert texts == [urdf(a, arm)]
@@ -117,7 +121,8 @@ def test_a_batch_bag_has_the_graphs_3d_views(view_bag, tmp_path):
     tf_g, mk_g = ({k: v for k, v in d.items() if k[0] < last} for d in (tf_g, mk_g))   # bag ends at step 249
     assert lat_b == lat_g and len(lat_g) == 3
     assert sorted(tf_b) == sorted(tf_g) and len(tf_g) == 50 * 13          # 50 views x (11 sim + 2 estimated bases)
-    assert sorted(mk_b) == sorted(mk_g) and len(mk_g) == 50 * 7 + 1       # 4 sim, 2 estimates, desired; the path
+    assert sorted(mk_b) == sorted(mk_g) and len(mk_g) == 50 * 3 + 5 * 2 + 1   # forces, 2 estimates; 5 x disc, trail;
+    #                                                                          the path
     for key, v in tf_g.items():
         assert np.allclose(tf_b[key], v, rtol=0, atol=1e-9), key
     for key, v in mk_g.items():

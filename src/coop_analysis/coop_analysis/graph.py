@@ -84,7 +84,10 @@ def _yaml_value(v) -> str:
         return "true" if v else "false"
     if isinstance(v, float):
         return repr(v)
-    return str(v) if not isinstance(v, str) else (v if v else '""')
+    if isinstance(v, str):                 # quoted when YAML would read it as another type ("on", "1e3", "null")
+        import yaml
+        return v if v and isinstance(yaml.safe_load(v), str) and ":" not in v else "'" + v.replace("'", "''") + "'"
+    return str(v)
 
 
 def _flatten(d: dict, prefix="") -> dict:
@@ -244,7 +247,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             note = json.dumps([f"{f['host']}:{f['kind']}={f['value']}" + (f"@{f['at']:g}" if f["at"] else "")
                                for f in faults]) if faults else ""
             g.start("recorder", pre("recorder") + executable("coop_analysis", "recorder") + [
-                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={name}",
+                "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={_yaml_value(name)}",
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
         if live is not None:                              # the live view (issue #16): best effort, never slows the run
             g.start("viewer", executable("coop_analysis", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)

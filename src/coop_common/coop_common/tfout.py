@@ -42,8 +42,8 @@ def marker(stamp, m):
     from geometry_msgs.msg import Point
     from visualization_msgs.msg import Marker
     if not _MARKER_TYPES:
-        _MARKER_TYPES.update({V.SPHERE: Marker.SPHERE, V.CYLINDER: Marker.CYLINDER, V.ARROW: Marker.ARROW,
-                              V.LINE_STRIP: Marker.LINE_STRIP})
+        _MARKER_TYPES.update({V.CYLINDER: Marker.CYLINDER, V.ARROW: Marker.ARROW, V.LINE_STRIP: Marker.LINE_STRIP,
+                              V.LINE_LIST: Marker.LINE_LIST})
     mk = Marker(ns=m.ns, id=int(m.id), type=_MARKER_TYPES[m.kind], action=Marker.ADD, frame_locked=bool(m.frame_locked))
     mk.header.stamp, mk.header.frame_id = stamp, m.frame
     x, y, angle = (float(v) for v in m.pose)
@@ -71,6 +71,7 @@ class TfOut:
         self.every = 0 if viz_rate <= 0 else max(1, int(round(control_rate / viz_rate)))
         self.pub = self._msg = None
         self.sent = self.skipped = 0              # views published; markers left out (a non-finite number)
+        self.last_k = None                        # the step of the last view
         if not self.every:
             return
         from std_msgs.msg import String
@@ -89,7 +90,9 @@ class TfOut:
             self.descriptions[-1].publish(String(data=text))
 
     def due(self, k: int) -> bool:
-        return self.pub is not None and k % self.every == 0
+        """A view is due at multiples of the viz period, once per step (a lockstep re-send of state k is not a new
+        view)."""
+        return self.pub is not None and k % self.every == 0 and k != self.last_k
 
     def send(self, k: int, stamp, planar_transforms, marks=None):
         """`planar_transforms`: the list, or a callable that makes it; `marks`: a callable that makes the markers
@@ -101,7 +104,7 @@ class TfOut:
             arr, skipped = marker_array(stamp, marks())
             self.skipped += skipped
             self.pub_markers.publish(arr)
-        self.sent += 1
+        self.sent, self.last_k = self.sent + 1, k
         ts = planar_transforms() if callable(planar_transforms) else planar_transforms
         if self._msg is None or len(self._msg.transforms) != len(ts) or any(
                 m.child_frame_id != t[1] for m, t in zip(self._msg.transforms, ts)):

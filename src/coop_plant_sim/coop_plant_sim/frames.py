@@ -54,13 +54,15 @@ def true_frames(plant):
 
 
 class SimView:
-    """The sim's 3D view, every 1/viz_rate s of sim time: its TRUE frames (/tf) and its markers (/markers): the disc,
-    the trail of the true pose, and the internal (null-space, docs/physics.md P10) force at each grasp, drawn
-    `force_scale` m per N from the grasp point along the force the gripper applies to the disc."""
+    """The sim's 3D view, every 1/viz_rate s of sim time: its TRUE frames (/tf) and its markers (/markers): the
+    internal (null-space, docs/physics.md P10) force at each grasp every view, drawn `force_scale` m per N from the
+    grasp point along the force the gripper applies to the disc; the disc and the trail of the true centre every
+    `slow_every`-th view (the disc is locked to the `object` frame, so it moves with /tf; markers persist in a view
+    until replaced). A Marker costs ~70 us in rclpy, so the sim sends one per view, three every 10th."""
 
-    def __init__(self, plant, force_scale: float = 0.005, trail_points: int = 100):
+    def __init__(self, plant, force_scale: float = 0.005, trail_points: int = 25, slow_every: int = 10):
         self.plant, self.scale, self.trail = plant, float(force_scale), V.Trail(trail_points)
-        self.arms = [a for a, _ in plant.params.arms]
+        self.slow_every, self.views = max(1, int(slow_every)), 0
 
     def frames(self):
         return true_frames(self.plant)
@@ -69,8 +71,11 @@ class SimView:
         """`out`: the plant's StepOutput of this step."""
         pose, r = out.object_pose, self.plant.params.object_radius
         f_int = internal_wrenches(out.wrench_on_object, out.grasp_points, pose, r, self.plant.pairs)[0]
-        return [V.disc(r), self.trail.add(pose[0], pose[1])] + [
-            V.force_arrow(a, out.grasp_points[i], f_int[i], self.scale) for i, a in enumerate(self.arms)]
+        marks = [V.force_arrows(out.grasp_points, f_int[:, :2], self.scale)]
+        if self.views % self.slow_every == 0:
+            marks += [V.disc(r), self.trail.add(pose[0], pose[1])]
+        self.views += 1
+        return marks
 
 
 def urdfs(params) -> dict:

@@ -55,35 +55,45 @@ def test_the_urdf_parses_and_its_kinematics_are_the_plants():
 
 
 def test_the_sims_markers_draw_the_disc_its_trail_and_balanced_internal_forces():
-    """SimView (issue #16, part 3): the disc in the object frame, the trail of the TRUE pose, and one internal-force
-    arrow per grasp at its rim point; the internal forces are in the grasp matrix's null space, so the arrows of
-    all grasps sum to zero (no net force on the disc), and each is force_scale m per N of the plant's F_int."""
+    """SimView (issue #16, part 3): every view one internal-force arrow per grasp at its rim point; the internal
+    forces are in the grasp matrix's null space, so the arrows of all grasps sum to zero (no net force on the disc),
+    and each is force_scale m per N of the plant's F_int. Every slow_every-th view also the disc (object frame) and
+    the trail of the TRUE centre (the last trail_points samples)."""
     from coop_common import view as V
     from coop_plant_sim.frames import SimView
     from coop_plant_sim.plant import internal_wrenches
     for n in (2, 3):
         pl = Plant(PlantParams.for_arms(n))
-        view = SimView(pl, force_scale=0.01, trail_points=4)
+        view = SimView(pl, force_scale=0.01, trail_points=2, slow_every=5)
         squeeze = [np.array([30.0, 5.0, -2.0]) * (1 if a == 1 else -1) for a, _ in pl.params.arms]
-        poses = []
+        poses, kinds = [], []
         for k in range(12):
             out = pl.step(*(pl.hold_torque(i, pl.joint_state(a)[0], 200.0, 20.0) + (squeeze[i] if k < 6 else 0)
                             for i, (a, _) in enumerate(pl.params.arms)))
             poses.append(out.object_pose[:2].copy())
-            marks = {(m.ns, m.id): m for m in view.markers(out)}
+            views = {(m.ns, m.id): m for m in view.markers(out)}
+            kinds.append(sorted(ns for ns, _ in views))
+            marks = views if k == 10 else marks if k > 10 else None
+        assert kinds[0] == kinds[5] == kinds[10] == ["disc", "internal_force", "trail"]
+        assert all(kinds[k] == ["internal_force"] for k in range(12) if k % 5)
         assert marks["disc", 0].frame == C.OBJECT_FRAME and marks["disc", 0].frame_locked
         assert marks["disc", 0].scale[0] == pytest.approx(2 * pl.params.object_radius)
-        trail = np.array(marks["trail", 0].points)                # every 5th view, then the newest
-        assert np.allclose(trail, [poses[0], poses[5], poses[10], poses[11]], atol=1e-15)
+        assert np.allclose(marks["trail", 0].points, [poses[5], poses[10]], atol=1e-15)   # the last 2 samples
+        out = pl.output()
+        marks = {(m.ns, m.id): m for m in view.markers(out)}
         f_int = internal_wrenches(out.wrench_on_object, out.grasp_points, out.object_pose,
                                   pl.params.object_radius, pl.pairs)[0]
         total = np.zeros(2)
+        segs = marks["internal_force", 0].points                 # per grasp: the shaft, then two head strokes
+        assert marks["internal_force", 0].kind == V.LINE_LIST and len(segs) == 6 * n
         for i, (a, _) in enumerate(pl.params.arms):
-            (x0, y0), (x1, y1) = marks["internal_force", a].points
+            (x0, y0), (x1, y1) = segs[6 * i], segs[6 * i + 1]
             assert np.allclose((x0, y0), out.grasp_points[i], atol=1e-15)
+            assert segs[6 * i + 2] == segs[6 * i + 4] == (x1, y1)   # the head starts at the tip
             assert np.allclose((x1 - x0, y1 - y0), 0.01 * f_int[i, :2], rtol=1e-12, atol=1e-15)
             total += (x1 - x0, y1 - y0)
         assert np.abs(f_int[:, :2]).max() > 0.05                  # there is an internal force to draw
         assert np.abs(total).max() < 1e-9 * np.abs(f_int[:, :2]).max()
         assert all(V.is_finite(m) for m in marks.values())
     assert not V.is_finite(V.estimate(1, [float("nan"), 0.0, 0.0]))
+    assert V.force_arrows([(0.0, 0.0)], [(0.0, 0.0)], 0.01).points == ((0.0, 0.0), (0.0, 0.0))   # no force: no head
