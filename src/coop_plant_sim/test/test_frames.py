@@ -66,14 +66,14 @@ def test_the_sims_markers_draw_the_disc_its_trail_and_balanced_internal_forces()
         pl = Plant(PlantParams.for_arms(n))
         view = SimView(pl, force_scale=0.01, trail_points=2, slow_every=5)
         squeeze = [np.array([30.0, 5.0, -2.0]) * (1 if a == 1 else -1) for a, _ in pl.params.arms]
-        poses, kinds = [], []
+        poses, kinds, marks = [], [], None
         for k in range(12):
             out = pl.step(*(pl.hold_torque(i, pl.joint_state(a)[0], 200.0, 20.0) + (squeeze[i] if k < 6 else 0)
                             for i, (a, _) in enumerate(pl.params.arms)))
             poses.append(out.object_pose[:2].copy())
             views = {(m.ns, m.id): m for m in view.markers(out)}
             kinds.append(sorted(ns for ns, _ in views))
-            marks = views if k == 10 else marks if k > 10 else None
+            marks = views if k == 10 else marks
         assert kinds[0] == kinds[5] == kinds[10] == ["disc", "internal_force", "trail"]
         assert all(kinds[k] == ["internal_force"] for k in range(12) if k % 5)
         assert marks["disc", 0].frame == C.OBJECT_FRAME and marks["disc", 0].frame_locked
