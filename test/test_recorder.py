@@ -408,13 +408,14 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     assert got == [float(i) for i in range(100)]
 
 
-def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0):
+def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0, rec_args=(),
+                                  recorder_codes=(0,)):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
     time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
     speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
     for _ in range(hogs):                            # CPU-bound neighbours, killed with the rest at the end
         procs([sys.executable, "-c", "while 1: pass"])
-    rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}"])
+    rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}", *rec_args])
     m = ("-p", f"mode:={mode}")
     ctrls = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
                     cfg("coop_annr_controller", f"arm{a}.yaml"), "-p", "extra_subscribers:=1", *m]) for a in (1, 2)]
@@ -431,7 +432,7 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
     assert sim.wait(timeout=120) == 0
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
         try:
-            assert p.wait(timeout=60) == 0, p.stdout.read()[-3000:]
+            assert p.wait(timeout=60) in (recorder_codes if p is rec else (0,)), p.stdout.read()[-3000:]
         except subprocess.TimeoutExpired:
             raise AssertionError(p.stdout.read()[-3000:].decode(errors="replace")) from None
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
@@ -453,7 +454,11 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
 def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
     """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
     (the loss that issue 12 found), so the test above can fail."""
-    steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0")
+    # Without flow control a frozen recorder can also miss the end of the run: once in a clean-clone CI run
+    # (2026-12-15) it received nothing after SIGCONT (the middleware's shared-memory delivery to a stopped reader)
+    # and waited for the graph forever; here it gives up after 5 s of silence (exit 4, the bag finalised).
+    steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0", rec_args=(
+        "-p", "graph_timeout:=5.0", "-p", "on_graph_lost:=exit"), recorder_codes=(0, 4))
     speed = re.search(r"\((\d+) steps/s\)", log)
     if steps["/sim/status"] == 1501 and speed and int(speed.group(1)) < 400:
         pytest.skip(f"host too slow ({speed.group(1)} steps/s): the 2 s freeze did not outrun the middleware's buffers, "
