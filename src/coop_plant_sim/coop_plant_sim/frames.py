@@ -22,8 +22,6 @@ import numpy as np
 from coop_common import view as V
 from coop_common.contract import OBJECT_FRAME as OBJECT, PLANE, PLANE_IN_WORLD, WORLD, arm_frame   # noqa: F401
 
-from .plant import internal_wrenches
-
 
 def arm_transforms(arm: int, base, yaw: float, q, lengths):
     """[(parent, child, x, y, angle)] of one arm's chain in the plane, from its encoder angles q."""
@@ -70,8 +68,7 @@ class SimView:
     def markers(self, out) -> list:
         """`out`: the plant's StepOutput of this step."""
         pose, r = out.object_pose, self.plant.params.object_radius
-        f_int = internal_wrenches(out.wrench_on_object, out.grasp_points, pose, r, self.plant.pairs)[0]
-        marks = [V.force_arrows(out.grasp_points, f_int[:, :2], self.scale)]
+        marks = [V.force_arrows(out.grasp_points, out.internal_wrenches[:, :2], self.scale)]   # computed by output()
         if self.views % self.slow_every == 0:
             marks += [V.disc(r), self.trail.add(pose[0], pose[1])]
         self.views += 1

@@ -108,6 +108,7 @@ class StepOutput:
     #                             [mean neighbour-pair squeeze, 0, 0, internal_norm] (P10)
     internal_norm: float = 0.0  # ||(I - G+ G) F|| of the stacked grasp wrenches, moments / r (P10) [N]
     pair_squeeze: np.ndarray = None   # squeeze of each neighbouring grasp pair (Plant.pairs), > 0 compresses [N]
+    internal_wrenches: np.ndarray = None   # per grasp, the internal (null-space) part of its wrench on the object (P10)
 
 
 class Plant:
@@ -250,7 +251,7 @@ class Plant:
         on_obj = tuple(-w for w, _, _ in gw)
         rims = tuple(rim for _, rim, _ in gw)
         xo, xod = self.object_state
-        _, norm, squeeze = internal_wrenches(on_obj, rims, xo, self.params.object_radius, self.pairs)
+        f_int, norm, squeeze = internal_wrenches(on_obj, rims, xo, self.params.object_radius, self.pairs)
         internal = (internal_force(on_obj[0], on_obj[1], rims[0], rims[1]) if self.n == 2 else
                     np.array([float(np.mean(squeeze)), 0.0, 0.0, norm]))
         return StepOutput(
@@ -262,7 +263,7 @@ class Plant:
             object_twist=xod.copy(),
             wrench_on_object=on_obj,
             grasp_points=rims,
-            internal=internal, internal_norm=norm, pair_squeeze=squeeze,
+            internal=internal, internal_norm=norm, pair_squeeze=squeeze, internal_wrenches=f_int,
         )
 
     def hold_torque(self, a: int, q_hold, kp, kd) -> np.ndarray:
