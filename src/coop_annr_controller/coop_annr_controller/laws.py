@@ -65,12 +65,6 @@ def sync_error(peers, own_at):
     return e_s, e_s_d
 
 
-def smooth_sign(x, width: float):
-    """sgn(x) (width = 0) or its boundary-layer approximation tanh(x / width)."""
-    x = np.asarray(x, float)
-    return np.sign(x) if width <= 0 else np.tanh(x / width)
-
-
 def get_state(ctrl) -> dict:
     """A copy of what a law adapts or integrates (`ctrl.STATE`): to checkpoint it, or to undo a step."""
     return {k: np.array(getattr(ctrl, k), dtype=float, copy=True) for k in ctrl.STATE}
