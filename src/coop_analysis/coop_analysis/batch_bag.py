@@ -9,7 +9,6 @@ import numpy as np
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from builtin_interfaces.msg import Time
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
@@ -46,8 +45,7 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
                   0)
         bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
         if views:                                              # latched, once: as the sim publishes them
-            bag.write(C.TF_STATIC, serialize_message(TFMessage(transforms=[
-                tfout.transform(Time(), C.WORLD, C.PLANE, *C.PLANE_IN_WORLD)])), 0)
+            bag.write(C.TF_STATIC, serialize_message(tfout.world_to_plane()), 0)
             for a, text in rec.get("urdf", {}).items():
                 bag.write(C.robot_description(a), serialize_message(String(data=text)), 0)
         views = {v[0]: v[1:] for v in views}

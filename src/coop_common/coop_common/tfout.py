@@ -34,6 +34,13 @@ def planar(stamp, parent, child, x, y, angle):
     return transform(stamp, parent, child, (x, y, 0.0), (0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)))
 
 
+def world_to_plane():
+    """The latched /tf_static message: world -> plane (+90 deg about x, REP-103), stamp 0."""
+    from builtin_interfaces.msg import Time
+    from tf2_msgs.msg import TFMessage
+    return TFMessage(transforms=[transform(Time(), C.WORLD, C.PLANE, *C.PLANE_IN_WORLD)])
+
+
 _MARKER_TYPES = {}
 
 
@@ -81,9 +88,8 @@ class TfOut:
         self.pub = node.create_publisher(TFMessage, C.TF, TF_QOS)
         self.pub_markers = node.create_publisher(MarkerArray, C.MARKERS, TF_QOS)
         if static:
-            from builtin_interfaces.msg import Time
             self.static = node.create_publisher(TFMessage, C.TF_STATIC, TF_STATIC_QOS)
-            self.static.publish(TFMessage(transforms=[transform(Time(), C.WORLD, C.PLANE, *C.PLANE_IN_WORLD)]))
+            self.static.publish(world_to_plane())
         self.descriptions = []
         for arm, text in (descriptions or {}).items():
             self.descriptions.append(node.create_publisher(String, C.robot_description(arm), TF_STATIC_QOS))
