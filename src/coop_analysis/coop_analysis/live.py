@@ -8,20 +8,15 @@ Message log times are sim time: a message's header stamp, else the newest header
 """
 from __future__ import annotations
 
-import struct
 import threading
+
+from coop_common.flow import stamp_ns
 
 
 def header_first(cls) -> bool:
     """Does a message type start with std_msgs/Header (its CDR then starts with the stamp)?"""
     fields = cls.get_fields_and_field_types()
     return bool(fields) and next(iter(fields.values())) == "std_msgs/Header"
-
-
-def stamp_ns_of(data: bytes) -> int:
-    """The header stamp of a header-first message's CDR (4-byte encapsulation, then int32 sec, uint32 nanosec)."""
-    sec, nsec = struct.unpack_from("<iI", data, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 class LiveServer:
@@ -55,8 +50,9 @@ class LiveServer:
 
     def log(self, topic: str, data: bytes):
         data = bytes(data)
-        if self.stamped.get(topic) and len(data) >= 12:
-            self.now_ns = max(self.now_ns, stamp_ns_of(data))
+        ns = stamp_ns(data) if self.stamped.get(topic) else None
+        if ns is not None:
+            self.now_ns = max(self.now_ns, ns)
         if topic in self.latched:
             self.latched[topic] = data
         try:

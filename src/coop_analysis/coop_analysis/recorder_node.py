@@ -26,7 +26,7 @@ from coop_common.params import declare
 from coop_common.spec import Spec
 
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
-from .schema import full_text, get_message, type_hash
+from .schema import full_text, get_message, topic_specs, type_hash
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.recorded_topic_types(D.ARMS).items()]
 
@@ -56,12 +56,8 @@ class RecorderNode(Node):
         if niceness:
             os.nice(int(niceness))
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
-        wanted = []                                             # validate every topic before touching the disk,
-        for spec in topics:                                     # so a bad one leaves no empty bag folder behind
-            topic, _, typ = spec.partition("|")
-            if not typ:
-                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
-            wanted.append((topic, typ, get_message(typ), full_text(typ)))
+        wanted = topic_specs(topics)                            # every topic validated before touching the disk,
+        #                                                         so a bad one leaves no empty bag folder behind
         self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
         self.run_cdr = b""                                      # once bound: the run id as CDR (length, bytes, NUL)
         self.exit_with_sim, self.finished, self.annotations = p["exit_with_sim"], False, p["annotations"]

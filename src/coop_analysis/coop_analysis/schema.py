@@ -85,3 +85,15 @@ def get_message(type_name: str):
         return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
     except (ImportError, AttributeError):
         raise ValueError(f"unknown message type '{type_name}'") from None
+
+
+def topic_specs(specs) -> list:
+    """['name|pkg/msg/Type', ...] -> [(name, type, class, full schema text)], every one validated (ValueError on the
+    first bad one), so a node refuses a bad list before it creates anything (the recorder, the viewer)."""
+    out = []
+    for spec in specs:
+        topic, _, typ = spec.partition("|")
+        if not typ:
+            raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
+        out.append((topic, typ, get_message(typ), full_text(typ)))
+    return out

@@ -21,7 +21,7 @@ from coop_common.spec import Spec
 from coop_msgs.msg import RunInfo
 
 from .live import LiveServer, header_first
-from .schema import full_text, get_message
+from .schema import full_text, get_message, topic_specs
 
 
 def live_topic_types(arms) -> dict:
@@ -44,15 +44,10 @@ class ViewerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("viewer", **node_kwargs)
         p = declare(self, SPECS)
-        wanted = []
-        for spec in p["topics"]:                               # validate every topic before serving anything
-            topic, _, typ = spec.partition("|")
-            if not typ:
-                raise ValueError(f"topic spec '{spec}' must be 'name|pkg/msg/Type'")
-            wanted.append((topic, typ))
+        wanted = topic_specs(p["topics"])                      # every topic validated before serving anything
         self.live = LiveServer(p["host"], p["port"])           # OSError: the port is taken
         self.subs, self.learn_arms = {}, list(p["topics"]) == DEFAULT_TOPICS
-        for topic, typ in wanted:
+        for topic, typ, _, _ in wanted:
             self.serve(topic, typ)
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
