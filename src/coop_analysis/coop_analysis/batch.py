@@ -1,5 +1,6 @@
-"""In-process batch runner: the plant core and N controller cores stepped directly, with the
-same order and exchange timing as the lockstep DDS graph (docs/architecture.md, "timing"):
+"""In-process batch runner: the plant core and N controller loops (coop_annr_controller.loop, the node's own step
+protocol) stepped directly, with the same order and exchange timing as the lockstep DDS graph
+(docs/architecture.md, "timing"):
 
     step k: the sim has state k -> each arm computes its estimate k from its own joints,
             then its torque using the PEER estimate of step max(k-1, 0) -> the sim integrates
@@ -15,13 +16,16 @@ import numpy as np
 from coop_common import defaults as D, topology, view as V
 from coop_common import contract as C
 from coop_common.contract import step_time
-from coop_common.exchange import PeerExchange, peer_step_for
 from coop_plant_sim.frames import SimView, urdfs
 from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant, check_layout
 from coop_plant_sim.tracker import Tracker, TrackerParams
 from coop_annr_controller import trajectory as trajectories
 from coop_annr_controller.factory import make_controller
+from coop_annr_controller.loop import Answered, CommandOut, ControlLoop
+from coop_annr_controller.supervision import Supervisor
+
+BATCH_RUN_ID = "batch"      # the run id every batch loop is bound to (a batch bag's RunInfo says mode 'batch')
 
 
 @dataclass
@@ -87,6 +91,46 @@ def calibration_for(sc: Scenario):
     return {**sensor_calibration(sc.object_sensor), **sc.calibration}
 
 
+class _Bus:
+    """The lockstep graph's message flow in process: each arm's ControlLoop, its estimates delivered to the arms
+    that take them the moment they are sent (as DDS would, in order), its command and its answer kept for the sim."""
+
+    def __init__(self, loops):
+        self.loops = loops
+        self.taus = [None] * len(loops)
+        self.answers = [None] * len(loops)
+
+    def dispatch(self, i: int, outputs):
+        for out in outputs:
+            if isinstance(out, CommandOut):
+                self.taus[i] = out.tau
+            elif isinstance(out, Answered):
+                self.answers[i] = out
+            else:
+                for j, other in enumerate(self.loops):
+                    if j != i and other.exchange.accepts(out.estimate.arm):
+                        self.dispatch(j, other.on_peer(out.estimate, BATCH_RUN_ID))
+
+    def step(self, k: int, states):
+        """Every arm answers state k; the torques, or None if an arm did not answer (its law failed)."""
+        self.taus = [None] * len(self.loops)
+        self.answers = [None] * len(self.loops)
+        stamp_ns = C.step_ns(k, self.loops[0].period_ns)
+        for i, (loop, (q, qd)) in enumerate(zip(self.loops, states)):
+            self.dispatch(i, loop.on_state(stamp_ns, None, q, qd))
+        if any(t is None for t in self.taus):
+            return None
+        return list(self.taus)
+
+
+def make_loop(ctrl, rate_hz: float, peers) -> ControlLoop:
+    """The controller node's ControlLoop, bound to the batch run, which never holds."""
+    sup = Supervisor(ctrl, rate_hz)
+    sup.run.bind(BATCH_RUN_ID)
+    sup.on_run_state(BATCH_RUN_ID, 0, False, 0.0, 0)
+    return ControlLoop(ctrl, sup, peers, period_ns=C.period_ns(rate_hz))
+
+
 def run(sc: Scenario, record: bool = True):
     plant = make_plant(sc)
     arms = [a for a, _ in plant.params.arms]
@@ -97,6 +141,8 @@ def run(sc: Scenario, record: bool = True):
                              n_arms=len(arms), sensor=cal,
                              believed_yaw=float(sc.believed_yaws.get(a, sc.believed_yaws.get(str(a), 0.0))))
              for a, arm in plant.params.arms]
+    loops = [make_loop(c, sc.rate_hz, nbrs[a]) for a, c in zip(arms, ctrls)]
+    bus = _Bus(loops)
     n = int(round(sc.duration * sc.rate_hz))
     per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
     keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
@@ -105,7 +151,6 @@ def run(sc: Scenario, record: bool = True):
     viz_every = max(1, int(round(sc.rate_hz / sc.viz_rate))) if record and sc.viz_rate > 0 else 0
     sim_view = SimView(plant) if viz_every else None           # what the sim and the controllers' TfOut publish
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
-    exchanges = [PeerExchange(nbrs[a]) for a in arms]          # the controller node's exchange, no DDS
     tracker = Tracker(TrackerParams(**sc.object_sensor), sc.rate_hz) if sc.object_sensor is not None else None
     measured = []                                              # (delivery step, Measurement), as the node sends them
     for k in range(n):
@@ -113,35 +158,37 @@ def run(sc: Scenario, record: bool = True):
             tracker.sample(k, plant.object_state[0])
             for m in tracker.deliver(k):
                 measured.append((k, m))
-                for c in ctrls if sc.calibration is not None else ():     # what the controllers' inboxes get
-                    c.sensor.put(m.step, m.pose if m.available else None, m.covariance)
+                for i, loop in enumerate(loops if sc.calibration is not None else ()):   # the controllers' inboxes
+                    bus.dispatch(i, loop.on_sample(m.step, m.pose if m.available else None, m.covariance))
+        if not np.all(np.isfinite(plant.y)):
+            break
         t = step_time(k, sc.rate_hz)
         states = [plant.joint_state(a) for a in arms]
-        own = [c.estimate(k, *st) for c, st in zip(ctrls, states)]
-        for ex in exchanges:                                   # every arm publishes estimate k first
-            for o in own:
-                ex.put(o)
-        j = peer_step_for(k)
-        peers = [ex.pick(k) for ex in exchanges]               # {peer: estimate}, what the node hands its law
-        res = [c.step(t, st[0], st[1], o, p) for c, st, o, p in zip(ctrls, states, own, peers)]
-        out0 = plant.output() if record else None
-        taus = [r.tau for r in res]
-        if not all(np.all(np.isfinite(x)) for x in taus) or not np.all(np.isfinite(plant.y)):
+        taus = bus.step(k, states)
+        if taus is None:
             break
+        answers = bus.answers
         if record:
-            rec["t"].append(t); rec["pose"].append(out0.object_pose); rec["twist"].append(out0.object_twist)
-            rec["xd"].append(res[0].x_desired); rec["internal"].append(out0.internal)
-            rec["internal_norm"].append(out0.internal_norm); rec["pair_squeeze"].append(out0.pair_squeeze)
-            rec["peer_step"].append(j)
+            out0 = plant.output()
+            rec["t"].append(t)
+            rec["pose"].append(out0.object_pose)
+            rec["twist"].append(out0.object_twist)
+            rec["xd"].append(answers[0].result.x_desired)
+            rec["internal"].append(out0.internal)
+            rec["internal_norm"].append(out0.internal_norm)
+            rec["pair_squeeze"].append(out0.pair_squeeze)
+            rec["peer_step"].append(min(a.peer_step for a in answers))
             if viz_every and k % viz_every == 0:               # (k, sim frames, sim marks, {arm: (frame, marks)})
                 n_views = k // viz_every
                 rec.setdefault("view", []).append((k, sim_view.frames(), sim_view.markers(out0), {
-                    a: ((C.PLANE, C.arm_frame(a, "base_estimate"), *res[i].base, res[i].yaw),
-                        V.controller_marks(a, res[i], c.traj, t, n_views)) for i, (a, c) in enumerate(zip(arms, ctrls))}))
+                    a: ((C.PLANE, C.arm_frame(a, "base_estimate"), *ans.result.base, ans.result.yaw),
+                        V.controller_marks(a, ans.result, c.traj, t, n_views))
+                    for a, c, ans in zip(arms, ctrls, answers)}))
             for i, a in enumerate(arms):
+                ans = answers[i]
                 for key, v in (("q", states[i][0]), ("qd", states[i][1]), ("tau", taus[i]),
                                ("applied", out0.effort[i]), ("wrench", out0.wrench_on_object[i]),
-                               ("base", res[i].base), ("res", res[i]), ("est", own[i])):
+                               ("base", ans.result.base), ("res", ans.result), ("est", ans.own)):
                     rec[f"{key}{a}"].append(v)
         try:
             if sc.command_delay:                       # what a late graph does: the command of step k lands at k+d

@@ -5,6 +5,18 @@ A step k of a run at period T (integer ns) has the stamp k*T; a stamp off that g
 """
 from __future__ import annotations
 
+import enum
+
+
+class Exit(enum.IntEnum):
+    """The exit codes of every node and runner (docs/architecture.md, "Exit codes")."""
+    OK = 0
+    FAILED = 1          # an internal failure (e.g. the recorder could not write its bag)
+    BAD_INPUT = 2       # a bad parameter, argument or layout: refused before anything ran
+    DIVERGED = 3        # the plant or a control law diverged
+    LOST = 4            # an upstream went silent and the node was told to stop (on_silence, on_*_lost)
+    REFUSED = 5         # another graph is on this domain: the sim refused to start
+
 OBJECT_POSE = "/object/pose"
 OBJECT_INTERNAL_FORCE = "/object/internal_force"
 SIM_STATUS = "/sim/status"
@@ -14,7 +26,7 @@ CLOCK = "/clock"
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
-TF, TF_STATIC = "/tf", "/tf_static"               # 3D views (issue #16): at viz_rate in sim time, not per step
+TF, TF_STATIC = "/tf", "/tf_static"               # 3D views: at viz_rate in sim time, not per step
 MARKERS = "/markers"                               # visualization_msgs/MarkerArray at viz_rate (sim, controllers)
 ROBOT_DESCRIPTION = "robot_description"            # per arm, latched: /armN/robot_description, the arm's URDF
 VIEW_TOPIC_TYPES = {TF: "tf2_msgs/msg/TFMessage", TF_STATIC: "tf2_msgs/msg/TFMessage",

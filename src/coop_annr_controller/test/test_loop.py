@@ -1,0 +1,265 @@
+"""loop.py: every rule of the controller's step protocol, with a fake law, a fake clock and no DDS (no rclpy)."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from coop_annr_controller.laws import Estimate, StepResult
+from coop_annr_controller.loop import Answered, CommandOut, ControlLoop, EstimateOut
+from coop_annr_controller.supervision import Supervisor
+
+RUN = "a" * 32
+T = 4_000_000                     # 250 Hz
+Q = np.array([2.1, -1.6, -0.5])
+ZERO = np.zeros(3)
+
+
+class FakeLaw:
+    """Arm 1; its torque is [k, t, number of peers] and its estimate's pose [k, 0, 0]; `fail` makes a step raise."""
+    STATE = ("count",)
+    law, variant = "fake", ""
+
+    def __init__(self, needs_peer=True, sensor=None):
+        self.arm = 1
+        self.needs_peer = needs_peer
+        self.sensor = sensor
+        self.count = np.array(0.0)
+        self.fail = False
+        self.calls = []
+
+    def estimate(self, k, q, qd):
+        return Estimate(1, k, np.array([float(k), 0.0, 0.0]), ZERO.copy(), np.zeros(2))
+
+    def step(self, t, q, qd, own, peers):
+        self.calls.append((own.step, t, None if peers is None else {p: e.step for p, e in peers.items()}))
+        if self.fail:
+            raise ValueError("singular")
+        self.count = self.count + 1.0
+        return StepResult(tau=np.array([float(own.step), t, float(len(peers or {}))]), x_desired=ZERO,
+                          x_estimate=ZERO, e=ZERO)
+
+
+class FakeSensor:
+    """Lockstep: a sample is due at every step in `due` and missing until put."""
+
+    def __init__(self, due):
+        self.due = set(due)
+
+    def waiting(self, k):
+        return k in self.due
+
+    def put(self, k, pose, cov):
+        if k < 0:
+            return f"sample stamped at step {k}: off the grid"
+        self.due.discard(k)
+        return None
+
+
+class Log:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, msg, **kw):
+        self.lines.append(("info", msg))
+
+    def warning(self, msg, **kw):
+        self.lines.append(("warning", msg))
+
+    def error(self, msg, **kw):
+        self.lines.append(("error", msg))
+
+
+def make(law=None, peers=(2,), realtime=False, ready=None, bound=True, checkpoint="", max_failures=3):
+    law = law or FakeLaw()
+    sup = Supervisor(law, 250.0, checkpoint, 0.2, Log(), max_failures)
+    if bound:
+        sup.run.bind(RUN)
+        sup.on_run_state(RUN, 0, False, 0.0, 0)
+    loop = ControlLoop(law, sup, peers, realtime=realtime, period_ns=T, graph_ready=ready, log=Log())
+    return loop, law
+
+
+def peer(k, arm=2):
+    return Estimate(arm, k, np.array([0.0, float(k), 0.0]), ZERO.copy(), np.zeros(2))
+
+
+def kinds(out):
+    return [(type(o).__name__, o.k) for o in out]
+
+
+def test_the_loop_imports_no_rclpy():
+    code = "import sys, coop_annr_controller.loop, coop_annr_controller.supervision; print('rclpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+def test_nothing_is_answered_before_the_graph_and_the_run_are_ready():
+    up = [False]
+    loop, law = make(ready=lambda: up[0], bound=False)
+    assert loop.on_state(0, "s0", Q, ZERO) == []                 # run not bound, graph not ready
+    loop.sup.run.bind(RUN)
+    assert loop.on_state(0, "s0", Q, ZERO) == []                 # graph not ready
+    up[0] = True
+    assert kinds(loop.on_state(0, "s0", Q, ZERO)) == [("EstimateOut", 0)]
+    assert law.calls == [] and loop.started
+
+
+def test_joining_after_step_0_waits_until_the_hold_is_known():
+    law = FakeLaw()
+    sup = Supervisor(law, 250.0)
+    sup.run.bind(RUN)
+    loop = ControlLoop(law, sup, (2,), period_ns=T)
+    loop.on_peer(peer(99), RUN)
+    assert loop.on_state(100 * T, "s", Q, ZERO) == []            # a restart: the RunState has not come yet
+    sup.on_run_state(RUN, 90, False, 0.0, 0)
+    assert kinds(loop.on_state(100 * T, "s", Q, ZERO)) == [("CommandOut", 100), ("EstimateOut", 100),
+                                                            ("Answered", 100)]
+
+
+def test_step_0_sends_the_estimate_first_and_waits_for_the_peer_estimate_0():
+    loop, law = make()
+    out = loop.on_state(0, "s0", Q, ZERO)
+    assert kinds(out) == [("EstimateOut", 0)] and out[0].stamp == "s0" and out[0].estimate.pose[0] == 0.0
+    out = loop.on_peer(peer(0), RUN)
+    assert kinds(out) == [("CommandOut", 0), ("Answered", 0)]
+    assert out[0].stamp == "s0" and law.calls == [(0, 0.0, {2: 0})] and out[1].peer_step == 0
+
+
+def test_step_k_uses_the_peer_estimate_of_k_minus_1_and_sends_the_command_before_the_estimate():
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    out = loop.on_state(T, "s1", Q, ZERO)                        # the peer's estimate 0 is in: answer at once
+    assert kinds(out) == [("CommandOut", 1), ("EstimateOut", 1), ("Answered", 1)]
+    assert law.calls[-1] == (1, 0.004, {2: 0}) and out[2].peer_step == 0
+    out = loop.on_state(2 * T, "s2", Q, ZERO)                    # lockstep: estimate 1 of the peer is missing;
+    assert kinds(out) == [("EstimateOut", 2)] and law.calls[-1][0] == 1     # ours is sent while we wait
+    out = loop.on_peer(peer(1), RUN)
+    assert kinds(out) == [("CommandOut", 2), ("Answered", 2)]
+    assert np.array_equal(out[0].tau, [2.0, 0.008, 1.0]) and loop.steps == 3
+
+
+def test_a_re_sent_state_is_answered_again_with_the_same_command_and_the_last_two_estimates():
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    loop.on_state(T, "s1", Q, ZERO)
+    calls = len(law.calls)
+    out = loop.on_state(T, "s1", Q, ZERO)
+    assert kinds(out) == [("CommandOut", 1), ("EstimateOut", 0), ("EstimateOut", 1)]
+    assert out[0] is loop.last_answer and len(law.calls) == calls       # not computed again
+    assert loop.on_state(0, "s0", Q, ZERO) == []                        # an older state: ignored
+
+
+def test_a_re_sent_state_still_waiting_for_the_peer_re_sends_the_estimates_only():
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    loop.on_state(T, "s1", Q, ZERO)
+    loop.on_state(2 * T, "s2", Q, ZERO)                                 # waits for the peer's estimate 1
+    out = loop.on_state(2 * T, "s2", Q, ZERO)
+    assert kinds(out) == [("EstimateOut", 1), ("EstimateOut", 2)]       # our estimate 2 was not held back
+
+
+def test_a_law_without_peers_answers_at_once_and_sends_its_estimate_first():
+    loop, law = make(FakeLaw(needs_peer=False))
+    out = loop.on_state(0, "s0", Q, ZERO)
+    assert kinds(out) == [("EstimateOut", 0), ("CommandOut", 0), ("Answered", 0)]
+    assert law.calls == [(0, 0.0, None)] and out[2].peer_step == 0
+
+
+def test_lockstep_takes_a_newer_estimate_of_a_restarted_peer_that_skipped_a_step():
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    loop.on_state(T, "s1", Q, ZERO)
+    loop.on_state(2 * T, "s2", Q, ZERO)                                 # wants the peer's 1, which never comes
+    out = loop.on_peer(peer(2), RUN)
+    assert kinds(out)[0] == ("CommandOut", 2) and law.calls[-1][2] == {2: 2} and loop.exchange.skipped == 1
+
+
+def test_realtime_uses_the_newest_older_peer_estimate_and_counts_it_stale():
+    loop, law = make(realtime=True)
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    for k in (1, 2, 3):
+        out = loop.on_state(k * T, f"s{k}", Q, ZERO)
+        assert kinds(out)[0] == ("CommandOut", k)
+    assert [c[2] for c in law.calls] == [{2: 0}, {2: 0}, {2: 0}, {2: 0}]
+    assert loop.exchange.stale == 2                                     # steps 2 and 3 wanted 1 and 2
+
+
+def test_bad_peer_estimates_are_refused_and_counted():
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    bad = [(peer(0, arm=3), RUN, 0), (Estimate(2, 0, np.array([np.nan, 0, 0]), ZERO, np.zeros(2)), RUN, 0),
+           (peer(0), "b" * 32, 0)]
+    for est, run, inst in bad:
+        assert loop.on_peer(est, run, inst) == []
+    assert loop.rejected == 3 and law.calls == []
+    assert kinds(loop.on_peer(peer(0), RUN, 7))[0] == ("CommandOut", 0)   # binds instance 7
+    assert loop.on_peer(peer(1), RUN, 8) == [] and loop.rejected == 4     # another instance of the peer
+
+
+def test_bad_joint_states_are_refused_and_counted():
+    loop, law = make()
+    for stamp_ns, q, qd in ((0, [1.0, 2.0], ZERO), (0, [np.nan, 0, 0], ZERO), (0, Q, [np.inf, 0, 0]),
+                            (T + 1, Q, ZERO), (-T, Q, ZERO)):
+        assert loop.on_state(stamp_ns, "s", q, qd) == []
+    assert loop.rejected == 5 and not loop.started
+
+
+def test_a_failing_law_sends_nothing_and_diverges_after_max_failures_in_a_row():
+    loop, law = make(FakeLaw(needs_peer=False), max_failures=2)
+    loop.on_state(0, "s0", Q, ZERO)
+    law.fail = True
+    assert kinds(loop.on_state(T, "s1", Q, ZERO)) == [("EstimateOut", 1)] and not loop.diverged   # no command
+    assert kinds(loop.on_state(2 * T, "s2", Q, ZERO)) == [("EstimateOut", 2)] and loop.diverged
+    assert loop.answered == 0
+
+
+def test_lockstep_waits_for_a_due_sensor_sample_and_its_arrival_resumes_the_step():
+    loop, law = make(FakeLaw(needs_peer=False, sensor=FakeSensor({5})))
+    for k in range(5):
+        loop.on_state(k * T, f"s{k}", Q, ZERO)
+    assert loop.on_state(5 * T, "s5", Q, ZERO) == [] and loop.answered == 4
+    assert loop.on_sample(-5, None, None) == [] and loop.rejected == 1
+    out = loop.on_sample(5, np.zeros(3), np.eye(3))
+    assert kinds(out) == [("EstimateOut", 5), ("CommandOut", 5), ("Answered", 5)] and out[0].stamp == "s5"
+
+
+def test_realtime_never_waits_for_the_sensor():
+    loop, law = make(FakeLaw(needs_peer=False, sensor=FakeSensor({0})), realtime=True)
+    assert kinds(loop.on_state(0, "s0", Q, ZERO))[1] == ("CommandOut", 0)
+
+
+def test_a_hold_freezes_the_trajectory_time_and_undoes_the_law_state():
+    loop, law = make(FakeLaw(needs_peer=False))
+    for k in range(3):
+        loop.on_state(k * T, "s", Q, ZERO)
+    loop.sup.on_run_state(RUN, 3, True, 0.0, 1)
+    for k in (3, 4, 5):
+        loop.on_state(k * T, "s", Q, ZERO)
+    assert [c[1] for c in law.calls[3:]] == [0.012, 0.012, 0.012] and float(law.count) == 3.0
+    loop.sup.on_run_state(RUN, 6, False, 0.012, 1)
+    loop.on_state(6 * T, "s", Q, ZERO)
+    assert law.calls[-1][1] == pytest.approx(0.012) and float(law.count) == 4.0
+
+
+def test_a_restarted_controller_resumes_the_law_state_at_its_first_step(tmp_path):
+    f = str(tmp_path / "arm1.npz")
+    first, law1 = make(FakeLaw(needs_peer=False), checkpoint=f)
+    for k in range(10):
+        first.on_state(k * T, "s", Q, ZERO)
+    first.sup.save_last(first.answered)
+    again, law2 = make(FakeLaw(needs_peer=False), checkpoint=f)
+    assert isinstance(again.on_state(10 * T, "s", Q, ZERO)[1], CommandOut)
+    assert again.sup.resumed_from == 9 and float(law2.count) == 11.0
+
+
+def test_the_outputs_carry_what_the_node_and_the_batch_runner_need():
+    loop, law = make(FakeLaw(needs_peer=False))
+    est, cmd, ans = loop.on_state(0, "s0", Q, ZERO)
+    assert isinstance(est, EstimateOut) and isinstance(cmd, CommandOut) and isinstance(ans, Answered)
+    assert ans.own is est.estimate and ans.result.tau is cmd.tau and ans.compute_s >= 0.0
