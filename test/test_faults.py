@@ -330,13 +330,15 @@ class Stray:
     """A hostile publisher on /arm1/effort_command: it learns the run id and the real controller's instance from
     the graph itself, and answers every joint state at once (before the controller can) with `make(k)`."""
 
-    def __init__(self, rclpy, make, instance=None):
+    def __init__(self, rclpy, make, instance=None, until_step=None):
+        """`until_step`: answer no state from this step on (the stray stops, and its count is final)."""
         from coop_common.runtime import LATCHED_QOS
         from coop_msgs.msg import EffortCommand, RunInfo
         from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("stray")
         self.C, self.make, self.run_id, self.instance, self.sent = EffortCommand, make, "", instance, 0
         self.own = instance
+        self.until_step = until_step
         # KEEP_ALL: the flood is never dropped from the stray's own history, so whatever is missing was lost by the sim
         self.pub = self.node.create_publisher(EffortCommand, "/arm1/effort_command", QoSProfile(
             reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL))
@@ -357,6 +359,8 @@ class Stray:
         if not self.run_id or self.instance is None:
             return
         k = (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000
+        if self.until_step is not None and k >= self.until_step:
+            return
         for fields in self.make(k):
             c = self.C(header=m.header, run_id=self.run_id, instance=self.instance,
                        name=["arm1_joint1", "arm1_joint2", "arm1_joint3"])
@@ -412,8 +416,10 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
 def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs):
     """Realtime, 15 s: a stray of the right run sends, for every state and before the real answer, NaN, Inf, a
     wrong length, a stale and a future step, and a finite-huge +-1e4 N m command (1500 commands/s on arm 1's
-    topic). Every one is rejected and counted, and the tracking stays as without it. (Finite-huge commands from the
-    bound controller itself are clipped by the drives: test_absurd_finite_torques_are_clipped_by_the_drives_...)"""
+    topic) until step 3000 (12 s). Every one is rejected and counted, exactly: the sim's command readers keep all
+    (KEEP_ALL), and the stray has stopped 3 s before the run's last status. The tracking stays as without it.
+    (Finite-huge commands from the bound controller itself are clipped by the drives:
+    test_absurd_finite_torques_are_clipped_by_the_drives_...)"""
     nan, inf = float("nan"), float("inf")
 
     def flood(k):
@@ -425,7 +431,7 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
     s = sim(procs, *rt, "-p", "duration:=15.0")
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
-        stray = Stray(rclpy_ctx, flood, instance=777)
+        stray = Stray(rclpy_ctx, flood, instance=777, until_step=3000)
         probe.ex.add_node(stray.node)
         assert probe.until(lambda: s.poll() is not None, 90.0)
         probe.until(lambda: False, 0.5)
@@ -441,9 +447,8 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
           f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
           f"holds {probe.run_state[-1].holds}")
     assert last.step == 3750 and all(np.all(np.isfinite(m.object_twist)) for m in probe.status)
-    # every one (those sent after the end are not seen). With the sim's command readers 100 deep, 7-20 % of this
-    # flood never reached the sim on a loaded host; 1000 deep (sim_node.COMMAND_QOS), 99.9 % arrive
-    assert 0.99 * stray.sent <= last.rejected_commands[0] <= stray.sent, (last.rejected_commands[0], stray.sent)
+    assert stray.sent > 1000, stray.sent          # the flood happened (6 commands for each of ~2975 states)
+    assert last.rejected_commands[0] == stray.sent, (last.rejected_commands[0], stray.sent)
     assert last.rejected_commands[1] == 0
     assert last.saturated_commands.tolist() == [0, 0] and max(late) < 40e-3   # bounded; a clean run: 7.8 mm
     for c in (c1, c2):

@@ -108,7 +108,9 @@ def test_a_killed_runner_leaves_namespaces_the_next_run_removes(tmp_path):
 
 
 def test_without_the_privilege_the_mode_refuses_in_one_line(tmp_path):
-    r = subprocess.run(["setpriv", "--reuid", "65534", "--regid", "65534", "--clear-groups", sys.executable, "-m",
+    """The same user without CAP_NET_ADMIN (dropped from the bounding set, so the exec'd Python lacks it): the
+    workspace stays readable whatever the clone folder's permissions."""
+    r = subprocess.run(["setpriv", "--bounding-set", "-net_admin", "--inh-caps", "-all", sys.executable, "-m",
                         "coop_analysis.graph", "--hosts", "netns", "--duration", "1", "--bag-root", str(tmp_path)],
                        capture_output=True, text=True, timeout=120, env={**os.environ, "HOME": str(tmp_path)})
     err = [ln for ln in r.stderr.splitlines() if ln.strip()]

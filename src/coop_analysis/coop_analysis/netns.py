@@ -43,11 +43,22 @@ def _run(cmd, check=True):
     return r.stdout
 
 
+CAP_NET_ADMIN = 12     # linux/capability.h: links, addresses, qdiscs, iptables
+CAP_SYS_ADMIN = 21     # the bind mount `ip netns add` makes under /run/netns
+
+
+def has_capabilities(*caps) -> bool:
+    """Does this process hold every capability in `caps` in its effective set (/proc/self/status CapEff)?"""
+    with open("/proc/self/status") as f:
+        eff = next(int(line.split()[1], 16) for line in f if line.startswith("CapEff:"))
+    return all(eff >> c & 1 for c in caps)
+
+
 def unavailable_reason() -> str | None:
     """Why the netns mode cannot run here, or None."""
     if shutil.which("ip") is None:
         return "the `ip` command (Debian package iproute2) is not installed"
-    if os.geteuid() != 0:
+    if not has_capabilities(CAP_NET_ADMIN, CAP_SYS_ADMIN):
         return "network namespaces need root (or CAP_NET_ADMIN); run as root or without --hosts netns"
     probe = f"{PREFIX}probe{os.getpid()}"
     r = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)

@@ -263,3 +263,36 @@ def test_the_outputs_carry_what_the_node_and_the_batch_runner_need():
     est, cmd, ans = loop.on_state(0, "s0", Q, ZERO)
     assert isinstance(est, EstimateOut) and isinstance(cmd, CommandOut) and isinstance(ans, Answered)
     assert ans.own is est.estimate and ans.result.tau is cmd.tau and ans.compute_s >= 0.0
+
+
+def test_a_peer_restarted_between_its_command_and_its_estimate_does_not_deadlock_lockstep():
+    """Arm 1 killed after its command for step k but before its estimate k: the sim moves to k+1 and arm 2 waits for
+    estimate k, which never comes, while the restarted arm 1 waits for arm 2's estimate k, sent before it existed.
+    A re-sent state that arm 2 is still waiting on makes it re-send its last estimates, and the restarted peer's
+    newer estimate stands in for the step it skipped (counted)."""
+    loop, law = make(FakeLaw(), peers=(1,))
+    law.arm = 2
+    now = [0.0]
+    loop.exchange.gate.clock = lambda: now[0]              # the peer binding's clock
+    ests = []
+    cmds = []
+
+    def sent(out):
+        ests.extend(o.k for o in out if isinstance(o, EstimateOut))
+        cmds.extend(o.k for o in out if isinstance(o, CommandOut))
+
+    sent(loop.on_state(0, "s0", Q, ZERO))
+    sent(loop.on_peer(peer(0, arm=1), RUN))
+    sent(loop.on_state(T, "s1", Q, ZERO))                  # uses the peer's estimate 0: answered at once
+    assert cmds == [0, 1] and ests == [0, 1]
+    sent(loop.on_state(2 * T, "s2", Q, ZERO))              # needs the peer's estimate 1: arm 1 died before sending it
+    assert cmds == [0, 1] and ests == [0, 1, 2]
+    sent(loop.on_state(2 * T, "s2", Q, ZERO))              # the sim re-sends state 2: our last two estimates again
+    assert cmds == [0, 1] and ests == [0, 1, 2, 1, 2]
+    sent(loop.on_peer(peer(2, arm=1), RUN, 99))            # the restarted arm 1 answered 2 and sent its estimate 2
+    assert cmds == [0, 1] and loop.rejected == 1           # ... from a new instance: refused while the old is fresh
+    now[0] += loop.exchange.gate.rebind_after              # after rebind_after s of silence it is taken
+    sent(loop.on_peer(peer(2, arm=1), RUN, 99))
+    assert cmds == [0, 1, 2] and loop.exchange.skipped == 1
+    sent(loop.on_state(2 * T, "s2", Q, ZERO))              # re-sent once more: the same answer again
+    assert cmds == [0, 1, 2, 2]
