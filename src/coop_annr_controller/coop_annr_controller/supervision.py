@@ -115,6 +115,8 @@ class Supervisor:
         return dict(run_id=self.run.run_id or "", arm=c.arm, law=c.law, variant=c.variant)
 
     def save(self, k: int):
+        if not self.file:                       # no checkpoints (never set, or stopped after a failed write)
+            return
         tmp = f"{self.file}.tmp.npz"
         meta = {f"meta_{n}": np.array(v) for n, v in self._meta().items()}
         try:

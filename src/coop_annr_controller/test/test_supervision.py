@@ -73,7 +73,8 @@ def test_checkpoint_round_trip_resumes_the_same_law_state_only_in_the_same_run(t
     assert s4.resume() is None                                             # another arm's checkpoint: ignored
 
 
-def test_checkpoint_in_a_missing_directory_is_refused_and_a_failing_write_stops_checkpoints(tmp_path):
+def test_checkpoint_in_a_missing_directory_is_refused_and_a_failing_write_stops_checkpoints(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(ValueError, match="does not exist"):
         Supervisor(law(), 250.0, str(tmp_path / "nope" / "a.npz"))
     (tmp_path / "a.npz").mkdir()                                          # the target is a directory: the write fails
@@ -81,7 +82,7 @@ def test_checkpoint_in_a_missing_directory_is_refused_and_a_failing_write_stops_
     s.save(1)
     assert s.file == "" and s.saved == 0                                   # logged once, checkpoints stop, control goes on
     s.save(2)
-    assert s.saved == 0
+    assert s.saved == 0 and sorted(p.name for p in tmp_path.iterdir()) == ["a.npz"]   # nothing written anywhere
 
 
 def test_a_law_returning_non_finite_torques_counts_as_failing_until_it_has_diverged():
