@@ -112,7 +112,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
 
 @pytest.mark.parametrize("pkg", ["coop_common", "coop_plant_sim", "coop_annr_controller", "coop_analysis"])
 def test_package_xml_lists_every_run_dependency_with_a_rosdep_key(pkg):
-    """Issue 12, item 4: every module a package imports outside the standard library is an exec_depend of that
+    """every module a package imports outside the standard library is an exec_depend of that
     package, by its rosdep key (ROS packages by name); PyPI-only keys are defined in rosdep/coop_annr.yaml;
     pytest is a test_depend and setup.py's tests_require, so `colcon test` runs the package's tests."""
     import yaml
@@ -129,7 +129,7 @@ def test_package_xml_lists_every_run_dependency_with_a_rosdep_key(pkg):
 
 
 def test_colcon_test_runs_the_package_tests(tmp_path):
-    """Issue 12, item 4: `colcon test` finds and runs a package's pytest suite (it ran 0 tests without tests_require)."""
+    """`colcon test` finds and runs a package's pytest suite (it ran 0 tests without tests_require)."""
     import shutil
     if not shutil.which("colcon"):
         pytest.skip("colcon is not installed")

@@ -1,4 +1,4 @@
-"""Sweeps on a real Dask cluster (issue #17): a `dask scheduler` and two `dask worker` processes on localhost, as
+"""Sweeps on a real Dask cluster: a `dask scheduler` and two `dask worker` processes on localhost, as
 separate OS processes, reached through `--scheduler tcp://127.0.0.1:<port>`; every process is stopped after."""
 import os
 import signal

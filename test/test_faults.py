@@ -1,4 +1,4 @@
-"""Fault injection over real processes and DDS (issue 11), each bounded in time: a controller killed in
+"""Fault injection over real processes and DDS, each bounded in time: a controller killed in
 realtime (the coordinated safe hold keeps the disc) and restarted (it resumes from its checkpoint along the
 re-timed trajectory), the same in lockstep, a controller dead in lockstep (the sim stops with exit 4), a sim
 killed under its controllers and recorder (each says so and exits 4; the bag is finalised), a second sim on the
@@ -257,7 +257,7 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
 
 @pytest.mark.parametrize("mode", ["realtime", "lockstep"])
 def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory(rclpy_ctx, procs, tmp_path, mode):
-    """Issue 11's acceptance: the disc stays within 5 mm during the hold, and within 2 s of the restart the tracking
+    """The disc stays within 5 mm during the hold, and within 2 s of the restart the tracking
     error (against the re-timed trajectory) is back within 1 mm of its value before the fault, with no torque step
     beyond the normal tracking ones (the release is blended over `release_ramp` periods)."""
     probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
@@ -404,7 +404,7 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
     # Every stray command that reaches the sim is rejected; with COOP_EXECUTOR=single all of them do (4 of 4 runs:
     # 717-720 sent, rejected = sent - 0..2 in flight). Under rclpy's EventsExecutor (the default) 5-50 % of them are
     # missing from the sim's count in about half of the runs while the real commands all arrive (no re-sends): the
-    # sim then does not see them at all (issue 11's note: not solved, the middleware's or the executor's loss).
+    # sim then does not see them at all (not solved: the middleware's or the executor's loss).
     assert stray.sent > 400 and 100 <= last.rejected_commands[0] <= stray.sent, (stray.sent, last.rejected_commands)
     print(f"stray: sent {stray.sent}, rejected {last.rejected_commands[0]}")
     if os.environ.get("COOP_EXECUTOR") == "single":

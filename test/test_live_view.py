@@ -1,4 +1,4 @@
-"""The live view (issue #16, part 5) over a real graph: `graph.run(live=port)` starts the viewer process next to
+"""The live view over a real graph: `graph.run(live=port)` starts the viewer process next to
 the sim, controllers and recorder; a WebSocket client speaking the Foxglove protocol (foxglove.sdk.v1: JSON
 serverInfo/advertise/subscribe, binary message data) connects during the run, subscribes to /tf, /markers,
 /tf_static and arm 1's URDF, and decodes every message it receives with the advertised ros2msg schema's type."""

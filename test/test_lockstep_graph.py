@@ -183,7 +183,7 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
 
 
 def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):
-    """N = 3 (issue #13): three controller nodes, each waiting for both neighbours' estimates of step k - 1 over DDS,
+    """N = 3: three controller nodes, each waiting for both neighbours' estimates of step k - 1 over DDS,
     give the batch runner's trajectory to round-off, and every status names the arm's neighbours."""
     from coop_analysis.batch import Scenario, run
     k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6, arms=3, topology="ring")

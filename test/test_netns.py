@@ -1,4 +1,4 @@
-"""Every node on its own network host (issue #14): network namespaces joined by a bridge, DDS over UDP only, and
+"""Every node on its own network host: network namespaces joined by a bridge, DDS over UDP only, and
 link faults injected per host. Needs root and `ip` (CI runs as root); skipped with the reason otherwise."""
 import json
 import os

@@ -1,4 +1,4 @@
-"""The README's four-terminal block, run as written (issue 12): each `ros2 run` line in its own shell after
+"""The README's four-terminal block, run as written: each `ros2 run` line in its own shell after
 `source scripts/env.sh` (the `ros2` shim on a wheels install, the real CLI on /opt/ros/jazzy), in the README's
 order; every node must exit by itself once the sim has finished, and the bag must be complete."""
 import os
@@ -50,7 +50,7 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
         counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
         latched = {t: counts.pop(t) for t in ("/sim/run", "/sim/run_state")}
         assert latched == {"/sim/run": 1, "/sim/run_state": 2}               # the start and the finish
-        # 15 s at 250 Hz: steps 0..3750 on each, none lost: the lockstep sim waits for the recorder (issue 12, item 1);
+        # 15 s at 250 Hz: steps 0..3750 on each, none lost: the lockstep sim waits for the recorder;
         # a re-sent state (nobody answered it within resend_period, on a loaded host) is one more message of a step
         steps = {t: d for t, (_, d) in distinct_steps(bag).items() if t in counts}
         assert set(steps.values()) == {3751}, (steps, counts)

@@ -35,7 +35,7 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert len(counts) == 21
-    # 3D views (issue #16): world -> plane and each arm's URDF latched once; /tf and /markers every 5th step (50 Hz)
+    # 3D views: world -> plane and each arm's URDF latched once; /tf and /markers every 5th step (50 Hz)
     # from the sim and each controller
     view = {t: counts.pop(t) for t in ("/tf", "/tf_static", "/markers", "/arm1/robot_description",
                                        "/arm2/robot_description")}
@@ -440,7 +440,7 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
 
 
 def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(procs, tmp_path):
-    """Issue 12, item 1 (the CPU-contention test): beside two CPU-bound processes, the lockstep sim never runs more
+    """(the CPU-contention test): beside two CPU-bound processes, the lockstep sim never runs more
     than flow_window steps ahead of the recorder's progress, so a stalled recorder stalls the run instead of losing
     samples: every step 0..1500 on every per-step topic, /clock included."""
     steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "flow", hogs=2)
@@ -453,7 +453,7 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
 
 def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
     """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
-    (the loss that issue 12 found), so the test above can fail."""
+   , so the test above can fail."""
     # Without flow control a frozen recorder can also miss the end of the run: once in a clean-clone CI run
     # (2026-12-15) it received nothing after SIGCONT (the middleware's shared-memory delivery to a stopped reader)
     # and waited for the graph forever; here it gives up after 5 s of silence (exit 4, the bag finalised).
@@ -477,7 +477,7 @@ def _shape(v):
 
 
 def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives(e2e_bag, tmp_path):
-    """Issue 12, item 2: metadata.yaml key for key as rosbags' Writer(version=9, MCAP) writes it (QoS profiles a list
+    """metadata.yaml key for key as rosbags' Writer(version=9, MCAP) writes it (QoS profiles a list
     of mappings with enum names, RIHS01 type hashes), and the MCAP file carries the same metadata in a 'rosbag2'
     metadata record; rosbags, mcap_ros2 and the mcap reader read both bags."""
     from mcap.reader import make_reader
@@ -544,7 +544,7 @@ def _reported_equals_truth(bag):
 def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(procs, tmp_path):
     """Realtime cannot wait for the recorder: frozen for 0.5 s (125 steps) it must report exactly what the bag lacks.
     (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen
-    for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open, see issue 12.)"""
+    for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open.)"""
     _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
     _reported_equals_truth(os.path.join(tmp_path, "rt"))
 

@@ -1,4 +1,4 @@
-"""use_sim_time:=true on every node (issue 12): the sim never waits on the sim time it produces itself, the
+"""use_sim_time:=true on every node: the sim never waits on the sim time it produces itself, the
 controllers run as before, and the recorder stamps every message with sim time (/clock) as its log time."""
 import os
 import time

@@ -1,4 +1,4 @@
-"""3D views over the real graph (issue #16): the sim's /tf and /tf_static and the controllers' estimated bases,
+"""3D views over the real graph: the sim's /tf and /tf_static and the controllers' estimated bases,
 recorded in the bag, composed back into the chain world -> gripper: it lands on the disc; the markers and the
 latched URDFs in the same bag."""
 import math

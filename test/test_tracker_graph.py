@@ -1,4 +1,4 @@
-"""The object tracker node over DDS (issue #15, parts 1-2): in lockstep it publishes exactly the batch runner's
+"""The object tracker node over DDS: in lockstep it publishes exactly the batch runner's
 measurements (same steps, stamps, delivery, values), the controllers calibrate their bases from them exactly as
 the batch runner's cores do, and a bag keeps them."""
 import numpy as np

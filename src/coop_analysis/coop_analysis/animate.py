@@ -1,9 +1,9 @@
-"""An animation of any bag (issue #16, part 6): the arms, the disc, the desired path and the estimated bases,
+"""An animation of any bag: the arms, the disc, the desired path and the estimated bases,
 drawn from the bag alone with matplotlib, with a time overlay. No rclpy.
 
 The arms are computed from the recorded joint states and the layout the bag carries (the true bases from the
 sim's status; link lengths, disc radius and grasp angles are the layout defaults, coop_common.defaults, since
-bags do not carry them), so bags from before this existed animate too. A base yaw (issue #15 part 3) is not in
+bags do not carry them), so bags from before this existed animate too. A base yaw is not in
 the bag: such an arm is drawn unrotated.
 
 GIF is written with Pillow (a matplotlib dependency); MP4 needs ffmpeg (Debian: `apt install ffmpeg`); a .png is

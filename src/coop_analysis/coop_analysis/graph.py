@@ -249,11 +249,11 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             g.start("recorder", pre("recorder") + executable("coop_analysis", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={_yaml_value(name)}",
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
-        if live is not None:                              # the live view (issue #16): best effort, never slows the run
+        if live is not None:                              # the live view: best effort, never slows the run
             g.start("viewer", executable("coop_analysis", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)
         for n, argv in ctrl_argv.items():
             g.start(n, pre(n) + argv, env)
-        if object_sensor:                                 # the object tracker (issue #15): on the sim's rate
+        if object_sensor:                                 # the object tracker: on the sim's rate
             g.start("tracker", pre("tracker") + executable("coop_plant_sim", "tracker") + [
                 "--ros-args", "-p", f"control_rate:={float(rate)}", "-p", "exit_with_sim:=false", *sensor_args], env)
         sim = g.start("sim", pre("sim") + sim_argv, env)

@@ -1,4 +1,4 @@
-"""A live view of a run in the Foxglove app (issue #16, part 5): ROS 2 topics forwarded as raw CDR with their
+"""A live view of a run in the Foxglove app: ROS 2 topics forwarded as raw CDR with their
 ros2msg schemas over the foxglove-sdk WebSocket server (protocol foxglove.sdk.v1), no rclpy here.
 
 Open the Foxglove app -> "Open connection" -> Foxglove WebSocket -> ws://HOST:PORT; the 3D panel then shows /tf,

@@ -71,7 +71,7 @@ def settle_time(t, err, tol):
 
 def _chatter(run: Run, arm: int, window):
     """rms second difference of the joint velocities over the window, from consecutive steps only: a lost sample
-    must not look like a jump (a gap made this metric 44x too high, issue 12). None if no 3 consecutive steps."""
+    must not look like a jump (a gap made this metric 44x too high). None if no 3 consecutive steps."""
     qd = run.qd[arm]
     k = np.asarray(run.q_steps.get(arm, np.arange(len(qd))))
     if len(qd) < 3:

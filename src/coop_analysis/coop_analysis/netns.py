@@ -1,4 +1,4 @@
-"""Network hosts for the graph (issue #14): one Linux network namespace per node, joined by veth pairs to a
+"""Network hosts for the graph: one Linux network namespace per node, joined by veth pairs to a
 bridge of its own, so every message between nodes crosses a network as UDP (no shared memory), and link faults
 can be injected per host with the tools this kernel has: iptables random drop (loss), `ip link set down/up`
 (a link down for a while) and `tc tbf` (a bandwidth cap). No rclpy.

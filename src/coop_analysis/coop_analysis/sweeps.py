@@ -1,4 +1,4 @@
-"""Sweeps that outgrow one machine (issue #17): a YAML spec -> runs, one switch for the engine, and results as
+"""Sweeps that outgrow one machine: a YAML spec -> runs, one switch for the engine, and results as
 Parquet + CSV, a Markdown report and PNG figures. No rclpy: every run is the batch runner (batch_cli.one).
 
 Engines (`--scheduler`):

@@ -1,4 +1,4 @@
-"""The TF tree of a bag, composed back (issue #16): where /tf puts each arm's gripper, against the disc's grasp
+"""The TF tree of a bag, composed back: where /tf puts each arm's gripper, against the disc's grasp
 point. Used by the 3D-view test and by scripts/readme_view.py (the README's numbers)."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Live viewer node (issue #16, part 5): serves a running graph to the Foxglove app over the foxglove-sdk
+"""Live viewer node: serves a running graph to the Foxglove app over the foxglove-sdk
 WebSocket server (coop_analysis.live). Opt-in: `graph --live`, or by hand
 
     ros2 run coop_analysis viewer --ros-args -p port:=8765

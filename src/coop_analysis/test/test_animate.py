@@ -1,4 +1,4 @@
-"""coop_bag animate (issue #16, part 6): an animation drawn from a bag alone."""
+"""coop_bag animate: an animation drawn from a bag alone."""
 import math
 
 import numpy as np

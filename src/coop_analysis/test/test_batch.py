@@ -43,7 +43,7 @@ def test_damping_only_hold_drops_the_disc():
     ("plant.nope=1", "--set plant.nope: unknown plant parameter; valid: "), ("gains.kappa=abc", "is not JSON"),
     ("gains.kappa", "expected KEY=JSON"), ("gains.kappa=-1.0", "kappa")])
 def test_batch_run_refuses_bad_overrides_in_one_line(item, said, capsys):
-    """Issue 12, item 7: unknown --set keys are refused with the valid ones listed; bad values are one line, exit 2."""
+    """unknown --set keys are refused with the valid ones listed; bad values are one line, exit 2."""
     from coop_analysis.batch_cli import main
     assert main(["run", "--duration", "0.02", "--set", item]) == 2
     err = capsys.readouterr().err.strip()

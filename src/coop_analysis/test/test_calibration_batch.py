@@ -1,4 +1,4 @@
-"""Absolute base calibration from the object sensor on the coupled plant (issue #15 part 2, docs/control.md D8):
+"""Absolute base calibration from the object sensor on the coupled plant (docs/control.md D8):
 the batch runner, i.e. the same cores as the controller and tracker nodes."""
 import numpy as np
 

@@ -123,7 +123,7 @@ def _decoded(bag):
 
 
 def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metric(bag):
-    """Issue 12: a recorder that loses steps 973-981 of arm 1's joint states (as a lockstep demo once did) and
+    """a recorder that loses steps 973-981 of arm 1's joint states (as a lockstep demo once did) and
     three /object/pose samples: the loss is counted exactly per topic, from the step numbers, the gaps are named,
     and the chatter metric (rms second difference) uses consecutive steps only, so it does not change."""
     from coop_analysis.metrics import run_from_messages

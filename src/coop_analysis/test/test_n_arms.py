@@ -1,4 +1,4 @@
-"""More than two arms (issue #13), in process: the acceptance numbers of the N-arm study on the batch path, which
+"""More than two arms, in process: the acceptance numbers of the N-arm study on the batch path, which
 steps the same cores and the same exchange as the DDS graph (docs/control.md D7, docs/physics.md P10)."""
 import os
 

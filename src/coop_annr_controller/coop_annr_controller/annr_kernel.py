@@ -2,8 +2,7 @@
 
 This is the one implementation of the law: `annr.AnnrController.step` does the bookkeeping (the trajectory,
 e_s from the exchanged estimates, the sensor, the yaw) and calls `law_step` for everything between e_s and the
-adapted parameters. The arithmetic is in the order of the former numpy form, so results agree with it to
-round-off (the sums of Eq. 10 and the norms are accumulated in another order: ~1e-16 relative). Compiled once per
+adapted parameters. Compiled once per
 install (`cache=True`); a step of the 729-node learning network costs a few microseconds instead of ~50 of
 numpy calls on 3-vectors (bench/beyond.py).
 

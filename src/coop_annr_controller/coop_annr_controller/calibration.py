@@ -1,4 +1,4 @@
-"""Absolute base calibration from an object-pose sensor (issue #15, part 2; docs/control.md, D8). No rclpy.
+"""Absolute base calibration from an object-pose sensor (docs/control.md, D8). No rclpy.
 
 Encoders alone see only the RELATIVE base error (e_s, Eq. 12): the common mode is unobservable (docs/control.md).
 A measurement z of the disc position [x, y] at step j (motion capture, a camera) closes that gap. The arm's own

@@ -1,4 +1,4 @@
-"""Lockstep flow control between the sim and the recorder (issue 12): no writer's history may overwrite a
+"""Lockstep flow control between the sim and the recorder: no writer's history may overwrite a
 sample the recorder has not received yet. No rclpy.
 
 Every per-step message the graph publishes begins with its stamp (std_msgs/Header or builtin_interfaces/Time

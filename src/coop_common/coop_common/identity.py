@@ -1,4 +1,4 @@
-"""Run identity, without ROS (issue 11, "foreign nodes"): the run id a sim creates at start, the binding
+"""Run identity, without ROS: the run id a sim creates at start, the binding
 every other node makes to the first run id it sees, and the sim's per-arm binding to one controller
 instance. Clocks are injected, so the policies are unit-tested with a fake one (test_identity.py).
 

@@ -1,4 +1,4 @@
-"""The 3D-view topics (issue #16): a thin ROS helper shared by the sim (the true frames, the disc, its trail, the
+"""The 3D-view topics: a thin ROS helper shared by the sim (the true frames, the disc, its trail, the
 internal forces, the arms' URDFs) and the controllers (their estimated bases and object poses, the desired path).
 Transforms are planar [x, y, angle] in the `plane` frame (z out of it); the static world -> plane rotation puts the
 plane upright in the z-up world (REP-103). /tf and /markers (visualization_msgs/MarkerArray, from coop_common.view's

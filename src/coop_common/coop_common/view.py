@@ -1,4 +1,4 @@
-"""What the nodes draw for 3D views (issue #16, markers): plain descriptions of visualization_msgs/Marker, no rclpy.
+"""What the nodes draw for 3D views: plain descriptions of visualization_msgs/Marker, no rclpy.
 
 `tfout.TfOut` turns a list of `Mark` into a MarkerArray on /markers every 1/viz_rate s of sim time. Geometry is in
 the `plane` frame (x right, y up, z out of the plane; SI units), except the disc, which is drawn in the `object`

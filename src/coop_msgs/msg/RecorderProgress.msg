@@ -1,4 +1,4 @@
-# The recorder's progress, on /recorder/progress (issue 12, coop_common.flow): every recorded per-step topic
+# The recorder's progress, on /recorder/progress: every recorded per-step topic
 # has delivered up to `step`. The lockstep sim never publishes a step more than `flow_window` steps ahead of
 # it, so no writer's history (depth 100) overwrites a sample the recorder has not received.
 

@@ -10,7 +10,7 @@ Plain numpy + numba, no rclpy. Notation follows docs/physics.md:
       g_i = x_o + r u_i,  u_i = (cos(R + theta_i), sin(R + theta_i))   (P6, theta_i the grasp angle:
   the paper's arm 1 grasps at theta = pi (left), arm 2 at 0 (right)), with the gripper angle target
   R + psi_i (psi_i fixed by the initial inverse kinematics). u_i is expanded with (cos, sin) theta_i
-  stored exactly, so N = 2 is bit-identical to the former sigma_i = -1, +1 form.
+  stored exactly, so for N = 2 they are exactly -1 and +1 (cos pi, cos 0).
 
 State vector y (6N + 6): [q_1 .. q_N (3 each), x_o (3: x, y, R), q_1_d .. q_N_d (3 each), x_o_d (3)].
 Arm parameters are the rows of `aps` (N x ARM_SIZE), torques the rows of `taus` (N x 3).

@@ -1,4 +1,4 @@
-"""Frames and robot descriptions for 3D views (issue #16, parts 1-2: the functional core; no rclpy).
+"""Frames and robot descriptions for 3D views.
 
 REP-103: `world` is z up. The arms move in a vertical plane whose x is world x and whose y ("up", against gravity)
 is world z: the static transform world -> plane is a rotation of +90 deg about x. In the plane (z out of it):

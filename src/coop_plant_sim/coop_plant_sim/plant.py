@@ -17,7 +17,7 @@ from .params import PlantParams, ParameterError
 
 def _exact(v: float) -> float:
     """cos/sin of a grasp angle with the round-off of the multiples of pi/2 removed (cos pi = -1, sin pi = 0
-    exactly), so the paper's layout is bit-identical to the former sigma = -1, +1 form."""
+    exactly), so the paper's two grasps at theta = pi and 0 give signs of exactly -1 and +1."""
     for x in (0.0, 1.0, -1.0):
         if abs(v - x) < 1e-15:
             return x

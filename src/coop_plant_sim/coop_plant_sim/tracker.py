@@ -1,4 +1,4 @@
-"""A simulated object-pose sensor (motion capture or a camera on the disc; issue #15, part 1). No rclpy.
+"""A simulated object-pose sensor (motion capture or a camera on the disc). No rclpy.
 
 It measures the TRUE disc pose [x, y, R] every `1 / rate` s of sim time, on the control grid, with Gaussian
 noise, bursts of dropouts and a fraction of outliers, and delivers each measurement `latency` s later (the stamp

@@ -1,4 +1,4 @@
-"""frames.py: the TF chain and the URDF (issue #16, parts 1-2) against the plant's own kinematics."""
+"""frames.py: the TF chain and the URDF against the plant's own kinematics."""
 import math
 import xml.etree.ElementTree as ET
 
@@ -55,7 +55,7 @@ def test_the_urdf_parses_and_its_kinematics_are_the_plants():
 
 
 def test_the_sims_markers_draw_the_disc_its_trail_and_balanced_internal_forces():
-    """SimView (issue #16, part 3): every view one internal-force arrow per grasp at its rim point; the internal
+    """SimView: every view one internal-force arrow per grasp at its rim point; the internal
     forces are in the grasp matrix's null space, so the arrows of all grasps sum to zero (no net force on the disc),
     and each is force_scale m per N of the plant's F_int. Every slow_every-th view also the disc (object frame) and
     the trail of the TRUE centre (the last trail_points samples)."""

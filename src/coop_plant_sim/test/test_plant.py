@@ -236,7 +236,7 @@ def test_layout_out_of_reach_or_singular_is_refused_with_arm_and_time():
 
 
 def test_a_yawed_base_rotates_the_encoders_zero_not_the_physics():
-    """base_yaw (issue #15 part 3): the arm's geometry and dynamics are the same, its encoders read q1 from a
+    """base_yaw: the arm's geometry and dynamics are the same, its encoders read q1 from a
     rotated zero direction, and the safe hold (given encoder angles, as the sim sees them) still holds the disc."""
     yaw = (np.deg2rad(-2.0), np.deg2rad(3.0))
     pl0 = Plant(PlantParams(friction_on=False, disturbance_on=False))

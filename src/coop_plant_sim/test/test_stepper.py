@@ -388,7 +388,7 @@ def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pos
 
 
 def test_lockstep_waits_for_the_recorder_within_the_window_and_gives_up_on_a_dead_one():
-    """Flow control (issue 12): with every arm answered, step k+1 goes out only while k+1 - progress <= flow_window;
+    """Flow control: with every arm answered, step k+1 goes out only while k+1 - progress <= flow_window;
     a recorder silent for flow_timeout s is given up on once, with an error line, and the run goes on."""
     st, plant, clock, log, pubs = make(n_steps=100, flow_window=3, flow_timeout=2.0)
     st.lockstep_tick()

@@ -1,4 +1,4 @@
-"""tracker.py: the simulated object-pose sensor (issue #15, part 1)."""
+"""tracker.py: the simulated object-pose sensor."""
 import numpy as np
 import pytest
 
