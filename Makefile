@@ -6,7 +6,7 @@ bootstrap:
 	@bash scripts/bootstrap.sh
 
 demo: bootstrap
-	@scripts/with_env.sh python -m coop_analysis.graph --law annr --trajectory circle --name demo_$$(date -u +%Y%m%d_%H%M%S) --figures
+	@scripts/with_env.sh python -m coop_bringup.graph --law annr --trajectory circle --name demo_$$(date -u +%Y%m%d_%H%M%S) --figures
 
 test: bootstrap
 	@scripts/with_env.sh python -m pytest $(PYTEST_ARGS)

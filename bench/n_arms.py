@@ -21,7 +21,7 @@ CASES = [(2, "complete"), (3, "ring"), (4, "ring"), (6, "ring"), (6, "complete")
 
 
 def dds(n, topo, duration):
-    from coop_analysis import graph
+    from coop_bringup import graph
     from coop_analysis.metrics import load_bag
     from coop_common import contract as C                # 3D views: at viz_rate or latched, not per step
     from coop_common.topology import edges
@@ -42,7 +42,7 @@ def dds(n, topo, duration):
 def dds_unrecorded(n, topo, duration):
     """The loop alone, no recorder (and so no flow control): steps/s from the sim's 'done' line."""
     import re
-    from coop_analysis import graph
+    from coop_bringup import graph
     with tempfile.TemporaryDirectory() as d:
         _, codes, _ = graph.run("annr", "", "circle", duration, "bench", d, record=False, timeout=duration * 40 + 120,
                                 progress=False, arms=n, topology=topo)
@@ -51,7 +51,7 @@ def dds_unrecorded(n, topo, duration):
 
 
 def batch(n, topo, duration, repeats):
-    from coop_analysis.batch import Scenario, run
+    from coop_batch.batch import Scenario, run
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def one(mode, duration, hosts=None, loss=0.0):
-    from coop_analysis import graph
+    from coop_bringup import graph
     from coop_analysis.metrics import load_bag, summarize
     with tempfile.TemporaryDirectory() as d:
         faults = [f"arm2:loss={loss}"] if loss else []
@@ -46,8 +46,8 @@ def link_down(duration, at=4.0, seconds=0.2):
     (steps mapped to wall time by SimStatus.publish_wall_ns; 'during' = the cut plus 0.5 s)."""
     import numpy as np
     from mcap_ros2.decoder import DecoderFactory
-    from coop_analysis import graph
-    from coop_analysis.bagio import read_raw, read_schemas
+    from coop_bringup import graph
+    from coop_recorder.bagio import read_raw, read_schemas
     from coop_analysis.metrics import load_bag
     with tempfile.TemporaryDirectory() as d:
         bag, codes, _ = graph.run("annr", "", "circle", duration, "b", d, mode="realtime", timeout=duration * 40 + 120,
@@ -73,7 +73,7 @@ def link_down(duration, at=4.0, seconds=0.2):
 
 
 def measure(smoke=False):
-    from coop_analysis import netns
+    from coop_bringup import netns
     why = netns.unavailable_reason()
     if why:
         return {"unavailable": why}

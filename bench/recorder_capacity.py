@@ -28,7 +28,7 @@ def per_message_cost(n=5000):
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message
     from coop_msgs.msg import ControllerStatus
-    from coop_analysis.recorder_node import RecorderNode
+    from coop_recorder.recorder_node import RecorderNode
     rclpy.init()
     out = {}
     try:
@@ -84,10 +84,10 @@ for stage, rate in enumerate(rates):
 
 def end_to_end(rates, seconds):
     from ament_index_python.packages import get_package_prefix
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import ControllerStatus
-    exe = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
+    exe = os.path.join(get_package_prefix("coop_recorder"), "lib", "coop_recorder", "recorder")
     with tempfile.TemporaryDirectory() as d:
         rec = subprocess.Popen([exe, "--ros-args", "-p", f"bag_root:={d}", "-p", "run_name:=cap", "-p",
                                 "topics:=['/arm1/status|coop_msgs/msg/ControllerStatus']", "-p", "exit_with_sim:=false"],

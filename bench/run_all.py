@@ -70,7 +70,7 @@ def bench_plant_step(n):
 
 
 def bench_batch(duration, repeats):
-    from coop_analysis.batch import Scenario, run
+    from coop_batch.batch import Scenario, run
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -80,7 +80,7 @@ def bench_batch(duration, repeats):
 
 
 def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, realtime_priority=0):
-    from coop_analysis import graph
+    from coop_bringup import graph
     from coop_analysis.metrics import load_bag
     env_old = os.environ.get("COOP_EXECUTOR")
     os.environ["COOP_EXECUTOR"] = executor
@@ -145,7 +145,7 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
 
 
 def _last_sim_status(bag):
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import SimStatus
     last = None
@@ -160,7 +160,7 @@ def _last_sim_status(bag):
 def _in_time(bag):
     """Steps integrated with BOTH arms' fresh commands: a step misses when either arm's `missing`
     counter in /sim/status rose at it (the union over the arms, not the worse arm alone)."""
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import SimStatus
     miss, wall = [], []
@@ -210,7 +210,7 @@ def bench_floor(steps, repeats, plant_us, law_us):
 
 def _command_latency(bag):
     """Latency from the sim publishing state k to the recorder seeing the command for k (log times)."""
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     from coop_msgs.msg import EffortCommand
@@ -233,8 +233,8 @@ def bench_recorder(rate_hz, seconds):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from coop_common.runtime import make_executor
-    from coop_analysis.bagio import read_raw
-    exe = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
+    from coop_recorder.bagio import read_raw
+    exe = os.path.join(get_package_prefix("coop_recorder"), "lib", "coop_recorder", "recorder")
     with tempfile.TemporaryDirectory() as d:
         p = subprocess.Popen([exe, "--ros-args", "-p", f"bag_root:={d}", "-p", "run_name:=rec",
                               "-p", "topics:=['/bench/js|sensor_msgs/msg/JointState']"],
@@ -270,7 +270,7 @@ def bench_recorder(rate_hz, seconds):
 
 
 def bench_sweep(runs, duration):
-    from coop_analysis.batch_cli import sweep
+    from coop_batch.sweeps import sweep
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         rows, _, md = sweep(runs, 0.03, "annr", "", "circle", duration, os.cpu_count() or 2, 1, os.path.join(d, "s"), progress=False)

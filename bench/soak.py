@@ -75,8 +75,8 @@ class MemorySampler(threading.Thread):
 def one_run(minutes, name, root):
     """Only the topics the verdict needs are decoded (a 5 min bag holds 1.2 M messages; decoding them all beside
     the busy loops took longer than the run)."""
-    from coop_analysis import graph
-    from coop_analysis.bagio import read_raw
+    from coop_bringup import graph
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import ControllerStatus, RunState, SimStatus
     mem = MemorySampler()

@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 
-from coop_analysis.batch import Scenario, run
+from coop_batch.batch import Scenario, run
 from coop_plant_sim.linear import pid_spectral_radius
 from coop_plant_sim.params import PlantParams
 from coop_plant_sim.plant import Plant

@@ -13,7 +13,7 @@ if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
   source "$_COOP_ROOT/install/setup.bash"
 fi
 # The analysis CLIs (coop_bag, batch) are ament_python executables in lib/<pkg>; put them on PATH.
-export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$PATH"
+export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$_COOP_ROOT/install/coop_batch/lib/coop_batch:$_COOP_ROOT/install/coop_bringup/lib/coop_bringup:$PATH"
 # Fast DDS: 100 ms writer heartbeats (src/coop_common/config/fastdds.xml), so nodes exit as soon as their
 # last messages are acknowledged instead of after up to 3 s. A profile you set yourself is left alone.
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then

@@ -17,7 +17,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main():
-    from coop_analysis import graph
+    from coop_bringup import graph
     from coop_analysis.animate import animate
     from coop_analysis.metrics import load_bag
     from coop_analysis.tfcheck import chain_residuals, tf_by_step

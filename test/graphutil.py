@@ -3,14 +3,14 @@ import time
 
 
 def exe(pkg, name):
-    """An installed executable's path (what `ros2 run pkg name` starts): coop_analysis.graph.executable."""
-    from coop_analysis.graph import executable
+    """An installed executable's path (what `ros2 run pkg name` starts): coop_bringup.graph.executable."""
+    from coop_bringup.graph import executable
     return executable(pkg, name)[0]
 
 
 def cfg(pkg, name):
-    """An installed config file: coop_analysis.graph.config."""
-    from coop_analysis.graph import config
+    """An installed config file: coop_bringup.graph.config."""
+    from coop_bringup.graph import config
     return config(pkg, name)
 
 
@@ -24,7 +24,7 @@ def spin_until(executor, cond, timeout=30.0, poll=None):
 def distinct_steps(bag, period_ns=4_000_000):
     """{topic: (messages, distinct steps)} of a bag, steps from each raw message's stamp: a lockstep re-send
     (the sim re-publishes a state nobody answered for resend_period) is a second message of the same step."""
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from coop_common import contract as C
     from coop_common.flow import stamp_ns
     seen, n = {}, {}

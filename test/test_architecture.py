@@ -11,7 +11,9 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, "src")
-NODE_PKGS = ("coop_plant_sim", "coop_annr_controller", "coop_analysis")
+NODE_PKGS = ("coop_plant_sim", "coop_annr_controller", "coop_recorder", "coop_viewer", "coop_analysis", "coop_batch",
+             "coop_bringup")
+PY_PKGS = ("coop_common",) + NODE_PKGS
 
 
 def imports_of(path):
@@ -33,24 +35,56 @@ def exec_depends(pkg):
     return {e.text for e in ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot().iter("exec_depend")}
 
 
-@pytest.mark.parametrize("files,forbidden", [
-    (py_files("coop_common"), set(NODE_PKGS)),
-    (py_files("coop_annr_controller"), {"coop_plant_sim", "coop_analysis"}),
-    ([os.path.join(SRC, "coop_analysis", "coop_analysis", n) for n in ("recorder_node.py", "viewer_node.py", "live.py")],
-     {"coop_plant_sim", "coop_annr_controller"}),
-    (py_files("coop_plant_sim"), {"coop_annr_controller", "coop_analysis"}),
+@pytest.mark.parametrize("pkg,forbidden", [
+    ("coop_common", set(NODE_PKGS)),
+    ("coop_annr_controller", set(NODE_PKGS) - {"coop_annr_controller"}),
+    ("coop_plant_sim", set(NODE_PKGS) - {"coop_plant_sim"}),
+    ("coop_recorder", set(NODE_PKGS) - {"coop_recorder"}),
+    ("coop_viewer", set(NODE_PKGS) - {"coop_viewer"}),
+    ("coop_analysis", {"coop_annr_controller", "coop_viewer", "coop_batch", "coop_bringup"}),
+    ("coop_batch", {"coop_viewer", "coop_bringup"}),
 ])
-def test_dependency_rule(files, forbidden):
+def test_dependency_rule(pkg, forbidden):
+    """The layers: the contract under everything; the node packages (sim, controller, recorder, viewer) on the contract
+    only; analysis on the recorder's bag I/O; batch on the cores and analysis; bring-up on top."""
+    files = py_files(pkg, pkg)
     assert files
     bad = {os.path.relpath(f, SRC): sorted(imports_of(f) & forbidden) for f in files if imports_of(f) & forbidden}
     assert not bad
 
 
-def test_package_xml_declares_the_graph():
-    assert not exec_depends("coop_common") & set(NODE_PKGS)
-    assert "coop_plant_sim" not in exec_depends("coop_annr_controller")
-    for pkg in NODE_PKGS:
-        assert "coop_common" in exec_depends(pkg), pkg
+def _module_imports(pkg, path):
+    """The modules of src/ that one module imports (relative and absolute, also inside functions)."""
+    out = set()
+    for node in ast.walk(ast.parse(open(path).read())):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            out |= {f"{pkg}.{node.module}"} if node.module else {f"{pkg}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in PY_PKGS:
+            out |= {node.module} if "." in node.module else {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.split(".")[0] in PY_PKGS and "." in a.name}
+    return out
+
+
+def test_no_module_imports_a_module_that_imports_it_back():
+    graph = {}
+    for pkg in PY_PKGS:
+        for f in py_files(pkg, pkg):
+            mod = f"{pkg}.{os.path.splitext(os.path.basename(f))[0]}"
+            graph[mod] = _module_imports(pkg, f) - {mod}
+
+    def on_a_cycle(start):
+        seen = set()
+        todo = list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m == start:
+                return True
+            if m not in seen:
+                seen.add(m)
+                todo.extend(graph.get(m, ()))
+        return False
+    assert sorted(m for m in graph if on_a_cycle(m)) == []
 
 
 CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange", "coop_common.spec",
@@ -58,8 +92,9 @@ CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange",
          "coop_plant_sim.linear", "coop_annr_controller.annr", "coop_annr_controller.pid", "coop_annr_controller.erc",
          "coop_annr_controller.kinematics", "coop_annr_controller.trajectory", "coop_annr_controller.factory",
          "coop_annr_controller.laws", "coop_annr_controller.calibration", "coop_plant_sim.tracker",
-         "coop_analysis.metrics", "coop_analysis.sections", "coop_analysis.sweeps", "coop_analysis.animate",
-         "coop_plant_sim.frames", "coop_annr_controller.annr_kernel", "coop_common.view", "coop_analysis.live",
+         "coop_analysis.metrics", "coop_analysis.sections", "coop_batch.sweeps", "coop_analysis.animate",
+         "coop_annr_controller.loop", "coop_batch.batch",
+         "coop_plant_sim.frames", "coop_annr_controller.annr_kernel", "coop_common.view", "coop_viewer.live",
          "coop_analysis.tfcheck"]
 BLOCK = """
 import importlib.abc, sys
@@ -86,21 +121,20 @@ def test_the_block_is_real():
     assert p.returncode != 0 and "blocked" in p.stderr
 
 
-def test_node_files_are_thin_shells():
+def test_node_files_read_as_wiring():
     nodes = [f for f in py_files() if f.endswith("_node.py")]
     assert sorted(os.path.basename(f) for f in nodes) == ["controller_node.py", "recorder_node.py", "sim_node.py",
                                                           "tracker_node.py", "viewer_node.py"]
-    sizes = {os.path.relpath(f, SRC): sum(1 for _ in open(f)) for f in nodes}
-    assert max(sizes.values()) <= 200, sizes
+    dense = {os.path.relpath(f, SRC): sum(1 for line in open(f) if len(line.rstrip("\n")) > 110) for f in nodes}
+    assert max(dense.values()) <= 5, dense          # one statement per line: a node reads as its wiring
 
 
 def test_the_flow_window_fits_inside_every_writer_history():
     """The lockstep sim may run FLOW_WINDOW steps ahead of the recorder; each per-step writer (sim, controllers) keeps
     WRITER_DEPTH samples: the window must stay inside every history (coop_common.flow)."""
-    from coop_annr_controller.controller_node import QOS as CONTROLLER_QOS
+    from coop_common import qos
     from coop_common.flow import FLOW_WINDOW, PROGRESS_EVERY, WRITER_DEPTH
-    from coop_plant_sim.sim_node import STATE_QOS
-    assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH == STATE_QOS.depth == CONTROLLER_QOS.depth
+    assert PROGRESS_EVERY < FLOW_WINDOW < WRITER_DEPTH == qos.STEP.depth < qos.RECORD.depth
 
 
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba-pip", "yaml": "python3-yaml",
@@ -110,22 +144,40 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
                "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm", "foxglove": "python3-foxglove-sdk-pip"}
 
 
-@pytest.mark.parametrize("pkg", ["coop_common", "coop_plant_sim", "coop_annr_controller", "coop_analysis"])
-def test_package_xml_lists_every_run_dependency_with_a_rosdep_key(pkg):
-    """every module a package imports outside the standard library is an exec_depend of that
-    package, by its rosdep key (ROS packages by name); PyPI-only keys are defined in rosdep/coop_annr.yaml;
-    pytest is a test_depend and setup.py's tests_require, so `colcon test` runs the package's tests."""
+ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest"})
+INDIRECT = {"coop_batch": {"python3-pyarrow-pip"}}     # pandas' parquet engine: used, never imported by name
+
+
+def _third_party(pkg, sub):
+    imported = set().union(*(imports_of(f) for f in py_files(pkg, sub)))
+    return {ROSDEP_KEYS.get(m, m) for m in imported - set(sys.stdlib_module_names) - {pkg, "__future__"}}
+
+
+def _depends(pkg, tag):
+    return [e.text for e in ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot().iter(tag)]
+
+
+@pytest.mark.parametrize("pkg", PY_PKGS)
+def test_package_xml_lists_exactly_what_the_package_imports(pkg):
+    """exec_depend: every module the package imports outside the standard library, by its rosdep key (ROS packages by
+    name), and nothing else; test_depend: what its tests import beyond that, pytest included. PyPI-only keys are
+    defined in rosdep/coop_annr.yaml; setup.py's tests_require makes `colcon test` run the package's tests."""
     import yaml
-    imported = set().union(*(imports_of(f) for f in py_files(pkg, pkg)))
-    third = {m for m in imported - set(sys.stdlib_module_names) - {pkg, "__future__"}}
-    want = {ROSDEP_KEYS.get(m, m) for m in third}
-    deps = exec_depends(pkg)
-    assert not want - deps, f"{pkg}: imports {sorted(third)}; package.xml lacks {sorted(want - deps)}"
+    run = _third_party(pkg, pkg) | INDIRECT.get(pkg, set())
+    test = (_third_party(pkg, "test") | {"python3-pytest"}) - run
+    exec_deps, test_deps = _depends(pkg, "exec_depend"), _depends(pkg, "test_depend")
+    assert len(set(exec_deps)) == len(exec_deps) and len(set(test_deps)) == len(test_deps)
+    assert set(exec_deps) == run, f"{pkg}: lacks {sorted(run - set(exec_deps))}, extra {sorted(set(exec_deps) - run)}"
+    assert set(test_deps) == test, f"{pkg}: lacks {sorted(test - set(test_deps))}, extra {sorted(set(test_deps) - test)}"
     defined = set(yaml.safe_load(open(os.path.join(ROOT, "rosdep", "coop_annr.yaml"))))
-    assert {d for d in deps if d.endswith("-pip")} <= defined
-    root = ET.parse(os.path.join(SRC, pkg, "package.xml")).getroot()
-    assert "python3-pytest" in {e.text for e in root.iter("test_depend")}
+    assert {d for d in exec_deps + test_deps if d.endswith("-pip")} <= defined
     assert 'tests_require=["pytest"]' in open(os.path.join(SRC, pkg, "setup.py")).read()
+
+
+def test_the_recorder_needs_only_rclpy_mcap_the_interfaces_and_the_contract():
+    """A machine that only records pulls in no simulation core, plotting, Dask or Foxglove (YAML for metadata.yaml)."""
+    assert set(_depends("coop_recorder", "exec_depend")) == {"rclpy", "python3-mcap-pip", "python3-yaml", "coop_msgs",
+                                                              "coop_common"}
 
 
 def test_colcon_test_runs_the_package_tests(tmp_path):

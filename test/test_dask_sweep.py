@@ -56,7 +56,7 @@ def _rows(rows):
 
 
 def test_a_sweep_on_a_dask_scheduler_equals_the_local_pool(cluster, tmp_path):
-    from coop_analysis.batch_cli import sweep
+    from coop_batch.sweeps import sweep
     addr, _ = cluster
     args = (6, 0.03, "annr", "", "circle", 2.5, 2, 7)
     local, _, _ = sweep(*args, str(tmp_path / "local"), progress=False)
@@ -68,8 +68,8 @@ def test_a_sweep_on_a_dask_scheduler_equals_the_local_pool(cluster, tmp_path):
 
 def test_a_worker_killed_mid_sweep_loses_no_run(cluster, tmp_path):
     from distributed import Client
-    from coop_analysis import sweeps
-    from coop_analysis.batch import Scenario
+    from coop_batch import sweeps
+    from coop_batch.batch import Scenario
     addr, workers = cluster
     jobs = [(i, dict(Scenario(duration=4.0, believed_base_1=(-0.4 + 0.002 * i, 0.0)).__dict__)) for i in range(10)]
     out = {}

@@ -6,7 +6,7 @@ import sys
 
 
 def test_graph_figures_writes_the_paper_figures_and_a_short_gif(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "coop_analysis.graph", "--duration", "1.0", "--figures", "--name", "demo",
+    p = subprocess.run([sys.executable, "-m", "coop_bringup.graph", "--duration", "1.0", "--figures", "--name", "demo",
                         "--bag-root", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     figs = re.findall(r"^figure: (.+)$", p.stdout, re.M)

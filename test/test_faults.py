@@ -33,7 +33,8 @@ class Probe:
 
     def __init__(self, rclpy, full=False):
         """`full`: also subscribe to what a sim with extra_subscribers:=1 waits for, so it waits for this probe."""
-        from coop_common.runtime import LATCHED_QOS, make_executor
+        from coop_common.qos import LATCHED as LATCHED_QOS
+        from coop_common.runtime import make_executor
         from coop_msgs.msg import InternalForce, RunInfo, RunState, SimStatus
         from geometry_msgs.msg import PoseStamped, WrenchStamped
         from sensor_msgs.msg import JointState
@@ -129,7 +130,7 @@ def _readable(p):
 
 def test_sim_killed_every_node_says_so_and_exits(procs, tmp_path):
     lost = ("-p", "sim_timeout:=2.0", "-p", "on_sim_lost:=exit", "-p", "extra_subscribers:=1")
-    rec = procs([exe("coop_analysis", "recorder"), "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=r",
+    rec = procs([exe("coop_recorder", "recorder"), "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=r",
                  "-p", "graph_timeout:=3.0", "-p", "on_graph_lost:=exit"])
     c1, c2 = controller(procs, 1, *lost), controller(procs, 2, *lost)
     s = sim(procs, "-p", "duration:=600.0", "-p", "extra_subscribers:=1")
@@ -332,7 +333,7 @@ class Stray:
 
     def __init__(self, rclpy, make, instance=None, until_step=None):
         """`until_step`: answer no state from this step on (the stray stops, and its count is final)."""
-        from coop_common.runtime import LATCHED_QOS
+        from coop_common.qos import LATCHED as LATCHED_QOS
         from coop_msgs.msg import EffortCommand, RunInfo
         from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("stray")

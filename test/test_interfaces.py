@@ -64,7 +64,7 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     replies = []
     from coop_common import messages as M
-    from coop_common.runtime import LATCHED_QOS
+    from coop_common.qos import LATCHED as LATCHED_QOS
     from coop_msgs.msg import EffortCommand, RunInfo, RunState
     n.create_subscription(EffortCommand, "/arm1/effort_command", replies.append, qos)
     pub = n.create_publisher(JointState, "/arm1/joint_states", qos)
@@ -106,7 +106,7 @@ INVALID = {
                                              ("gains.eta:=-1.0", b">= 0"), ("rate:=-1", b"> 0"), ("arm:=3", b"arm 3"),
                                              ("trajectory.type:=spiral", b"one of"), ("variant:=magic", b"variants"),
                                              ("gains.K_P:=fast", b"gains.K_P")],
-    ("coop_analysis", "recorder"): [("flush_period:=0.0", b"flush_period")],
+    ("coop_recorder", "recorder"): [("flush_period:=0.0", b"flush_period")],
 }
 
 

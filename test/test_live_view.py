@@ -62,8 +62,8 @@ async def _client(port, running, deadline):
 
 
 def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(tmp_path):
-    from coop_analysis import graph
-    from coop_analysis.schema import full_text, get_message
+    from coop_bringup import graph
+    from coop_common.schema import full_text, get_message
     from coop_plant_sim.frames import urdf
     from coop_plant_sim.params import PlantParams
     from rclpy.serialization import deserialize_message

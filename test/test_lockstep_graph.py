@@ -172,7 +172,7 @@ def test_annr_graph_exchanges_estimates_every_step_and_converges(rclpy_ctx):
 
 
 def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
-    from coop_analysis.batch import Scenario, run
+    from coop_batch.batch import Scenario, run
     k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6)
     _, _, b = run(Scenario(law="annr", duration=0.6))
     dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]
@@ -185,7 +185,7 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
 def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):
     """N = 3: three controller nodes, each waiting for both neighbours' estimates of step k - 1 over DDS,
     give the batch runner's trajectory to round-off, and every status names the arm's neighbours."""
-    from coop_analysis.batch import Scenario, run
+    from coop_batch.batch import Scenario, run
     k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6, arms=3, topology="ring")
     _, _, b = run(Scenario(law="annr", duration=0.6, arms=3, topology="ring"))
     dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]

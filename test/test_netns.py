@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from coop_analysis import netns
+from coop_bringup import netns
 
 REASON = netns.unavailable_reason()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"--hosts netns unavailable: {REASON}")
@@ -33,7 +33,7 @@ def _poses(bag):
 
 
 def _run(tmp_path, name, **kw):
-    from coop_analysis import graph
+    from coop_bringup import graph
     bag, codes, wall = graph.run("annr", "", "circle", kw.pop("duration", 2.0), name, str(tmp_path), timeout=240,
                                  progress=False, **kw)
     return bag, codes, wall
@@ -89,7 +89,7 @@ def test_realtime_link_down_on_one_controller_holds_and_resumes(tmp_path):
 
 
 def test_a_killed_runner_leaves_namespaces_the_next_run_removes(tmp_path):
-    p = subprocess.Popen([sys.executable, "-m", "coop_analysis.graph", "--hosts", "netns", "--duration", "30",
+    p = subprocess.Popen([sys.executable, "-m", "coop_bringup.graph", "--hosts", "netns", "--duration", "30",
                           "--name", "killed", "--bag-root", str(tmp_path)], stdout=subprocess.PIPE,
                          stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -111,7 +111,7 @@ def test_without_the_privilege_the_mode_refuses_in_one_line(tmp_path):
     """The same user without CAP_NET_ADMIN (dropped from the bounding set, so the exec'd Python lacks it): the
     workspace stays readable whatever the clone folder's permissions."""
     r = subprocess.run(["setpriv", "--bounding-set", "-net_admin", "--inh-caps", "-all", sys.executable, "-m",
-                        "coop_analysis.graph", "--hosts", "netns", "--duration", "1", "--bag-root", str(tmp_path)],
+                        "coop_bringup.graph", "--hosts", "netns", "--duration", "1", "--bag-root", str(tmp_path)],
                        capture_output=True, text=True, timeout=120, env={**os.environ, "HOME": str(tmp_path)})
     err = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2 and err == ["[graph] --hosts netns is not available here: network namespaces need root "

@@ -15,13 +15,13 @@ from ament_index_python.packages import get_package_prefix
 
 from graphutil import cfg, distinct_steps, exe, spin_until
 
-RECORDER = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "recorder")
+RECORDER = os.path.join(get_package_prefix("coop_recorder"), "lib", "coop_recorder", "recorder")
 COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
 
 
 @pytest.fixture(scope="module")
 def e2e_bag(tmp_path_factory):
-    from coop_analysis import graph
+    from coop_bringup import graph
     root = tmp_path_factory.mktemp("bags")
     bag, codes, wall = graph.run(law="annr", trajectory="circle", duration=1.0, name="e2e", bag_root=str(root),
                                  timeout=120, progress=False)
@@ -144,7 +144,7 @@ def _wait_matched(rclpy, node, pub, timeout=20.0):
 
 
 def _recorded_positions(bag):
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
     return [deserialize_message(d, JointState).position[0] for _, _, _, d in read_raw(bag)]
@@ -248,7 +248,7 @@ def test_unwritable_directory_is_a_clear_error(procs, tmp_path):
 
 
 def test_missing_or_full_target_is_a_clear_error(tmp_path):
-    from coop_analysis.bagio import BagWriter
+    from coop_recorder.bagio import BagWriter
     with pytest.raises(OSError, match="does not exist"):
         BagWriter(str(tmp_path / "nope" / "bag"))
     with pytest.raises(OSError, match="MB free"):
@@ -258,7 +258,7 @@ def test_missing_or_full_target_is_a_clear_error(tmp_path):
 
 def test_unwritable_directory_check_in_process(tmp_path, monkeypatch):
     """The same check without relying on file modes (which root ignores)."""
-    from coop_analysis import bagio
+    from coop_recorder import bagio
     monkeypatch.setattr(bagio.os, "access", lambda p, mode: False)
     with pytest.raises(PermissionError, match="not writable"):
         bagio.BagWriter(str(tmp_path / "bag"))
@@ -267,8 +267,8 @@ def test_unwritable_directory_check_in_process(tmp_path, monkeypatch):
 
 def test_killed_bag_still_loads_for_analysis(tmp_path):
     """A bag whose writer died (no summary, no metadata.yaml) still loads through the analysis path."""
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_bag import write_bag
+    from coop_batch.batch import Scenario, run
+    from coop_batch.batch_bag import write_bag
     from coop_analysis.metrics import load_bag
     _, _, rec = run(Scenario(law="annr", duration=3.0))                     # several 256 kB chunks
     bag = write_bag(rec, str(tmp_path / "b"))
@@ -286,9 +286,9 @@ def test_reindex_makes_a_killed_bag_complete_for_every_reader(tmp_path):
     reindex it can, with every intact message, and the damaged file is kept."""
     from rosbags.highlevel import AnyReader
     from pathlib import Path
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_bag import write_bag
-    from coop_analysis.bagio import is_complete, read_raw
+    from coop_batch.batch import Scenario, run
+    from coop_batch.batch_bag import write_bag
+    from coop_recorder.bagio import is_complete, read_raw
     from coop_analysis.metrics import load_bag
     _, _, rec = run(Scenario(law="annr", duration=2.0))
     bag = write_bag(rec, str(tmp_path / "k"))
@@ -328,7 +328,7 @@ def _processes_with(text):
 @pytest.mark.parametrize("sig,rc", [(signal.SIGTERM, 130), (signal.SIGKILL, -9)])
 def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_path, sig, rc):
     import sys
-    p = procs([sys.executable, "-m", "coop_analysis.graph", "--name", "intr", "--bag-root", str(tmp_path),
+    p = procs([sys.executable, "-m", "coop_bringup.graph", "--name", "intr", "--bag-root", str(tmp_path),
                "--duration", "60"])
     log = tmp_path / "intr.logs" / "sim.log"
     end = time.time() + 60
@@ -352,8 +352,8 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from coop_analysis.bagio import read_raw
-    from coop_analysis.recorder_node import RecorderNode
+    from coop_recorder.bagio import read_raw
+    from coop_recorder.recorder_node import RecorderNode
     from coop_common.runtime import make_executor
     from rclpy.serialization import deserialize_message
 
@@ -487,7 +487,7 @@ def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
-    from coop_analysis.bagio import mcap_path
+    from coop_recorder.bagio import mcap_path
     bag, _ = e2e_bag
     ts = get_typestore(Stores.ROS2_JAZZY)
     ref = tmp_path / "ref"
@@ -555,8 +555,8 @@ def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rcl
     from rclpy.parameter import Parameter
     from rclpy.serialization import serialize_message
     from coop_msgs.msg import ControllerStatus
-    from coop_analysis import recorder_node
-    from coop_analysis.bagio import read_raw
+    from coop_recorder import recorder_node
+    from coop_recorder.bagio import read_raw
     node = recorder_node.RecorderNode(parameter_overrides=[Parameter("bag_root", value=str(tmp_path)),
                                                            Parameter("run_name", value="cdr")])
     ours, theirs = "a" * 32, "b" * 32

@@ -10,12 +10,12 @@ from graphutil import exe
 
 
 def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path):
-    from coop_analysis.bagio import read_raw
+    from coop_recorder.bagio import read_raw
     from rclpy.serialization import deserialize_message
     from coop_msgs.msg import SimStatus
     st = ("-p", "use_sim_time:=true", "-p", "extra_subscribers:=1")
     cfg = os.path.join(get_package_share_directory("coop_annr_controller"), "config")
-    rec = procs([exe("coop_analysis", "recorder"), "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=st",
+    rec = procs([exe("coop_recorder", "recorder"), "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=st",
                  "-p", "use_sim_time:=true"])
     ctrl = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
                    os.path.join(cfg, f"arm{a}.yaml"), *st]) for a in (1, 2)]

@@ -12,7 +12,7 @@ from coop_common import contract as C, defaults as D
 
 @pytest.fixture(scope="module")
 def view_bag(tmp_path_factory):
-    from coop_analysis import graph
+    from coop_bringup import graph
     bag, codes, _ = graph.run(duration=1.0, name="tf", bag_root=str(tmp_path_factory.mktemp("tf")), timeout=120,
                               progress=False)
     assert all(c == 0 for n, c in codes.items() if n != "graph"), codes
@@ -20,8 +20,8 @@ def view_bag(tmp_path_factory):
 
 
 def _messages(bag, topic, typ):
-    from coop_analysis.bagio import read_raw
-    from coop_analysis.schema import get_message
+    from coop_recorder.bagio import read_raw
+    from coop_common.schema import get_message
     from rclpy.serialization import deserialize_message
     cls = get_message(typ)
     return [deserialize_message(data, cls) for t, _, _, data in read_raw(bag) if t == topic]
@@ -99,8 +99,8 @@ def test_a_batch_bag_has_the_graphs_3d_views(view_bag, tmp_path):
     """The batch runner records the same views with the nodes' own code (frames.SimView, view.controller_marks,
     tfout): its bag's /tf, /markers, /tf_static and URDFs equal the lockstep graph's, frame for frame and marker for
     marker (lockstep DDS = batch to round-off)."""
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_bag import write_bag
+    from coop_batch.batch import Scenario, run
+    from coop_batch.batch_bag import write_bag
     _, _, rec = run(Scenario(duration=1.0))
     batch_bag = write_bag(rec, str(tmp_path / "batch"))
 

@@ -10,7 +10,7 @@ from graphutil import spin_until
 
 def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     from geometry_msgs.msg import PoseWithCovarianceStamped
-    from coop_analysis.batch import Scenario, run
+    from coop_batch.batch import Scenario, run
     from coop_annr_controller.controller_node import ControllerNode
     from coop_common.runtime import make_executor
     from coop_plant_sim.sim_node import SimNode
@@ -61,9 +61,9 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
 
 
 def test_a_batch_bag_keeps_the_measurements(tmp_path):
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_bag import write_bag
-    from coop_analysis.bagio import read_raw
+    from coop_batch.batch import Scenario, run
+    from coop_batch.batch_bag import write_bag
+    from coop_recorder.bagio import read_raw
     _, _, rec = run(Scenario(duration=0.5, object_sensor={}))
     bag = write_bag(rec, str(tmp_path / "s"))
     got = [(topic, log_ns) for topic, _, log_ns, _ in read_raw(bag) if topic == "/object/pose_measured"]

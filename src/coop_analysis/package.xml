@@ -3,39 +3,21 @@
 <package format="3">
   <name>coop_analysis</name>
   <version>0.1.0</version>
-  <description>Recorder node writing rosbag2-compatible MCAP bags, bag metrics and paper-style figures,
-    and the in-process batch runner.</description>
+  <description>Bag analysis: metrics, paper-style figures, the animation and the coop_bag CLI.</description>
   <maintainer email="maintainers@coop-annr.example.org">coop_annr maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>coop_msgs</exec_depend>
   <exec_depend>coop_common</exec_depend>
   <exec_depend>coop_plant_sim</exec_depend>
-  <exec_depend>coop_annr_controller</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>coop_recorder</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-dask-pip</exec_depend>
-  <exec_depend>python3-distributed-pip</exec_depend>
-  <exec_depend>python3-pandas</exec_depend>
-  <exec_depend>python3-pyarrow-pip</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>tf2_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -8,14 +8,13 @@
   <maintainer email="maintainers@coop-annr.example.org">coop_annr maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>coop_msgs</exec_depend>
   <exec_depend>coop_common</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>coop_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numba-pip</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

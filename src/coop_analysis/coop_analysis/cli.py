@@ -125,7 +125,7 @@ def main(argv=None):
             name = os.path.basename(a.bag.rstrip("/"))
             print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(name, s))
         elif a.cmd == "info":
-            from .bagio import info_text
+            from .baginfo import info_text
             print(info_text(a.bag))
         elif a.cmd == "reindex":
             from .bagio import reindex

@@ -186,7 +186,7 @@ def _pairs(run: Run) -> dict:
 def load_bag(bag: str) -> Run:
     """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too."""
     from mcap_ros2.decoder import DecoderFactory
-    from .bagio import is_complete, read_raw, read_schemas
+    from coop_recorder.bagio import is_complete, read_raw, read_schemas
 
     dec = DecoderFactory()
     schemas = read_schemas(bag)

@@ -24,7 +24,7 @@ def _save(fig, out, file_name):
     return path
 
 
-def fig_errors(runs, names, out):
+def errors_figure(runs, names):
     """Fig. 2/5: (a) dX, (b) dY, (c) dR, (d) internal force."""
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     for run, name in zip(runs, names):
@@ -37,10 +37,14 @@ def fig_errors(runs, names, out):
         a.set_ylabel(lab)
     ax[3].set_xlabel("time (s)")
     ax[0].legend(fontsize=8)
-    return _save(fig, out, "fig2_5_errors.png")
+    return fig
 
 
-def fig_joints(runs, names, out):
+def fig_errors(runs, names, out):
+    return _save(errors_figure(runs, names), out, "fig2_5_errors.png")
+
+
+def joints_figure(runs, names):
     """Fig. 3/4: (a) joint angles, (b) joint velocities, per arm."""
     arms = sorted({a for run in runs for a in run.q}) or [1, 2]      # one column per arm (N arms)
     fig, ax = plt.subplots(2, len(arms), figsize=(5.5 * len(arms), 7), sharex=True, squeeze=False)
@@ -58,10 +62,14 @@ def fig_joints(runs, names, out):
         ax[1, col].set_ylabel("(b) joint velocity (rad/s)")
         ax[1, col].set_xlabel("time (s)")
     ax[0, 0].legend(fontsize=6)
-    return _save(fig, out, "fig3_4_joints.png")
+    return fig
 
 
-def fig_base(runs, names, out):
+def fig_joints(runs, names, out):
+    return _save(joints_figure(runs, names), out, "fig3_4_joints.png")
+
+
+def base_figure(runs, names):
     """Fig. 6: relative translational base estimate B2 - B1 against the truth."""
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for run, name in zip(runs, names):
@@ -79,10 +87,14 @@ def fig_base(runs, names, out):
     ax[1].set_ylabel("B2y - B1y (m)")
     ax[1].set_xlabel("time (s)")
     ax[0].legend(fontsize=8)
-    return _save(fig, out, "fig6_base.png")
+    return fig
 
 
-def fig_pairs(runs, names, out):
+def fig_base(runs, names, out):
+    return _save(base_figure(runs, names), out, "fig6_base.png")
+
+
+def pairs_figure(runs, names):
     """N arms: the relative base error max(|B_j - B_i - (true_j - true_i)|) of every pair against time (log)."""
     fig, ax = plt.subplots(1, 1, figsize=(8, 4.5))
     for run, name in zip(runs, names):
@@ -98,7 +110,11 @@ def fig_pairs(runs, names, out):
     ax.set_ylabel("relative base error (mm)")
     ax.set_xlabel("time (s)")
     ax.legend(fontsize=6, ncol=2)
-    return _save(fig, out, "fig_pairs_base.png")
+    return fig
+
+
+def fig_pairs(runs, names, out):
+    return _save(pairs_figure(runs, names), out, "fig_pairs_base.png")
 
 
 def all_figures(runs, names, out):

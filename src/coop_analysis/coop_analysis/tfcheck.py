@@ -15,8 +15,8 @@ def _yaw(q) -> float:
 def tf_by_step(bag: str, period_ns: int = 4_000_000):
     """({step: {child frame: TransformStamped}} of /tf, [TransformStamped of /tf_static]) from a bag."""
     from rclpy.serialization import deserialize_message
-    from .bagio import read_raw
-    from .schema import get_message
+    from coop_recorder.bagio import read_raw
+    from coop_common.schema import get_message
     cls = get_message(C.VIEW_TOPIC_TYPES[C.TF])
     tf, static = defaultdict(dict), []
     for topic, _, _, data in read_raw(bag):

@@ -123,6 +123,8 @@ class Supervisor:
             np.savez(tmp, step=np.array(k), **meta, **{f"state_{n}": v for n, v in get_state(self.ctrl).items()})
             os.replace(tmp, self.file)          # atomic: a kill -9 leaves the previous checkpoint or this one
         except OSError as exc:                  # e.g. a full disk: control goes on, checkpoints stop
+            if os.path.exists(tmp):
+                os.remove(tmp)
             self._say(f"checkpoint {self.file} not written ({exc}); no more checkpoints in this run")
             self.file = ""
             return

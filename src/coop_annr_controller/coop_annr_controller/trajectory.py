@@ -8,6 +8,7 @@ sinusoid per axis, given as nested parameters (SPECS; YAML form):
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -59,6 +60,22 @@ SPECS = [
     Spec("trajectory.phase", [0.0, 0.0, 0.0], "sinusoid: phase p per axis", "rad"),
 ]
 _FIELDS = ("offset", "amplitude", "frequency", "phase")
+
+
+def parse(text: str):
+    """A command line's trajectory: a name, or a JSON object (the YAML form above), checked by building it; raises
+    ValueError with the reason."""
+    spec = text
+    if text.strip().startswith("{"):
+        try:
+            spec = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"trajectory: invalid JSON: {exc}") from None
+    try:
+        make(spec)
+    except TypeError as exc:
+        raise ValueError(f"trajectory {text}: {exc}") from None
+    return spec
 
 
 def make(spec) -> Sinusoid:

@@ -15,15 +15,11 @@ import threading
 import time
 
 import rclpy
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from .spec import Spec
 
 
-# contract.LATCHED_TOPICS (/sim/run, /sim/run_state): a late joiner gets the last sample (ROS "latched")
-LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST, depth=1)
 
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}

@@ -8,16 +8,12 @@ from __future__ import annotations
 
 import math
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from . import contract as C, view as V
+from . import contract as C, qos as Q, view as V
 from .spec import Spec
 
 SPECS = [Spec("viz_rate", V.VIZ_RATE, "rate of the /tf frames for 3D views, in sim time (never every control step); 0 = off",
               "Hz", lo=0.0, hi=10_000.0)]
-TF_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
-TF_STATIC_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def transform(stamp, parent, child, xyz, quat):
@@ -85,14 +81,14 @@ class TfOut:
         from tf2_msgs.msg import TFMessage
         from visualization_msgs.msg import MarkerArray
         self.msg = TFMessage
-        self.pub = node.create_publisher(TFMessage, C.TF, TF_QOS)
-        self.pub_markers = node.create_publisher(MarkerArray, C.MARKERS, TF_QOS)
+        self.pub = node.create_publisher(TFMessage, C.TF, Q.VIEW)
+        self.pub_markers = node.create_publisher(MarkerArray, C.MARKERS, Q.VIEW)
         if static:
-            self.static = node.create_publisher(TFMessage, C.TF_STATIC, TF_STATIC_QOS)
+            self.static = node.create_publisher(TFMessage, C.TF_STATIC, Q.LATCHED)
             self.static.publish(world_to_plane())
         self.descriptions = []
         for arm, text in (descriptions or {}).items():
-            self.descriptions.append(node.create_publisher(String, C.robot_description(arm), TF_STATIC_QOS))
+            self.descriptions.append(node.create_publisher(String, C.robot_description(arm), Q.LATCHED))
             self.descriptions[-1].publish(String(data=text))
 
     def due(self, k: int) -> bool:

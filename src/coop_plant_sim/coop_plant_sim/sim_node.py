@@ -21,11 +21,10 @@ import sys
 import time
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from sensor_msgs.msg import JointState
 from coop_msgs.msg import EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState, SimStatus
 
-from coop_common import contract as C, defaults as D, flow, messages as M, runtime, tfout
+from coop_common import contract as C, defaults as D, messages as M, qos, runtime, tfout
 from coop_common.identity import new_run_id
 from coop_common.params import declare, watch
 from coop_common.spec import Spec, specs_of
@@ -37,9 +36,6 @@ from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper
 
-STATE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=flow.WRITER_DEPTH,
-                       durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)  # floods: none lost
 SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
 LINGER_S = 2.0       # a refusing sim stays visible this long, so that the other one sees it and refuses too
 NODE_SPECS = STEPPER_SPECS + [
@@ -78,9 +74,9 @@ class SimNode(Node):
         period, n_steps = C.period_ns(p["rate"]), (int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1)
         self.run_id, self.domain = new_run_id(), self.context.get_domain_id()
         self.others, self.refused, self.ready_at, self.start_ns = {}, None, None, time.time_ns()
-        self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, runtime.LATCHED_QOS)
-        self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, runtime.LATCHED_QOS)
-        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
+        self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, qos.LATCHED)
+        self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, qos.LATCHED)
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         self.pub_run.publish(M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(),
                                         os.getpid(), self.start_ns))
         policy = {s.name: p[s.name] for s in STEPPER_SPECS if s.name != "mode"}    # the stepping policy's parameters
@@ -88,20 +84,20 @@ class SimNode(Node):
                                self.publish_state, self.ready, self.get_logger(), run_id=self.run_id,
                                on_run_state=self.publish_run_state, **policy)
         watch(self, STEPPER_SPECS, self.stepper.set)
-        self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), STATE_QOS) for a in self.arms]
-        self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), STATE_QOS) for a in self.arms]
-        self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, STATE_QOS)
-        self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, STATE_QOS)
-        self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, STATE_QOS)
-        self.pub_clock = self.create_publisher(Clock, C.CLOCK, STATE_QOS) if p["publish_clock"] else None  # windowed
+        self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms]
+        self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), qos.STEP) for a in self.arms]
+        self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, qos.STEP)
+        self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, qos.STEP)
+        self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, qos.STEP)
+        self.pub_clock = self.create_publisher(Clock, C.CLOCK, qos.STEP) if p["publish_clock"] else None  # windowed
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, lambda m: m.run_id == self.run_id and
-                                 self.stepper.on_progress(m.step), STATE_QOS)        # lockstep flow control
+                                 self.stepper.on_progress(m.step), qos.STEP)        # lockstep flow control
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]      # built once, refilled
         self.msg_status = M.true_bases(SimStatus(run_id=self.run_id, mode=p["mode"]), [a.base for _, a in
                                                                                        self.plant.params.arms])
         self.pair_ids = [(self.arms[i], self.arms[j]) for i, j in self.plant.pairs]
         self.subs = [self.create_subscription(EffortCommand, C.arm_topic(a, C.EFFORT_COMMAND),
-                                              lambda m, i=i: self.on_command(i, m), COMMAND_QOS)
+                                              lambda m, i=i: self.on_command(i, m), qos.COMMAND)
                      for i, a in enumerate(self.arms)]
         if p["mode"] == "lockstep":
             runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)     # never on its own sim time

@@ -13,9 +13,8 @@ import sys
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from coop_common import contract as C, defaults as D, messages as M, runtime
+from coop_common import contract as C, defaults as D, messages as M, qos, runtime
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec, specs_of
@@ -23,7 +22,6 @@ from coop_msgs.msg import RunState, SimStatus
 
 from .tracker import Tracker, TrackerParams
 
-QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100)
 SPECS = [Spec("control_rate", D.RATE_HZ, "the sim's control rate (the step grid the samples lie on)", "Hz",
               lo=0.0, lo_open=True, hi=10_000.0),
          Spec("exit_with_sim", True, "exit (code 0) once the sim says the run is over")]
@@ -37,9 +35,9 @@ class TrackerNode(Node):
         self.tracker = Tracker(TrackerParams(**tp), p["control_rate"])           # validates
         self.period_ns, self.exit_with_sim, self.finished = C.period_ns(p["control_rate"]), p["exit_with_sim"], False
         self.run, self.last_step = RunBinding(), -1
-        self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, QOS)
-        self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, QOS)
-        self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, runtime.LATCHED_QOS)
+        self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, qos.STEP)
+        self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, qos.STEP)
+        self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
         self.get_logger().info(f"object tracker: {tp['rate']} Hz, latency {tp['latency']} s, noise "
                                f"{tp['noise_position']} m / {tp['noise_angle']} rad, outliers {tp['outlier_fraction']}")
 

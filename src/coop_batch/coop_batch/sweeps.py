@@ -1,5 +1,5 @@
 """Sweeps that outgrow one machine: a YAML spec -> runs, one switch for the engine, and results as
-Parquet + CSV, a Markdown report and PNG figures. No rclpy: every run is the batch runner (batch_cli.one).
+Parquet + CSV, a Markdown report and PNG figures. No rclpy: every run is the batch runner (`one`).
 
 Engines (`--scheduler`):
   local              a process pool on this machine (concurrent.futures; the default)
@@ -36,6 +36,10 @@ import time
 
 import numpy as np
 
+from .batch import Scenario, diverged, run
+from .overrides import BadInput, apply_overrides
+from .summary import run_to_metrics
+
 SPEC_KEYS = ("name", "base", "grid", "random", "seeds", "runs", "group_by")
 DRAWS = ("uniform", "normal", "choice")
 METRICS = ("rms_dx_mm", "rms_dy_mm", "rms_dR_mrad", "fint_mean_N", "rel_base_err_x_mm", "rel_base_err_y_mm",
@@ -43,7 +47,6 @@ METRICS = ("rms_dx_mm", "rms_dy_mm", "rms_dR_mrad", "fint_mean_N", "rel_base_err
 
 
 def _bad(msg):
-    from .batch_cli import BadInput
     return BadInput(msg)
 
 
@@ -65,8 +68,6 @@ def _label(v):
 def load_spec(spec):
     """(jobs, meta) from a spec dict or a YAML file path. A job is (index, Scenario fields, labels)."""
     import yaml
-    from .batch import Scenario
-    from .batch_cli import apply_overrides
     if isinstance(spec, str):
         try:
             spec = yaml.safe_load(open(spec))
@@ -134,7 +135,6 @@ class _Progress:
 
 def run_jobs(jobs, scheduler="local", workers=None, progress=True):
     """Run every job on the engine; (rows sorted by run, info: engine, workers, retries, cancelled, wall_s)."""
-    from .batch_cli import one
     kind, arg = parse_scheduler(scheduler)
     rows, info, t0 = [], {"engine": scheduler, "retries": 0, "cancelled": False}, time.perf_counter()
     bar = _Progress(len(jobs), progress)
@@ -165,7 +165,6 @@ def _run_dask(jobs, kind, arg, info, bar):
     cluster = LocalCluster(n_workers=arg, threads_per_worker=1, processes=True, dashboard_address=None) \
         if kind == "dask-local" else None
     client = Client(cluster if cluster is not None else arg, timeout="30s")
-    from .batch_cli import one
     rows = []
     try:
         info["workers"] = len(client.scheduler_info()["workers"])
@@ -245,3 +244,55 @@ def _figures(ok, out):
     fig.savefig(out + "_scatter.png", dpi=110)
     plt.close(fig)
     return {"hist": out + "_hist.png", "scatter": out + "_scatter.png"}
+
+
+def one(job):
+    """One sweep run (any engine): (index, Scenario fields[, labels: the swept values, copied into the row])."""
+    i, sc_dict, labels = (*job, {})[:3]
+    sc = Scenario(**sc_dict)
+    sc.viz_rate = 0.0                 # a sweep writes no bag: no 3D views
+    t0 = time.perf_counter()
+    try:
+        _, _, rec = run(sc)
+        s = run_to_metrics(rec)
+        status = "diverged" if diverged(rec, sc) or not s["bounded"] else "ok"
+    except Exception as exc:          # noqa: BLE001 - a failed run is recorded, never stops the sweep
+        return {"run": i, "status": f"failed: {exc}", **labels, **_flat_inputs(sc_dict)}
+    rel = s["base"].get("relative", {}).get("error") or [np.nan, np.nan]
+    cm = np.mean([np.subtract(sc.believed_base(a), tb) for a, tb in zip(rec["arms"], rec["true_base"])], axis=0)
+    return {"run": i, "status": status, **labels, **_flat_inputs(sc_dict), "wall_s": time.perf_counter() - t0,
+            "common_mode_err_x_mm": cm[0] * 1e3, "common_mode_err_y_mm": cm[1] * 1e3,
+            "rms_dx_mm": _mm(s["tracking"]["x"]["rms_window"]), "rms_dy_mm": _mm(s["tracking"]["y"]["rms_window"]),
+            "rms_dR_mrad": _mm(s["tracking"]["R"]["rms_window"]), "fint_mean_N": s["internal_force"]["mean_window"],
+            "rel_base_err_x_mm": rel[0] * 1e3, "rel_base_err_y_mm": rel[1] * 1e3}
+
+
+def _mm(v):
+    return None if v is None else v * 1e3
+
+
+def _flat_inputs(d):
+    return {"b1x": d["believed_base_1"][0], "b1y": d["believed_base_1"][1], "b2x": d["believed_base_2"][0],
+            "b2y": d["believed_base_2"][1]}
+
+
+def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out, progress=True, scheduler="local",
+          spec=None):
+    """A sweep on any engine (run_jobs): the random base-error study (n runs, errors U(+-base_error) per axis
+    of each believed base), or the runs of a YAML spec (`spec`: a path or dict; load_spec). Writes out.csv,
+    out.parquet, out.md and the figures; returns (rows, csv path, md path)."""
+    if spec is not None:
+        jobs, meta = load_spec(spec)
+    else:
+        rng = np.random.default_rng(seed)
+        jobs = []
+        for i in range(n):
+            e = rng.uniform(-base_error, base_error, 4)
+            sc = Scenario(law=law, variant=variant, trajectory=trajectory, duration=duration,
+                          believed_base_1=(-0.4 + e[0], 0.0 + e[1]), believed_base_2=(0.4 + e[2], 0.0 + e[3]))
+            jobs.append((i, sc.__dict__.copy()))
+        meta = {"name": f"{n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, base errors U(+-{base_error} m) "
+                        "per axis", "group_by": []}
+    rows, info = run_jobs(jobs, scheduler, workers, progress)
+    paths = write_results(rows, out, meta, info)
+    return rows, paths["csv"], paths["md"]

@@ -16,8 +16,8 @@ from coop_common import contract as C, messages as M, tfout
 from coop_common.identity import new_run_id
 from coop_msgs.msg import ControllerStatus, SimStatus
 
-from .bagio import BagWriter
-from .schema import full_text, type_hash
+from coop_recorder.bagio import BagWriter
+from coop_common.schema import full_text, type_hash
 
 def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
     """`run_id`: the id written into every message of the run (a new one if empty)."""
@@ -79,5 +79,5 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
                 w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance,
                                                            m.available))
     finally:
-        bag.close({"source": "coop_analysis.batch"})
+        bag.close({"source": "coop_batch.batch"})
     return bag.dir

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from coop_analysis.batch import Scenario, run
+from coop_batch.batch import Scenario, run
 
 
 def test_paper_study_never_hits_the_default_limits():
@@ -44,7 +44,7 @@ def test_damping_only_hold_drops_the_disc():
     ("gains.kappa", "expected KEY=JSON"), ("gains.kappa=-1.0", "kappa")])
 def test_batch_run_refuses_bad_overrides_in_one_line(item, said, capsys):
     """unknown --set keys are refused with the valid ones listed; bad values are one line, exit 2."""
-    from coop_analysis.batch_cli import main
+    from coop_batch.batch_cli import main
     assert main(["run", "--duration", "0.02", "--set", item]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("batch: error: ") and said in err and "\n" not in err and "Traceback" not in err, err

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from coop_annr_controller.laws import Estimate, StepResult
-from coop_analysis.batch_bag import write_bag
+from coop_batch.batch_bag import write_bag
 from coop_analysis.cli import main as cli_main
-from coop_analysis.metrics import load_bag, settle_time, summarize
+from coop_analysis.metrics import load_bag, summarize
 
 N = 3751            # 15 s at 250 Hz, steps 0..3750
 
@@ -60,12 +60,6 @@ def test_known_answers_through_a_bag(bag):
     assert s["max_abs_torque"] == pytest.approx(3.0)
 
 
-def test_settle_time_edges():
-    t = np.arange(5.0)
-    assert settle_time(t, np.zeros(5), 1.0) == 0.0
-    assert settle_time(t, np.array([2, 2, 0, 0, 0.0]), 1.0) == 2.0
-    assert settle_time(t, np.array([0, 0, 0, 0, 2.0]), 1.0) is None
-
 
 def test_cli_summary_json_and_compare(bag, capsys):
     assert cli_main(["summary", bag, "--json"]) == 0
@@ -86,8 +80,8 @@ def test_plot_writes_figures(bag, tmp_path, capsys):
 
 
 def test_batch_bag_round_trip_matches_direct_metrics(tmp_path):
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_cli import run_to_metrics
+    from coop_batch.batch import Scenario, run
+    from coop_batch.summary import run_to_metrics
     _, _, rec = run(Scenario(law="annr", duration=1.0))
     direct = run_to_metrics(rec)
     via_bag = summarize(load_bag(write_bag(rec, str(tmp_path / "b"))))
@@ -102,7 +96,7 @@ def test_run_identity_and_holds_reach_the_summary(bag):
     run = load_bag(bag)
     assert len(run.timing["run_id"]) == 32 and run.timing["holds"] == 0 and not run.warnings   # batch: one run id
     # a bag holding two runs and a hold: both are said
-    from coop_analysis.bagio import read_raw, read_schemas
+    from coop_recorder.bagio import read_raw, read_schemas
     from mcap_ros2.decoder import DecoderFactory
     dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
     for topic, sname, ns, data in read_raw(bag):
@@ -114,7 +108,7 @@ def test_run_identity_and_holds_reach_the_summary(bag):
 
 
 def _decoded(bag):
-    from coop_analysis.bagio import read_raw, read_schemas
+    from coop_recorder.bagio import read_raw, read_schemas
     from mcap_ros2.decoder import DecoderFactory
     dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
     for topic, sname, ns, data in read_raw(bag):

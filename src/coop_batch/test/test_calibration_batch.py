@@ -2,7 +2,7 @@
 the batch runner, i.e. the same cores as the controller and tracker nodes."""
 import numpy as np
 
-from coop_analysis.batch import Scenario, run
+from coop_batch.batch import Scenario, run
 
 
 def bases(sc):
@@ -36,7 +36,7 @@ def test_outliers_are_gated_and_a_dropout_holds_the_estimate():
 def test_base_yaw_relative_from_e_s_absolute_from_the_sensor():
     """D9: true yaws -2 and +3 deg, believed 0 (errors +2, -3 deg). Encoders + e_s: the relative yaw converges,
     the common mode (-0.5 deg) stays; with the sensor both yaws end within 0.05 deg and the tracking bars hold."""
-    from coop_analysis.batch_cli import run_to_metrics
+    from coop_batch.summary import run_to_metrics
     d = np.deg2rad
     base = dict(variant="learning", duration=6.0, gains={"kappa_yaw": 5.0},
                 plant={"arm1": {"base_yaw": d(-2.0)}, "arm2": {"base_yaw": d(3.0)}})

@@ -1,7 +1,7 @@
 """Live viewer node: serves a running graph to the Foxglove app over the foxglove-sdk
-WebSocket server (coop_analysis.live). Opt-in: `graph --live`, or by hand
+WebSocket server (coop_viewer.live). Opt-in: `graph --live`, or by hand
 
-    ros2 run coop_analysis viewer --ros-args -p port:=8765
+    ros2 run coop_viewer viewer --ros-args -p port:=8765
 
 then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
 never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the
@@ -13,15 +13,14 @@ from __future__ import annotations
 import sys
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from coop_common import contract as C, defaults as D, runtime
+from coop_common import contract as C, defaults as D, qos, runtime
 from coop_common.params import declare
 from coop_common.spec import Spec
 from coop_msgs.msg import RunInfo
 
 from .live import LiveServer, header_first
-from .schema import full_text, get_message, topic_specs
+from coop_common.schema import full_text, get_message, topic_specs
 
 
 def live_topic_types(arms) -> dict:
@@ -37,7 +36,6 @@ SPECS = [
     Spec("port", 8765, "WebSocket port (0: any free port; the log says which)", lo=0, hi=65535),
     Spec("topics", DEFAULT_TOPICS, "topics to serve, each 'name|pkg/msg/Type'", length=-1),
 ]
-STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10)
 
 
 class ViewerNode(Node):
@@ -49,7 +47,7 @@ class ViewerNode(Node):
         self.subs, self.learn_arms = {}, list(p["topics"]) == DEFAULT_TOPICS
         for topic, typ, _, _ in wanted:
             self.serve(topic, typ)
-        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, runtime.LATCHED_QOS)
+        self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
         runtime.wall_timer(self, 5.0, self.report)
         self.get_logger().info(f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}")
@@ -60,8 +58,8 @@ class ViewerNode(Node):
         cls = get_message(typ)
         latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
         self.live.add(topic, typ, full_text(typ), latched=latched, stamped=header_first(cls))
-        qos = runtime.LATCHED_QOS if latched else STREAM_QOS
-        self.subs[topic] = self.create_subscription(cls, topic, lambda data, t=topic: self.live.log(t, data), qos,
+        profile = qos.LATCHED if latched else qos.STREAM
+        self.subs[topic] = self.create_subscription(cls, topic, lambda data, t=topic: self.live.log(t, data), profile,
                                                     raw=True)
 
     def on_run_info(self, m):
@@ -81,7 +79,7 @@ class ViewerNode(Node):
 
 
 def main(args=None):
-    node = runtime.make_node(ViewerNode, "coop_analysis viewer", args)
+    node = runtime.make_node(ViewerNode, "coop_viewer viewer", args)
     if node is None:
         return 2
     runtime.spin_node(node, on_stop=node.close)

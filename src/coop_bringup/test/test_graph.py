@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from coop_analysis import graph
+from coop_bringup import graph
 from coop_annr_controller import trajectory as tr
 
 SINE = {"type": "sinusoid", "offset": [0.0, 0.7, 0.0], "amplitude": [0.1, 0.0, 0.0], "frequency": [1.0, 0.0, 0.0]}
@@ -24,8 +24,12 @@ def test_node_params_reads_params_files_then_overrides(tmp_path):
                  "trajectory.offset": [0.0, 0.7, 0.0]}
 
 
-def test_consistent_graph_passes():
-    graph.check_consistency({"rate": 250.0, "initial_pose": [0.2, 0.8, 0.0]}, {"a": _ctrl(), "b": _ctrl()})
+def test_a_consistent_graph_passes_and_the_same_graph_a_millimetre_off_does_not():
+    """Integers for floats and a start pose equal to round-off pass; the boundary is real: 1 mm off is refused."""
+    ctrls = {"a": _ctrl(), "b": _ctrl(rate=250)}
+    assert graph.check_consistency({"rate": 250, "initial_pose": [0.2 + 1e-12, 0.8, 0.0]}, ctrls) is None
+    with pytest.raises(graph.GraphConfigError, match="initial_pose"):
+        graph.check_consistency({"rate": 250.0, "initial_pose": [0.201, 0.8, 0.0]}, ctrls)
 
 
 @pytest.mark.parametrize("sim,ctrls,match", [
@@ -41,11 +45,12 @@ def test_inconsistent_graphs_are_refused(sim, ctrls, match):
 
 
 def test_cli_refuses_bad_json_and_inconsistent_settings(capsys):
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exit_:
         graph.main(["--trajectory", "{not json", "--duration", "0.1"])
-    assert "invalid JSON" in capsys.readouterr().err
-    assert graph.main(["--trajectory", json.dumps({"type": "spiral"}), "--duration", "0.1"]) == 2
-    assert "refused" in capsys.readouterr().err
+    assert exit_.value.code == 2 and "invalid JSON" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        graph.main(["--trajectory", json.dumps({"type": "spiral"}), "--duration", "0.1"])
+    assert exit_.value.code == 2 and "unknown trajectory type 'spiral'" in capsys.readouterr().err
 
 
 def test_json_trajectory_runs_the_graph_from_its_start(tmp_path):

@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from coop_analysis.batch import Scenario, run
+from coop_batch.batch import Scenario, run
 from coop_common import defaults as D
 
 
@@ -73,8 +73,8 @@ def test_a_disconnected_graph_or_an_unreachable_layout_is_refused():
 
 
 def test_a_four_arm_ring_bag_round_trips_into_the_n_arm_summary(tmp_path):
-    from coop_analysis.batch_bag import write_bag
-    from coop_analysis.batch_cli import run_to_metrics
+    from coop_batch.batch_bag import write_bag
+    from coop_batch.summary import run_to_metrics
     from coop_analysis.cli import summary_text
     from coop_analysis.metrics import load_bag, summarize
     _, _, rec = run(Scenario(arms=4, topology="ring", duration=2.2))
@@ -94,7 +94,7 @@ def test_a_four_arm_ring_bag_round_trips_into_the_n_arm_summary(tmp_path):
 
 
 def test_plots_draw_every_arm_and_every_pair(tmp_path):
-    from coop_analysis.batch_bag import write_bag
+    from coop_batch.batch_bag import write_bag
     from coop_analysis.metrics import load_bag
     from coop_analysis.plots import all_figures
     _, _, rec = run(Scenario(arms=3, topology="line", duration=0.5))

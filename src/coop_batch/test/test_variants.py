@@ -1,8 +1,8 @@
 """Each working-variant deviation, demonstrated on the coupled plant by the batch runner (same cores as the nodes)."""
 import numpy as np
 
-from coop_analysis.batch import Scenario, diverged, run
-from coop_analysis.batch_cli import run_to_metrics
+from coop_batch.batch import Scenario, diverged, run
+from coop_batch.summary import run_to_metrics
 
 
 def metrics(variant, duration=3.0, **gains):

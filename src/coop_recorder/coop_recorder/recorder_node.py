@@ -14,19 +14,18 @@ import sys
 import time
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from rclpy.serialization import deserialize_message
 
 from coop_msgs.msg import RecorderProgress
 
-from coop_common import contract as C, defaults as D, liveness, messages as M, runtime
+from coop_common import contract as C, defaults as D, liveness, messages as M, qos, runtime
 from coop_common.flow import StepCursor
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
 
 from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
-from .schema import full_text, get_message, topic_specs, type_hash
+from coop_common.schema import full_text, get_message, topic_specs, type_hash
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.recorded_topic_types(D.ARMS).items()]
 
@@ -44,7 +43,6 @@ SPECS = [
     Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
          "absorb the lag)", lo=0, hi=19),
 ]
-QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
 class RecorderNode(Node):
@@ -68,7 +66,7 @@ class RecorderNode(Node):
         self.failed = None
         self.last_rx_ns = self.received = 0
         self.cursor = None                                      # per-step progress, once the run's rate is known
-        self.pub_progress = self.create_publisher(RecorderProgress, C.RECORDER_PROGRESS, QOS)   # lockstep flow control
+        self.pub_progress = self.create_publisher(RecorderProgress, C.RECORDER_PROGRESS, qos.RECORD)   # flow control
         self.drain_from_ns = None
         for topic, typ, cls, text in wanted:
             self.subscribe(topic, typ, cls, text)
@@ -84,8 +82,9 @@ class RecorderNode(Node):
         self.pending[topic] = (typ, text)
         if "run_id" in cls.get_fields_and_field_types():
             self.run_typed[topic] = cls
-        qos = runtime.LATCHED_QOS if topic in C.LATCHED_TOPICS or C.is_latched_view_topic(topic) else QOS
-        self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data), qos, raw=True))
+        profile = qos.LATCHED if topic in C.LATCHED_TOPICS or C.is_latched_view_topic(topic) else qos.RECORD
+        self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data), profile,
+                                                  raw=True))
 
     def on_msg(self, topic, data):
         # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
@@ -184,7 +183,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    node = runtime.make_node(RecorderNode, "coop_analysis recorder", args)
+    node = runtime.make_node(RecorderNode, "coop_recorder recorder", args)
     if node is None:
         return 2
     runtime.spin_node(node, stop_when=lambda: node.lost or node.finished and node.exit_with_sim, on_stop=node.finalize,

@@ -7,8 +7,8 @@ import pytest
 
 @pytest.fixture(scope="module")
 def bag_run(tmp_path_factory):
-    from coop_analysis.batch import Scenario, run
-    from coop_analysis.batch_bag import write_bag
+    from coop_batch.batch import Scenario, run
+    from coop_batch.batch_bag import write_bag
     from coop_analysis.metrics import load_bag
     _, _, rec = run(Scenario(duration=1.0))
     bag = write_bag(rec, str(tmp_path_factory.mktemp("a") / "anim"))

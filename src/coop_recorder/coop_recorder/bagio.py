@@ -48,7 +48,7 @@ class BagWriter:
         self.file_name = file_name or f"{self.name}_0.mcap"
         self.f = open(os.path.join(self.dir, self.file_name), "wb")
         self.w = Writer(self.f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self.w.start(profile="ros2", library="coop_analysis")
+        self.w.start(profile="ros2", library="coop_recorder")
         self.schemas = {}
         self.channels = {}       # topic -> (channel id, type)
         self.counts = {}
@@ -245,24 +245,3 @@ def reindex(bag: str) -> dict:
     os.replace(os.path.join(tmp, "metadata.yaml"), os.path.join(bag, "metadata.yaml"))
     shutil.rmtree(tmp, ignore_errors=True)
     return {"messages": n, "topics": dict(out.counts), "kept": kept}
-
-
-def info_text(bag: str) -> str:
-    """`ros2 bag info` for one bag, read through rosbags (what `ros2 bag info` prints, in its layout)."""
-    from pathlib import Path
-    from rosbags.highlevel import AnyReader
-    try:
-        with AnyReader([Path(bag)]) as r:
-            conns = sorted(r.connections, key=lambda c: c.topic)
-            dur, start, end, n = r.duration, r.start_time, r.end_time, r.message_count
-            size = sum(f.stat().st_size for f in Path(bag).iterdir() if f.is_file())
-            lines = [f"Files:             {', '.join(sorted(p.name for p in Path(bag).glob('*.mcap')))}",
-                     f"Bag size:          {size / 2**20:.1f} MiB", "Storage id:        mcap",
-                     f"Duration:          {dur / 1e9:.9f}s", f"Start:             {start} (ns)",
-                     f"End:               {end} (ns)", f"Messages:          {n}",
-                     f"Topic information: {len(conns)} topics"]
-            lines += [f"  Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | Serialization Format: cdr"
-                      for c in conns]
-    except Exception as exc:                 # rosbags raises its own types: one line, never a traceback
-        raise ValueError(f"cannot read {bag} with rosbags: {exc}") from None
-    return "\n".join(lines)

@@ -1,6 +1,6 @@
 """Run the graph as separate OS processes: sim, two controllers, recorder (the demo and reproduce path).
 
-  python -m coop_analysis.graph --law annr --trajectory circle --name demo --figures
+  python -m coop_bringup.graph --law annr --trajectory circle --name demo --figures
 
 Each node's log goes to bags/<name>.logs/<node>.log, each controller's checkpoint (its adapted state, for a
 restart in the same run) to bags/<name>.logs/arm<i>.checkpoint.npz. All processes are stopped by PID at the end,
@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 
+from coop_annr_controller import trajectory as tr
 from coop_common import defaults as D
 
 from . import netns
@@ -121,7 +122,6 @@ def node_params(argv) -> dict:
 def check_consistency(sim: dict, controllers: dict) -> None:
     """Refuse a graph whose nodes disagree on the rate or the trajectory, or whose sim does not start the disc
     where the trajectory starts (`controllers`: {name: params}). Raises GraphConfigError naming both sides."""
-    from coop_annr_controller import trajectory as tr
     rate = float(sim.get("rate", D.RATE_HZ))
     trajs = {}
     for name, p in controllers.items():
@@ -145,7 +145,7 @@ def check_consistency(sim: dict, controllers: dict) -> None:
 def _layout(arms, topology, trajectory, duration):
     """The communication graph ({arm: neighbours}) of N arms, after checking that the layout can follow the whole
     trajectory (plant.check_layout): a bad one is refused here, before any process starts."""
-    from coop_analysis.batch import Scenario, layout_poses
+    from coop_batch.batch import Scenario, layout_poses
     from coop_common import topology as T
     from coop_plant_sim.params import PlantParams
     from coop_plant_sim.plant import check_layout
@@ -162,7 +162,7 @@ def _calibration_args(law, on, sensor_args):
     """The controllers' object_sensor / sensor.* parameters, matched to the tracker's rate and latency (D8)."""
     if not on or law != "annr":
         return []
-    from .batch import sensor_calibration
+    from coop_batch.batch import sensor_calibration
     tracker = {}
     for arg in sensor_args:                               # "-p", "rate:=100.0", ...
         k, sep, v = str(arg).partition(":=")
@@ -180,11 +180,10 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
-    on its own network host (coop_analysis.netns), DDS over UDP only; `faults`: netns.parse_fault strings.
+    on its own network host (coop_bringup.netns), DDS over UDP only; `faults`: netns.parse_fault strings.
     `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
-    the viewer (coop_analysis viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>."""
-    from coop_annr_controller import trajectory as tr
+    the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     faults = [netns.parse_fault(f) if isinstance(f, str) else f for f in faults]
@@ -246,11 +245,11 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         if record:
             note = json.dumps([f"{f['host']}:{f['kind']}={f['value']}" + (f"@{f['at']:g}" if f["at"] else "")
                                for f in faults]) if faults else ""
-            g.start("recorder", pre("recorder") + executable("coop_analysis", "recorder") + [
+            g.start("recorder", pre("recorder") + executable("coop_recorder", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={_yaml_value(name)}",
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
         if live is not None:                              # the live view: best effort, never slows the run
-            g.start("viewer", executable("coop_analysis", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)
+            g.start("viewer", executable("coop_viewer", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)
         for n, argv in ctrl_argv.items():
             g.start(n, pre(n) + argv, env)
         if object_sensor:                                 # the object tracker: on the sim's rate
@@ -308,7 +307,7 @@ def main(argv=None):
     # non-interactive shell started us with SIGINT ignored).
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
-    ap = argparse.ArgumentParser(prog="python -m coop_analysis.graph", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m coop_bringup.graph", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--law", default="annr", choices=("annr", "pid", "erc"))
     ap.add_argument("--variant", default="")
@@ -330,7 +329,7 @@ def main(argv=None):
     ap.add_argument("--no-calibration", action="store_true",
                     help="with --object-sensor: record the measurements only, the controllers do not use them")
     ap.add_argument("--live", type=int, nargs="?", const=8765, default=None, metavar="PORT",
-                    help="serve the run to the Foxglove app (ws://localhost:PORT, default 8765; coop_analysis viewer); "
+                    help="serve the run to the Foxglove app (ws://localhost:PORT, default 8765; coop_viewer viewer); "
                          "with --mode realtime to watch it at its own speed")
     ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
     ap.add_argument("--rate", type=float, default=250.0)
@@ -341,12 +340,10 @@ def main(argv=None):
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
     a = ap.parse_args(argv)
-    if a.trajectory.strip().startswith("{"):
-        import json
-        try:
-            a.trajectory = json.loads(a.trajectory)
-        except json.JSONDecodeError as exc:
-            ap.error(f"--trajectory: invalid JSON: {exc}")
+    try:
+        a.trajectory = tr.parse(a.trajectory)
+    except ValueError as exc:
+        ap.error(f"--trajectory: {exc}")
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
           f"@ {a.rate} Hz; {a.arms} arms ({a.topology}), {a.arms + 2} processes; logs in "
           f"{os.path.join(a.bag_root, a.name)}.logs/" + (f"; live view on ws://localhost:{a.live}" if a.live else ""))
@@ -368,8 +365,8 @@ def main(argv=None):
     if not os.path.exists(os.path.join(bag, "metadata.yaml")):
         print(f"[graph] no complete bag; read the logs in {bag}.logs/", file=sys.stderr)
         return 1
-    from .cli import summary_text
-    from .metrics import load_bag, summarize
+    from coop_analysis.cli import summary_text
+    from coop_analysis.metrics import load_bag, summarize
     s = summarize(load_bag(bag))
     expected = int(round(a.duration * a.rate))
     steps = (s.get("timing") or {}).get("sim_steps")
@@ -382,11 +379,11 @@ def main(argv=None):
     print(summary_text(a.name + (" (INCOMPLETE)" if problems else ""), s))
     print(f"bag: {bag}")
     if a.figures:
-        from .plots import all_figures
+        from coop_analysis.plots import all_figures
         loaded = load_bag(bag)
         for p in all_figures([loaded], [a.name], bag + ".figures"):
             print(f"figure: {p}")
-        from .animate import animate                  # a short GIF of the first 4 s at double speed
+        from coop_analysis.animate import animate                  # a short GIF of the first 4 s at double speed
         gif = os.path.join(bag + ".figures", "animation.gif")
         print(f"animation: {animate(loaded, gif, 12.5, 2.0, 0.0, 4.0, a.name)}")
     return 1 if problems else 0
