@@ -11,7 +11,6 @@ from __future__ import annotations
 import secrets
 import time
 
-from .spec import Spec
 
 RUN_ID_HEX = 32
 
@@ -60,10 +59,6 @@ class RunBinding:
 # 2 s: a restart takes longer than that anyway (process start, imports), while an alive controller on a loaded host
 # can take 0.5 s for one lockstep step; with 0.5 s a second graph's fast controller once took over a slow arm
 REBIND_AFTER_S = 2.0
-REBIND_SPEC = Spec("rebind_after", REBIND_AFTER_S, "a command from a new controller instance of an arm is taken (a "
-                   "restart) only once the bound instance has sent nothing for this long; before, it is rejected "
-                   "(foreign_instance)", "s", lo=0.0, read_only=False)
-
 
 class InstanceGate:
     """The sim's binding of each arm to one controller instance. The first valid command of an arm binds its

@@ -3,7 +3,7 @@ driven by a fake clock and a fake plant that records every torque it was asked t
 import numpy as np
 import pytest
 
-from coop_plant_sim.stepper import Stepper
+from coop_plant_sim.stepper import Stepper, StepperSettings
 
 P = 4_000_000          # 250 Hz
 NAMES = [[f"arm{a}_joint{j}" for j in (1, 2, 3)] for a in (1, 2)]
@@ -53,9 +53,11 @@ class Log:
         self.lines.append(("error", m))
 
 
-def make(mode="lockstep", n_steps=10, ready=True, **kw):
+def make(mode="lockstep", n_steps=10, ready=True, run_id="", on_run_state=None, **kw):
     plant, clock, log, pubs = FakePlant(), Clock(), Log(), []
-    st = Stepper(plant, NAMES, mode, P, n_steps, lambda: pubs.append(plant.k), lambda: ready, log, clock=clock, **kw)
+    settings = StepperSettings(mode=mode, **kw)
+    st = Stepper(plant, NAMES, settings, P, n_steps, lambda: pubs.append(plant.k), lambda: ready, log, run_id=run_id,
+                 on_run_state=on_run_state, clock=clock)
     return st, plant, clock, log, pubs
 
 
@@ -336,11 +338,11 @@ def test_a_restarted_controller_is_bound_once_the_old_instance_is_silent():
     ident(st, 1, 0)
     clock.t += 0.3
     ident(st, 0, 1, inst=12)                     # 0.3 s after the last command of 11: still foreign
-    assert st.reject_kinds == {(0, "foreign_instance"): 1} and st.gate.rebinds == [0, 0]
+    assert st.reject_kinds == {(0, "foreign_instance"): 1} and st.gate.instances.rebinds == [0, 0]
     clock.t += 0.2
     ident(st, 0, 1, inst=12)                     # 0.5 s: a restart, taken over
     ident(st, 1, 1)
-    assert plant.k == 2 and st.gate.bound[0] == 12 and st.gate.rebinds == [1, 0]
+    assert plant.k == 2 and st.gate.instances.bound[0] == 12 and st.gate.instances.rebinds == [1, 0]
     assert any("now bound to instance 0xc (a restart)" in m for _, m in log.lines)
     ident(st, 0, 2, inst=11)                     # the old one, come back, is the stray now
     assert st.reject_kinds[(0, "foreign_instance")] == 2
@@ -399,18 +401,18 @@ def test_lockstep_waits_for_the_recorder_within_the_window_and_gives_up_on_a_dea
     st.on_progress(0)                                        # the recorder has everything up to step 0
     cmd(st, 0, 3)
     cmd(st, 1, 3)
-    assert plant.k == 3 and st.deferred and st.flow_waits == 1   # step 4 would be 4 ahead: wait
+    assert plant.k == 3 and st.deferred and st.flow.waits == 1   # step 4 would be 4 ahead: wait
     clock.t += 0.5
     st.lockstep_tick()
     assert plant.k == 3 and st.resends == 0                  # nobody owes an answer: no re-send either
     st.on_progress(1)                                        # 4 - 1 = 3: allowed
-    assert plant.k == 4 and not st.deferred and st.flow_wait_s == 0.5
+    assert plant.k == 4 and not st.deferred and st.flow.wait_s == 0.5
     cmd(st, 0, 4)
     cmd(st, 1, 4)
     assert plant.k == 4
     clock.t += 2.5                                           # the recorder died
     st.lockstep_tick()
-    assert plant.k == 5 and st.flow_off
+    assert plant.k == 5 and st.flow.off
     assert any(lvl == "error" and "the recorder has made no progress for 2 s" in m for lvl, m in log.lines)
     cmd(st, 0, 5)
     cmd(st, 1, 5)
