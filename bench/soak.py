@@ -24,7 +24,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = {"sim": "coop_plant_sim/sim", "controller_arm1": "__ns:=/arm1", "controller_arm2": "__ns:=/arm2",
-         "recorder": "coop_analysis/recorder"}
+         "recorder": "coop_recorder/recorder"}
 
 
 def _rss_mb(pid):

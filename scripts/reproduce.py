@@ -8,7 +8,8 @@ import os
 import sys
 import time
 
-from coop_bringup import graph, sections
+from coop_analysis import sections
+from coop_bringup import graph
 from coop_analysis.cli import compare_table
 from coop_analysis.metrics import load_bag, summarize
 from coop_analysis.plots import fig_base, fig_errors, fig_joints

@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from coop_bringup import graph, sections
+from coop_analysis import sections
+from coop_bringup import graph
 from coop_analysis.metrics import load_bag, summarize
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

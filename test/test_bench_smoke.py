@@ -29,9 +29,19 @@ def test_bench_smoke(tmp_path):
     # a 0.3 s SCHED_FIFO smoke on a loaded 2-core host can starve the (nice 5) recorder of every per-step message:
     # the bench then says so (bag_error) instead of crashing; otherwise the stall attribution is there
     fifo = res["realtime_250hz_60s_fifo"]
-    assert "missed_steps_with_a_stall_pct" in fifo["canary"] if "bag_error" not in fifo else "not a coop" in fifo[
-        "bag_error"]
-    assert len(res["_table"]) == 17
+    if "bag_error" in fifo:
+        assert "not a coop" in fifo["bag_error"], fifo["bag_error"]
+    else:
+        assert "missed_steps_with_a_stall_pct" in fifo["canary"], fifo["canary"]
+    measures = [row["measure"].strip() for row in res["_table"]]
+    assert measures[:4] == ["ANNR control step (core)", "plant step (4 ms)", "batch 15 s scenario",
+                            "lockstep DDS 15 s, 4 procs (events)"]
+    for stage in ("realtime 250 Hz 60 s", "realtime 500 Hz 60 s", "realtime 1 kHz 20 s, SCHED_FIFO 50", "recorder",
+                  "100-run sweep, 2 cores", "CPU availability (host stalls)"):
+        assert stage in measures, (stage, measures)           # every stage reports a row
+    for row in res["_table"]:
+        assert row["result"] and row["target"], row
+        assert (row["met"] is None) == row["target"].startswith("("), row      # a comparison carries no verdict
     full = res["transport_floor"]["all_14_topics_sink_and_work"]
     assert full["hub_us"] == res["plant_step"]["median_us"] and full["messages_per_step"] == 14
 

@@ -99,7 +99,8 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
 INVALID = {
     ("coop_plant_sim", "sim"): [("object_mass:=-1.0", b"object_mass"), ("grasp_stiffness:=0.0", b"grasp_stiffness"),
                                 ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate"),
-                                ("rate:=-5.0", b"rate"), ("duration:=.nan", b"finite"), ("mode:=fast", b"one of"),
+                                ("rate:=-5.0", b"rate"), ("duration:=.nan", b"value: nan"),
+                                ("duration:=1.0e308", b"duration"), ("mode:=fast", b"one of"),
                                 ("watchdog_periods:=0", b"watchdog_periods"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
                                 ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority")],
     ("coop_annr_controller", "controller"): [("law:=lqr", b"one of"), ("gains.K_P:=[1.0, .nan, 1.0]", b"finite"),

@@ -307,7 +307,12 @@ def test_reindex_makes_a_killed_bag_complete_for_every_reader(tmp_path):
         n = sum(1 for _ in r.messages())
         assert n == len(before) == r.message_count
     assert [d for *_, d in read_raw(bag)] == [d for *_, d in before]        # the same bytes, in the same order
-    assert load_bag(bag).warnings == []
+    # the cut fell inside one step's messages: that step is on some of the sim's topics and missing from the others,
+    # and the summary says exactly which (at most one message of each of the 7 sim topics); nothing else is wrong
+    lost = _reported_equals_truth(bag, sim_topics=7)
+    warnings = load_bag(bag).warnings
+    assert lost < 7 and all(w.startswith(("the recorder lost", "steps missing per topic")) for w in warnings)
+    assert len(warnings) == (2 if lost else 0), warnings
     again = subprocess.run([COOP_BAG, "reindex", bag], capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "nothing to reindex" in again.stderr
 
@@ -447,8 +452,14 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
     for t in ("/sim/run", "/sim/run_state"):
         steps.pop(t)
     assert len(steps) == 14 and set(steps.values()) == {1501}, steps
-    done = [ln for ln in log.splitlines() if "recorder waits=" in ln]
-    print(done)     # waits > 0 on a fast host; on a slow one the middleware's own back-pressure may stall the sim first
+    # the sim stalled instead: it cannot finish while the recorder is stopped (at most flow_window steps ahead), so
+    # its loop lasted at least the 2 s freeze less the time of those 50 steps (on a host too slow for that bound to
+    # bite, the 1500 steps alone take longer). Whether flow control or the middleware's back-pressure stalled it
+    # first depends on the host: the waits are reported, not asserted.
+    done = re.search(r"done: 1500 steps in ([0-9.]+) s wall .* recorder waits=(\d+) \(([0-9.]+) s\)", log)
+    assert done, log[-3000:]
+    assert float(done.group(1)) >= 1.0, done.group(0)
+    print(done.group(0))
 
 
 def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
@@ -530,13 +541,14 @@ def test_metadata_and_the_mcap_record_have_the_structure_rosbags_v9_writer_gives
         assert sum(1 for _ in r.messages()) == info["message_count"] + 1
 
 
-def _reported_equals_truth(bag):
-    """The summary's per-topic loss (sim topics and /clock) equals what the bag really lacks; returns the loss."""
+def _reported_equals_truth(bag, sim_topics=8):
+    """The summary's per-topic loss (sim topics and /clock: 8 topics for two arms; a batch bag has no /clock)
+    equals what the bag really lacks; returns the loss."""
     import json
     out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
     tm = json.loads(out.stdout)["timing"]
     truth = {t: tm["sim_steps"] + 1 - d for t, (_, d) in distinct_steps(bag).items() if t in tm["lost_messages"]}
-    assert len(truth) == 8 and tm["lost_messages"] == truth, (tm["lost_messages"], truth)
+    assert len(truth) == sim_topics and tm["lost_messages"] == truth, (tm["lost_messages"], truth)
     assert set(tm["missing_steps"]) >= {t for t, n in truth.items() if n}          # every gap is named
     return sum(truth.values())
 

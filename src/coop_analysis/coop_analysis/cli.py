@@ -128,7 +128,7 @@ def main(argv=None):
             from .baginfo import info_text
             print(info_text(a.bag))
         elif a.cmd == "reindex":
-            from .bagio import reindex
+            from coop_recorder.bagio import reindex
             r = reindex(a.bag)
             print(f"reindexed {a.bag}: {r['messages']} messages on {len(r['topics'])} topics; the damaged file is "
                   f"kept as {r['kept']}")

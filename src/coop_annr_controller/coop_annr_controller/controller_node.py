@@ -1,12 +1,13 @@
-"""Per-arm controller node: the ROS wiring of one ControlLoop (loop.py, the step protocol) around one control-law
-core. Run one per arm, in its namespace:
+"""Per-arm controller node: the ROS wiring of one ControlLoop (loop.py, the step protocol) around one control-
+law core. Run one per arm, in its namespace:
 
     ros2 run coop_annr_controller controller --ros-args -r __ns:=/arm1 --params-file ...
 
-Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the run's
-identity and state (/sim/run, /sim/run_state, latched), opt-in the measured object pose (/object/pose_measured).
-Outputs every step: effort_command (stamp = the answered state's, run id, instance id), estimate, status.
-"""
+Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the
+run's identity and state (/sim/run, /sim/run_state, latched), opt-in the measured object pose
+(/object/pose_measured). Outputs every step: effort_command (stamp = the answered state's, run id, instance
+id), estimate, status."""
+
 from __future__ import annotations
 
 import sys
@@ -47,36 +48,65 @@ class ControllerNode(Node):
         self.sim_beat = liveness.Heartbeat(p["sim_timeout"])
         self.joint_names = C.joint_names(self.arm)
         traj = trajectory.from_params(declare(self, trajectory.SPECS))
-        self.ctrl = make_controller(self.arm, p["law"], p["variant"], self.gains, p["believed_base"], traj, self.rate,
-                                    **law_options(p))
-        self.sup = Supervisor(self.ctrl, self.rate, p["checkpoint_file"], p["checkpoint_period"], self.get_logger(),
-                              p["max_law_failures"], p["exit_with_sim"])
-        self.loop = ControlLoop(self.ctrl, self.sup, p["peers"], realtime=p["mode"] == "realtime",
-                                period_ns=self.period_ns, graph_ready=self.graph_ready, log=self.get_logger())
-        self.msg_status = ControllerStatus(arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant,
-                                           peers=list(p["peers"]))
+        self.ctrl = make_controller(
+            self.arm,
+            p["law"],
+            p["variant"],
+            self.gains,
+            p["believed_base"],
+            traj,
+            self.rate,
+            **law_options(p),
+        )
+        self.sup = Supervisor(
+            self.ctrl,
+            self.rate,
+            p["checkpoint_file"],
+            p["checkpoint_period"],
+            self.get_logger(),
+            p["max_law_failures"],
+            p["exit_with_sim"],
+        )
+        self.loop = ControlLoop(
+            self.ctrl,
+            self.sup,
+            p["peers"],
+            realtime=p["mode"] == "realtime",
+            period_ns=self.period_ns,
+            graph_ready=self.graph_ready,
+            log=self.get_logger(),
+        )
+        self.msg_status = ControllerStatus(
+            arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"])
+        )
         self.tf = tfout.TfOut(self, self.rate, p["viz_rate"])
         self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
         self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, qos.STEP)
-        self.sub_peer = [self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.STEP)
-                         for j in p["peers"]]
+        self.sub_peer = [
+            self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.STEP)
+            for j in p["peers"]
+        ]
         self.sub_sensor = None
         if getattr(self.ctrl, "sensor", None) is not None:
-            self.sub_sensor = self.create_subscription(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED,
-                                                       self.on_sample, qos.STEP)
+            self.sub_sensor = self.create_subscription(
+                PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, self.on_sample, qos.STEP
+            )
         self.create_subscription(RunInfo, C.RUN_INFO, self.bind, qos.LATCHED)
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
         runtime.wall_timer(self, 0.5, self.check_sim)
         if why := namespace_problem(self.get_namespace(), self.arm):
             self.get_logger().warning(why)
-        self.get_logger().info(f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={p['mode']} "
-                               f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
-                               f"id={self.instance:#x}")
+        self.get_logger().info(
+            f"arm {self.arm}: law={self.ctrl.law} variant={self.ctrl.variant} mode={p['mode']} "
+            f"peers={list(p['peers'])} believed base={self.ctrl.theta[:2].tolist()} "
+            f"id={self.instance:#x}"
+        )
 
     def declare_all(self) -> dict:
-        """Every parameter, validated (node_params, the law's gains, the supervisor's, the sensor's, the views')."""
+        """Every parameter, validated (node_params, the law's gains, the supervisor's, the sensor's, the
+        views')."""
         p = declare(self, HEAD_SPECS)
         p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS))
         self.gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
@@ -104,7 +134,9 @@ class ControllerNode(Node):
                 self.get_logger().error(f"run {m.run_id}: {self.refused}; exiting")
                 return
         if not self.sup.run.bind(m.run_id):
-            self.loop.reject(f"run info of run {m.run_id} (bound to {self.sup.run.run_id}): another sim on this domain")
+            self.loop.reject(
+                f"run info of run {m.run_id} (bound to {self.sup.run.run_id}): another sim on this domain"
+            )
             return
         self.msg_status.run_id = m.run_id
 
@@ -113,14 +145,18 @@ class ControllerNode(Node):
             self.loop.reject(f"run state of {m.run_id}")
 
     def check_sim(self):
-        """Liveness of the sim: one clear line when its joint states stop; exit (code 4) or wait, by parameter."""
+        """Liveness of the sim: one clear line when its joint states stop; exit (code 4) or wait, by
+        parameter."""
         if self.sub_state.get_publisher_count() > 1:
-            self.get_logger().error("2+ publishers on joint_states: another sim on this domain?",
-                                    throttle_duration_sec=10)
+            self.get_logger().error(
+                "2+ publishers on joint_states: another sim on this domain?", throttle_duration_sec=10
+            )
         if self.sim_beat.beats and self.sim_beat.check():
             action = "exiting" if self.on_sim_lost == "exit" else "waiting for it"
-            self.get_logger().error(f"no joint state for {self.sim_beat.timeout:g} s after step {self.loop.answered}: "
-                                    f"the sim stopped or died; {action} (on_sim_lost: {self.on_sim_lost})")
+            self.get_logger().error(
+                f"no joint state for {self.sim_beat.timeout:g} s after step {self.loop.answered}: "
+                f"the sim stopped or died; {action} (on_sim_lost: {self.on_sim_lost})"
+            )
             self.sim_lost = self.on_sim_lost == "exit"
 
     # -- inputs: each hands the loop's outputs to send() --------------------------------------
@@ -129,8 +165,13 @@ class ControllerNode(Node):
         self.send(self.loop.on_state(M.ns_of(msg.header.stamp), msg.header.stamp, msg.position, msg.velocity))
 
     def on_peer(self, msg: ArmEstimate):
-        est = Estimate(msg.arm, msg.step, np.asarray(msg.pose, float), np.asarray(msg.pose_rate, float),
-                       np.asarray(msg.base_estimate, float))
+        est = Estimate(
+            msg.arm,
+            msg.step,
+            np.asarray(msg.pose, float),
+            np.asarray(msg.pose_rate, float),
+            np.asarray(msg.base_estimate, float),
+        )
         self.send(self.loop.on_peer(est, msg.run_id, msg.instance))
 
     def on_sample(self, msg: PoseWithCovarianceStamped):
@@ -145,11 +186,15 @@ class ControllerNode(Node):
     def send(self, outputs):
         for out in outputs:
             if isinstance(out, CommandOut):
-                self.pub_cmd.publish(M.effort_command(self.joint_names, out.stamp, out.tau, self.sup.run.run_id,
-                                                      self.instance))
+                self.pub_cmd.publish(
+                    M.effort_command(self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance)
+                )
             elif isinstance(out, EstimateOut):
-                self.pub_est.publish(M.arm_estimate(self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id,
-                                                    self.instance))
+                self.pub_est.publish(
+                    M.arm_estimate(
+                        self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id, self.instance
+                    )
+                )
             elif isinstance(out, Answered):
                 self.publish_answered(out)
 
@@ -158,8 +203,12 @@ class ControllerNode(Node):
         self.pub_status.publish(status)
         t = self.sup.trajectory_time(a.k)
         base = (C.PLANE, C.arm_frame(self.arm, "base_estimate"), *a.result.base, a.result.yaw)
-        self.tf.send(a.k, a.stamp, lambda: [base],
-                     lambda: V.controller_marks(self.arm, a.result, self.ctrl.traj, t, self.tf.sent))
+        self.tf.send(
+            a.k,
+            a.stamp,
+            lambda: [base],
+            lambda: V.controller_marks(self.arm, a.result, self.ctrl.traj, t, self.tf.sent),
+        )
 
     def stop_now(self) -> bool:
         return bool(self.refused) or self.sim_lost or self.loop.diverged or self.loop.leave()
@@ -174,7 +223,7 @@ class ControllerNode(Node):
         return C.Exit.OK
 
     def report(self):
-        """On shutdown: what this controller did and what it rejected (realtime users need the stale count)."""
+        """On shutdown: what this controller did and rejected (realtime users need the stale count)."""
         self.sup.save_last(self.loop.answered)
         sensor = getattr(self.ctrl, "sensor", None)
         extra = f"; sensor samples {self.loop.samples} ({sensor.counters()})" if sensor is not None else ""
@@ -185,7 +234,9 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return C.Exit.BAD_INPUT
-    runtime.spin_node(node, stop_when=node.stop_now, on_stop=node.report, realtime_priority=node.realtime_priority)
+    runtime.spin_node(
+        node, stop_when=node.stop_now, on_stop=node.report, realtime_priority=node.realtime_priority
+    )
     return node.exit_code()
 
 

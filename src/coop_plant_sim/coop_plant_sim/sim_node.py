@@ -14,6 +14,7 @@ Subscribes:
   /sim/run                 another sim's RunInfo: before step 0 both refuse (exit 5), one domain = one graph
   /recorder/progress       coop_msgs/RecorderProgress (lockstep flow control)
 """
+
 from __future__ import annotations
 
 import os
@@ -37,20 +38,47 @@ from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper, StepperSettings
 
-SETTLE_S = 1.0       # the graph must look ready this long before step 0: every endpoint of another sim is discovered
-LINGER_S = 2.0       # a refusing sim stays visible this long, so that the other one sees it and refuses too
-MAX_DURATION_S = 1e7          # 116 days of sim time: longer runs are `duration: 0` (forever)
+SETTLE_S = 1.0  # the graph must look ready this long before step 0: every endpoint of another sim is seen
+LINGER_S = 2.0  # a refusing sim stays visible this long, so that the other one sees it and refuses too
+MAX_DURATION_S = 1e7  # 116 days of sim time: longer runs are `duration: 0` (forever)
 NODE_SPECS = STEPPER_SPECS + [
-    Spec("rate", D.RATE_HZ, "control (zero-order-hold) rate; every controller must use the same", "Hz",
-         lo=0.0, lo_open=True, hi=10_000.0),
-    Spec("duration", D.DURATION_S, "simulated time to run, then exit; <= 0 runs forever", "s", hi=MAX_DURATION_S),
-    Spec("n_arms", 2, "arms in the layout (2: the paper's; 3..6: coop_common.defaults, each armK.* settable)",
-         lo=2, hi=D.MAX_ARMS),
-    Spec("initial_pose", list(D.INITIAL_POSE), "initial disc pose [x, y, R]; must be the trajectory's start",
-         "m, m, rad"),
+    Spec(
+        "rate",
+        D.RATE_HZ,
+        "control (zero-order-hold) rate; every controller must use the same",
+        "Hz",
+        lo=0.0,
+        lo_open=True,
+        hi=10_000.0,
+    ),
+    Spec(
+        "duration",
+        D.DURATION_S,
+        "simulated time to run, then exit; <= 0 runs forever",
+        "s",
+        hi=MAX_DURATION_S,
+    ),
+    Spec(
+        "n_arms",
+        2,
+        "arms in the layout (2: the paper's; 3..6: coop_common.defaults, each armK.* settable)",
+        lo=2,
+        hi=D.MAX_ARMS,
+    ),
+    Spec(
+        "initial_pose",
+        list(D.INITIAL_POSE),
+        "initial disc pose [x, y, R]; must be the trajectory's start",
+        "m, m, rad",
+    ),
     Spec("publish_clock", True, "publish /clock (sim time)"),
-    Spec("extra_subscribers", 0, "subscribers beyond the controllers (e.g. a recorder) to wait for before step 0",
-         lo=0, hi=1000),
+    Spec(
+        "extra_subscribers",
+        0,
+        "subscribers beyond the controllers (e.g. a recorder) to wait for before step 0",
+        lo=0,
+        hi=1000,
+    ),
     runtime.REALTIME_PRIORITY,
     *tfout.SPECS,
 ]
@@ -70,7 +98,9 @@ class SimNode(Node):
         super().__init__("plant_sim", **node_kwargs)
         p = declare(self, NODE_SPECS)
         plant_values = declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))
-        self.plant = Plant(plant_params({"n_arms": p["n_arms"], **plant_values}), p["initial_pose"], p["rate"])
+        self.plant = Plant(
+            plant_params({"n_arms": p["n_arms"], **plant_values}), p["initial_pose"], p["rate"]
+        )
         self.plant.warm_up()
         self.arms = [a for a, _ in self.plant.params.arms]
         self.realtime_priority = p["realtime_priority"]
@@ -78,14 +108,23 @@ class SimNode(Node):
         self.run_id = new_run_id()
         self.domain = self.context.get_domain_id()
         self.start_ns = time.time_ns()
-        self.others = {}                  # RunInfo of every other sim seen on this domain
-        self.refused = None               # monotonic time this sim refused to start (another graph is here)
+        self.others = {}  # RunInfo of every other sim seen on this domain
+        self.refused = None  # monotonic time this sim refused to start (another graph is here)
         self.ready_at = None
         settings = StepperSettings(**{s.name: p[s.name] for s in STEPPER_SPECS})
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
-        self.stepper = Stepper(self.plant, [C.joint_names(a) for a in self.arms], settings, C.period_ns(p["rate"]),
-                               n_steps, self.publish_state, self.ready, self.get_logger(), run_id=self.run_id,
-                               on_run_state=self.publish_run_state)
+        self.stepper = Stepper(
+            self.plant,
+            [C.joint_names(a) for a in self.arms],
+            settings,
+            C.period_ns(p["rate"]),
+            n_steps,
+            self.publish_state,
+            self.ready,
+            self.get_logger(),
+            run_id=self.run_id,
+            on_run_state=self.publish_run_state,
+        )
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], True, urdfs(self.plant.params))
         self.view = SimView(self.plant)
@@ -93,39 +132,58 @@ class SimNode(Node):
         self.create_state_publishers(p["publish_clock"])
         self.create_command_subscriptions()
         if settings.mode == "lockstep":
-            runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)     # never on its own sim time
-        self.get_logger().info(f"plant sim: mode={settings.mode} rate={p['rate']} Hz duration={p['duration']} s "
-                               f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
-                               f"run id={self.run_id} ROS_DOMAIN_ID={self.domain}")
+            runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)  # never on its own sim time
+        self.get_logger().info(
+            f"plant sim: mode={settings.mode} rate={p['rate']} Hz duration={p['duration']} s "
+            f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
+            f"run id={self.run_id} ROS_DOMAIN_ID={self.domain}"
+        )
 
     def create_identity(self, p: dict):
         """The latched run identity and state, and the watch for another sim on this domain."""
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, qos.LATCHED)
         self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, qos.LATCHED)
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
-        info = M.run_info(self.run_id, self.domain, p["mode"], p["rate"], self.arms, socket.gethostname(), os.getpid(),
-                          self.start_ns)
+        info = M.run_info(
+            self.run_id,
+            self.domain,
+            p["mode"],
+            p["rate"],
+            self.arms,
+            socket.gethostname(),
+            os.getpid(),
+            self.start_ns,
+        )
         self.pub_run.publish(info)
 
     def create_state_publishers(self, publish_clock: bool):
         """Every per-step topic; the joint states first, they are the controllers' critical path."""
-        self.pub_js = [self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms]
-        self.pub_wr = [self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), qos.STEP)
-                       for a in self.arms]
+        self.pub_js = [
+            self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms
+        ]
+        self.pub_wr = [
+            self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), qos.STEP) for a in self.arms
+        ]
         self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, qos.STEP)
         self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, qos.STEP)
         self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, qos.STEP)
         self.pub_clock = self.create_publisher(Clock, C.CLOCK, qos.STEP) if publish_clock else None
-        self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]      # built once, refilled
+        self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]  # built once, refilled
         bases = [arm.base for _, arm in self.plant.params.arms]
         self.msg_status = M.true_bases(SimStatus(run_id=self.run_id, mode=self.stepper.mode), bases)
         self.pair_ids = [(self.arms[i], self.arms[j]) for i, j in self.plant.pairs]
 
     def create_command_subscriptions(self):
         """The arms' commands (the stepper's command gate checks each) and the recorder's progress."""
-        self.subs = [self.create_subscription(EffortCommand, C.arm_topic(a, C.EFFORT_COMMAND),
-                                              lambda m, i=i: self.on_command(i, m), qos.COMMAND)
-                     for i, a in enumerate(self.arms)]
+        self.subs = [
+            self.create_subscription(
+                EffortCommand,
+                C.arm_topic(a, C.EFFORT_COMMAND),
+                lambda m, i=i: self.on_command(i, m),
+                qos.COMMAND,
+            )
+            for i, a in enumerate(self.arms)
+        ]
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, self.on_progress, qos.STEP)
 
     # the stepper's state, for callers that only know the node
@@ -141,39 +199,50 @@ class SimNode(Node):
         self.others[m.run_id] = m
         who = f"run {m.run_id} of {m.host} pid {m.pid}"
         if self.stepper.started and (m.start_wall_ns, m.run_id) < (self.start_ns, self.run_id):
-            self.refuse()                             # it was there first (we missed it before step 0): we yield
+            self.refuse()  # it was there first (we missed it before step 0): we yield
             self.stepper.finish()
         elif self.stepper.started:
-            self.get_logger().warning(f"another plant sim appeared on ROS_DOMAIN_ID {self.domain} ({who}); it must "
-                                      "refuse to start; this run goes on")
+            self.get_logger().warning(
+                f"another plant sim appeared on ROS_DOMAIN_ID {self.domain} ({who}); it must "
+                "refuse to start; this run goes on"
+            )
 
     def refuse(self):
         if self.refused is not None:
             return
-        who = ", ".join(f"run {m.run_id} of {m.host} pid {m.pid}" for m in self.others.values()) or "not identified"
-        self.get_logger().error(f"another plant sim is on ROS_DOMAIN_ID {self.domain} ({who}): refusing to start, two "
-                                "graphs on one domain would mix their messages; give each graph its own "
-                                "ROS_DOMAIN_ID (exit 5)")
+        who = (
+            ", ".join(f"run {m.run_id} of {m.host} pid {m.pid}" for m in self.others.values())
+            or "not identified"
+        )
+        self.get_logger().error(
+            f"another plant sim is on ROS_DOMAIN_ID {self.domain} ({who}): refusing to start, two "
+            "graphs on one domain would mix their messages; give each graph its own "
+            "ROS_DOMAIN_ID (exit 5)"
+        )
         self.refused = time.monotonic()
 
     def ready(self) -> bool:
-        if self.others or self.count_publishers(C.RUN_INFO) > 1:       # one domain, one graph: both sims refuse
+        if self.others or self.count_publishers(C.RUN_INFO) > 1:  # one domain, one graph: both sims refuse
             self.refuse()
             return False
         need = 1 + int(self.extra_subs)
         subs = [p.get_subscription_count() for p in self.pub_js]
         cmd_pubs = [s.get_publisher_count() for s in self.subs]
         ok = all(n >= need for n in subs)
-        ok = ok and all(n == 1 for n in cmd_pubs)     # exactly one: the first valid command binds its instance
+        ok = ok and all(n == 1 for n in cmd_pubs)  # exactly one: the first valid command binds its instance
         if any(n > 1 for n in cmd_pubs):
-            self.get_logger().warning(f"command publishers per arm {cmd_pubs}: waiting for 1 each",
-                                      throttle_duration_sec=2)
+            self.get_logger().warning(
+                f"command publishers per arm {cmd_pubs}: waiting for 1 each", throttle_duration_sec=2
+            )
         if self.extra_subs:
             others = (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status)
             ok = ok and all(p.get_subscription_count() >= self.extra_subs for p in others)
         if not ok:
-            self.get_logger().info(f"waiting for the graph: joint_states subscribers {subs} (need {need}), command "
-                                   f"publishers {cmd_pubs} (need 1)", throttle_duration_sec=2.0)
+            self.get_logger().info(
+                f"waiting for the graph: joint_states subscribers {subs} (need {need}), command "
+                f"publishers {cmd_pubs} (need 1)",
+                throttle_duration_sec=2.0,
+            )
             self.ready_at = None
             return False
         self.ready_at = self.ready_at or time.monotonic()
@@ -194,21 +263,33 @@ class SimNode(Node):
         wall_ns = time.time_ns()
         k = self.plant.k
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
-        for i, pub in enumerate(self.pub_js):             # straight from the state vector: the critical path
-            q, qd = self.plant.joint_state(i + 1)         # encoder angles (base_yaw)
-            pub.publish(M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist()))
-        out = self.plant.output()                     # ground truth for the record (nothing waits for it)
+        for i, pub in enumerate(self.pub_js):  # straight from the state vector: the critical path
+            q, qd = self.plant.joint_state(i + 1)  # encoder angles (base_yaw)
+            pub.publish(
+                M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist())
+            )
+        out = self.plant.output()  # ground truth for the record (nothing waits for it)
         for i, pub in enumerate(self.pub_wr):
             pub.publish(M.wrench(st, out.wrench_on_object[i]))
         self.pub_pose.publish(M.object_pose(st, out.object_pose))
         fint = M.internal_force(st, k, out.internal, out.internal_norm, self.pair_ids, out.pair_squeeze)
         self.pub_fint.publish(fint)
-        status = M.sim_status(self.msg_status, st, k, out.object_pose, out.object_twist, self.stepper.counters(),
-                              self.stepper.last_wall, wall_ns)
+        status = M.sim_status(
+            self.msg_status,
+            st,
+            k,
+            out.object_pose,
+            out.object_twist,
+            self.stepper.counters(),
+            self.stepper.last_wall,
+            wall_ns,
+        )
         self.pub_status.publish(status)
         if self.pub_clock is not None:
             self.pub_clock.publish(M.clock(st))
-        self.tf.send(k, st, self.view.frames, lambda: self.view.markers(out))     # every 1/viz_rate s of sim time
+        self.tf.send(
+            k, st, self.view.frames, lambda: self.view.markers(out)
+        )  # every 1/viz_rate s of sim time
 
     def stop_now(self) -> bool:
         if self.refused is not None:
@@ -235,8 +316,13 @@ def main(args=None):
     if node is None:
         return C.Exit.BAD_INPUT
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
-    runtime.spin_node(node, stop_when=node.stop_now, poll=node.poll, realtime_priority=node.realtime_priority,
-                      on_stop=node.on_stop)
+    runtime.spin_node(
+        node,
+        stop_when=node.stop_now,
+        poll=node.poll,
+        realtime_priority=node.realtime_priority,
+        on_stop=node.on_stop,
+    )
     return node.exit_code()
 
 

@@ -4,9 +4,9 @@
 
 Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc) and publishes
 /object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `plane`, stamp = the measurement time,
-delivered `latency` s of sim time later). Keyed to the step, so lockstep runs are reproducible. It exits with the
-run (the sim's /sim/run_state finished), unless -p exit_with_sim:=false.
-"""
+delivered `latency` s of sim time later). Keyed to the step, so lockstep runs are reproducible. It exits with
+the run (the sim's /sim/run_state finished), unless -p exit_with_sim:=false."""
+
 from __future__ import annotations
 
 import sys
@@ -22,9 +22,18 @@ from coop_msgs.msg import RunState, SimStatus
 
 from .tracker import Tracker, TrackerParams
 
-SPECS = [Spec("control_rate", D.RATE_HZ, "the sim's control rate (the step grid the samples lie on)", "Hz",
-              lo=0.0, lo_open=True, hi=10_000.0),
-         Spec("exit_with_sim", True, "exit (code 0) once the sim says the run is over")]
+SPECS = [
+    Spec(
+        "control_rate",
+        D.RATE_HZ,
+        "the sim's control rate (the step grid the samples lie on)",
+        "Hz",
+        lo=0.0,
+        lo_open=True,
+        hi=10_000.0,
+    ),
+    Spec("exit_with_sim", True, "exit (code 0) once the sim says the run is over"),
+]
 
 
 class TrackerNode(Node):
@@ -32,23 +41,29 @@ class TrackerNode(Node):
         super().__init__("object_tracker", **node_kwargs)
         p = declare(self, SPECS)
         tp = declare(self, specs_of(TrackerParams()))
-        self.tracker = Tracker(TrackerParams(**tp), p["control_rate"])           # validates
-        self.period_ns, self.exit_with_sim, self.finished = C.period_ns(p["control_rate"]), p["exit_with_sim"], False
-        self.run, self.last_step = RunBinding(), -1
+        self.tracker = Tracker(TrackerParams(**tp), p["control_rate"])  # validates
+        self.period_ns = C.period_ns(p["control_rate"])
+        self.exit_with_sim = p["exit_with_sim"]
+        self.finished = False
+        self.run = RunBinding()
+        self.last_step = -1
         self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, qos.STEP)
         self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, qos.STEP)
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
-        self.get_logger().info(f"object tracker: {tp['rate']} Hz, latency {tp['latency']} s, noise "
-                               f"{tp['noise_position']} m / {tp['noise_angle']} rad, outliers {tp['outlier_fraction']}")
+        self.get_logger().info(
+            f"object tracker: {tp['rate']} Hz, latency {tp['latency']} s, noise "
+            f"{tp['noise_position']} m / {tp['noise_angle']} rad, outliers {tp['outlier_fraction']}"
+        )
 
     def on_status(self, msg: SimStatus):
-        if not self.run.accept(msg.run_id) or msg.step <= self.last_step:   # another run's, or a re-sent state
+        if not self.run.accept(msg.run_id) or msg.step <= self.last_step:  # another run's, or a re-sent state
             return
         self.last_step = k = int(msg.step)
         self.tracker.sample(k, msg.object_twist[:3])
         for m in self.tracker.deliver(k):
-            self.pub.publish(M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance,
-                                             m.available))
+            self.pub.publish(
+                M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance, m.available)
+            )
 
     def on_run_state(self, msg: RunState):
         if self.run.accept(msg.run_id) and msg.finished:
@@ -56,8 +71,10 @@ class TrackerNode(Node):
 
     def report(self):
         t = self.tracker
-        self.get_logger().info(f"object tracker: {t.taken} measurements ({t.outliers} outliers), {t.dropped} dropped "
-                               f"in dropout bursts, {len(t.pending)} undelivered at the end")
+        self.get_logger().info(
+            f"object tracker: {t.taken} measurements ({t.outliers} outliers), {t.dropped} dropped "
+            f"in dropout bursts, {len(t.pending)} undelivered at the end"
+        )
 
 
 def main(args=None):

@@ -1,10 +1,11 @@
-"""Recorder node: subscribes to the graph's topics (raw CDR) and writes a rosbag2-style MCAP bag.
-`recorder --ros-args -p run_name:=demo -p bag_root:=bags`. On SIGINT/SIGTERM it first writes what the middleware
-already delivered (until 0.1 s pass without a message, at most 2 s), then finalises the bag (summary, index,
-metadata.yaml) and exits 0. Chunks are flushed every `flush_period` s, so a kill -9 keeps everything up to then.
-An existing bag, an unwritable directory or a full disk is a clear error (exit 2) and nothing is touched. A disk
-that fills up mid-run stops recording with one error line (exit 1 at the end); what was flushed stays readable.
-"""
+"""Recorder node: subscribes to the graph's topics (raw CDR) and writes a rosbag2-style MCAP bag. `recorder
+--ros-args -p run_name:=demo -p bag_root:=bags`. On SIGINT/SIGTERM it first writes what the middleware already
+delivered (until 0.1 s pass without a message, at most 2 s), then finalises the bag (summary, index,
+metadata.yaml) and exits 0. Chunks are flushed every `flush_period` s, so a kill -9 keeps everything up to
+then. An existing bag, an unwritable directory or a full disk is a clear error (exit 2) and nothing is
+touched. A disk that fills up mid-run stops recording with one error line (exit 1 at the end); what was
+flushed stays readable."""
+
 from __future__ import annotations
 
 import errno
@@ -36,12 +37,25 @@ SPECS = [
     Spec("topics", DEFAULT_TOPICS, "topics to record, each 'name|pkg/msg/Type'", length=-1),
     Spec("flush_period", 0.5, "close and flush the open chunk this often", "s", lo=0.01, hi=60.0),
     *liveness.specs("graph", 10.0),
-    Spec("exit_with_sim", True, "finalise the bag and exit (code 0) once the sim says the run is over (/sim/run_state "
-         "finished) and the graph has gone quiet; false = record until Ctrl-C"),
-    Spec("annotations", "", "text stored in the bag's metadata (custom_data 'annotations'), e.g. the graph runner's "
-         "injected network faults"),
-    Spec("niceness", 5, "os.nice increment: the recorder yields CPU to the control loop (its reliable queues "
-         "absorb the lag)", lo=0, hi=19),
+    Spec(
+        "exit_with_sim",
+        True,
+        "finalise the bag and exit (code 0) once the sim says the run is over (/sim/run_state "
+        "finished) and the graph has gone quiet; false = record until Ctrl-C",
+    ),
+    Spec(
+        "annotations",
+        "",
+        "text stored in the bag's metadata (custom_data 'annotations'), e.g. the graph runner's "
+        "injected network faults",
+    ),
+    Spec(
+        "niceness",
+        5,
+        "os.nice increment: the recorder yields CPU to the control loop (its reliable queues absorb the lag)",
+        lo=0,
+        hi=19,
+    ),
 ]
 
 
@@ -54,24 +68,32 @@ class RecorderNode(Node):
         if niceness:
             os.nice(int(niceness))
         name = name or time.strftime("coop_%Y%m%d_%H%M%S", time.gmtime())
-        wanted = topic_specs(topics)                            # every topic validated before touching the disk,
-        #                                                         so a bad one leaves no empty bag folder behind
-        self.run, self.foreign = RunBinding(), {}               # messages of another run: counted, not written
-        self.run_cdr = b""                                      # once bound: the run id as CDR (length, bytes, NUL)
-        self.exit_with_sim, self.finished, self.annotations = p["exit_with_sim"], False, p["annotations"]
-        self.run_typed, self.learn_arms = {}, list(topics) == DEFAULT_TOPICS   # N arms: from the sim's RunInfo
-        self.bag = BagWriter(os.path.join(root, name))          # raises on existing / unwritable / full
+        # every topic validated before touching the disk, so a bad one leaves no empty bag folder behind
+        wanted = topic_specs(topics)
+        self.run = RunBinding()
+        self.foreign = {}  # messages of another run: counted, not written
+        self.run_cdr = b""  # once bound: the run id as CDR (length, bytes, NUL)
+        self.exit_with_sim = p["exit_with_sim"]
+        self.finished = False
+        self.annotations = p["annotations"]
+        self.run_typed = {}
+        self.learn_arms = list(topics) == DEFAULT_TOPICS  # N arms: from the sim's RunInfo
+        self.bag = BagWriter(os.path.join(root, name))  # raises on existing / unwritable / full
         self.subs = []
         self.pending = {}
         self.failed = None
         self.last_rx_ns = self.received = 0
-        self.cursor = None                                      # per-step progress, once the run's rate is known
-        self.pub_progress = self.create_publisher(RecorderProgress, C.RECORDER_PROGRESS, qos.RECORD)   # flow control
+        self.cursor = None  # per-step progress, once the run's rate is known
+        self.pub_progress = self.create_publisher(
+            RecorderProgress, C.RECORDER_PROGRESS, qos.RECORD
+        )  # flow control
         self.drain_from_ns = None
         for topic, typ, cls, text in wanted:
             self.subscribe(topic, typ, cls, text)
         runtime.wall_timer(self, self.flush_period, self.flush)
-        self.beat, self.on_lost, self.lost = liveness.Heartbeat(p["graph_timeout"]), p["on_graph_lost"], False
+        self.beat = liveness.Heartbeat(p["graph_timeout"])
+        self.on_lost = p["on_graph_lost"]
+        self.lost = False
         runtime.wall_timer(self, 0.5, self.check_graph)
         # use_sim_time: log times are sim time (/clock), as `ros2 bag record --use-sim-time` does; else wall time
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -83,8 +105,11 @@ class RecorderNode(Node):
         if "run_id" in cls.get_fields_and_field_types():
             self.run_typed[topic] = cls
         profile = qos.LATCHED if topic in C.LATCHED_TOPICS or C.is_latched_view_topic(topic) else qos.RECORD
-        self.subs.append(self.create_subscription(cls, topic, lambda data, t=topic: self.on_msg(t, data), profile,
-                                                  raw=True))
+        self.subs.append(
+            self.create_subscription(
+                cls, topic, lambda data, t=topic: self.on_msg(t, data), profile, raw=True
+            )
+        )
 
     def on_msg(self, topic, data):
         # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
@@ -97,8 +122,10 @@ class RecorderNode(Node):
             m = deserialize_message(data, cls)
             if not self.run.accept(m.run_id):
                 self.foreign[topic] = self.foreign.get(topic, 0) + 1
-                self.get_logger().warning(f"not recording messages of another run (bound to run {self.run.run_id}): "
-                                          f"{self.foreign}", throttle_duration_sec=5.0)
+                self.get_logger().warning(
+                    f"not recording messages of another run (bound to run {self.run.run_id}): {self.foreign}",
+                    throttle_duration_sec=5.0,
+                )
                 return
             if self.run.bound and not self.run_cdr:
                 rid = self.run.run_id.encode()
@@ -106,19 +133,27 @@ class RecorderNode(Node):
             if topic == C.RUN_INFO and self.cursor is None:
                 self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
                 for t, typ in C.recorded_topic_types(list(m.arms)).items() if self.learn_arms else ():
-                    if t not in self.bag.counts and t not in self.pending:       # the layout's other arms
+                    if t not in self.bag.counts and t not in self.pending:  # the layout's other arms
                         self.subscribe(t, typ, get_message(typ), full_text(typ))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
-                self.get_logger().info("the sim says the run is over" + ("; finalising the bag once the graph is "
-                                       "quiet (exit_with_sim)" if self.exit_with_sim else ""))
+                self.get_logger().info(
+                    "the sim says the run is over"
+                    + (
+                        "; finalising the bag once the graph is quiet (exit_with_sim)"
+                        if self.exit_with_sim
+                        else ""
+                    )
+                )
         try:
             if topic in self.pending:
                 self.register(topic)
             self.last_rx_ns = time.time_ns()
-            if topic not in C.LATCHED_TOPICS:                   # the run has started: from now on silence is loss
+            if topic not in C.LATCHED_TOPICS:  # the run has started: from now on silence is loss
                 self.beat.beat()
-            self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns)
+            self.bag.write(
+                topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns
+            )
         except OSError as exc:
             self.fail(exc)
         self.received += 1
@@ -126,15 +161,19 @@ class RecorderNode(Node):
             self.cursor.seen(topic, data)
             if self.cursor.due():
                 k = self.cursor.progress
-                self.pub_progress.publish(M.recorder_progress(M.stamp(k * self.cursor.period_ns), self.run.run_id, k,
-                                                              self.received))
+                self.pub_progress.publish(
+                    M.recorder_progress(M.stamp(k * self.cursor.period_ns), self.run.run_id, k, self.received)
+                )
 
     def check_graph(self):
-        """Liveness: one clear line when every topic has gone quiet; finalise and exit (4) or wait, by parameter."""
+        """Liveness: one clear line when every topic has gone quiet; finalise and exit (4) or wait, by
+        parameter."""
         if self.beat.check():
-            self.get_logger().error(f"no message on any recorded topic for {self.beat.timeout:g} s: the sim stopped or "
-                                    f"died; {'finalising the bag and exiting' if self.on_lost == 'exit' else 'waiting'} "
-                                    f"(on_graph_lost: {self.on_lost})")
+            self.get_logger().error(
+                f"no message on any recorded topic for {self.beat.timeout:g} s: the sim stopped or "
+                f"died; {'finalising the bag and exiting' if self.on_lost == 'exit' else 'waiting'} "
+                f"(on_graph_lost: {self.on_lost})"
+            )
             self.lost = self.on_lost == "exit"
 
     def still_receiving(self, quiet_s: float = 0.1) -> bool:
@@ -151,7 +190,9 @@ class RecorderNode(Node):
         """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml)."""
         typ, text = self.pending.pop(topic)
         infos = self.get_publishers_info_by_topic(topic)
-        self.bag.add_topic(topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML, type_hash(typ))
+        self.bag.add_topic(
+            topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML, type_hash(typ)
+        )
 
     def flush(self):
         if self.failed:
@@ -170,24 +211,40 @@ class RecorderNode(Node):
         if self.bag.closed:
             return
         try:
-            for topic in [t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES and not C.is_view_topic(t)]:
-                self.register(topic)                                  # never carried a message (opt-in ones: left out)
-            self.bag.close({"dropped_or_failed": bool(self.failed), "run_id": self.run.run_id or "",
-                            "rejected_other_run": dict(self.foreign), "annotations": self.annotations})
+            for topic in [
+                t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES and not C.is_view_topic(t)
+            ]:
+                self.register(topic)  # never carried a message (opt-in ones: left out)
+            self.bag.close(
+                {
+                    "dropped_or_failed": bool(self.failed),
+                    "run_id": self.run.run_id or "",
+                    "rejected_other_run": dict(self.foreign),
+                    "annotations": self.annotations,
+                }
+            )
         except OSError as exc:
             self.get_logger().error(f"could not finalise the bag: {exc}")
             return
         total = sum(self.bag.counts.values())
-        self.get_logger().info(f"bag finalised: {self.bag.dir} ({total} messages: "
-                               + ", ".join(f"{t}={n}" for t, n in self.bag.counts.items()) + ")")
+        self.get_logger().info(
+            f"bag finalised: {self.bag.dir} ({total} messages: "
+            + ", ".join(f"{t}={n}" for t, n in self.bag.counts.items())
+            + ")"
+        )
 
 
 def main(args=None):
     node = runtime.make_node(RecorderNode, "coop_recorder recorder", args)
     if node is None:
         return 2
-    runtime.spin_node(node, stop_when=lambda: node.lost or node.finished and node.exit_with_sim, on_stop=node.finalize,
-                      drain_while=node.still_receiving, drain_timeout=5.0)
+    runtime.spin_node(
+        node,
+        stop_when=lambda: node.lost or node.finished and node.exit_with_sim,
+        on_stop=node.finalize,
+        drain_while=node.still_receiving,
+        drain_timeout=5.0,
+    )
     return 1 if node.failed else 4 if node.lost else 0
 
 

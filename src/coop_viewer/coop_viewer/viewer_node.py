@@ -1,13 +1,13 @@
-"""Live viewer node: serves a running graph to the Foxglove app over the foxglove-sdk
-WebSocket server (coop_viewer.live). Opt-in: `graph --live`, or by hand
+"""Live viewer node: serves a running graph to the Foxglove app over the foxglove-sdk WebSocket server
+(coop_viewer.live). Opt-in: `graph --live`, or by hand
 
     ros2 run coop_viewer viewer --ros-args -p port:=8765
 
-then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
-never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the
-3D views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the joint
-states and statuses; the arms of a layout with more than the default two are learned from /sim/run.
-"""
+then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the
+view never slows the control loop or lockstep's flow control), latched topics transient local. Default topics:
+the 3D views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the
+joint states and statuses; the arms of a layout with more than the default two are learned from /sim/run."""
+
 from __future__ import annotations
 
 import sys
@@ -26,8 +26,12 @@ from coop_common.schema import full_text, get_message, topic_specs
 def live_topic_types(arms) -> dict:
     """The default topics of the live view for these arm ids."""
     per_arm = {C.arm_topic(a, t): C.ARM_TOPIC_TYPES[t] for a in arms for t in (C.JOINT_STATES, C.STATUS)}
-    return {**C.view_topic_types(arms), C.OBJECT_POSE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_POSE],
-            C.OBJECT_INTERNAL_FORCE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_INTERNAL_FORCE], **per_arm}
+    return {
+        **C.view_topic_types(arms),
+        C.OBJECT_POSE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_POSE],
+        C.OBJECT_INTERNAL_FORCE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_INTERNAL_FORCE],
+        **per_arm,
+    }
 
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in live_topic_types(D.ARMS).items()]
@@ -42,15 +46,18 @@ class ViewerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("viewer", **node_kwargs)
         p = declare(self, SPECS)
-        wanted = topic_specs(p["topics"])                      # every topic validated before serving anything
-        self.live = LiveServer(p["host"], p["port"])           # OSError: the port is taken
-        self.subs, self.learn_arms = {}, list(p["topics"]) == DEFAULT_TOPICS
+        wanted = topic_specs(p["topics"])  # every topic validated before serving anything
+        self.live = LiveServer(p["host"], p["port"])  # OSError: the port is taken
+        self.subs = {}
+        self.learn_arms = list(p["topics"]) == DEFAULT_TOPICS
         for topic, typ, _, _ in wanted:
             self.serve(topic, typ)
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
         runtime.wall_timer(self, 5.0, self.report)
-        self.get_logger().info(f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}")
+        self.get_logger().info(
+            f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}"
+        )
 
     def serve(self, topic, typ):
         if topic in self.subs:
@@ -59,22 +66,27 @@ class ViewerNode(Node):
         latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
         self.live.add(topic, typ, full_text(typ), latched=latched, stamped=header_first(cls))
         profile = qos.LATCHED if latched else qos.STREAM
-        self.subs[topic] = self.create_subscription(cls, topic, lambda data, t=topic: self.live.log(t, data), profile,
-                                                    raw=True)
+        self.subs[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic: self.live.log(t, data), profile, raw=True
+        )
 
     def on_run_info(self, m):
-        if self.learn_arms:                                    # N arms: the layout's other arms' topics
+        if self.learn_arms:  # N arms: the layout's other arms' topics
             for topic, typ in live_topic_types(list(m.arms)).items():
                 self.serve(topic, typ)
 
     def report(self):
         if self.live.failed:
-            self.get_logger().warning(f"live view: {self.live.failed} messages not sent (last: {self.live.last_error})",
-                                      throttle_duration_sec=30.0)
+            self.get_logger().warning(
+                f"live view: {self.live.failed} messages not sent (last: {self.live.last_error})",
+                throttle_duration_sec=30.0,
+            )
 
     def close(self):
-        self.get_logger().info(f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
-                               f"{self.live.resends} latched re-sends")
+        self.get_logger().info(
+            f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
+            f"{self.live.resends} latched re-sends"
+        )
         self.live.stop()
 
 
