@@ -276,3 +276,20 @@ def test_learning_network_has_live_activations_and_factored_centres(ref):
     q = ref.static_grasp()[0]                                      # the printed network at the same pose: silent
     assert make_controller(1, "annr", "working", believed_base=(-0.4, 0.0), trajectory="hold", psi=0.0).rbf(
         np.concatenate((q, np.zeros(24)))).max() < 1e-30
+
+
+def test_the_yaw_estimate_follows_e_s_and_the_sensor_pull(ref):
+    """D9: d yaw_hat / dt = -kappa_yaw e_s,R + the sensor filter's pull -gain (yaw_hat - yaw_filter), one Euler step
+    per period; both terms are checked apart (each with its own sign and size)."""
+    c = make_controller(1, "annr", "working", {"kappa_yaw": 5.0}, (-0.39, 0.01), "hold", psi=0.0,
+                        sensor={"yaw": True})
+    c.sensor.b[2] = 0.01                       # the filter has estimated a yaw of 10 mrad from one sample
+    c.sensor.applied = 1
+    q = ref.static_grasp()[0]
+    own = c.estimate(0, q, np.zeros(3))
+    peer = Estimate(2, 0, own.pose + np.array([0.0, 0.0, 0.004]), np.zeros(3), np.zeros(2))   # e_s,R = -4 mrad (Eq. 12)
+    yaw0 = c.model.yaw
+    res = c.step(0.0, q, np.zeros(3), own, peer)
+    pull = -c.sensor.p.gain * (yaw0 - 0.01)
+    assert res.e_s[2] != 0.0 and pull != 0.0 and abs(5.0 * res.e_s[2]) != abs(pull)
+    assert c.model.yaw - yaw0 == pytest.approx(c.dt * (-5.0 * res.e_s[2] + pull), rel=1e-12)

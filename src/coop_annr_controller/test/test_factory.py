@@ -12,7 +12,8 @@ def test_gain_specs_come_from_the_gains_dataclasses():
     assert {s.name: s for s in gain_specs("annr", "literal")}["gains.w1_damping"].default == 0.0
     assert all(s.description for s in annr.values())
     assert sorted(s.name for s in gain_specs("pid")) == ["gains.K_D", "gains.K_I", "gains.K_P"]
-    assert {s.name: s.default for s in gain_specs("erc")}["gains.f_d"] == [0.0, -7.3500000000000005, 0.0]
+    f_d = {s.name: s.default for s in gain_specs("erc")}["gains.f_d"]     # each of 2 arms carries half the weight
+    assert f_d == pytest.approx([0.0, -1.5 * 9.8 / 2, 0.0], abs=1e-12)      # of the 1.5 kg disc (Sec. 4.2)
 
 
 @pytest.mark.parametrize("args,match", [(("annr", "working", {"K_Q": 1}), "unknown annr gain"),

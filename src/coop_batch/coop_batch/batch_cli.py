@@ -9,18 +9,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
 
 from coop_analysis.cli import summary_text
 from coop_annr_controller import trajectory
+from coop_common.contract import Exit
 
 from .batch import Scenario, diverged, run
 from .batch_bag import write_bag
 from .overrides import BadInput, parse_sets
 from .summary import run_to_metrics
 from .sweeps import sweep
+
+MAX_DURATION_S = 1e5          # a batch run keeps its whole record in memory: about 28 h of sim time at 250 Hz
 
 
 def main(argv=None):
@@ -57,11 +61,15 @@ def main(argv=None):
         return _main(a)
     except (BadInput, ValueError, KeyError, TypeError) as exc:      # bad input: one line, never a traceback
         print(f"batch: error: {exc}", file=sys.stderr)
-        return 2
+        return Exit.BAD_INPUT
 
 
 def _main(a):
     if a.cmd == "run":
+        if not (math.isfinite(a.duration) and 0 < a.duration <= MAX_DURATION_S):
+            raise BadInput(f"--duration {a.duration}: expected 0 < duration <= {MAX_DURATION_S:g} s")
+        if a.bag and os.path.exists(a.bag):
+            raise BadInput(f"--bag {a.bag}: it exists; refusing to overwrite it (choose another path)")
         sc = parse_sets(Scenario(law=a.law, variant=a.variant, trajectory=trajectory.parse(a.trajectory),
                                  duration=a.duration, arms=a.arms,
                              topology=a.topology, object_sensor={} if a.object_sensor else None,
@@ -78,7 +86,9 @@ def _main(a):
         else:
             print(summary_text(f"batch {sc.law}/{rec['variant']} {sc.trajectory}", s))
             print(f"wall: {wall:.2f} s for {len(rec['t'])} steps" + (f"; bag: {a.bag}" if a.bag else ""))
-        return 0 if not diverged(rec, sc) else 3
+        if diverged(rec, sc) or not s["bounded"]:
+            return Exit.DIVERGED
+        return Exit.OK
     rows, csv_path, md_path = sweep(a.runs, a.base_error, a.law, a.variant, a.trajectory, a.duration, a.workers, a.seed,
                                     a.out, scheduler=a.scheduler, spec=a.spec)
     print(open(md_path).read())

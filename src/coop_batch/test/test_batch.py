@@ -50,3 +50,27 @@ def test_batch_run_refuses_bad_overrides_in_one_line(item, said, capsys):
     assert err.startswith("batch: error: ") and said in err and "\n" not in err and "Traceback" not in err, err
     if "valid" in said:
         assert ("kappa" in err) if "gain" in said else ("duration" in err or "object_mass" in err)
+
+
+@pytest.mark.parametrize("args,said", [(["--duration", "-1"], "--duration -1.0"), (["--duration", "nan"], "--duration"),
+                                       (["--trajectory", '{"type": "spiral"}'], "spiral"),
+                                       (["--trajectory", "{not json"], "invalid JSON")])
+def test_bad_run_arguments_are_one_line_and_exit_2(capsys, args, said):
+    from coop_batch.batch_cli import main
+    assert main(["run", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("batch: error: ") and said in err and "\n" not in err, err
+
+
+def test_an_existing_bag_is_refused_before_the_run(tmp_path, capsys):
+    from coop_batch.batch_cli import main
+    (tmp_path / "b").mkdir()
+    assert main(["run", "--duration", "60", "--bag", str(tmp_path / "b")]) == 2       # at once: no 60 s run first
+    assert "exists" in capsys.readouterr().err and list((tmp_path / "b").iterdir()) == []
+
+
+def test_a_json_trajectory_runs_as_in_the_graph_and_an_unbounded_run_exits_3(capsys):
+    from coop_batch.batch_cli import main
+    sine = '{"type": "sinusoid", "offset": [0, 0.7, 0], "amplitude": [0.1, 0, 0], "frequency": [1, 0, 0]}'
+    assert main(["run", "--duration", "0.2", "--trajectory", sine, "--json"]) == 0
+    assert main(["run", "--duration", "2", "--set", "gains.K_P=[1e12, 1e12, 1e12]", "--json"]) == 3

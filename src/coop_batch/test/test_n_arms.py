@@ -57,10 +57,19 @@ def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag
     assert rec["internal_norm"][m].mean() <= 2 * two_arm_norm[traj]
 
 
-def test_pid_and_erc_run_for_three_arms_without_peers():
+def test_pid_and_erc_carry_the_disc_with_three_arms_as_well_as_with_two():
+    """The baselines use no peer; with a third arm under the disc they track the circle no worse than the paper's two
+    arms do (max error after 1 s per axis: PID 4.7/6.5/10.8 mm, mm, mrad with two arms, 0.9/7.3/7.2 with three;
+    ERC 114/32/48 and 67/35/20), and the internal force stays of the same order (2 arms: 248 and 113 N peak)."""
     for law in ("pid", "erc"):
-        _, ctrls, rec = run(Scenario(arms=3, law=law, duration=3.0))
-        assert len(rec["t"]) == 750 and np.all(np.isfinite(rec["pose"])) and not any(c.needs_peer for c in ctrls)
+        worst, fint = {}, {}
+        for n in (2, 3):
+            _, ctrls, rec = run(Scenario(arms=n, law=law, duration=3.0))
+            assert len(rec["t"]) == 750 and not any(c.needs_peer for c in ctrls)
+            m, err = _window(rec, 1.0)
+            worst[n] = np.abs(err).max()
+            fint[n] = rec["internal_norm"][m].max()
+        assert worst[3] <= 1.5 * worst[2] and fint[3] <= 2.0 * fint[2], (law, worst, fint)
     assert np.allclose(ctrls[0].f_d, [0.0, -1.5 * 9.8 / 3, 0.0])       # ERC's share is 1/N of the weight
 
 

@@ -173,6 +173,24 @@ def _calibration_args(law, on, sensor_args):
             "-p", f"sensor.apply_delay:={cal['apply_delay']}"]
 
 
+def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root):
+    """Every node-level argument checked by the nodes' own specs before any process starts (GraphConfigError)."""
+    from coop_annr_controller.factory import check_variant
+    from coop_plant_sim.sim_node import NODE_SPECS
+    from coop_recorder.bagio import check_bag_name, check_bag_root
+    from coop_common.spec import ParameterError, check_all
+    specs = [s for s in NODE_SPECS if s.name in ("rate", "duration", "realtime_priority")]
+    try:
+        check_all(specs, {"rate": rate, "duration": duration, "realtime_priority": realtime_priority})
+        check_variant(law, variant)
+        check_bag_name(name)
+        check_bag_root(bag_root)
+    except (ParameterError, ValueError) as exc:
+        raise GraphConfigError(str(exc)) from None
+    if duration <= 0:
+        raise GraphConfigError(f"--duration {duration}: a graph run needs a duration > 0 s (the sim's 0 = forever)")
+
+
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
@@ -184,6 +202,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
     the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>."""
+    check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     faults = [netns.parse_fault(f) if isinstance(f, str) else f for f in faults]

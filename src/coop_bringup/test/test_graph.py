@@ -62,3 +62,22 @@ def test_json_trajectory_runs_the_graph_from_its_start(tmp_path):
     run = load_bag(bag)
     assert len(run.t) == 51 and abs(run.xd[10, 0] - 0.1 * __import__("math").sin(10 * 0.004)) < 1e-12
     assert abs(run.pose[-1] - run.xd[-1]).max() < 0.02                                # it tracks the sinusoid
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--rate", "-250"], "rate"), (["--rate", "0"], "rate"), (["--duration", "nan"], "duration"),
+    (["--duration", "1e308"], "duration"), (["--duration", "0"], "duration"), (["--variant", "bogus"], "variants"),
+    (["--realtime-priority", "200"], "realtime_priority"), (["--name", "../escaped"], "bag name"),
+    (["--name", "/abs/olute"], "bag name"),
+])
+def test_bad_arguments_are_refused_in_one_line_before_any_process_starts(tmp_path, capsys, args, needle):
+    assert graph.main([*args, "--bag-root", str(tmp_path / "bags")]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("[graph] refused: ") and needle in err[0], err
+    assert not (tmp_path / "bags").exists()                     # nothing was started, nothing written
+
+
+def test_a_bag_root_that_is_a_file_is_refused(tmp_path, capsys):
+    (tmp_path / "f").write_text("")
+    assert graph.main(["--bag-root", str(tmp_path / "f")]) == 2
+    assert "is not a directory" in capsys.readouterr().err

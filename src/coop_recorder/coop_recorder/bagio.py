@@ -27,6 +27,20 @@ class BagExistsError(FileExistsError):
     pass
 
 
+def check_bag_name(name: str) -> str:
+    """A bag name: one directory name (no path separator, not '.' or '..'), so the bag lands inside its root."""
+    if not name or "/" in name or os.sep in name or name in (".", ".."):
+        raise ValueError(f"bag name '{name}' must be one directory name inside the bag root (no '/', not '..')")
+    return name
+
+
+def check_bag_root(root: str) -> str:
+    """A bag root: a directory, or a path that can be created as one."""
+    if os.path.exists(root) and not os.path.isdir(root):
+        raise ValueError(f"bag root '{root}' is not a directory")
+    return root
+
+
 class BagWriter:
     """Write a bag directory. Never overwrites: an existing directory is an error."""
 

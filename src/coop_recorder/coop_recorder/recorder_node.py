@@ -25,7 +25,7 @@ from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
 
-from .bagio import BagWriter, DEFAULT_QOS_YAML, qos_yaml
+from .bagio import DEFAULT_QOS_YAML, BagWriter, check_bag_name, check_bag_root, qos_yaml
 from coop_common.schema import full_text, get_message, topic_specs, type_hash
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.recorded_topic_types(D.ARMS).items()]
@@ -78,7 +78,8 @@ class RecorderNode(Node):
         self.annotations = p["annotations"]
         self.run_typed = {}
         self.learn_arms = list(topics) == DEFAULT_TOPICS  # N arms: from the sim's RunInfo
-        self.bag = BagWriter(os.path.join(root, name))  # raises on existing / unwritable / full
+        # a bad name or root, an existing bag, an unwritable directory or a full disk: refused (ValueError, OSError)
+        self.bag = BagWriter(os.path.join(check_bag_root(root), check_bag_name(name)))
         self.subs = []
         self.pending = {}
         self.failed = None
