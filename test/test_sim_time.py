@@ -1,12 +1,13 @@
 """use_sim_time:=true on every node: the sim never waits on the sim time it produces itself, the
 controllers run as before, and the recorder stamps every message with sim time (/clock) as its log time."""
 import os
+import re
 import time
 
 import yaml
 from ament_index_python.packages import get_package_share_directory
 
-from graphutil import exe
+from graphutil import distinct_steps, exe
 
 
 def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path):
@@ -31,7 +32,10 @@ def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path
     bag = os.path.join(tmp_path, "st")
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert counts["/sim/status"] == 251 and counts["/arm2/status"] == 251 and counts["/clock"] >= 250
+    steps = distinct_steps(bag)
+    resends = int(re.search(r"resends=(\d+)", outs[3]).group(1))   # a loaded host: states re-sent (resend_period)
+    assert steps["/sim/status"] == (251 + resends, 251) and steps["/arm2/status"][1] == 251, (steps, resends)
+    assert 250 + resends <= counts["/clock"] <= 251 + resends     # (/clock is not waited for: step 0's may be early)
     # log time = the sim time the recorder had when the message came: about the state's stamp (its /clock comes
     # right after it, so usually one step behind), never the wall clock (which is ~1.8e18 ns away)
     lag = []
@@ -39,4 +43,4 @@ def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path
         if topic == "/sim/status":
             m = deserialize_message(data, SimStatus)
             lag.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - log_ns)
-    assert len(lag) == 251 and all(-5_000_000_000 <= d <= 5_000_000_000 for d in lag), (min(lag), max(lag))
+    assert len(lag) == 251 + resends and all(-5e9 <= d <= 5e9 for d in lag), (min(lag), max(lag))
