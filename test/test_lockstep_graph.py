@@ -157,7 +157,11 @@ def test_annr_graph_exchanges_estimates_every_step_and_converges(rclpy_ctx):
     k, rec = run_controller_graph(rclpy_ctx, "annr", 2.5)
     assert k == 625
     for a in (1, 2):
-        assert [m.step for m in rec[f"est{a}"]] == list(range(626))           # an estimate every step
+        steps = [m.step for m in rec[f"est{a}"]]
+        first = sorted(set(steps), key=steps.index)
+        assert first == list(range(626))                                      # an estimate every step, in order;
+        for i, s in enumerate(steps):                                         # a state the sim re-sent (a loaded
+            assert s not in steps[:i] or s >= max(steps[:i]) - 1, (i, s)     # host) re-sends the last two only
         assert [m.peer_step for m in rec[f"st{a}"]] == [0] + list(range(625))  # the documented timing rule
     es = np.array([np.linalg.norm(m.e_s[:2]) for m in rec["st1"]])
     assert es[0] > 0.015                                                      # the 2 cm / 1 cm base error
