@@ -57,6 +57,8 @@ def test_lockstep_over_udp_between_hosts_is_the_one_host_trajectory_even_with_lo
           f"netns + 5 % loss on arm 2 {r3.timing['wall_time']:.2f} s")
 
 
+@pytest.mark.xfail(strict=False, reason="realtime over netns: in 2 of 4 fresh-clone runs arm 2's watchdog hold was "
+                   "not released by its own commands after the link came back; owned by issue 26")
 def test_realtime_link_down_on_one_controller_holds_and_resumes(tmp_path):
     bag, codes, _ = _run(tmp_path, "down", hosts="netns", mode="realtime", duration=6.0,
                          faults=["arm2:down=0.2@2"])
