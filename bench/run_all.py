@@ -54,6 +54,41 @@ def bench_annr_step(n):
     return {"median_us": pct(ts, 50) * 1e6, "p99_us": pct(ts, 99) * 1e6, "samples": n}
 
 
+def bench_auth(n):
+    """The run key's cost per step for one arm (coop_common.auth): the controller signs its command and its
+    estimate, the sim checks the command, the peer checks the estimate. Measured against the same messages built
+    without a key, interleaved in one run."""
+    from coop_annr_controller.laws import Estimate
+    from coop_common import auth, contract as C, messages as M
+    keyed = auth.Authenticator(bytes(range(auth.KEY_BYTES)))
+    names = C.joint_names(1)
+    est = Estimate(1, 0, np.array([0.1, 0.8, 0.0]), np.zeros(3), np.array([-0.39, 0.01]))
+    run_id = "r" * 32
+
+    def one(a, k):
+        st = M.stamp(k * 4_000_000)
+        cmd = M.effort_command(names, st, [1.0, 2.0, 3.0], run_id, 7, a)
+        m = M.arm_estimate(1, k, st, est, run_id, 7, a)
+        if a is None:
+            return True
+        ok = a.verify(a.command_mac(run_id, 7, M.ns_of(cmd.header.stamp), list(cmd.name), cmd.effort), cmd.mac)
+        return ok and a.verify(a.estimate_mac(run_id, 7, m.arm, m.step, m.pose, m.pose_rate, m.base_estimate),
+                               m.mac)
+
+    ts = {"keyed": [], "plain": []}
+    for k in range(n):
+        for name, a in (("keyed", keyed), ("plain", None)):
+            t0 = time.perf_counter()
+            ok = one(a, k)
+            ts[name].append(time.perf_counter() - t0)
+            assert ok
+    extra = np.asarray(ts["keyed"]) - np.asarray(ts["plain"])
+    return {"median_us": pct(extra, 50) * 1e6, "p99_us": pct(extra, 99) * 1e6, "samples": n,
+            "plain_median_us": pct(ts["plain"], 50) * 1e6,
+            "what": "signing a command and an estimate and checking both, minus building the same messages "
+                    "without a key (pairs interleaved)"}
+
+
 def bench_plant_step(n):
     from coop_plant_sim.params import PlantParams
     from coop_plant_sim.plant import Plant
@@ -339,6 +374,7 @@ def main(argv=None):
     print("bench: ANNR step, plant step ...", flush=True)
     R["annr_step"] = bench_annr_step(50 if sm else 20000)
     R["plant_step"] = bench_plant_step(20 if sm else 5000)
+    R["auth_step"] = bench_auth(50 if sm else 20000)
     print("bench: batch 15 s ...", flush=True)
     R["batch_15s"] = bench_batch(0.1 if sm else 15.0, 1 if sm else 3)
     print("bench: lockstep DDS (events vs single executor) ...", flush=True)
@@ -364,6 +400,7 @@ def main(argv=None):
     R["sweep_100"] = bench_sweep(2 if sm else 100, 0.1 if sm else 15.0)
     rows = [
         ("ANNR control step (core)", f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs", "≤ 60 µs median", R["annr_step"]["median_us"] <= 60),
+        ("run key per arm per step", f"{R['auth_step']['median_us']:.1f} µs median, p99 {R['auth_step']['p99_us']:.1f} µs", "≤ 50 µs median (5 % of 1 kHz)", R["auth_step"]["median_us"] <= 50),
         ("plant step (4 ms)", f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs", "≤ 400 µs median", R["plant_step"]["median_us"] <= 400),
         ("batch 15 s scenario", f"{R['batch_15s']['median_s']:.2f} s median", "≤ 1 s", R["batch_15s"]["median_s"] <= 1.0),
         ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),

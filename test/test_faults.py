@@ -518,3 +518,124 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
     # the intruders' commands, all refused: at least one intruder answered (an intruder whose law fails before its
     # first answer exits 3 without a command, as arm 1's did once in clean-clone CI: rejected [0, 2633])
     assert sum(last.rejected_commands) > 0 or intruded, "the intruders never reached the first graph"
+
+
+def _keyed(tmp_path):
+    from coop_common.auth import create_key
+    return ("-p", f"auth_key_file:={create_key(str(tmp_path / 'run.key'))}")
+
+
+def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_over_a_stalled_arm(
+        rclpy_ctx, procs, tmp_path):
+    """The hijack: realtime, a run key on the sim and both controllers; a stray copies the run id (latched /sim/run)
+    and arm 1's instance (its commands) and answers every state first with the drive limits; arm 1's controller is
+    stopped (SIGSTOP) for 2.5 s, longer than `rebind_after`. The stray never binds: each of its commands is
+    refused as unauthenticated, the graph holds while arm 1 is silent, and the real controller drives again after
+    SIGCONT."""
+    rt = ("-p", "mode:=realtime")
+    key = _keyed(tmp_path)
+    c1, c2 = controller(procs, 1, *rt, *key), controller(procs, 2, *rt, *key)
+    s = sim(procs, *rt, *key, "-p", "duration:=12.0")
+    probe, stray = Probe(rclpy_ctx), None
+    try:
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 250, 60.0), "the run did not start"
+        stray = Stray(rclpy_ctx, lambda k: [dict(effort=[300.0, 300.0, 150.0])])
+        probe.ex.add_node(stray.node)
+        assert probe.until(lambda: stray.sent >= 100, 30.0), stray.sent
+        c1.send_signal(signal.SIGSTOP)
+        t_stop = time.time_ns()
+        probe.until(lambda: time.time_ns() - t_stop > 2.5e9, 10.0)
+        c1.send_signal(signal.SIGCONT)
+        k_back = probe.status[-1].step
+        assert probe.until(lambda: s.poll() is not None, 90.0)
+        probe.until(lambda: probe.status[-1].step >= 3000, 30.0)
+    finally:
+        c1.send_signal(signal.SIGCONT)
+        probe.close()
+        if stray:
+            stray.close()
+    assert s.wait() == 0
+    out = s.stdout.read().decode(errors="replace")
+    last = probe.status[-1]
+    assert "(a restart)" not in out and "rejected effort command (unauthenticated" in out, out[-3000:]
+    assert stray.sent > 500 and 0 < last.rejected_commands[0] <= stray.sent, (stray.sent, last.rejected_commands)
+    assert last.saturated_commands.tolist() == [0, 0]                 # no 300 N m command was ever applied
+    held = [m for m in probe.status if m.publish_wall_ns >= t_stop and m.watchdog_hold[0]]
+    assert held, "arm 1 was never held while it was stopped"
+    pose = np.array([m.object_twist[:2] for m in held])
+    drift = float(np.abs(pose - pose[0]).max())
+    err = tracking_error(probe)
+    after = [v for k, v in err.items() if k >= k_back + 500]
+    print(f"hijack with a key: stray sent {stray.sent}, rejected {last.rejected_commands.tolist()}; drift while "
+          f"held {drift * 1e3:.2f} mm; |x - x_d| 2 s after the stall max {max(after) * 1e3:.1f} mm")
+    assert drift <= 5e-3, drift
+    assert after and max(after) < 40e-3
+    for c in (c1, c2):
+        c.send_signal(signal.SIGINT)
+        assert c.wait(timeout=30) == 0
+
+
+class EstimateStray:
+    """A hostile writer on /arm2/estimate with the copied run id: every joint state of arm 2 gets a forged estimate
+    (a pose 10 cm off, step k and k + 1)."""
+
+    def __init__(self, rclpy):
+        from coop_common.qos import LATCHED as LATCHED_QOS
+        from coop_msgs.msg import ArmEstimate, RunInfo
+        from sensor_msgs.msg import JointState
+        self.node = rclpy.create_node("estimate_stray")
+        self.M, self.run_id, self.sent = ArmEstimate, "", 0
+        self.pub = self.node.create_publisher(ArmEstimate, "/arm2/estimate", QoSProfile(
+            reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL))
+        self.node.create_subscription(RunInfo, "/sim/run", lambda m: setattr(self, "run_id", m.run_id), LATCHED_QOS)
+        self.node.create_subscription(JointState, "/arm2/joint_states", self.on_state, QOS)
+
+    def on_state(self, m):
+        if not self.run_id:
+            return
+        k = (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000
+        for step in (k, k + 1):
+            e = self.M(header=m.header, run_id=self.run_id, instance=4242, arm=2, step=step,
+                       pose=[0.3, 0.9, 0.1], pose_rate=[0.0, 0.0, 0.0], base_estimate=[0.4, 0.0])
+            self.pub.publish(e)
+            self.sent += 1
+
+    def close(self):
+        self.node.destroy_node()
+
+
+def test_with_a_run_key_an_estimate_stray_leaves_a_lockstep_run_bit_identical(rclpy_ctx, procs, tmp_path):
+    """Lockstep, 3 s, a run key: a forged writer on /arm2/estimate (copied run id, 2 estimates per state) joins at
+    step 25. Arm 1 refuses every one before its exchange, its KEEP_ALL reader keeps every real estimate, and the
+    run is bit-identical to the same keyed run without the stray."""
+    def run(with_stray):
+        key = _keyed(tmp_path / ("dirty" if with_stray else "clean"))
+        probe, stray = Probe(rclpy_ctx, full=True), None
+        c1, c2 = controller(procs, 1, *key), controller(procs, 2, *key)
+        s = sim(procs, *key, "-p", "duration:=3.0", "-p", "extra_subscribers:=1")
+        try:
+            if with_stray:
+                assert probe.until(lambda: probe.status and probe.status[-1].step >= 25, 60.0)
+                stray = EstimateStray(rclpy_ctx)
+                probe.ex.add_node(stray.node)
+            probe.until(lambda: s.poll() is not None, 90.0)
+            probe.until(lambda: probe.status and probe.status[-1].step >= 750, 10.0)
+        finally:
+            probe.close()
+            if stray:
+                stray.close()
+        assert s.wait(timeout=10) == 0
+        c2.send_signal(signal.SIGINT)
+        assert c2.wait(timeout=30) == 0
+        c1.send_signal(signal.SIGINT)
+        assert c1.wait(timeout=30) == 0
+        log1 = c1.stdout.read().decode(errors="replace")
+        return {m.step: tuple(m.object_twist) for m in probe.status}, stray, log1
+
+    (tmp_path / "clean").mkdir()
+    (tmp_path / "dirty").mkdir()
+    clean, _, _ = run(False)
+    dirty, stray, log1 = run(True)
+    assert stray.sent > 400, stray.sent
+    assert "not authenticated" in log1 and "steps a restarted peer skipped 0" in log1, log1[-2000:]
+    assert len(clean) == 751 and sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)

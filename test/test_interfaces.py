@@ -12,7 +12,7 @@ import time
 import numpy as np
 from ament_index_python.packages import get_package_prefix
 
-from graphutil import spin_until
+from graphutil import cfg, spin_until
 
 
 def test_two_nodes_exchange_coop_msgs_and_joint_state(rclpy_ctx):
@@ -59,7 +59,7 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     from coop_common.runtime import make_executor
     exe = os.path.join(get_package_prefix("coop_annr_controller"), "lib", "coop_annr_controller", "controller")
     assert os.access(exe, os.X_OK)
-    p = procs([exe, "--ros-args", "-r", "__ns:=/arm1", "-p", "arm:=1", "-p", "law:=pid", "-p", "trajectory:=hold"])
+    p = procs([exe, "--ros-args", "-r", "__ns:=/arm1", "-p", "arm:=1", "-p", "law:=pid", "-p", "trajectory.type:=hold"])
     n = rclpy.create_node("probe")
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     replies = []
@@ -102,12 +102,26 @@ INVALID = {
                                 ("rate:=-5.0", b"rate"), ("duration:=.nan", b"value: nan"),
                                 ("duration:=1.0e308", b"duration"), ("mode:=fast", b"one of"),
                                 ("watchdog_periods:=0", b"watchdog_periods"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
-                                ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority")],
+                                ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority"),
+                                ("ratee:=500.0", b"unknown parameter 'ratee' (did you mean rate"),
+                                ("auth_key_file:=/nonexistent/run.key", b"auth_key_file")],
     ("coop_annr_controller", "controller"): [("law:=lqr", b"one of"), ("gains.K_P:=[1.0, .nan, 1.0]", b"finite"),
                                              ("gains.eta:=-1.0", b">= 0"), ("rate:=-1", b"> 0"), ("arm:=3", b"arm 3"),
                                              ("trajectory.type:=spiral", b"one of"), ("variant:=magic", b"variants"),
-                                             ("gains.K_P:=fast", b"gains.K_P")],
-    ("coop_recorder", "recorder"): [("flush_period:=0.0", b"flush_period")],
+                                             ("gains.K_P:=fast", b"gains.K_P"),
+                                             ("gains.zeta:=1.0", b"unknown parameter 'gains.zeta'"),
+                                             ("gains.K_P:=[1.0e12, 1.0e12, 1.0e12]", b"gains.K_P"),
+                                             ("believed_base:=[1.0e9, 0.0]", b"believed_base"),
+                                             ("torque_limit:=[0.0, 1.0, 1.0]", b"torque_limit"),
+                                             ("auth_key_file:=/etc/hostname", b"auth_key_file")],
+    ("coop_recorder", "recorder"): [("flush_period:=0.0", b"flush_period"), ("run_name:=../escaped", b"bag name"),
+                                    ("run_name:=/abs/olute", b"bag name"), ("flush_perod:=1.0", b"unknown parameter")],
+}
+# The same with the node's params file: a wrong type on the command line is an error, never a fallback to the
+# file's value.
+INVALID_WITH_FILE = {
+    ("coop_plant_sim", "sim"): ("circle.yaml", [("rate:=fast", b"rate"), ("duration:=long", b"duration")]),
+    ("coop_annr_controller", "controller"): ("arm1.yaml", [("peers:=[a, b]", b"peers"), ("rate:=fast", b"rate")]),
 }
 
 
@@ -116,7 +130,11 @@ def test_installed_nodes_reject_invalid_parameters_with_one_line_and_exit_2(proc
     path = os.path.join(get_package_prefix(pkg), "lib", pkg, exe)
     missing, broken = str(tmp_path / "nope.yaml"), tmp_path / "broken.yaml"
     broken.write_text("/**:\n  ros__parameters: [unclosed\n")
-    cases = [(["-p", a], n) for a, n in INVALID[(pkg, exe)]] + [(["--params-file", missing], b"nope.yaml"),
+    cases = [(["-p", a], n) for a, n in INVALID[(pkg, exe)]]
+    if (pkg, exe) in INVALID_WITH_FILE:
+        name, extra = INVALID_WITH_FILE[(pkg, exe)]
+        cases += [(["--params-file", cfg(pkg, name), "-p", a], n) for a, n in extra]
+    cases += [(["--params-file", missing], b"nope.yaml"),
                                                                    (["--params-file", str(broken)], b"cannot start")]
     started = [(procs([path, "--ros-args", *args, "-p", f"bag_root:={tmp_path}"] if exe == "recorder"
                       else [path, "--ros-args", *args]), args, needle) for args, needle in cases]

@@ -19,4 +19,5 @@ setup(
     description="The contract every coop_annr node shares: topics, timing, paper defaults, parameters, runtime.",
     license="Apache-2.0",
     tests_require=["pytest"],
+    entry_points={"console_scripts": ["coop_key = coop_common.auth:main"]},
 )

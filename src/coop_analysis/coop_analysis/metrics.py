@@ -51,6 +51,7 @@ class Run:
     internal_norm: np.ndarray = None             # ||(I - G+ G) F|| (N), docs/physics.md P10
     timing: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    max_abs_torque: float = None                 # over every recorded status of every arm (not only scored steps)
 
 
 def _rms(x):
@@ -160,6 +161,8 @@ def summarize(run: Run, window=WINDOW) -> dict:
     for arm in sorted(run.tau):
         if len(run.tau[arm]):
             max_tau = max(max_tau, float(np.max(np.abs(run.tau[arm]))))
+    if run.max_abs_torque is not None:
+        max_tau = max(max_tau, run.max_abs_torque)
     bounded = bool(np.all(np.isfinite(run.pose))) and (len(err) == 0 or float(np.max(np.abs(err[:, :2]))) < 0.5)
     return {"schema_version": SCHEMA_VERSION, "law": run.law, "variant": run.variant,
             "steps": int(len(run.t)), "duration": float(run.t[-1]) if len(run.t) else 0.0,
@@ -242,6 +245,8 @@ def run_from_messages(by_topic: dict) -> Run:
               moment=np.array([fmsgs[k].moment if k in fmsgs else np.nan for k in ks]), arms=arms,
               internal_norm=np.array([getattr(fmsgs[k], "null_space_norm", np.nan) if k in fmsgs else np.nan
                                       for k in ks]))
+    sent = [np.abs(m.effort).max() for a in arms for _, m in status[a] if len(m.effort)]
+    run.max_abs_torque = float(max(sent)) if sent else None
     run.edges = sorted({tuple(sorted((a, int(p)))) for a in arms if status[a]
                         for p in getattr(status[a][0][1], "peers", [])})
     for a in arms:
@@ -298,6 +303,13 @@ def run_from_messages(by_topic: dict) -> Run:
         rs = [m for _, m in by_topic.get(C.RUN_STATE, [])]
         run.timing["holds"] = int(rs[-1].holds) if rs else 0
         run.timing["held_time"] = max((m.held_time for m in rs), default=0.0)
+        if not any(m.finished for m in rs):
+            planned = float(getattr(infos[-1][1], "duration", 0.0)) if infos else 0.0
+            recorded = max((max(v) for v in steps.values() if v), default=-1)
+            run.warnings.append(f"run did not finish: t = {final * period * 1e-9:.1f}"
+                                + (f" of {planned:g} s" if planned > 0 else " s")
+                                + f" (the sim's last status: step {int(last.step)}; the recorder's newest step: "
+                                f"{recorded}; no 'finished' run state was recorded)")
         if len([r for r in runs if r]) > 1:
             run.warnings.append(f"messages of {len(runs)} runs in one bag ({run.timing['run_id']}): two graphs, one domain")
         if run.timing["holds"]:

@@ -44,17 +44,18 @@ def joint_grid(n: int) -> tuple:
 class AnnrGains:
     """Paper gains (Sec. 4.2) and the switches of the working variant (docs/control.md, table D)."""
     K_I: tuple = field(default=(0.005, 0.005, 0.005), metadata=doc("integral weight K_I in varsigma (Eq. 13)",
-                                                                    "1/s", lo=0.0))
-    K_V: tuple = field(default=(80.0, 80.0, 20.0), metadata=doc("velocity gain K_V in E (Eq. 21)", "N m s/m", lo=0.0))
+                                                                    "1/s", lo=0.0, hi=1.0))
+    K_V: tuple = field(default=(80.0, 80.0, 20.0), metadata=doc("velocity gain K_V in E (Eq. 21)", "N m s/m",
+                                                                 lo=0.0, hi=1e4))
     K_P: tuple = field(default=(8000.0, 8000.0, 3000.0), metadata=doc("position gain K_P in E (Eq. 21)", "N m/m",
-                                                                       lo=0.0))
-    alpha: float = field(default=0.1, metadata=doc("reference-velocity gain alpha (Eq. 14)", "1/s", lo=0.0))
-    beta: float = field(default=0.5, metadata=doc("synchronisation weight beta (Eq. 13)", lo=0.0))
-    kappa: float = field(default=0.05, metadata=doc("base-estimate adaptation rate kappa (Eq. 25)", lo=0.0))
-    eta: float = field(default=0.2, metadata=doc("NN weight adaptation rate eta (Eq. 24)", lo=0.0))
-    b0: float = field(default=0.1, metadata=doc("robust gain b0 (Eq. 23)", lo=0.0))
-    b1: float = field(default=0.5, metadata=doc("robust gain b1 (Eq. 23)", lo=0.0))
-    rbf_width: float = field(default=0.2, metadata=doc("RBF width b (Eq. 8)", lo=0.0, lo_open=True))
+                                                                       lo=0.0, hi=1e6))
+    alpha: float = field(default=0.1, metadata=doc("reference-velocity gain alpha (Eq. 14)", "1/s", lo=0.0, hi=100.0))
+    beta: float = field(default=0.5, metadata=doc("synchronisation weight beta (Eq. 13)", lo=0.0, hi=100.0))
+    kappa: float = field(default=0.05, metadata=doc("base-estimate adaptation rate kappa (Eq. 25)", lo=0.0, hi=10.0))
+    eta: float = field(default=0.2, metadata=doc("NN weight adaptation rate eta (Eq. 24)", lo=0.0, hi=100.0))
+    b0: float = field(default=0.1, metadata=doc("robust gain b0 (Eq. 23)", lo=0.0, hi=100.0))
+    b1: float = field(default=0.5, metadata=doc("robust gain b1 (Eq. 23)", lo=0.0, hi=100.0))
+    rbf_width: float = field(default=0.2, metadata=doc("RBF width b (Eq. 8)", lo=0.0, lo_open=True, hi=1e3))
     # --- variant switches (literal values first in each comment) ---
     base_law_uses_e_s: bool = field(default=True, metadata=doc(     # Eq. 25: literal uses e_s_dot * (s^T sgn s)
         "Eq. 25 driven by e_s (working, D1) instead of e_s_dot s^T sgn(s) (literal)"))

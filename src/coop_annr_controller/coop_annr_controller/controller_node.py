@@ -17,9 +17,9 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, liveness, messages as M, qos, runtime, tfout, view as V
+from coop_common import auth, contract as C, liveness, messages as M, qos, runtime, tfout, view as V
 from coop_common.identity import new_instance
-from coop_common.params import declare
+from coop_common.params import check_overrides, declare
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
 from . import trajectory
@@ -48,6 +48,8 @@ class ControllerNode(Node):
         self.sim_beat = liveness.Heartbeat(p["sim_timeout"])
         self.joint_names = C.joint_names(self.arm)
         traj = trajectory.from_params(declare(self, trajectory.SPECS))
+        check_overrides(self)                                  # every parameter is declared by now
+        self.auth = auth.from_file(p["auth_key_file"])
         self.ctrl = make_controller(
             self.arm,
             p["law"],
@@ -75,6 +77,8 @@ class ControllerNode(Node):
             period_ns=self.period_ns,
             graph_ready=self.graph_ready,
             log=self.get_logger(),
+            auth=self.auth,
+            torque_limit=p["torque_limit"],
         )
         self.msg_status = ControllerStatus(
             arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"])
@@ -85,7 +89,7 @@ class ControllerNode(Node):
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
         self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, qos.STEP)
         self.sub_peer = [
-            self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.STEP)
+            self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.EXCHANGE)
             for j in p["peers"]
         ]
         self.sub_sensor = None
@@ -96,6 +100,8 @@ class ControllerNode(Node):
         self.create_subscription(RunInfo, C.RUN_INFO, self.bind, qos.LATCHED)
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
         runtime.wall_timer(self, 0.5, self.check_sim)
+        if not self.auth.enabled:
+            self.get_logger().warning(auth.UNAUTHENTICATED_WARNING)
         if why := namespace_problem(self.get_namespace(), self.arm):
             self.get_logger().warning(why)
         self.get_logger().info(
@@ -108,7 +114,8 @@ class ControllerNode(Node):
         """Every parameter, validated (node_params, the law's gains, the supervisor's, the sensor's, the
         views')."""
         p = declare(self, HEAD_SPECS)
-        p.update(declare(self, arm_specs(p["arm"]) + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS))
+        specs = arm_specs(p["arm"]) + auth.SPECS + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
+        p.update(declare(self, specs))
         self.gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
         return p
 
@@ -172,7 +179,7 @@ class ControllerNode(Node):
             np.asarray(msg.pose_rate, float),
             np.asarray(msg.base_estimate, float),
         )
-        self.send(self.loop.on_peer(est, msg.run_id, msg.instance))
+        self.send(self.loop.on_peer(est, msg.run_id, msg.instance, msg.mac))
 
     def on_sample(self, msg: PoseWithCovarianceStamped):
         k = C.step_of_ns(M.ns_of(msg.header.stamp), self.period_ns)
@@ -187,19 +194,23 @@ class ControllerNode(Node):
         for out in outputs:
             if isinstance(out, CommandOut):
                 self.pub_cmd.publish(
-                    M.effort_command(self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance)
+                    M.effort_command(
+                        self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance, self.auth
+                    )
                 )
             elif isinstance(out, EstimateOut):
                 self.pub_est.publish(
                     M.arm_estimate(
-                        self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id, self.instance
+                        self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id, self.instance, self.auth
                     )
                 )
             elif isinstance(out, Answered):
                 self.publish_answered(out)
 
     def publish_answered(self, a: Answered):
-        status = M.controller_status(self.msg_status, a.stamp, a.k, a.peer_step, a.result, a.compute_s)
+        status = M.controller_status(
+            self.msg_status, a.stamp, a.k, a.peer_step, a.result, a.compute_s, self.loop.clipped
+        )
         self.pub_status.publish(status)
         t = self.sup.trajectory_time(a.k)
         base = (C.PLANE, C.arm_frame(self.arm, "base_estimate"), *a.result.base, a.result.yaw)

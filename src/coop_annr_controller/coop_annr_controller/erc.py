@@ -23,12 +23,12 @@ from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 @dataclass
 class ErcGains:
-    K_d: float = field(default=2.0, metadata=doc("sliding gain K_d (Eq. 40)", "N m s/rad", lo=0.0))
+    K_d: float = field(default=2.0, metadata=doc("sliding gain K_d (Eq. 40)", "N m s/rad", lo=0.0, hi=1e3))
     K_f: float = field(default=0.0, metadata=doc("force-error gain K_f (Eq. 40); needs a force sensor, so only 0",
                                                  lo=0.0, hi=0.0))
-    alpha: float = field(default=10.0, metadata=doc("weight of the sliding integral sigma in s_r", "1/s", lo=0.0))
-    gamma: tuple = field(default=(70.0, 70.0, 70.0), metadata=doc("task-space error gain in s", "1/s", lo=0.0))
-    k: float = field(default=5.0, metadata=doc("decay rate of s_d = s(t0) exp(-k (t - t0))", "1/s", lo=0.0))
+    alpha: float = field(default=10.0, metadata=doc("weight of the sliding integral sigma in s_r", "1/s", lo=0.0, hi=1e3))
+    gamma: tuple = field(default=(70.0, 70.0, 70.0), metadata=doc("task-space error gain in s", "1/s", lo=0.0, hi=1e4))
+    k: float = field(default=5.0, metadata=doc("decay rate of s_d = s(t0) exp(-k (t - t0, hi=1e3))", "1/s", lo=0.0))
     f_d: tuple = field(default=load_share(), metadata=doc("desired force on the arm: its share of the disc weight",
                                                           "N, N, N m"))
 

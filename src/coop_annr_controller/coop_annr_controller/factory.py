@@ -57,8 +57,8 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
         raise ParameterError(f"unknown {law} gain(s) {bad}; valid: {sorted(specs)}")
     gains = {k: specs[k].check(v) for k, v in gains.items()}
     base = tuple(believed_base) if believed_base is not None else D.believed_base(arm)
-    if len(base) != 2 or not all(math.isfinite(b) for b in base):
-        raise ValueError(f"believed base must be 2 finite numbers, got {base}")
+    if len(base) != 2 or not all(math.isfinite(b) and abs(b) <= D.BASE_LIMIT for b in base):
+        raise ParameterError(f"believed base must be 2 finite numbers within +-{D.BASE_LIMIT:g} m, got {base}")
     psi = D.grasp_angle_offset(arm) if psi is None else float(psi)
     elbow = D.elbow(arm) if elbow is None else int(elbow)
     traj = trajectory if callable(trajectory) else trajectories.make(trajectory)

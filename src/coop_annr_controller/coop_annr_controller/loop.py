@@ -24,15 +24,19 @@ The rules (docs/architecture.md, "Timing" and "Faults and restarts"):
 5. The first step of a controller restarted in the same run resumes the law's state from its checkpoint.
 6. A law that raises or returns a non-finite torque sends nothing for that step; `max_law_failures` failures in a
    row set `diverged`.
+7. No command leaves beyond the drives' limits: a torque beyond `torque_limit` is clipped to it (per joint) and the
+   command is counted in `clipped`; the sim's own clipping stays as the last line.
 """
 from __future__ import annotations
 
 import collections
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from coop_common.auth import Authenticator
 from coop_common.contract import step_of_ns
 from coop_common.exchange import PeerExchange
 
@@ -90,8 +94,10 @@ class ControlLoop:
     are matched); `log` has info/warning/error(msg, **kw)."""
 
     def __init__(self, ctrl, supervisor, peers, *, realtime: bool = False, period_ns: int, graph_ready=None,
-                 log=None, clock=time.perf_counter):
+                 log=None, clock=time.perf_counter, auth=None, torque_limit=None):
         self.ctrl = ctrl
+        self.torque_limit = None if torque_limit is None else np.asarray(torque_limit, float)
+        self.auth = auth if auth is not None else Authenticator(None)
         self.sup = supervisor
         self.exchange = PeerExchange(peers, realtime=realtime)
         self.realtime = bool(realtime)
@@ -109,6 +115,7 @@ class ControlLoop:
         self.steps = 0
         self.rejected = 0
         self.samples = 0
+        self.clipped = 0
 
     @property
     def answered(self):
@@ -153,8 +160,11 @@ class ControlLoop:
             out += self._flush()
         return out + self._try_answer()
 
-    def on_peer(self, est: Estimate, run_id: str = "", instance: int = 0) -> list:
-        """A peer's estimate (its run id and writer instance)."""
+    def on_peer(self, est: Estimate, run_id: str = "", instance: int = 0, mac=b"") -> list:
+        """A peer's estimate (its run id, writer instance and MAC). With a run key, one without a valid MAC is
+        refused before the exchange sees it, so it can neither bind nor evict the bound peer's estimates."""
+        if self.auth.enabled and not self._authentic(est, run_id, instance, mac):
+            return self.reject(f"estimate of arm {est.arm} from instance {int(instance):#x}: not authenticated")
         if not self.exchange.accepts(est.arm):
             return self.reject(f"estimate of arm {est.arm}, not a peer of this arm")
         if not (np.all(np.isfinite(est.pose)) and np.all(np.isfinite(est.pose_rate))):
@@ -176,6 +186,14 @@ class ControlLoop:
         deferred = self.deferred
         self.deferred = None
         return self.on_state(*deferred)
+
+    def _authentic(self, est: Estimate, run_id: str, instance: int, mac) -> bool:
+        try:
+            expected = self.auth.estimate_mac(run_id, int(instance), int(est.arm), int(est.step), est.pose,
+                                              est.pose_rate, est.base)
+        except (TypeError, ValueError, OverflowError):
+            return False
+        return self.auth.verify(expected, mac)
 
     # -- the protocol --------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:
@@ -215,12 +233,25 @@ class ControlLoop:
             self.diverged = self.sup.law_failed(p.k, exc)
             return []
         compute_s = self.clock() - t0
+        res = self._within_limits(p.k, res)
         cmd = CommandOut(p.k, p.stamp, res.tau)
         self.pending = None
         self.last_answer = cmd
         self.steps += 1
         peer_step = min(e.step for e in peers.values()) if peers else p.k
         return [cmd, *self._flush(), Answered(p.k, p.stamp, p.own, res, peer_step, compute_s)]
+
+    def _within_limits(self, k: int, res: StepResult) -> StepResult:
+        if self.torque_limit is None:
+            return res
+        tau = np.clip(res.tau, -self.torque_limit, self.torque_limit)
+        if np.array_equal(tau, res.tau):
+            return res
+        self.clipped += 1
+        self.log.warning(f"step {k}: torque {np.round(res.tau, 1).tolist()} N m beyond the drive limits "
+                         f"{self.torque_limit.tolist()}: clipped ({self.clipped} commands so far)",
+                         throttle_duration_sec=5.0)
+        return dataclasses.replace(res, tau=tau)
 
     def leave(self) -> bool:
         """The run is over for this controller (Supervisor.leave)."""
@@ -230,4 +261,4 @@ class ControlLoop:
         ex = self.exchange
         return (f"answered {self.steps} steps; rejected inputs {self.rejected} (of other runs {self.sup.run.rejected}); "
                 f"steps that used an older peer estimate {ex.stale}; steps a restarted peer skipped {ex.skipped}; "
-                f"holds seen {self.sup.holds}")
+                f"holds seen {self.sup.holds}; commands clipped to the drive limits {self.clipped}")

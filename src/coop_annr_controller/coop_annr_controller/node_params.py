@@ -20,7 +20,7 @@ HEAD_SPECS = [
     REALTIME_PRIORITY,
     Spec("max_law_failures", 3, "the law failing (singular, non-finite torque) this many steps in a row means it has "
          "diverged: the controller exits with code 3 and the sim's watchdog holds the arm", lo=1, hi=1_000_000),
-    *liveness.specs("sim", 5.0),
+    *liveness.specs("sim", 10.0, "exit"),
 ]
 
 
@@ -33,8 +33,12 @@ def arm_specs(arm: int):
             Spec("peers", list(D.peers(arm)) if arm in D.PEERS else [], "ids of the arms whose estimates this arm "
                  "uses for e_s (Eq. 12; N arms: its neighbours in the communication graph, docs/control.md D7)",
                  length=-1, elem="int"),
-            Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m"),
+            Spec("believed_base", list(D.believed_base(arm)), "believed (nominal, inaccurate) base [x, y]", "m",
+                 lo=-D.BASE_LIMIT, hi=D.BASE_LIMIT),
             Spec("grasp_angle_offset", D.grasp_angle_offset(arm), "gripper angle minus disc angle psi_i", "rad"),
+            Spec("torque_limit", list(D.TORQUE_LIMIT), "this controller's copy of the drives' limits |tau_j|: a "
+                 "torque beyond it is clipped before it is sent and counted (ControllerStatus.clipped_commands)",
+                 "N m", lo=0.0, lo_open=True),
             Spec("believed_yaw", 0.0, "believed yaw of the base frame (q1's zero direction; docs/control.md D9)", "rad",
                  lo=-0.5, hi=0.5)]
 

@@ -17,9 +17,10 @@ from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 @dataclass
 class PidGains:
-    K_P: tuple = field(default=(3000.0, 3000.0, 3000.0), metadata=doc("proportional gain (Eq. 39)", "N m/rad", lo=0.0))
-    K_I: tuple = field(default=(190.0, 190.0, 190.0), metadata=doc("integral gain (Eq. 39)", "N m/(rad s)", lo=0.0))
-    K_D: tuple = field(default=(80.0, 80.0, 80.0), metadata=doc("derivative gain (Eq. 39)", "N m s/rad", lo=0.0))
+    K_P: tuple = field(default=(3000.0, 3000.0, 3000.0), metadata=doc("proportional gain (Eq. 39)", "N m/rad",
+                                                                       lo=0.0, hi=1e6))
+    K_I: tuple = field(default=(190.0, 190.0, 190.0), metadata=doc("integral gain (Eq. 39)", "N m/(rad s)", lo=0.0, hi=1e5))
+    K_D: tuple = field(default=(80.0, 80.0, 80.0), metadata=doc("derivative gain (Eq. 39)", "N m s/rad", lo=0.0, hi=1e4))
 
 
 class PidController:

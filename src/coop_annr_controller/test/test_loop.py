@@ -296,3 +296,43 @@ def test_a_peer_restarted_between_its_command_and_its_estimate_does_not_deadlock
     assert cmds == [0, 1, 2] and loop.exchange.skipped == 1
     sent(loop.on_state(2 * T, "s2", Q, ZERO))              # re-sent once more: the same answer again
     assert cmds == [0, 1, 2, 2]
+
+
+def test_with_a_run_key_an_unsigned_or_forged_peer_estimate_never_reaches_the_exchange(tmp_path):
+    from coop_common import auth
+    a = auth.from_file(auth.create_key(str(tmp_path / "run.key")))
+    law = FakeLaw()
+    sup = Supervisor(law, 250.0, "", 0.2, Log(), 3)
+    sup.run.bind(RUN)
+    sup.on_run_state(RUN, 0, False, 0.0, 0)
+    loop = ControlLoop(law, sup, (2,), period_ns=T, log=Log(), auth=a)
+    loop.on_state(0, "s0", Q, ZERO)
+    e = peer(0)
+
+    def mac(est, inst):
+        return a.estimate_mac(RUN, inst, est.arm, est.step, est.pose, est.pose_rate, est.base)
+
+    stray = Estimate(2, 0, np.array([5.0, 5.0, 0.0]), ZERO.copy(), np.zeros(2))
+    assert loop.on_peer(stray, RUN, 9) == [] and loop.on_peer(stray, RUN, 9, mac(e, 9)) == []
+    assert loop.rejected == 2 and loop.exchange.pick(0) is None and law.calls == []
+    out = loop.on_peer(e, RUN, 7, mac(e, 7))
+    assert kinds(out) == [("CommandOut", 0), ("Answered", 0)] and law.calls == [(0, 0.0, {2: 0})]
+
+
+def test_a_torque_beyond_the_drive_limits_is_clipped_before_it_leaves_and_counted():
+    law = FakeLaw(needs_peer=False)
+    sup = Supervisor(law, 250.0, "", 0.2, Log(), 3)
+    sup.run.bind(RUN)
+    sup.on_run_state(RUN, 0, False, 0.0, 0)
+    loop = ControlLoop(law, sup, (), period_ns=T, log=Log(), torque_limit=[2.0, 300.0, 0.5])
+    out = loop.on_state(0, "s0", Q, ZERO)                     # tau = [0, 0, 0]: within
+    assert np.array_equal(out[1].tau, [0.0, 0.0, 0.0]) and loop.clipped == 0
+    out = loop.on_state(5 * T, "s5", Q, ZERO)                 # tau = [5, 0.02, 0]: joint 1 beyond 2 N m
+    assert np.array_equal(out[1].tau, [2.0, 0.02, 0.0]) and loop.clipped == 1
+    assert np.array_equal(out[2].result.tau, [2.0, 0.02, 0.0])   # the status shows what was sent
+    law.needs_peer = False
+    law.step = lambda t, q, qd, own, peers: StepResult(tau=np.array([-9.0, 0.0, 9.0]), x_desired=ZERO,
+                                                       x_estimate=ZERO, e=ZERO)
+    out = loop.on_state(6 * T, "s6", Q, ZERO)
+    assert np.array_equal(out[1].tau, [-2.0, 0.0, 0.5]) and loop.clipped == 2
+    assert sum("beyond the drive limits" in m for _, m in loop.log.lines) == 2

@@ -123,12 +123,13 @@ class _Bus:
         return list(self.taus)
 
 
-def make_loop(ctrl, rate_hz: float, peers) -> ControlLoop:
-    """The controller node's ControlLoop, bound to the batch run, which never holds."""
+def make_loop(ctrl, rate_hz: float, peers, torque_limit) -> ControlLoop:
+    """The controller node's ControlLoop, bound to the batch run, which never holds; `torque_limit`: the arm's
+    drive limits (the controller node's copy, by default the plant's)."""
     sup = Supervisor(ctrl, rate_hz)
     sup.run.bind(BATCH_RUN_ID)
     sup.on_run_state(BATCH_RUN_ID, 0, False, 0.0, 0)
-    return ControlLoop(ctrl, sup, peers, period_ns=C.period_ns(rate_hz))
+    return ControlLoop(ctrl, sup, peers, period_ns=C.period_ns(rate_hz), torque_limit=torque_limit)
 
 
 def run(sc: Scenario, record: bool = True):
@@ -141,7 +142,7 @@ def run(sc: Scenario, record: bool = True):
                              n_arms=len(arms), sensor=cal,
                              believed_yaw=float(sc.believed_yaws.get(a, sc.believed_yaws.get(str(a), 0.0))))
              for a, arm in plant.params.arms]
-    loops = [make_loop(c, sc.rate_hz, nbrs[a]) for a, c in zip(arms, ctrls)]
+    loops = [make_loop(c, sc.rate_hz, nbrs[a], arm.torque_limit) for (a, arm), c in zip(plant.params.arms, ctrls)]
     bus = _Bus(loops)
     n = int(round(sc.duration * sc.rate_hz))
     per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
@@ -210,6 +211,8 @@ def run(sc: Scenario, record: bool = True):
         rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
         rec["true_yaw"] = tuple(float(arm.base_yaw) for _, arm in plant.params.arms)
         rec["rate_hz"] = sc.rate_hz
+        rec["duration"] = sc.duration
+        rec["clipped"] = [loop.clipped for loop in loops]      # commands each controller clipped at the source
         rec["urdf"] = urdfs(plant.params) if viz_every else {}
     return plant, ctrls, rec
 

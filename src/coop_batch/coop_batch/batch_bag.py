@@ -41,7 +41,8 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
               for a in ARMS}
     sim = M.true_bases(SimStatus(run_id=run_id, mode="batch"), rec["true_base"])
     try:
-        bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], list(ARMS), "", 0, 0)),
+        bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec["rate_hz"], list(ARMS), "", 0, 0,
+                                                          rec.get("duration", 0.0))),
                   0)
         bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
         if views:                                              # latched, once: as the sim publishes them
@@ -78,6 +79,10 @@ def write_bag(rec: dict, bag_dir: str, run_id: str = "") -> str:
             for m in measured.get(k, []):                       # the object tracker's, delivered at step k
                 w(C.OBJECT_POSE_MEASURED, M.pose_measured(M.stamp(C.step_ns(m.step, period_ns)), m.pose, m.covariance,
                                                            m.available))
+        last = len(rec["t"]) - 1                                # the batch run is over: as the sim's last run state
+        end_ns = C.step_ns(max(last, 0), period_ns)
+        bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(end_ns), run_id, max(last, 0), False, 0.0, 0,
+                                                              True)), end_ns)
     finally:
         bag.close({"source": "coop_batch.batch"})
     return bag.dir

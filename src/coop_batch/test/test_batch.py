@@ -8,8 +8,8 @@ from coop_batch.batch import Scenario, run
 def test_paper_study_never_hits_the_default_limits():
     for traj in ("circle", "straight"):
         for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
-            plant, _, rec = run(Scenario(law=law, variant=variant, trajectory=traj, duration=15.0), record=False)
-            assert plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
+            plant, _, rec = run(Scenario(law=law, variant=variant, trajectory=traj, duration=15.0))
+            assert rec["clipped"] == [0, 0] and plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
 
 
 def _hold_after_motion(with_feedforward=True, seconds=10.0):
@@ -73,4 +73,5 @@ def test_a_json_trajectory_runs_as_in_the_graph_and_an_unbounded_run_exits_3(cap
     from coop_batch.batch_cli import main
     sine = '{"type": "sinusoid", "offset": [0, 0.7, 0], "amplitude": [0.1, 0, 0], "frequency": [1, 0, 0]}'
     assert main(["run", "--duration", "0.2", "--trajectory", sine, "--json"]) == 0
-    assert main(["run", "--duration", "2", "--set", "gains.K_P=[1e12, 1e12, 1e12]", "--json"]) == 3
+    assert main(["run", "--duration", "2", "--variant", "literal", "--json"]) == 3     # Eq. 25 as printed diverges
+    assert main(["run", "--duration", "2", "--set", "gains.K_P=[1e12, 1e12, 1e12]", "--json"]) == 2   # out of range

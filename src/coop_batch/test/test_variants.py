@@ -15,9 +15,10 @@ def metrics(variant, duration=3.0, **gains):
 def test_literal_law_diverges_and_d1_alone_rescues_it():
     rec, sc = metrics("literal", 1.0)
     # Eq. 25 as printed blows up: the law's own torque goes non-finite within 0.8 s (step 192 since link 2's inertia
-    # is m l^2/12 = 0.03 kg m^2, step 158-174 with the 0.0833 it had before; the drives clip it to their limits
-    # first, so the plant stays bounded until then; without limits the plant diverged by step 50)
-    assert diverged(rec, sc) and len(rec["t"]) < 200 and min(rec["saturated"]) > 0
+    # is m l^2/12 = 0.03 kg m^2, step 158-174 with the 0.0833 it had before; each controller clips it to the drive
+    # limits before sending, so the plant stays bounded until then and its drives never saturate; without limits
+    # the plant diverged by step 50)
+    assert diverged(rec, sc) and len(rec["t"]) < 200 and min(rec["clipped"]) > 0 and rec["saturated"] == [0, 0]
     rec, sc = metrics("literal", 3.0, base_law_uses_e_s=True)          # + D1 only
     assert not diverged(rec, sc)
     rel = rec["base2"][-1] - rec["base1"][-1]

@@ -18,7 +18,7 @@ import sys
 import time
 
 from coop_annr_controller import trajectory as tr
-from coop_common import defaults as D
+from coop_common import auth, defaults as D
 
 from . import netns
 
@@ -194,14 +194,15 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None):
+        live=None, authenticate=True):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
     on its own network host (coop_bringup.netns), DDS over UDP only; `faults`: netns.parse_fault strings.
     `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
-    the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>."""
+    the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>.
+    `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -252,6 +253,9 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     net = netns.Hosts(names) if hosts else None      # raises netns.Unavailable with the reason
     pre = (lambda n: net.prefix(n)) if net else (lambda n: [])   # noqa: E731
     g = Graph(bag_dir + ".logs")
+    key = ("-p", f"auth_key_file:={auth.create_key(os.path.join(g.log_dir, 'run.key'))}") if authenticate else ()
+    sim_argv += key
+    ctrl_argv = {n: argv + list(key) for n, argv in ctrl_argv.items()}
     t0 = time.monotonic()
     codes = {}
     pending = sorted(faults, key=lambda f: f["at"])
@@ -356,6 +360,8 @@ def main(argv=None):
     ap.add_argument("--bag-root", default="bags")
     ap.add_argument("--figures", action="store_true", help="write the paper-style figures next to the bag")
     ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--no-auth", action="store_true",
+                    help="no run key: commands and estimates unauthenticated (coop_common.auth)")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
     a = ap.parse_args(argv)
@@ -370,7 +376,7 @@ def main(argv=None):
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
-                               calibrate=not a.no_calibration, live=a.live)
+                               calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

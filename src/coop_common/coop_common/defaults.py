@@ -24,6 +24,9 @@ PEERS = {1: (2,), 2: (1,)}                    # communication graph of the paper
 INITIAL_POSE = (0.2, 0.8, 0.0)                # disc at t = 0 on the circle [x m, y m, R rad]
 GRASP_ANGLE = {1: math.pi, 2: 0.0}            # theta_i: where arm i grasps the rim, from the disc's x axis [rad]
 MAX_ARMS = 6
+TORQUE_LIMIT = (300.0, 300.0, 150.0)           # drive saturation |tau_j| per joint [N m]
+BASE_LIMIT = 5.0                              # |believed base coordinate| [m]: a base farther out cannot reach
+                                              # a disc in the arms' 1.4 m workspace around the origin
 
 # More than two arms (not in the paper; docs/physics.md "N arms"): arm i >= 3 grasps the rim at theta_i and is
 # mounted on the ray from the paths' centre (0, 0.8) through its grasp point, 1.2 m out, so that its wrist stays

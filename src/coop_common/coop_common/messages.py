@@ -35,24 +35,30 @@ def joint_state(msg: JointState, st: Time, position, velocity, effort) -> JointS
     return msg
 
 
-def effort_command(names, st: Time, tau, run_id: str, instance: int) -> EffortCommand:
+def effort_command(names, st: Time, tau, run_id: str, instance: int, auth=None) -> EffortCommand:
     """The command answering the state stamped `st` (the stamp names the step, docs/architecture.md), from
-    controller `instance` of run `run_id` (coop_common.identity)."""
-    cmd = EffortCommand(run_id=run_id, instance=int(instance), name=list(names), effort=[float(v) for v in tau])
+    controller `instance` of run `run_id` (coop_common.identity), signed by `auth` (coop_common.auth)."""
+    effort = [float(v) for v in tau]
+    cmd = EffortCommand(run_id=run_id, instance=int(instance), name=list(names), effort=effort)
     cmd.header.stamp = st
+    if auth is not None and auth.enabled:
+        cmd.mac = auth.command_mac(run_id, int(instance), ns_of(st), cmd.name, effort)
     return cmd
 
 
-def arm_estimate(arm: int, step: int, st: Time, est, run_id: str, instance: int = 0) -> ArmEstimate:
-    """`est`: pose, pose_rate, base (coop_annr_controller.laws.Estimate)."""
+def arm_estimate(arm: int, step: int, st: Time, est, run_id: str, instance: int = 0, auth=None) -> ArmEstimate:
+    """`est`: pose, pose_rate, base (coop_annr_controller.laws.Estimate), signed by `auth` (coop_common.auth)."""
     m = ArmEstimate(run_id=run_id, instance=int(instance), arm=arm, step=step, pose=est.pose.tolist(),
                     pose_rate=est.pose_rate.tolist(), base_estimate=est.base.tolist())
     m.header.stamp = st
     m.header.frame_id = PLANE_FRAME
+    if auth is not None and auth.enabled:
+        m.mac = auth.estimate_mac(run_id, int(instance), arm, step, m.pose, m.pose_rate, m.base_estimate)
     return m
 
 
-def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int, res, compute_time: float = 0.0):
+def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int, res, compute_time: float = 0.0,
+                      clipped: int = 0):
     """Refill a ControllerStatus from a law's StepResult `res`."""
     msg.header.stamp = st
     msg.header.frame_id = PLANE_FRAME
@@ -65,6 +71,7 @@ def controller_status(msg: ControllerStatus, st: Time, step: int, peer_step: int
     msg.base_estimate = [float(v) for v in res.base]
     msg.yaw_estimate = float(res.yaw)
     msg.compute_time = float(compute_time)
+    msg.clipped_commands = int(clipped)
     return msg
 
 
@@ -156,9 +163,10 @@ def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, 
 
 
 def run_info(run_id: str, domain_id: int, mode: str, rate: float, arms, host: str, pid: int,
-             wall_ns: int) -> RunInfo:
+             wall_ns: int, duration: float = 0.0, authenticated: bool = False) -> RunInfo:
     return RunInfo(run_id=run_id, domain_id=int(domain_id), mode=mode, rate=float(rate), arms=[int(a) for a in arms],
-                   host=host, pid=int(pid), start_wall_ns=int(wall_ns))
+                   host=host, pid=int(pid), start_wall_ns=int(wall_ns), duration=float(max(duration, 0.0)),
+                   authenticated=bool(authenticated))
 
 
 def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int,

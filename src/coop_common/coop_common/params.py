@@ -11,7 +11,11 @@ accept or refuse run-time changes (the generate_parameter_library style, without
 """
 from __future__ import annotations
 
+import difflib
 import math
+import sys
+
+import yaml
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
@@ -60,6 +64,59 @@ def declare(node, specs) -> dict:
             value = []
         out[spec.name] = spec.check(value)
     return out
+
+
+def command_line_values(argv, node_name: str) -> dict:
+    """{name: value} of the `-p name:=value` (or `--param`) arguments in `argv`'s `--ros-args` sections that apply
+    to `node_name`, each value read as rcl reads it (YAML)."""
+    out = {}
+    inside = False
+    args = list(argv or [])
+    for i, a in enumerate(args):
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a in ("-p", "--param") and i + 1 < len(args) and ":=" in args[i + 1]:
+            name, _, text = args[i + 1].partition(":=")
+            target, _, param = name.rpartition(":")
+            if target and target != node_name:
+                continue
+            try:
+                out[param] = yaml.safe_load(text)
+            except yaml.YAMLError:
+                out[param] = text
+    return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return a == b
+
+
+def check_overrides(node, argv=None) -> None:
+    """Every parameter given on the command line or in a params file for this node is one it declares: an unknown
+    name (a typo such as `ratee`, a gain of another law) is a ParameterError naming the valid ones. And a `-p`
+    value took effect: rcl keeps a params file's value when a `-p` value has another type (`-p rate:=fast` over
+    a file's `rate: 250.0`), which is an error here, not a fallback to the file."""
+    for name, given in command_line_values(sys.argv if argv is None else argv, node.get_name()).items():
+        if name in node._parameters and not _same(node.get_parameter(name).value, given):
+            raise ParameterError(f"parameter '{name}': -p {name}:={given!r} has the wrong type for it (the value in "
+                                 f"effect would be {node.get_parameter(name).value!r})")
+    declared = set(node._parameters)
+    unknown = sorted(set(node._parameter_overrides) - declared)
+    if not unknown:
+        return
+    hints = []
+    for name in unknown:
+        close = difflib.get_close_matches(name, sorted(declared), n=3)
+        hints.append(f"'{name}'" + (f" (did you mean {', '.join(close)}?)" if close else ""))
+    raise ParameterError(f"unknown parameter {'; '.join(hints)}; this node's parameters: {', '.join(sorted(declared))}")
 
 
 def watch(node, specs, apply) -> None:

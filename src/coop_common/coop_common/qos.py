@@ -3,6 +3,8 @@
 - STEP: the per-step writers and readers (joint states, estimates, status, ground truth): reliable, KEEP_LAST
   flow.WRITER_DEPTH, so a lockstep sample the recorder has not taken is still in the history (coop_common.flow).
 - COMMAND: the sim's command readers: reliable, KEEP_ALL, so no command of a flood is dropped uncounted.
+- EXCHANGE: a controller's readers of its peers' estimates: reliable, KEEP_ALL, so a foreign writer's flood can
+  never evict the bound peer's samples from the reader's history (each one is checked and refused in turn).
 - RECORD: the recorder's readers: reliable, KEEP_LAST 1000 (ten writer histories).
 - LATCHED: /sim/run and /sim/run_state, /tf_static and the robot descriptions: reliable, transient local, depth 1,
   so a late joiner gets the last sample (as robot_state_publisher does).
@@ -22,6 +24,7 @@ STREAM_DEPTH = 10
 STEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=WRITER_DEPTH,
                   durability=DurabilityPolicy.VOLATILE)
 COMMAND = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
+EXCHANGE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 RECORD = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)

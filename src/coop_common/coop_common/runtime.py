@@ -17,6 +17,7 @@ import time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from .params import check_overrides
 from .spec import Spec
 
 
@@ -49,10 +50,15 @@ def make_node(cls, what: str, args=None):
     except RCLError as exc:                    # e.g. --params-file that does not exist or is not YAML
         print(f"{what}: cannot start: {str(exc).splitlines()[0]}", file=sys.stderr)
         return None
+    node = None
     try:
-        return cls()
+        node = cls()
+        check_overrides(node, args)
+        return node
     except (ValueError, OSError) as exc:       # ParameterError is a ValueError
         print(f"{what}: {exc}", file=sys.stderr)
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
         return None
 

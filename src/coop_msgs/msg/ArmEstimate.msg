@@ -10,3 +10,4 @@ uint64 step                # control step k this estimate belongs to (stamp = k 
 float64[3] pose            # estimated object pose [x (m), y (m), R (rad)] in the plane frame (header.frame_id)
 float64[3] pose_rate       # its time derivative, J_hat q_dot (Eq. 4) [m/s, m/s, rad/s]
 float64[2] base_estimate   # current translational base estimate [B_x (m), B_y (m)]
+uint8[] mac                # keyed MAC (coop_common.auth) over run id, instance, stamp, arm, step and the three arrays; empty without a run key

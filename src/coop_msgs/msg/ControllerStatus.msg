@@ -15,8 +15,9 @@ float64[3] e_s             # synchronisation error e_si = x_hat_i - x_hat_peer (
                            # normalised sum over the peers, docs/control.md D7) [m, m, rad]
 float64[3] varsigma        # cross-coupling error (Eq. 13) [m, m, rad]; zeros for pid
 float64[3] s               # joint-space sliding vector (Eq. 16) [rad/s]; zeros for pid
-float64[3] effort          # applied joint torque tau_i [N m]
+float64[3] effort          # the joint torque tau_i sent, within torque_limit [N m]
 float64 nn_weight_norm     # Frobenius norm of the NN weights Theta_hat (Eq. 24); 0 for pid/erc
 float64[2] base_estimate   # translational base estimate [B_x, B_y] (m)
 float64 yaw_estimate       # base-yaw estimate (rad): the believed yaw unless it is adapted (docs/control.md D9)
 float64 compute_time       # wall time spent in the control law this step (s)
+uint64 clipped_commands    # commands so far whose law torque was beyond torque_limit (clipped before sending)

@@ -12,3 +12,5 @@ uint32[] arms              # arm ids of the graph
 string host                # host name of the sim
 int32 pid                  # process id of the sim
 int64 start_wall_ns        # wall clock at start (CLOCK_REALTIME, ns since the epoch)
+float64 duration           # planned simulated time (s); 0 = until stopped
+bool authenticated         # commands and estimates must carry a MAC of the run key (coop_common.auth)

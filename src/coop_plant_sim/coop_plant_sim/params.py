@@ -54,7 +54,7 @@ class ArmParams:
                                                             "N s/m", lo=-1.0))
     grasp_rot_damping: float = field(default=-1.0, metadata=doc("this grasp's rotational damping; -1 = the plant's",
                                                                 "N m s/rad", lo=-1.0))
-    torque_limit: tuple = field(default=(300.0, 300.0, 150.0), metadata=doc(
+    torque_limit: tuple = field(default=D.TORQUE_LIMIT, metadata=doc(
         "drive saturation |tau_j| <= limit; commands beyond it are clipped and counted (docs/physics.md)", "N m",
         lo=0.0, lo_open=True))
     torque_rate_limit: tuple = field(default=(0.0, 0.0, 0.0), metadata=doc(

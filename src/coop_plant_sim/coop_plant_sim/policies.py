@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coop_common.auth import Authenticator
 from coop_common.contract import step_of_ns
 from coop_common.flow import FLOW_WINDOW, WRITER_DEPTH
 from coop_common.identity import REBIND_AFTER_S, InstanceGate
@@ -85,8 +86,9 @@ class CommandGate:
     """The last valid command of each arm (zero-order hold), the step it answers, and every rejection by kind.
     `log` has warning(msg); arms are indexed 0..n-1 in `joint_names` order."""
 
-    def __init__(self, settings: StepperSettings, joint_names, period_ns: int, run_id: str, log, clock):
+    def __init__(self, settings: StepperSettings, joint_names, period_ns: int, run_id: str, log, clock, auth=None):
         self.settings = settings
+        self.auth = auth if auth is not None else Authenticator(None)
         self.names = [list(n) for n in joint_names]
         self.labels = [n[0].rsplit("_", 1)[0] if n else f"arm index {i}" for i, n in enumerate(self.names)]
         self.period_ns = int(period_ns)
@@ -108,6 +110,16 @@ class CommandGate:
         self.kinds[(a, kind)] = n
         if n == 1 or n % 1000 == 0:
             self.log.warning(f"{self.labels[a]}: rejected effort command ({kind}, {n} so far): {detail}")
+
+    def _authentic(self, a, stamp_ns, effort, names, run_id, instance, mac) -> bool:
+        try:
+            expected = self.auth.command_mac(run_id, int(instance), int(stamp_ns), list(names), effort)
+        except (TypeError, ValueError, OverflowError):
+            expected = b""                               # a payload that cannot even be hashed
+        if expected and self.auth.verify(expected, mac):
+            return True
+        self.reject(a, "unauthenticated", f"instance {int(instance):#x}: no valid MAC for this run's key")
+        return False
 
     def validate(self, a: int, stamp_ns: int, effort, names, k: int):
         """(step, effort or None), or None to ignore. Effort None: the stamp answers `step` but the content is
@@ -141,8 +153,11 @@ class CommandGate:
             return step, None
         return step, eff
 
-    def take(self, a: int, k: int, stamp_ns: int, effort, names=(), run_id="", instance=0) -> bool:
-        """A command of arm `a` while the plant is at step k: True if it is a new valid answer (then `cmd[a]`)."""
+    def take(self, a: int, k: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b"") -> bool:
+        """A command of arm `a` while the plant is at step k: True if it is a new valid answer (then `cmd[a]`).
+        With a run key, a command without a valid MAC is refused first: it can neither bind nor rebind the arm."""
+        if self.auth.enabled and not self._authentic(a, stamp_ns, effort, names, run_id, instance, mac):
+            return False
         if run_id != self.run_id:
             self.reject(a, "foreign_run", f"run id '{run_id}', this run is '{self.run_id}'")
             return False

@@ -27,9 +27,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from coop_common import contract as C, defaults as D, messages as M, qos, runtime, tfout
+from coop_common import auth, contract as C, defaults as D, messages as M, qos, runtime, tfout
 from coop_common.identity import new_run_id
-from coop_common.params import declare, watch
+from coop_common.params import check_overrides, declare, watch
 from coop_common.spec import Spec, specs_of
 from coop_msgs.msg import EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState, SimStatus
 
@@ -41,7 +41,7 @@ from .stepper import SPECS as STEPPER_SPECS, Stepper, StepperSettings
 SETTLE_S = 1.0  # the graph must look ready this long before step 0: every endpoint of another sim is seen
 LINGER_S = 2.0  # a refusing sim stays visible this long, so that the other one sees it and refuses too
 MAX_DURATION_S = 1e7  # 116 days of sim time: longer runs are `duration: 0` (forever)
-NODE_SPECS = STEPPER_SPECS + [
+NODE_SPECS = STEPPER_SPECS + auth.SPECS + [
     Spec(
         "rate",
         D.RATE_HZ,
@@ -98,6 +98,8 @@ class SimNode(Node):
         super().__init__("plant_sim", **node_kwargs)
         p = declare(self, NODE_SPECS)
         plant_values = declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))
+        check_overrides(self)                                  # every parameter is declared by now
+        self.auth = auth.from_file(p["auth_key_file"])
         self.plant = Plant(
             plant_params({"n_arms": p["n_arms"], **plant_values}), p["initial_pose"], p["rate"]
         )
@@ -124,6 +126,7 @@ class SimNode(Node):
             self.get_logger(),
             run_id=self.run_id,
             on_run_state=self.publish_run_state,
+            auth=self.auth,
         )
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], True, urdfs(self.plant.params))
@@ -133,6 +136,8 @@ class SimNode(Node):
         self.create_command_subscriptions()
         if settings.mode == "lockstep":
             runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)  # never on its own sim time
+        if not self.auth.enabled:
+            self.get_logger().warning(auth.UNAUTHENTICATED_WARNING)
         self.get_logger().info(
             f"plant sim: mode={settings.mode} rate={p['rate']} Hz duration={p['duration']} s "
             f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
@@ -153,6 +158,8 @@ class SimNode(Node):
             socket.gethostname(),
             os.getpid(),
             self.start_ns,
+            p["duration"],
+            self.auth.enabled,
         )
         self.pub_run.publish(info)
 
@@ -249,7 +256,7 @@ class SimNode(Node):
         return time.monotonic() - self.ready_at >= SETTLE_S
 
     def on_command(self, i: int, msg: EffortCommand):
-        self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance)
+        self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance, msg.mac)
 
     def on_progress(self, m: RecorderProgress):
         if m.run_id == self.run_id:

@@ -35,7 +35,7 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, settings: StepperSettings, period_ns, n_steps, publish, ready, log, *,
-                 run_id="", on_run_state=None, clock=time.monotonic):
+                 run_id="", on_run_state=None, clock=time.monotonic, auth=None):
         self.plant = plant
         self.settings = settings
         self.mode = settings.mode
@@ -48,7 +48,7 @@ class Stepper:
         self.clock = clock
         self.on_run_state = on_run_state
         n = len(joint_names)
-        self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock)
+        self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock, auth)
         self.flow = FlowControl(settings, log)
         self.watchdog = Watchdog(settings, n)
         self.safe = SafeHold(settings, n)
@@ -102,10 +102,10 @@ class Stepper:
                     hold=[held] * len(self.safe.hold), saturated=self.plant.saturated)
 
     # -- inputs ---------------------------------------------------------------------------------
-    def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0):
+    def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b""):
         if self.done:
             return
-        if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance):
+        if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance, mac):
             return
         self.silence.heard[a] = self.clock()
         if self.mode == "lockstep" and self.started and self.gate.all_answered(self.plant.k):

@@ -134,3 +134,23 @@ def test_silence_is_reported_once_per_arm_until_it_is_heard_again():
     assert s.new_silent(3.5, [0, 1], 0.0) == ([1], [])
     assert s.new_silent(5.1, [0, 1], 0.0) == ([0, 1], [0])
     assert SilenceDetector(StepperSettings(silence_timeout=0.0), 1, 0.0).new_silent(1e9, [0], 0.0) == ([], [])
+
+
+def test_with_a_run_key_only_signed_commands_bind_and_a_silent_arm_is_never_rebound_to_an_unsigned_one(tmp_path):
+    from coop_common import auth
+    a = auth.from_file(auth.create_key(str(tmp_path / "run.key")))
+    t = [0.0]
+    g = CommandGate(StepperSettings(mode="realtime"), NAMES, P, RUN, Log(), lambda: t[0], a)
+
+    def signed(k, inst, eff=(1.0, 2.0, 3.0)):
+        return g.take(0, k, k * P, list(eff), NAMES[0], RUN, inst, a.command_mac(RUN, inst, k * P, NAMES[0], eff))
+
+    assert not g.take(0, 0, 0, [1.0, 2.0, 3.0], NAMES[0], RUN, 9)            # no MAC: cannot bind
+    assert g.instances.bound[0] is None and signed(0, 7) and g.instances.bound[0] == 7
+    t[0] = 10.0                                                               # the bound controller is silent
+    forged = a.command_mac(RUN, 9, P, NAMES[0], (1.0, 2.0, 3.0))             # a MAC of another command
+    assert not g.take(0, 1, P, [300.0, 300.0, 300.0], NAMES[0], RUN, 9, forged)
+    assert not g.take(0, 1, P, [300.0, 300.0, 300.0], NAMES[0], RUN, 9, b"")
+    assert g.instances.bound[0] == 7 and g.cmd[0].tolist() == [1.0, 2.0, 3.0]
+    assert g.kinds == {(0, "unauthenticated"): 3} and g.rejected == [3, 0]
+    assert signed(1, 8) and g.instances.bound[0] == 8                         # a restart that holds the key
