@@ -400,7 +400,6 @@ def main(argv=None):
     R["sweep_100"] = bench_sweep(2 if sm else 100, 0.1 if sm else 15.0)
     rows = [
         ("ANNR control step (core)", f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs", "≤ 60 µs median", R["annr_step"]["median_us"] <= 60),
-        ("run key per arm per step", f"{R['auth_step']['median_us']:.1f} µs median, p99 {R['auth_step']['p99_us']:.1f} µs", "≤ 50 µs median (5 % of 1 kHz)", R["auth_step"]["median_us"] <= 50),
         ("plant step (4 ms)", f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs", "≤ 400 µs median", R["plant_step"]["median_us"] <= 400),
         ("batch 15 s scenario", f"{R['batch_15s']['median_s']:.2f} s median", "≤ 1 s", R["batch_15s"]["median_s"] <= 1.0),
         ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
@@ -417,6 +416,7 @@ def main(argv=None):
         ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
         ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
         ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),
+        ("run key per arm per step", f"{R['auth_step']['median_us']:.1f} µs median over building the messages unsigned ({R['auth_step']['plain_median_us']:.1f} µs), p99 {R['auth_step']['p99_us']:.1f} µs", "≤ 50 µs median (5 % of 1 kHz)", R["auth_step"]["median_us"] <= 50),
     ]
     print("\n| measure | result | target | met |\n|---|---|---|---|")
     for name, res, tgt, ok in rows:

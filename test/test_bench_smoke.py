@@ -15,6 +15,7 @@ def test_bench_smoke(tmp_path):
     res = json.loads(out.read_text())
     assert res["_machine"]["smoke"] is True
     assert res["annr_step"]["samples"] == 50 and res["annr_step"]["median_us"] > 0
+    assert res["auth_step"]["samples"] == 50 and res["auth_step"]["plain_median_us"] > 0
     assert res["lockstep_dds_15s"]["codes"] == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0

@@ -152,6 +152,10 @@ def test_sim_killed_every_node_says_so_and_exits(procs, tmp_path):
     out = rec.stdout.read()
     assert b"finalising the bag and exiting" in out and b"bag finalised" in out, out[-2000:]
     assert os.path.exists(os.path.join(tmp_path, "r", "metadata.yaml"))
+    from coop_analysis.metrics import load_bag, summarize
+    warn = [w for w in summarize(load_bag(str(tmp_path / "r")))["warnings"] if "did not finish" in w]
+    assert len(warn) == 1 and re.match(r"run did not finish: t = [1-9][0-9.]* of 600 s \(the sim's last status", warn[0]), \
+        warn
 
 
 W = 0.2 * np.pi                                       # the paper's circle: x_d = (0.2 cos wt, 0.8 + 0.2 sin wt)

@@ -162,3 +162,19 @@ def test_a_lost_tail_is_counted_from_the_sims_finished_run_state(bag):
     s = summarize(run_from_messages(by_topic))
     assert s["timing"]["sim_steps"] == last
     assert s["timing"]["lost_messages"][C.OBJECT_POSE] == 40 and s["timing"]["lost_messages"][C.SIM_STATUS] == 40
+
+
+def test_a_run_that_did_not_finish_says_so_with_the_time_reached_and_the_last_steps(bag):
+    """A finished run (the batch bag ends with the sim's 'finished' run state) has no such warning; the same bag cut
+    at step 1000, the way a killed sim or a truncated bag leaves it, says how far the run came."""
+    from coop_analysis.metrics import run_from_messages
+    from coop_common import contract as C
+    assert not [w for w in summarize(load_bag(bag))["warnings"] if "did not finish" in w]
+    by_topic = _decoded(bag)
+    step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
+    for t in list(by_topic):
+        by_topic[t] = [(ns, m) for ns, m in by_topic[t] if t == C.RUN_INFO or
+                       (t != C.RUN_STATE or not m.finished) and (t in C.LATCHED_TOPICS or step(m) <= 1000)]
+    warn = [w for w in summarize(run_from_messages(by_topic))["warnings"] if "did not finish" in w]
+    assert warn == ["run did not finish: t = 4.0 s (the sim's last status: step 1000; the recorder's newest step: "
+                    "1000; no 'finished' run state was recorded)"], warn
