@@ -308,11 +308,13 @@ def test_reindex_makes_a_killed_bag_complete_for_every_reader(tmp_path):
         assert n == len(before) == r.message_count
     assert [d for *_, d in read_raw(bag)] == [d for *_, d in before]        # the same bytes, in the same order
     # the cut fell inside one step's messages: that step is on some of the sim's topics and missing from the others,
-    # and the summary says exactly which (at most one message of each of the 7 sim topics); nothing else is wrong
+    # and the summary says exactly which (at most one message of each of the 7 sim topics); the sim's 'finished'
+    # run state was cut off with the tail, so the run did not finish; nothing else is wrong
     lost = _reported_equals_truth(bag, sim_topics=7)
     warnings = load_bag(bag).warnings
-    assert lost < 7 and all(w.startswith(("the recorder lost", "steps missing per topic")) for w in warnings)
-    assert len(warnings) == (2 if lost else 0), warnings
+    assert lost < 7 and all(w.startswith(("the recorder lost", "steps missing per topic", "run did not finish: t = "))
+                            for w in warnings)
+    assert len(warnings) == (2 if lost else 0) + 1 and "of 2 s (the sim's last status" in warnings[-1], warnings
     again = subprocess.run([COOP_BAG, "reindex", bag], capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "nothing to reindex" in again.stderr
 

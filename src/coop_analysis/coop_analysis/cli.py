@@ -102,6 +102,8 @@ def main(argv=None):
     p = sub.add_parser("summary", help="metrics of one bag")
     p.add_argument("bag")
     p.add_argument("--json", action="store_true", help="print the stable JSON form (docs/analysis.md)")
+    p.add_argument("--key", default=None, help="the run key (auth_key_file; default BAG.logs/run.key if there): "
+                   "commands and estimates without a valid MAC are counted and left out")
     p = sub.add_parser("plot", help="paper-style PNG figures")
     p.add_argument("bags", nargs="+")
     p.add_argument("--out", required=True, help="output directory")
@@ -121,7 +123,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     try:
         if a.cmd == "summary":
-            s = summarize(load_bag(a.bag))
+            s = summarize(load_bag(a.bag, a.key))
             name = os.path.basename(a.bag.rstrip("/"))
             print(json.dumps(s, indent=2, sort_keys=True) if a.json else summary_text(name, s))
         elif a.cmd == "info":

@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from coop_common import contract as C
+from coop_common import auth, contract as C
 
 ARMS = (1, 2)     # the arm ids of a bag without a RunInfo (the paper's two); otherwise the RunInfo's
 
@@ -186,8 +186,10 @@ def _pairs(run: Run) -> dict:
     return out
 
 
-def load_bag(bag: str) -> Run:
-    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too."""
+def load_bag(bag: str, key_file: str | None = None) -> Run:
+    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too. `key_file`:
+    the run key (coop_common.auth; default: `<bag>.logs/run.key`, where `graph` writes it, if it is there):
+    commands and estimates without a valid MAC are counted and left out (a foreign writer)."""
     from mcap_ros2.decoder import DecoderFactory
     from coop_recorder.bagio import is_complete, read_raw, read_schemas
 
@@ -199,7 +201,9 @@ def load_bag(bag: str) -> Run:
         if sname not in cache:
             cache[sname] = dec.decoder_for("cdr", schemas[sname])
         by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
-    run = run_from_messages(by_topic)
+    default_key = os.path.normpath(bag) + ".logs/run.key"
+    key_file = key_file or (default_key if os.path.exists(default_key) else None)
+    run = run_from_messages(by_topic, auth.from_file(key_file) if key_file else None)
     meta = os.path.join(bag, "metadata.yaml")
     if os.path.isdir(bag) and os.path.exists(meta):              # what the runner injected (graph --fault)
         import yaml
@@ -216,10 +220,26 @@ def _step_of(stamp, period_ns):
     return C.join_ns(stamp.sec, stamp.nanosec) // period_ns
 
 
-def run_from_messages(by_topic: dict) -> Run:
-    """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}."""
+def _authenticated(by_topic: dict, arms, key: auth.Authenticator) -> dict:
+    """Leave out the commands and estimates without a valid MAC of the run key; {topic: how many}."""
+    forged = {}
+    for a in arms:
+        for topic, authentic in ((C.arm_topic(a, C.EFFORT_COMMAND), auth.command_authentic),
+                                 (C.arm_topic(a, C.ESTIMATE), auth.estimate_authentic)):
+            msgs = by_topic.get(topic, [])
+            kept = [(ns, m) for ns, m in msgs if authentic(key, m)]
+            if len(kept) < len(msgs):
+                forged[topic] = len(msgs) - len(kept)
+                by_topic[topic] = kept
+    return forged
+
+
+def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> Run:
+    """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}. `key`: the run's
+    key, to leave out (and count) commands and estimates a foreign writer published."""
     infos = by_topic.get(C.RUN_INFO, [])
     arms = tuple(int(a) for a in infos[-1][1].arms) if infos else ARMS   # the layout's arm ids (N arms)
+    forged = _authenticated(by_topic, arms, key) if key is not None and key.enabled else {}
     status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in arms}
     poses = by_topic.get(C.OBJECT_POSE, [])
     sims = by_topic.get(C.SIM_STATUS, [])
@@ -303,6 +323,10 @@ def run_from_messages(by_topic: dict) -> Run:
         rs = [m for _, m in by_topic.get(C.RUN_STATE, [])]
         run.timing["holds"] = int(rs[-1].holds) if rs else 0
         run.timing["held_time"] = max((m.held_time for m in rs), default=0.0)
+        if forged:
+            run.timing["unauthenticated"] = forged
+            run.warnings.append("foreign writer (no valid MAC of the run key), left out: "
+                                + "; ".join(f"{t}: {n} messages" for t, n in forged.items()))
         if not any(m.finished for m in rs):
             planned = float(getattr(infos[-1][1], "duration", 0.0)) if infos else 0.0
             recorded = max((max(v) for v in steps.values() if v), default=-1)

@@ -178,3 +178,31 @@ def test_a_run_that_did_not_finish_says_so_with_the_time_reached_and_the_last_st
     warn = [w for w in summarize(run_from_messages(by_topic))["warnings"] if "did not finish" in w]
     assert warn == ["run did not finish: t = 4.0 s (the sim's last status: step 1000; the recorder's newest step: "
                     "1000; no 'finished' run state was recorded)"], warn
+
+
+def test_with_the_run_key_commands_and_estimates_of_a_foreign_writer_are_counted_and_left_out(bag, tmp_path):
+    """Every command and estimate of the bag signed with the run key except 7 estimates of arm 2 and 3 commands of
+    arm 1 (a forged writer's): the summary names them per topic and scores only the signed ones."""
+    from coop_analysis.metrics import run_from_messages
+    from coop_common import auth, contract as C
+    key = auth.from_file(auth.create_key(str(tmp_path / "run.key")))
+    by_topic = _decoded(bag)
+    cmds, ests = by_topic[C.arm_topic(1, C.EFFORT_COMMAND)], by_topic[C.arm_topic(2, C.ESTIMATE)]
+    for topic in [C.arm_topic(a, t) for a in (1, 2) for t in (C.EFFORT_COMMAND, C.ESTIMATE)]:
+        for i, (_, m) in enumerate(by_topic[topic]):
+            if (topic, i % 500) in ((C.arm_topic(1, C.EFFORT_COMMAND), 3), (C.arm_topic(2, C.ESTIMATE), 7)):
+                m.mac = b"\0" * auth.MAC_BYTES                     # forged
+            elif C.EFFORT_COMMAND in topic:
+                m.mac = key.command_mac(m.run_id, m.instance, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
+                                        list(m.name), list(m.effort))
+            else:
+                m.mac = key.estimate_mac(m.run_id, m.instance, m.arm, m.step, m.pose, m.pose_rate, m.base_estimate)
+    n_cmd, n_est = len(cmds), len(ests)
+    s = summarize(run_from_messages(by_topic, key))
+    forged_cmd, forged_est = len(range(3, n_cmd, 500)), len(range(7, n_est, 500))
+    assert s["timing"]["unauthenticated"] == {C.arm_topic(1, C.EFFORT_COMMAND): forged_cmd,
+                                              C.arm_topic(2, C.ESTIMATE): forged_est}
+    assert [w for w in s["warnings"] if w.startswith("foreign writer")] == [
+        f"foreign writer (no valid MAC of the run key), left out: /arm1/effort_command: {forged_cmd} messages; "
+        f"/arm2/estimate: {forged_est} messages"]
+    assert s["timing"]["messages"][C.arm_topic(2, C.ESTIMATE)] == n_est - forged_est

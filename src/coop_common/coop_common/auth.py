@@ -137,6 +137,23 @@ class Authenticator:
         return False
 
 
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def command_authentic(auth: Authenticator, m) -> bool:
+    """Whether an EffortCommand (an rclpy message or a decoded one with the same fields) carries a valid MAC."""
+    expected = auth.command_mac(m.run_id, int(m.instance), _stamp_ns(m.header.stamp), list(m.name), list(m.effort))
+    return auth.verify(expected, bytes(m.mac))
+
+
+def estimate_authentic(auth: Authenticator, m) -> bool:
+    """Whether an ArmEstimate (an rclpy message or a decoded one with the same fields) carries a valid MAC."""
+    expected = auth.estimate_mac(m.run_id, int(m.instance), int(m.arm), int(m.step), list(m.pose),
+                                 list(m.pose_rate), list(m.base_estimate))
+    return auth.verify(expected, bytes(m.mac))
+
+
 def from_file(path: str) -> Authenticator:
     """The run's authenticator: from the key file, or unauthenticated when `path` is empty."""
     if not path:
