@@ -499,8 +499,9 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
                 c.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 c.send_signal(signal.SIGINT)
-        outs = [c.wait(timeout=30) for c in (c1, c2, *others[:2])]   # an intruder may give up (3: its law failed)
-        assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
+        # an intruder may give up: 3 (its law failed) or 4 (its own sim, which refused, is gone: sim_timeout)
+        outs = [c.wait(timeout=30) for c in (c1, c2, *others[:2])]
+        assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3, 4}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
         if intrude:
             print([ln for ln in s.stdout.read().decode(errors="replace").splitlines() if "now bound" in ln or "done" in ln])
             assert others[2].wait() == 5
@@ -564,8 +565,11 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
     assert "(a restart)" not in out and "rejected effort command (unauthenticated" in out, out[-3000:]
     assert stray.sent > 500 and 0 < last.rejected_commands[0] <= stray.sent, (stray.sent, last.rejected_commands)
     assert last.saturated_commands.tolist() == [0, 0]                 # no 300 N m command was ever applied
-    held = [m for m in probe.status if m.publish_wall_ns >= t_stop and m.watchdog_hold[0]]
-    assert held, "arm 1 was never held while it was stopped"
+    after = [m for m in probe.status if m.publish_wall_ns >= t_stop]
+    first = next((i for i, m in enumerate(after) if m.watchdog_hold[0]), None)
+    assert first is not None, "arm 1 was never held while it was stopped"
+    end = next((i for i in range(first, len(after)) if not after[i].watchdog_hold[0]), len(after))
+    held = after[first:end]                                           # the stall's hold, until it was released
     pose = np.array([m.object_twist[:2] for m in held])
     drift = float(np.abs(pose - pose[0]).max())
     err = tracking_error(probe)

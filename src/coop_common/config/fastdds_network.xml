@@ -6,9 +6,20 @@
   Why it differs: a reliable reader repairs a lost sample only after the writer's next heartbeat, and in lockstep
   every lost sample stalls the whole loop until it is repaired. fastdds.xml's 100 ms heartbeat made a lockstep run
   with 5 % loss on one arm's link 8x slower than without loss; 10 ms here, and readers answer a heartbeat at once.
+  Participants: gone 5 s after their last announcement (every 1 s), as in fastdds.xml.
   Transports: UDPv4 only (set FASTDDS_BUILTIN_TRANSPORTS=UDPv4 as well: no shared memory between hosts).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="coop_default_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>
+          <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
   <publisher profile_name="coop_network_publisher" is_default_profile="true">
     <times>
       <heartbeatPeriod><sec>0</sec><nanosec>10000000</nanosec></heartbeatPeriod>

@@ -63,13 +63,19 @@ REBIND_AFTER_S = 2.0
 class InstanceGate:
     """The sim's binding of each arm to one controller instance. The first valid command of an arm binds its
     instance. A command of another instance is foreign while the bound one is alive; once the bound one has been
-    silent for `rebind_after` s, the new one is taken over (a restarted controller) and `admit` says so."""
+    silent for `rebind_after` s *and* has left the graph, the new one is taken over (a restarted controller) and
+    `admit` says so. `writers(a)`, if given, is the number of command writers of arm a the middleware still sees;
+    the old instance has left when only the new one is there (its participant's lease expired or it said
+    goodbye). A silent writer that is still on the graph (a stalled process) is never replaced: one owner per
+    command interface, as ros2_control has it."""
 
-    def __init__(self, n_arms: int, rebind_after: float = REBIND_AFTER_S, clock=time.monotonic):
+    def __init__(self, n_arms: int, rebind_after: float = REBIND_AFTER_S, clock=time.monotonic, writers=None):
         self.bound = [None] * n_arms
         self.last = [None] * n_arms    # clock time of the bound instance's last valid command
         self.rebind_after, self.clock = float(rebind_after), clock
+        self.writers = writers
         self.rebinds = [0] * n_arms
+        self.held_off = [0] * n_arms   # commands of a new instance refused because the bound one is still there
 
     def admit(self, a: int, instance: int):
         """'ok', 'bound' (first binding), 'rebound' (a new instance took over) or 'foreign'."""
@@ -80,6 +86,9 @@ class InstanceGate:
             self.bound[a], self.last[a] = instance, now
             return "bound"
         if now - self.last[a] >= self.rebind_after:
+            if self.writers is not None and self.writers(a) > 1:
+                self.held_off[a] += 1
+                return "still_there"
             self.bound[a], self.last[a] = instance, now
             self.rebinds[a] += 1
             return "rebound"

@@ -40,3 +40,15 @@ def test_instance_gate_binds_rejects_strays_and_rebinds_after_silence():
     assert g.admit(0, 8) == "rebound" and g.bound == [8, None] and g.rebinds == [1, 0]
     assert g.admit(0, 7) == "foreign"                    # the old instance has become the stray
     assert g.admit(1, 7) == "bound"                      # arms are independent
+
+
+def test_a_silent_instance_still_on_the_graph_is_never_replaced_one_that_left_is():
+    from coop_common.identity import InstanceGate
+    t, writers = [0.0], [1]
+    g = InstanceGate(1, 2.0, lambda: t[0], lambda a: writers[0])
+    assert g.admit(0, 7) == "bound"
+    t[0], writers[0] = 5.0, 2                      # silent for 5 s, but its writer is still matched (a stalled one)
+    assert g.admit(0, 8) == "still_there" and g.bound == [7] and g.held_off == [1]
+    writers[0] = 1                                 # its participant's lease expired: only the new writer is left
+    assert g.admit(0, 8) == "rebound" and g.bound == [8] and g.rebinds == [1]
+    assert g.admit(0, 7) == "foreign"              # the old one back from the dead: it lost the arm

@@ -86,7 +86,8 @@ class CommandGate:
     """The last valid command of each arm (zero-order hold), the step it answers, and every rejection by kind.
     `log` has warning(msg); arms are indexed 0..n-1 in `joint_names` order."""
 
-    def __init__(self, settings: StepperSettings, joint_names, period_ns: int, run_id: str, log, clock, auth=None):
+    def __init__(self, settings: StepperSettings, joint_names, period_ns: int, run_id: str, log, clock, auth=None,
+                 writers=None):
         self.settings = settings
         self.auth = auth if auth is not None else Authenticator(None)
         self.names = [list(n) for n in joint_names]
@@ -94,7 +95,7 @@ class CommandGate:
         self.period_ns = int(period_ns)
         self.run_id = run_id
         self.log = log
-        self.instances = InstanceGate(len(self.names), settings.rebind_after, clock)
+        self.instances = InstanceGate(len(self.names), settings.rebind_after, clock, writers)
         n = len(self.names)
         self.cmd = [np.zeros(3) for _ in range(n)]
         self.cmd_step = [-1] * n
@@ -166,6 +167,10 @@ class CommandGate:
         if verdict == "foreign":                         # first command binds the arm's controller
             self.reject(a, "foreign_instance", f"instance {instance:#x}, the arm is bound to "
                         f"{self.instances.bound[a]:#x}")
+            return False
+        if verdict == "still_there":
+            self.reject(a, "foreign_instance", f"instance {instance:#x}: the bound instance "
+                        f"{self.instances.bound[a]:#x} is silent but still on the graph; not rebound")
             return False
         if verdict == "rebound":
             self.log.warning(f"{self.labels[a]}: bound controller silent for {self.settings.rebind_after:g} s or "

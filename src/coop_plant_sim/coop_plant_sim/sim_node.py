@@ -127,6 +127,7 @@ class SimNode(Node):
             run_id=self.run_id,
             on_run_state=self.publish_run_state,
             auth=self.auth,
+            writers=self.command_writers,
         )
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], True, urdfs(self.plant.params))
@@ -192,6 +193,10 @@ class SimNode(Node):
             for i, a in enumerate(self.arms)
         ]
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, self.on_progress, qos.STEP)
+
+    def command_writers(self, a: int) -> int:
+        """How many command writers of arm index `a` the middleware sees (the command gate's rebinding rule)."""
+        return self.subs[a].get_publisher_count()
 
     # the stepper's state, for callers that only know the node
     done = property(lambda self: self.stepper.done)

@@ -35,7 +35,7 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, settings: StepperSettings, period_ns, n_steps, publish, ready, log, *,
-                 run_id="", on_run_state=None, clock=time.monotonic, auth=None):
+                 run_id="", on_run_state=None, clock=time.monotonic, auth=None, writers=None):
         self.plant = plant
         self.settings = settings
         self.mode = settings.mode
@@ -48,7 +48,7 @@ class Stepper:
         self.clock = clock
         self.on_run_state = on_run_state
         n = len(joint_names)
-        self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock, auth)
+        self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock, auth, writers)
         self.flow = FlowControl(settings, log)
         self.watchdog = Watchdog(settings, n)
         self.safe = SafeHold(settings, n)
