@@ -647,3 +647,44 @@ def test_with_a_run_key_an_estimate_stray_leaves_a_lockstep_run_bit_identical(rc
     assert stray.sent > 400, stray.sent
     assert "not authenticated" in log1 and "steps a restarted peer skipped 0" in log1, log1[-2000:]
     assert len(clean) == 751 and sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
+
+
+def test_a_controller_stalled_past_its_lease_and_replaced_finds_itself_unbound_and_exits_5(rclpy_ctx, procs,
+                                                                                          tmp_path):
+    """Realtime, a run key: arm 1's controller is stopped (SIGSTOP) for 8 s, past its participant's 5 s lease; a
+    second arm 1 controller with the key is started meanwhile and the sim rebinds the arm to it only once the old
+    writer has left the graph. Resumed, the old controller reads the latched run state, says in one line that the
+    sim takes the arm's commands from another instance, and exits 5; the new one drives the arm to the end."""
+    rt = ("-p", "mode:=realtime")
+    key = _keyed(tmp_path)
+    c1, c2 = controller(procs, 1, *rt, *key), controller(procs, 2, *rt, *key)
+    s = sim(procs, *rt, *key, "-p", "duration:=25.0")
+    probe = Probe(rclpy_ctx)
+    try:
+        def owner():
+            return probe.run_state[-1].bound_instances[0] if probe.run_state else 0
+
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 250 and owner(), 60.0), \
+            "the run did not start"
+        first = owner()
+        c1.send_signal(signal.SIGSTOP)
+        probe.until(lambda: False, 1.0)
+        c1b = controller(procs, 1, *rt, *key)
+        assert probe.until(lambda: owner() not in (0, first), 60.0), \
+            [(r.step, list(r.bound_instances)) for r in probe.run_state]
+        t_rebound = time.monotonic()
+        c1.send_signal(signal.SIGCONT)
+        assert c1.wait(timeout=30) == 5, c1.stdout.read().decode(errors="replace")[-3000:]
+        assert probe.until(lambda: s.poll() is not None, 90.0)
+    finally:
+        c1.send_signal(signal.SIGCONT)
+        probe.close()
+    out = c1.stdout.read().decode(errors="replace")
+    lines = [ln for ln in out.splitlines() if "the sim now takes its commands from instance" in ln]
+    assert len(lines) == 1 and "exiting (code 5)" in lines[0] and "Traceback" not in out, out[-3000:]
+    sim_out = s.stdout.read().decode(errors="replace")
+    assert s.wait() == 0 and sim_out.count("(a restart)") == 1, sim_out[-3000:]
+    assert time.monotonic() - t_rebound < 60
+    for name, c in (("arm 1 (new)", c1b), ("arm 2", c2)):
+        c.send_signal(signal.SIGINT)
+        assert c.wait(timeout=30) == 0, (name, c.stdout.read().decode(errors="replace")[-3000:])

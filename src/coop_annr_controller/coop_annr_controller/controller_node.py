@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from coop_common import auth, contract as C, liveness, messages as M, qos, runtime, tfout, view as V
-from coop_common.identity import new_instance
+from coop_common.identity import Ownership, new_instance
 from coop_common.params import check_overrides, declare
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
@@ -42,6 +42,8 @@ class ControllerNode(Node):
         self.extra_subs = p["extra_subscribers"]
         self.layout = (p["peers"], p["n_arms"])
         self.instance = new_instance()
+        self.ownership = Ownership(self.instance)
+        self.run_arms = []
         self.refused = None
         self.sim_lost = False
         self.on_sim_lost = p["on_sim_lost"]
@@ -146,10 +148,19 @@ class ControllerNode(Node):
             )
             return
         self.msg_status.run_id = m.run_id
+        self.run_arms = list(m.arms)
 
     def on_run_state(self, m: RunState):
         if not self.sup.on_run_state(m.run_id, m.step, m.hold, m.held_time, m.holds, m.finished):
             self.loop.reject(f"run state of {m.run_id}")
+            return
+        if self.arm not in self.run_arms or len(m.bound_instances) != len(self.run_arms):
+            return
+        if self.ownership.update(m.bound_instances[self.run_arms.index(self.arm)]):
+            self.get_logger().error(
+                f"arm {self.arm}: the sim now takes its commands from instance {self.ownership.lost_to:#x}, not "
+                f"this one ({self.instance:#x}); exiting (code 5)"
+            )
 
     def check_sim(self):
         """Liveness of the sim: one clear line when its joint states stop; exit (code 4) or wait, by
@@ -222,11 +233,14 @@ class ControllerNode(Node):
         )
 
     def stop_now(self) -> bool:
-        return bool(self.refused) or self.sim_lost or self.loop.diverged or self.loop.leave()
+        unbound = self.ownership.lost_to is not None
+        return bool(self.refused) or unbound or self.sim_lost or self.loop.diverged or self.loop.leave()
 
     def exit_code(self) -> int:
         if self.refused:
             return C.Exit.BAD_INPUT
+        if self.ownership.lost_to is not None:
+            return C.Exit.REFUSED
         if self.loop.diverged:
             return C.Exit.DIVERGED
         if self.sim_lost:

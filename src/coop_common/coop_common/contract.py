@@ -15,7 +15,8 @@ class Exit(enum.IntEnum):
     BAD_INPUT = 2       # a bad parameter, argument or layout: refused before anything ran
     DIVERGED = 3        # the plant or a control law diverged
     LOST = 4            # an upstream went silent and the node was told to stop (on_silence, on_*_lost)
-    REFUSED = 5         # another graph is on this domain: the sim refused to start
+    REFUSED = 5         # refused by the graph: another graph is on this domain (sim), the arm is bound to another
+                        # controller instance (controller)
 
 OBJECT_POSE = "/object/pose"
 OBJECT_INTERNAL_FORCE = "/object/internal_force"

@@ -97,3 +97,26 @@ class InstanceGate:
     def heard(self, a: int):
         """Call when the bound instance's command was valid and taken."""
         self.last[a] = self.clock()
+
+
+class Ownership:
+    """A controller's view of its arm's binding (RunState.bound_instances): it owns the arm once a run state shows
+    its own instance bound, and it has lost the arm when a later one shows another instance bound (the sim
+    rebound the arm while this process was stalled past its lease). A restarted controller that joins while the
+    old instance is still shown bound has owned nothing yet, so that is not a loss."""
+
+    def __init__(self, instance: int):
+        self.instance = int(instance)
+        self.owned = False
+        self.lost_to = None
+
+    def update(self, bound: int) -> bool:
+        """True exactly once: when the arm, owned so far, is bound to another instance."""
+        bound = int(bound)
+        if bound == self.instance:
+            self.owned = True
+            return False
+        if self.owned and bound and self.lost_to is None:
+            self.lost_to = bound
+            return True
+        return False

@@ -52,3 +52,12 @@ def test_a_silent_instance_still_on_the_graph_is_never_replaced_one_that_left_is
     writers[0] = 1                                 # its participant's lease expired: only the new writer is left
     assert g.admit(0, 8) == "rebound" and g.bound == [8] and g.rebinds == [1]
     assert g.admit(0, 7) == "foreign"              # the old one back from the dead: it lost the arm
+
+
+def test_a_controller_loses_its_arm_only_after_it_owned_it():
+    from coop_common.identity import Ownership
+    joined = Ownership(9)                          # a restart that sees the old instance 7 still bound
+    assert not joined.update(7) and not joined.update(0) and joined.lost_to is None
+    assert not joined.update(9) and joined.owned    # the sim rebound the arm to it
+    assert joined.update(5) and joined.lost_to == 5 # then to someone else: lost, said once
+    assert not joined.update(5)

@@ -267,9 +267,9 @@ class SimNode(Node):
         if m.run_id == self.run_id:
             self.stepper.on_progress(m.step)
 
-    def publish_run_state(self, k, hold, held_time, holds, finished=False):
+    def publish_run_state(self, k, hold, held_time, holds, finished=False, bound=()):
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
-        self.pub_run_state.publish(M.run_state(st, self.run_id, k, hold, held_time, holds, finished))
+        self.pub_run_state.publish(M.run_state(st, self.run_id, k, hold, held_time, holds, finished, bound))
 
     def publish_state(self):
         wall_ns = time.time_ns()

@@ -94,7 +94,8 @@ class Stepper:
 
     def _report_hold(self):
         if self.on_run_state is not None:
-            self.on_run_state(self.plant.k, self.safe.active, self.held_time, self.safe.holds, self.done)
+            self.on_run_state(self.plant.k, self.safe.active, self.held_time, self.safe.holds, self.done,
+                              list(self.gate.instances.bound))
 
     def counters(self) -> dict:
         held = self.safe.active                         # the hold is coordinated: every arm is held, or none
@@ -105,8 +106,11 @@ class Stepper:
     def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b""):
         if self.done:
             return
+        before = self.gate.instances.bound[a]
         if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance, mac):
             return
+        if self.gate.instances.bound[a] != before:      # bound or rebound: every controller learns who owns the arm
+            self._report_hold()
         self.silence.heard[a] = self.clock()
         if self.mode == "lockstep" and self.started and self.gate.all_answered(self.plant.k):
             self.deferred = True
