@@ -633,10 +633,13 @@ def test_with_a_run_key_an_estimate_stray_leaves_a_lockstep_run_bit_identical(rc
             if stray:
                 stray.close()
         assert s.wait(timeout=10) == 0
-        c2.send_signal(signal.SIGINT)
-        assert c2.wait(timeout=30) == 0
-        c1.send_signal(signal.SIGINT)
-        assert c1.wait(timeout=30) == 0
+        for c in (c2, c1):                          # they exit by themselves (exit_with_sim); SIGINT is the backstop
+            try:
+                code = c.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                c.send_signal(signal.SIGINT)
+                code = c.wait(timeout=30)
+            assert code == 0, c.stdout.read().decode(errors="replace")[-3000:]
         log1 = c1.stdout.read().decode(errors="replace")
         return {m.step: tuple(m.object_twist) for m in probe.status}, stray, log1
 
