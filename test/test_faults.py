@@ -654,31 +654,29 @@ def test_with_a_run_key_an_estimate_stray_leaves_a_lockstep_run_bit_identical(rc
 
 def test_a_controller_stalled_past_its_lease_and_replaced_finds_itself_unbound_and_exits_5(rclpy_ctx, procs,
                                                                                           tmp_path):
-    """Realtime, a run key: arm 1's controller is stopped (SIGSTOP) for 8 s, past its participant's 5 s lease; a
-    second arm 1 controller with the key is started meanwhile and the sim rebinds the arm to it only once the old
-    writer has left the graph. Resumed, the old controller reads the latched run state, says in one line that the
-    sim takes the arm's commands from another instance, and exits 5; the new one drives the arm to the end."""
-    rt = ("-p", "mode:=realtime")
+    """Lockstep, a run key: arm 1's controller is stopped (SIGSTOP); a second arm 1 controller with the key is
+    started meanwhile, and the sim rebinds the arm to it only once the old writer has left the graph (its
+    participant's 5 s lease). Resumed, the old controller reads the latched run state, says in one line that the
+    sim takes the arm's commands from another instance, and exits 5; the new one drives the arm to the end. (The
+    protocol is the same in realtime; lockstep keeps the host's speed out of the outcome.)"""
     key = _keyed(tmp_path)
-    c1, c2 = controller(procs, 1, *rt, *key), controller(procs, 2, *rt, *key)
-    s = sim(procs, *rt, *key, "-p", "duration:=25.0")
+    c1, c2 = controller(procs, 1, *key), controller(procs, 2, *key)
+    s = sim(procs, *key, "-p", "duration:=6.0")
     probe = Probe(rclpy_ctx)
     try:
-        def owner():
-            return probe.run_state[-1].bound_instances[0] if probe.run_state else 0
+        def rebound():                              # a first binding is no change of the run state; a rebind is
+            return bool(probe.run_state) and probe.run_state[-1].rebinds[0] >= 1
 
-        assert probe.until(lambda: probe.status and probe.status[-1].step >= 250 and owner(), 60.0), \
-            "the run did not start"
-        first = owner()
+        assert probe.until(lambda: probe.status and probe.status[-1].step >= 250, 60.0), "the run did not start"
         c1.send_signal(signal.SIGSTOP)
         probe.until(lambda: False, 1.0)
-        c1b = controller(procs, 1, *rt, *key)
-        assert probe.until(lambda: owner() not in (0, first), 60.0), \
-            [(r.step, list(r.bound_instances)) for r in probe.run_state]
+        c1b = controller(procs, 1, *key)
+        assert probe.until(rebound, 60.0), [(r.step, list(r.bound_instances)) for r in probe.run_state]
         t_rebound = time.monotonic()
         c1.send_signal(signal.SIGCONT)
         assert c1.wait(timeout=30) == 5, c1.stdout.read().decode(errors="replace")[-3000:]
         assert probe.until(lambda: s.poll() is not None, 90.0)
+        probe.until(lambda: probe.status[-1].step >= 1500, 10.0)       # a probe that lags takes its backlog
     finally:
         c1.send_signal(signal.SIGCONT)
         probe.close()
@@ -687,7 +685,11 @@ def test_a_controller_stalled_past_its_lease_and_replaced_finds_itself_unbound_a
     assert len(lines) == 1 and "exiting (code 5)" in lines[0] and "Traceback" not in out, out[-3000:]
     sim_out = s.stdout.read().decode(errors="replace")
     assert s.wait() == 0 and sim_out.count("(a restart)") == 1, sim_out[-3000:]
-    assert time.monotonic() - t_rebound < 60
-    for name, c in (("arm 1 (new)", c1b), ("arm 2", c2)):
-        c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) == 0, (name, c.stdout.read().decode(errors="replace")[-3000:])
+    assert probe.status[-1].step == 1500 and time.monotonic() - t_rebound < 90
+    for name, c in (("arm 1 (new)", c1b), ("arm 2", c2)):      # they exit by themselves; SIGINT is the backstop
+        try:
+            code = c.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            c.send_signal(signal.SIGINT)
+            code = c.wait(timeout=30)
+        assert code == 0, (name, c.stdout.read().decode(errors="replace")[-3000:])

@@ -154,9 +154,11 @@ class ControllerNode(Node):
         if not self.sup.on_run_state(m.run_id, m.step, m.hold, m.held_time, m.holds, m.finished):
             self.loop.reject(f"run state of {m.run_id}")
             return
-        if self.arm not in self.run_arms or len(m.bound_instances) != len(self.run_arms):
+        n = len(self.run_arms)
+        if self.arm not in self.run_arms or len(m.bound_instances) != n or len(m.rebinds) != n:
             return
-        if self.ownership.update(m.bound_instances[self.run_arms.index(self.arm)]):
+        i = self.run_arms.index(self.arm)
+        if self.ownership.update(m.bound_instances[i], m.rebinds[i]):
             self.get_logger().error(
                 f"arm {self.arm}: the sim now takes its commands from instance {self.ownership.lost_to:#x}, not "
                 f"this one ({self.instance:#x}); exiting (code 5)"

@@ -100,23 +100,23 @@ class InstanceGate:
 
 
 class Ownership:
-    """A controller's view of its arm's binding (RunState.bound_instances): it owns the arm once a run state shows
-    its own instance bound, and it has lost the arm when a later one shows another instance bound (the sim
-    rebound the arm while this process was stalled past its lease). A restarted controller that joins while the
-    old instance is still shown bound has owned nothing yet, so that is not a loss."""
+    """A controller's view of its arm's binding, from the run states (RunState.bound_instances and .rebinds). The
+    arm is lost when a run state shows it rebound (its rebind count above the one this controller first saw) to
+    another instance: the sim took it over while this process was stalled past its lease. A restarted controller
+    that joins while the old instance is still shown bound has lost nothing: that binding is older than itself."""
 
     def __init__(self, instance: int):
         self.instance = int(instance)
-        self.owned = False
+        self.first_rebinds = None
         self.lost_to = None
 
-    def update(self, bound: int) -> bool:
-        """True exactly once: when the arm, owned so far, is bound to another instance."""
-        bound = int(bound)
-        if bound == self.instance:
-            self.owned = True
+    def update(self, bound: int, rebinds: int) -> bool:
+        """True exactly once: when the arm has been rebound to another instance since this controller joined."""
+        if self.first_rebinds is None:
+            self.first_rebinds = int(rebinds)
             return False
-        if self.owned and bound and self.lost_to is None:
+        bound = int(bound)
+        if self.lost_to is None and bound and bound != self.instance and int(rebinds) > self.first_rebinds:
             self.lost_to = bound
             return True
         return False

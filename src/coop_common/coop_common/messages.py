@@ -170,9 +170,10 @@ def run_info(run_id: str, domain_id: int, mode: str, rate: float, arms, host: st
 
 
 def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int,
-              finished: bool = False, bound=()) -> RunState:
+              finished: bool = False, bound=(), rebinds=()) -> RunState:
     m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds),
-                 finished=bool(finished), bound_instances=[int(b or 0) for b in bound])
+                 finished=bool(finished), bound_instances=[int(b or 0) for b in bound],
+                 rebinds=[int(r) for r in rebinds])
     m.header.stamp = st
     return m
 

@@ -54,10 +54,13 @@ def test_a_silent_instance_still_on_the_graph_is_never_replaced_one_that_left_is
     assert g.admit(0, 7) == "foreign"              # the old one back from the dead: it lost the arm
 
 
-def test_a_controller_loses_its_arm_only_after_it_owned_it():
+def test_a_controller_loses_its_arm_only_when_it_is_rebound_to_another_instance_after_it_joined():
     from coop_common.identity import Ownership
-    joined = Ownership(9)                          # a restart that sees the old instance 7 still bound
-    assert not joined.update(7) and not joined.update(0) and joined.lost_to is None
-    assert not joined.update(9) and joined.owned    # the sim rebound the arm to it
-    assert joined.update(5) and joined.lost_to == 5 # then to someone else: lost, said once
-    assert not joined.update(5)
+    original = Ownership(7)
+    assert not original.update(0, 0) and not original.update(7, 0)   # the run state at start, then a hold change
+    assert original.update(9, 1) and original.lost_to == 9              # rebound to 9 while 7 was stalled: lost
+    assert not original.update(9, 1)                                    # said once
+    joined = Ownership(9)                          # the restart, joining while the old instance 7 is still shown bound
+    assert not joined.update(7, 0) and not joined.update(7, 0)          # a hold change before its rebind: not a loss
+    assert not joined.update(9, 1) and joined.lost_to is None           # rebound to it
+    assert joined.update(5, 2) and joined.lost_to == 5                  # then to a third one: lost

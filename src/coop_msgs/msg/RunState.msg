@@ -13,4 +13,6 @@ uint32 holds               # safe holds engaged so far in this run
 bool finished             # the run is over (duration reached, stopped, diverged, Ctrl-C): nodes with
                            # exit_with_sim (the default) finish their work and exit 0
 uint64[] bound_instances   # per arm, in RunInfo.arms order: the controller instance the sim takes commands from
-                           # (0: none yet); a controller that finds its arm bound to another instance exits 5
+                           # (0: none yet)
+uint32[] rebinds           # per arm: how often the sim has rebound it to a new instance (a run state is published
+                           # on every rebind); a controller that sees its arm rebound to another instance exits 5

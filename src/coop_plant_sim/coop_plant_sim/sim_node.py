@@ -267,9 +267,10 @@ class SimNode(Node):
         if m.run_id == self.run_id:
             self.stepper.on_progress(m.step)
 
-    def publish_run_state(self, k, hold, held_time, holds, finished=False, bound=()):
+    def publish_run_state(self, k, hold, held_time, holds, finished=False, bound=(), rebinds=()):
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
-        self.pub_run_state.publish(M.run_state(st, self.run_id, k, hold, held_time, holds, finished, bound))
+        m = M.run_state(st, self.run_id, k, hold, held_time, holds, finished, bound, rebinds)
+        self.pub_run_state.publish(m)
 
     def publish_state(self):
         wall_ns = time.time_ns()

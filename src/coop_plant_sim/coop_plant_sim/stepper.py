@@ -94,8 +94,9 @@ class Stepper:
 
     def _report_hold(self):
         if self.on_run_state is not None:
+            ids = self.gate.instances
             self.on_run_state(self.plant.k, self.safe.active, self.held_time, self.safe.holds, self.done,
-                              list(self.gate.instances.bound))
+                              list(ids.bound), list(ids.rebinds))
 
     def counters(self) -> dict:
         held = self.safe.active                         # the hold is coordinated: every arm is held, or none
@@ -106,10 +107,10 @@ class Stepper:
     def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b""):
         if self.done:
             return
-        before = self.gate.instances.bound[a]
+        before = self.gate.instances.rebinds[a]
         if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance, mac):
             return
-        if self.gate.instances.bound[a] != before:      # bound or rebound: every controller learns who owns the arm
+        if self.gate.instances.rebinds[a] != before:    # rebound: every controller learns who owns the arm now
             self._report_hold()
         self.silence.heard[a] = self.clock()
         if self.mode == "lockstep" and self.started and self.gate.all_answered(self.plant.k):

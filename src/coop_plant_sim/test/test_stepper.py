@@ -362,12 +362,12 @@ def test_release_is_a_linear_blend_from_the_hold_into_the_commands_and_holds_are
     arm1 = [t[0][0] for t in plant.applied]
     assert arm1 == [100.0, 125.0, 150.0, 175.0, 200.0, 200.0]    # w = 1/4, 2/4, 3/4, then the commands
     period = P * 1e-9
-    # each arm's first command binds it, and that is reported too (bound instances last: instance 0 here)
-    assert reports == [(0, False, 0.0, 0, False, [None, None]), (0, True, 0.0, 1, False, [None, None]),
-                       (1, True, period, 1, False, [0, None]), (1, True, period, 1, False, [0, 0]),
-                       (1, False, period, 1, False, [0, 0])]
+    # every report carries the bound instances (instance 0 here, once each arm's first command bound it) and the
+    # rebinds (none); a first binding is not a change of the run state, a rebind is (test_policies, test_faults)
+    assert reports == [(0, False, 0.0, 0, False, [None, None], [0, 0]), (0, True, 0.0, 1, False, [None, None], [0, 0]),
+                       (1, False, period, 1, False, [0, 0], [0, 0])]
     st.finish()
-    assert reports[-1] == (6, False, period, 1, True, [0, 0])          # the end of the run is reported too
+    assert reports[-1] == (6, False, period, 1, True, [0, 0], [0, 0])  # the end of the run is reported too
     assert st.held_time == period
 
 
