@@ -314,7 +314,9 @@ def test_reindex_makes_a_killed_bag_complete_for_every_reader(tmp_path):
     warnings = load_bag(bag).warnings
     assert lost < 7 and all(w.startswith(("the recorder lost", "steps missing per topic", "run did not finish: t = "))
                             for w in warnings)
-    assert len(warnings) == (2 if lost else 0) + 1 and "of 2 s (the sim's last status" in warnings[-1], warnings
+    unfinished = [w for w in warnings if w.startswith("run did not finish: t = ")]
+    assert len(warnings) == (2 if lost else 0) + 1 and len(unfinished) == 1, warnings
+    assert "of 2 s (the sim's last status" in unfinished[0], warnings
     again = subprocess.run([COOP_BAG, "reindex", bag], capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "nothing to reindex" in again.stderr
 
