@@ -163,7 +163,7 @@ class ControlLoop:
     def on_peer(self, est: Estimate, run_id: str = "", instance: int = 0, mac=b"") -> list:
         """A peer's estimate (its run id, writer instance and MAC). With a run key, one without a valid MAC is
         refused before the exchange sees it, so it can neither bind nor evict the bound peer's estimates."""
-        if self.auth.enabled and not self._authentic(est, run_id, instance, mac):
+        if not self.auth.estimate_ok(run_id, instance, est.arm, est.step, est.pose, est.pose_rate, est.base, mac):
             return self.reject(f"estimate of arm {est.arm} from instance {int(instance):#x}: not authenticated")
         if not self.exchange.accepts(est.arm):
             return self.reject(f"estimate of arm {est.arm}, not a peer of this arm")
@@ -186,14 +186,6 @@ class ControlLoop:
         deferred = self.deferred
         self.deferred = None
         return self.on_state(*deferred)
-
-    def _authentic(self, est: Estimate, run_id: str, instance: int, mac) -> bool:
-        try:
-            expected = self.auth.estimate_mac(run_id, int(instance), int(est.arm), int(est.step), est.pose,
-                                              est.pose_rate, est.base)
-        except (TypeError, ValueError, OverflowError):
-            return False
-        return self.auth.verify(expected, mac)
 
     # -- the protocol --------------------------------------------------------------------------
     def _ready(self, k: int) -> bool:

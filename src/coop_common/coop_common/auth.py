@@ -127,11 +127,32 @@ class Authenticator:
         head = struct.pack("<QIQ", instance, arm, step)
         return self._mac(_ESTIMATE, _text(run_id), head, _floats(pose), _floats(pose_rate), _floats(base))
 
+    def command_ok(self, run_id, instance, stamp_ns, names, effort, mac) -> bool:
+        """Whether `mac` is this key's MAC of the command (a payload that cannot even be hashed is not); counts a
+        failure. Always True without a key."""
+        if self.key is None:
+            return True
+        try:
+            expected = self.command_mac(run_id, int(instance), int(stamp_ns), list(names), effort)
+        except (TypeError, ValueError, OverflowError):
+            expected = b""
+        return self.verify(expected, mac)
+
+    def estimate_ok(self, run_id, instance, arm, step, pose, pose_rate, base, mac) -> bool:
+        """Whether `mac` is this key's MAC of the estimate; counts a failure. Always True without a key."""
+        if self.key is None:
+            return True
+        try:
+            expected = self.estimate_mac(run_id, int(instance), int(arm), int(step), pose, pose_rate, base)
+        except (TypeError, ValueError, OverflowError):
+            expected = b""
+        return self.verify(expected, mac)
+
     def verify(self, expected: bytes, got) -> bool:
         """True if `got` is `expected` (constant time); counts a failure."""
         if self.key is None:
             return True
-        if hmac.compare_digest(expected, bytes(got)):
+        if expected and hmac.compare_digest(expected, bytes(got)):
             return True
         self.rejected += 1
         return False
@@ -143,15 +164,13 @@ def _stamp_ns(stamp) -> int:
 
 def command_authentic(auth: Authenticator, m) -> bool:
     """Whether an EffortCommand (an rclpy message or a decoded one with the same fields) carries a valid MAC."""
-    expected = auth.command_mac(m.run_id, int(m.instance), _stamp_ns(m.header.stamp), list(m.name), list(m.effort))
-    return auth.verify(expected, bytes(m.mac))
+    return auth.command_ok(m.run_id, m.instance, _stamp_ns(m.header.stamp), m.name, list(m.effort), bytes(m.mac))
 
 
 def estimate_authentic(auth: Authenticator, m) -> bool:
     """Whether an ArmEstimate (an rclpy message or a decoded one with the same fields) carries a valid MAC."""
-    expected = auth.estimate_mac(m.run_id, int(m.instance), int(m.arm), int(m.step), list(m.pose),
-                                 list(m.pose_rate), list(m.base_estimate))
-    return auth.verify(expected, bytes(m.mac))
+    return auth.estimate_ok(m.run_id, m.instance, m.arm, m.step, list(m.pose), list(m.pose_rate),
+                            list(m.base_estimate), bytes(m.mac))
 
 
 def from_file(path: str) -> Authenticator:

@@ -112,16 +112,6 @@ class CommandGate:
         if n == 1 or n % 1000 == 0:
             self.log.warning(f"{self.labels[a]}: rejected effort command ({kind}, {n} so far): {detail}")
 
-    def _authentic(self, a, stamp_ns, effort, names, run_id, instance, mac) -> bool:
-        try:
-            expected = self.auth.command_mac(run_id, int(instance), int(stamp_ns), list(names), effort)
-        except (TypeError, ValueError, OverflowError):
-            expected = b""                               # a payload that cannot even be hashed
-        if expected and self.auth.verify(expected, mac):
-            return True
-        self.reject(a, "unauthenticated", f"instance {int(instance):#x}: no valid MAC for this run's key")
-        return False
-
     def validate(self, a: int, stamp_ns: int, effort, names, k: int):
         """(step, effort or None), or None to ignore. Effort None: the stamp answers `step` but the content is
         garbage (rejected; in lockstep the arm is then held at its last valid command)."""
@@ -157,7 +147,8 @@ class CommandGate:
     def take(self, a: int, k: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b"") -> bool:
         """A command of arm `a` while the plant is at step k: True if it is a new valid answer (then `cmd[a]`).
         With a run key, a command without a valid MAC is refused first: it can neither bind nor rebind the arm."""
-        if self.auth.enabled and not self._authentic(a, stamp_ns, effort, names, run_id, instance, mac):
+        if not self.auth.command_ok(run_id, instance, stamp_ns, names, effort, mac):
+            self.reject(a, "unauthenticated", f"instance {int(instance):#x}: no valid MAC for this run's key")
             return False
         if run_id != self.run_id:
             self.reject(a, "foreign_run", f"run id '{run_id}', this run is '{self.run_id}'")
