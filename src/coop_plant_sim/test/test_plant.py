@@ -83,19 +83,38 @@ def test_friction_and_damping_dissipate():
     assert E[0] - E[-1] > 0.1
 
 
-def test_newton_third_law_at_each_grasp():
+def test_work_of_the_joint_torques_is_the_energy_gained():
+    """Work-energy balance with the grasps loaded: without friction, damping or disturbance, constant joint torques
+    do work sum_a tau_a . (q_a(T) - q_a(0)), and the total energy (kinetic, gravity, grasp springs; computed from the
+    state alone) gains exactly that. A grasp force applied to the arm and not equally and oppositely to the disc
+    (Newton's third law) creates or destroys spring energy and breaks the balance."""
+    pl = Plant(conservative())
+    y0, t1, t2 = pl.static_hold()
+    pl.set_state(y0)
+    rng = np.random.default_rng(3)
+    taus = [t1 + rng.normal(0, 3, 3), t2 + rng.normal(0, 3, 3)]
+    E0 = pl.energy()
+    q0 = [pl.y[0:3].copy(), pl.y[3:6].copy()]
+    loaded = 0.0
+    for _ in range(125):
+        pl.step(*taus)
+        loaded = max(loaded, min(np.linalg.norm(w[:2]) for w, _, _ in pl.grasp_wrenches()))
+    work = sum(float(tau @ (pl.y[3 * a:3 * a + 3] - q0[a])) for a, tau in enumerate(taus))
+    gained = pl.energy() - E0
+    assert abs(work) > 0.05                       # the torques really did work
+    assert loaded > 1.0                           # through grasps that carried the disc [N]
+    assert abs(gained - work) < 2e-5 * abs(work)   # RK4: ~2e-6; a 5 % weaker reaction on the disc: 2.4e-4
+
+
+def test_newton_second_law_on_the_disc():
     pl = Plant(PlantParams())
     taus = [RNG.normal(0, 20, 3), RNG.normal(0, 20, 3)]
     for _ in range(20):
         pl.step(*taus)
     out = pl.output()
-    gw = pl.grasp_wrenches()
-    for (w_arm, rim, _), w_obj in zip(gw, out.wrench_on_object):
-        assert np.allclose(w_arm, -w_obj, atol=0)
-        assert np.linalg.norm(w_arm[:2]) > 1e-3
-    # object acceleration equals the sum of reactions plus gravity (Newton 2 on the disc)
     acc = pl.rhs(pl.t, pl.y, *taus)[15:18]
     F = sum(out.wrench_on_object)[:2] + np.array([0, -pl.params.object_mass * pl.params.gravity])
+    assert np.linalg.norm(F) > 1e-3
     assert np.allclose(acc[:2] * pl.params.object_mass, F, rtol=1e-9, atol=1e-9)
 
 
