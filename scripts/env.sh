@@ -19,6 +19,9 @@ export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$_COOP_ROOT/ins
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_common/config/fastdds.xml"
 fi
+# BLAS on one thread: the cores' matrices are 3x3 to 6x6, and an OpenBLAS worker thread only adds wake-ups and
+# polls for a while after each call (a real-time loop must not wait on it). A value you set yourself is left alone.
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 # No ros2cli (the wheels): a small `ros2` that does `ros2 run <pkg> <exe>` and `ros2 bag info` (scripts/shim/ros2).
 if ! command -v ros2 >/dev/null 2>&1; then
   export PATH="$_COOP_ROOT/scripts/shim:$PATH"

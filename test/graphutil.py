@@ -21,6 +21,27 @@ def spin_until(executor, cond, timeout=30.0, poll=None):
     return cond()
 
 
+class ProgressWatch:
+    """The sim's /sim/progress as data (coop_bringup.progress), in this test's rclpy context."""
+
+    def __init__(self, rclpy):
+        from coop_bringup.progress import ProgressNode
+        from coop_common.runtime import make_executor
+        self.samples = []
+        self.node = ProgressNode(self.samples.append)
+        self.ex = make_executor()
+        self.ex.add_node(self.node)
+
+    def until_t(self, t: float, timeout: float, stop=lambda: False) -> bool:
+        """Spin until the run reports sim time >= t (True), or `stop()`, or the timeout."""
+        spin_until(self.ex, lambda: stop() or (self.samples and self.samples[-1]["t"] >= t), timeout)
+        return bool(self.samples) and self.samples[-1]["t"] >= t
+
+    def close(self):
+        self.ex.shutdown()
+        self.node.destroy_node()
+
+
 def distinct_steps(bag, period_ns=4_000_000):
     """{topic: (messages, distinct steps)} of a bag, steps from each raw message's stamp: a lockstep re-send
     (the sim re-publishes a state nobody answered for resend_period) is a second message of the same step."""

@@ -16,7 +16,8 @@ def test_bench_smoke(tmp_path):
     assert res["_machine"]["smoke"] is True
     assert res["annr_step"]["samples"] == 50 and res["annr_step"]["median_us"] > 0
     assert res["auth_step"]["samples"] == 50 and res["auth_step"]["plain_median_us"] > 0
-    assert res["lockstep_dds_15s"]["codes"] == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}
+    assert res["lockstep_dds_15s"]["codes"] == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0,
+                                                "progress": 0}
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
@@ -67,7 +68,7 @@ def test_n_arms_bench_smoke(tmp_path):
     res = json.loads(out.read_text())
     assert [(c["arms"], c["topology"]) for c in res["cases"]] == [(2, "complete"), (4, "ring")]   # (the smoke subset)
     for c in res["cases"]:
-        assert set(c["codes"].values()) == {0} and len(c["codes"]) == c["arms"] + 2 and c["lost"] == 0, c
+        assert set(c["codes"].values()) == {0} and len(c["codes"]) == c["arms"] + 3 and c["lost"] == 0, c
     # every arm adds its 5 per-step topics (joint_states, grasp_wrench, command, estimate, status) to the sim's 4;
     # each carries every step (a state the sim re-sent to a slow starter is counted apart)
     assert [c["per_step_topics"] for c in res["cases"]] == [5 * c["arms"] + 4 for c in res["cases"]], res["cases"]

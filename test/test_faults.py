@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from graphutil import cfg, exe, spin_until
+from graphutil import ProgressWatch, cfg, exe, spin_until
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -103,18 +103,17 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
     assert s.wait(timeout=30) == 0 and c2.wait(timeout=30) == 0
 
 
-def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(procs):
+def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(rclpy_ctx, procs):
     c1, c2 = controller(procs, 1), controller(procs, 2)
     s = sim(procs, "-p", "duration:=600.0", "-p", "silence_timeout:=2.0", "-p", "on_silence:=stop")
-    deadline = time.monotonic() + 60
-    seen = b""
-    while time.monotonic() < deadline and c1.poll() is None:
-        time.sleep(0.5)
-        seen += os.read(s.stdout.fileno(), 1 << 16) if _readable(s) else b""
-        if b"progress" in seen:
-            c1.send_signal(signal.SIGKILL)                                # dead, mid-run
+    watch = ProgressWatch(rclpy_ctx)
+    try:
+        assert watch.until_t(1.0, 60.0, stop=lambda: s.poll() is not None), "the run did not reach t = 1 s"
+    finally:
+        watch.close()
+    c1.send_signal(signal.SIGKILL)                                       # dead, mid-run
     assert s.wait(timeout=30) == 4
-    log = seen + s.stdout.read()
+    log = s.stdout.read()
     said = [ln for ln in log.splitlines() if b"no valid command" in ln or b"stopping the run" in ln]
     # arm 2 may be silent too: in lockstep it waits for the dead arm's estimate
     assert re.search(rb"arm1(, arm2)?: no valid command for 2 s", log) and b"stopping the run (on_silence: stop)" in log, \
@@ -123,24 +122,17 @@ def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(procs):
     assert c2.wait(timeout=30) == 0
 
 
-def _readable(p):
-    import select
-    return bool(select.select([p.stdout], [], [], 0)[0])
-
-
-def test_sim_killed_every_node_says_so_and_exits(procs, tmp_path):
+def test_sim_killed_every_node_says_so_and_exits(rclpy_ctx, procs, tmp_path):
     lost = ("-p", "sim_timeout:=2.0", "-p", "on_sim_lost:=exit", "-p", "extra_subscribers:=1")
     rec = procs([exe("coop_recorder", "recorder"), "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", "run_name:=r",
                  "-p", "graph_timeout:=3.0", "-p", "on_graph_lost:=exit"])
     c1, c2 = controller(procs, 1, *lost), controller(procs, 2, *lost)
     s = sim(procs, "-p", "duration:=600.0", "-p", "extra_subscribers:=1")
-    deadline = time.monotonic() + 60
-    seen = b""
-    while time.monotonic() < deadline and b"progress: t = 1.0" not in seen:
-        time.sleep(0.2)
-        if _readable(s):
-            seen += os.read(s.stdout.fileno(), 1 << 16)
-    assert b"progress: t = 1.0" in seen, seen[-2000:]
+    watch = ProgressWatch(rclpy_ctx)
+    try:
+        assert watch.until_t(1.0, 60.0, stop=lambda: s.poll() is not None), s.stdout.read()[-2000:]
+    finally:
+        watch.close()
     s.send_signal(signal.SIGKILL)
     t0 = time.monotonic()
     for c in (c1, c2):

@@ -104,7 +104,9 @@ INVALID = {
                                 ("watchdog_periods:=0", b"watchdog_periods"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
                                 ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority"),
                                 ("ratee:=500.0", b"unknown parameter 'ratee' (did you mean rate"),
-                                ("auth_key_file:=/nonexistent/run.key", b"auth_key_file")],
+                                ("auth_key_file:=/nonexistent/run.key", b"auth_key_file"),
+                                ("cpu_affinity:=[4096]", b"are not available to this process"),
+                                ("cpu_affinity:=[-1]", b"cpu_affinity")],
     ("coop_annr_controller", "controller"): [("law:=lqr", b"one of"), ("gains.K_P:=[1.0, .nan, 1.0]", b"finite"),
                                              ("gains.eta:=-1.0", b">= 0"), ("rate:=-1", b"> 0"), ("arm:=3", b"arm 3"),
                                              ("trajectory.type:=spiral", b"one of"), ("variant:=magic", b"variants"),
@@ -113,7 +115,8 @@ INVALID = {
                                              ("gains.K_P:=[1.0e12, 1.0e12, 1.0e12]", b"gains.K_P"),
                                              ("believed_base:=[1.0e9, 0.0]", b"believed_base"),
                                              ("torque_limit:=[0.0, 1.0, 1.0]", b"torque_limit"),
-                                             ("auth_key_file:=/etc/hostname", b"auth_key_file")],
+                                             ("auth_key_file:=/etc/hostname", b"auth_key_file"),
+                                             ("cpu_affinity:=[4096]", b"are not available to this process")],
     ("coop_recorder", "recorder"): [("flush_period:=0.0", b"flush_period"), ("run_name:=../escaped", b"bag name"),
                                     ("run_name:=/abs/olute", b"bag name"), ("flush_perod:=1.0", b"unknown parameter")],
 }
@@ -145,32 +148,30 @@ def test_installed_nodes_reject_invalid_parameters_with_one_line_and_exit_2(proc
         assert len([ln for ln in out.splitlines() if ln.strip()]) <= 2, (args, out)     # one clear line (plus rcl's)
 
 
-def test_realtime_priority_puts_the_node_and_its_dds_threads_under_sched_fifo(procs):
+def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_and_nothing_else(procs):
+    from coop_common import rtsched
     exe = os.path.join(get_package_prefix("coop_plant_sim"), "lib", "coop_plant_sim", "sim")
     p = procs([exe, "--ros-args", "-p", "realtime_priority:=7"])      # no controllers: it waits for the graph
     probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(7))"   # may this user do it?
     permitted = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
 
-    def policies():
-        out = {}
-        for tid in os.listdir(f"/proc/{p.pid}/task"):
-            try:
-                out[int(tid)] = (os.sched_getscheduler(int(tid)), os.sched_getparam(int(tid)).sched_priority)
-            except OSError:
-                pass
-        return out
-
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and p.poll() is None and policies().get(p.pid, (0,))[0] != os.SCHED_FIFO:
+    use = []
+    while time.monotonic() < deadline and p.poll() is None and not any(
+            u.tid == p.pid and u.policy == os.SCHED_FIFO for u in use):
         time.sleep(0.1)
-    pol = policies()
+        use = rtsched.thread_use(p.pid)
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=15) == 0
     log = p.stdout.read()
     if not permitted:                                   # without the privilege: one warning, normal scheduling
         assert b"realtime_priority 7: not applied" in log, log
         return
-    assert pol[p.pid] == (os.SCHED_FIFO, 7), pol
-    others = [v for t, v in pol.items() if t != p.pid]
-    assert sum(v == (os.SCHED_FIFO, 7) for v in others) >= 2, pol            # the DDS threads too
-    assert b"realtime_priority: SCHED_FIFO 7 on" in log
+    placed = {u.tid: (u.name, u.policy, u.priority) for u in use}
+    assert placed[p.pid][1:] == (os.SCHED_FIFO, 7), placed                   # the loop thread
+    receive = [v for t, v in placed.items() if t != p.pid and rtsched.is_receive_thread(v[0])]
+    other = [v for t, v in placed.items() if t != p.pid and not rtsched.is_receive_thread(v[0])]
+    assert len(receive) >= 2 and all(v[1:] == (os.SCHED_FIFO, 6) for v in receive), placed
+    assert any(v[0].startswith("dds.ev") for v in other) and any(v[0].startswith("dds.asyn") for v in other), placed
+    assert all(v[1:] == (os.SCHED_OTHER, 0) for v in other), placed         # nothing else can spin at FIFO
+    assert b"realtime_priority: loop thread SCHED_FIFO 7, " in log and b"receive threads SCHED_FIFO 6" in log

@@ -30,7 +30,7 @@ def e2e_bag(tmp_path_factory):
 
 def test_e2e_four_processes_bag_and_summary(e2e_bag):
     bag, codes = e2e_bag
-    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}
+    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}

@@ -13,9 +13,11 @@
   <exec_depend>coop_annr_controller</exec_depend>
   <exec_depend>coop_batch</exec_depend>
   <exec_depend>coop_common</exec_depend>
+  <exec_depend>coop_msgs</exec_depend>
   <exec_depend>coop_plant_sim</exec_depend>
   <exec_depend>coop_recorder</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>rclpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -17,5 +17,5 @@ setup(
     maintainer_email="maintainers@coop-annr.example.org",
     description="Starts a whole coop_annr graph as processes (graph), optionally one network host per node (netns).",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["graph = coop_bringup.graph:main"]},
+    entry_points={"console_scripts": ["graph = coop_bringup.graph:main", "progress = coop_bringup.progress:main"]},
 )

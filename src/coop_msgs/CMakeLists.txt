@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RunState.msg"
   "msg/EffortCommand.msg"
   "msg/RecorderProgress.msg"
+  "msg/RunProgress.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -39,6 +39,8 @@ class ControllerNode(Node):
         self.rate = p["rate"]
         self.period_ns = C.period_ns(self.rate)
         self.realtime_priority = p["realtime_priority"]
+        self.cpu_affinity = p["cpu_affinity"]
+        runtime.check_cpu_affinity(self.cpu_affinity)
         self.extra_subs = p["extra_subscribers"]
         self.layout = (p["peers"], p["n_arms"])
         self.instance = new_instance()
@@ -262,7 +264,8 @@ def main(args=None):
     if node is None:
         return C.Exit.BAD_INPUT
     runtime.spin_node(
-        node, stop_when=node.stop_now, on_stop=node.report, realtime_priority=node.realtime_priority
+        node, stop_when=node.stop_now, on_stop=node.report, realtime_priority=node.realtime_priority,
+        cpu_affinity=node.cpu_affinity,
     )
     return node.exit_code()
 

@@ -3,7 +3,7 @@ factory.gain_specs, trajectory.SPECS)."""
 from __future__ import annotations
 
 from coop_common import defaults as D, liveness
-from coop_common.runtime import REALTIME_PRIORITY
+from coop_common.runtime import CPU_AFFINITY, REALTIME_PRIORITY
 from coop_common.spec import ParameterError, Spec
 
 from .factory import LAWS
@@ -18,6 +18,7 @@ HEAD_SPECS = [
     Spec("object_radius", D.OBJECT_RADIUS, "disc radius known to the controller", "m", lo=0.0, lo_open=True),
     Spec("extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering", lo=0, hi=1000),
     REALTIME_PRIORITY,
+    CPU_AFFINITY,
     Spec("max_law_failures", 3, "the law failing (singular, non-finite torque) this many steps in a row means it has "
          "diverged: the controller exits with code 3 and the sim's watchdog holds the arm", lo=1, hi=1_000_000),
     *liveness.specs("sim", 10.0, "exit"),

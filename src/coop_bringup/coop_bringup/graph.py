@@ -1,17 +1,17 @@
-"""Run the graph as separate OS processes: sim, two controllers, recorder (the demo and reproduce path).
+"""Run the graph as separate OS processes: sim, N controllers, recorder (the demo and reproduce path).
 
   python -m coop_bringup.graph --law annr --trajectory circle --name demo --figures
 
 Each node's log goes to bags/<name>.logs/<node>.log, each controller's checkpoint (its adapted state, for a
-restart in the same run) to bags/<name>.logs/arm<i>.checkpoint.npz. All processes are stopped by PID at the end,
-also on Ctrl-C. With a real /opt/ros/jazzy the same executables are what `ros2 run` starts.
+restart in the same run) to bags/<name>.logs/arm<i>.checkpoint.npz. The run's progress comes as data from
+/sim/progress (`coop_bringup progress`, on the sim's host, into progress.log). All processes are stopped by PID at
+the end, also on Ctrl-C. With a real /opt/ros/jazzy the same executables are what `ros2 run` starts.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -204,6 +204,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>.
     `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
+    from . import progress as watch                   # rclpy: only once a run really starts
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     faults = [netns.parse_fault(f) if isinstance(f, str) else f for f in faults]
@@ -278,8 +279,9 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         if object_sensor:                                 # the object tracker: on the sim's rate
             g.start("tracker", pre("tracker") + executable("coop_plant_sim", "tracker") + [
                 "--ros-args", "-p", f"control_rate:={float(rate)}", "-p", "exit_with_sim:=false", *sensor_args], env)
+        # the run's progress as data (/sim/progress), read on the sim's own network host
+        g.start("progress", pre("sim") + executable("coop_bringup", "progress"), env)
         sim = g.start("sim", pre("sim") + sim_argv, env)
-        sim_t = -1.0
         deadline = None if timeout is None else t0 + timeout
         shown = 0
         sim_log = os.path.join(g.log_dir, "sim.log")
@@ -295,17 +297,16 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                 break
             lines = open(sim_log).read().splitlines()
             for line in lines[shown:]:
-                m = re.search(r"progress: t = ([0-9.]+) s", line)
-                sim_t = float(m.group(1)) if m else sim_t
                 if progress and ("progress" in line or "done" in line or "ERROR" in line):
                     print("[sim]", line.split("]: ", 1)[-1], flush=True)
             shown = len(lines)
-            while pending and sim_t >= pending[0]["at"]:     # a fault at T: once the sim reports t >= T
+            now = watch.latest(os.path.join(g.log_dir, "progress.log"))
+            while pending and now and now["t"] >= pending[0]["at"]:    # a fault at T: once the sim reports t >= T
                 _inject(net, pending.pop(0))
             time.sleep(0.05 if pending else 0.2)
     finally:
         # publishers first, the recorder last: it must still be there to take the controllers' final messages
-        for n in sorted(g.procs, key=lambda n: (n == "recorder", n != "sim")):
+        for n in sorted(g.procs, key=lambda n: (n == "recorder", n != "sim", n == "progress")):
             codes[n] = g.stop(n)
         if net:
             json.dump({"faults": net.faults, "traffic": net.traffic() if net.up else {}, "hosts": net.addr},
@@ -370,7 +371,7 @@ def main(argv=None):
     except ValueError as exc:
         ap.error(f"--trajectory: {exc}")
     print(f"[graph] {a.law}{'/' + a.variant if a.variant else ''} on '{a.trajectory}', {a.duration} s, {a.mode} "
-          f"@ {a.rate} Hz; {a.arms} arms ({a.topology}), {a.arms + 2} processes; logs in "
+          f"@ {a.rate} Hz; {a.arms} arms ({a.topology}), {a.arms + 3} processes; logs in "
           f"{os.path.join(a.bag_root, a.name)}.logs/" + (f"; live view on ws://localhost:{a.live}" if a.live else ""))
     try:
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,

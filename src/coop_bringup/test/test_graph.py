@@ -56,7 +56,7 @@ def test_cli_refuses_bad_json_and_inconsistent_settings(capsys):
 def test_json_trajectory_runs_the_graph_from_its_start(tmp_path):
     bag, codes, _ = graph.run(trajectory=SINE, duration=0.2, name="sine", bag_root=str(tmp_path), timeout=120,
                               progress=False)
-    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0}, codes
+    assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}, codes
     assert "initial pose=[0.0, 0.7, 0.0]" in open(f"{bag}.logs/sim.log").read()
     from coop_analysis.metrics import load_bag
     run = load_bag(bag)

@@ -23,6 +23,7 @@ OBJECT_INTERNAL_FORCE = "/object/internal_force"
 SIM_STATUS = "/sim/status"
 RUN_INFO = "/sim/run"              # latched (coop_common.identity)
 RUN_STATE = "/sim/run_state"       # latched, on change
+RUN_PROGRESS = "/sim/progress"     # latched, once per simulated second (not recorded: data for runners and tests)
 CLOCK = "/clock"
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)

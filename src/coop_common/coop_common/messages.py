@@ -11,8 +11,8 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, WrenchStam
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from coop_msgs.msg import (ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState,
-                           SimStatus)
+from coop_msgs.msg import (ArmEstimate, ControllerStatus, EffortCommand, InternalForce, RecorderProgress, RunInfo,
+                           RunProgress, RunState, SimStatus)
 
 from .contract import PLANE_FRAME, join_ns, split_ns
 
@@ -174,6 +174,13 @@ def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, ho
     m = RunState(run_id=run_id, step=int(step), hold=bool(hold), held_time=float(held_time), holds=int(holds),
                  finished=bool(finished), bound_instances=[int(b or 0) for b in bound],
                  rebinds=[int(r) for r in rebinds])
+    m.header.stamp = st
+    return m
+
+
+def run_progress(st: Time, run_id: str, step: int, steps: int, held_time: float, finished: bool) -> RunProgress:
+    m = RunProgress(run_id=run_id, step=int(step), steps=max(0, int(steps)), held_time=float(held_time),
+                    finished=bool(finished))
     m.header.stamp = st
     return m
 

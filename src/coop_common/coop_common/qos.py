@@ -6,8 +6,8 @@
 - EXCHANGE: a controller's readers of its peers' estimates: reliable, KEEP_ALL, so a foreign writer's flood can
   never evict the bound peer's samples from the reader's history (each one is checked and refused in turn).
 - RECORD: the recorder's readers: reliable, KEEP_LAST 1000 (ten writer histories).
-- LATCHED: /sim/run and /sim/run_state, /tf_static and the robot descriptions: reliable, transient local, depth 1,
-  so a late joiner gets the last sample (as robot_state_publisher does).
+- LATCHED: /sim/run, /sim/run_state and /sim/progress, /tf_static and the robot descriptions: reliable, transient
+  local, depth 1, so a late joiner gets the last sample (as robot_state_publisher does).
 - VIEW: /tf and /markers at viz_rate: reliable, KEEP_LAST 100.
 - STREAM: what the live viewer forwards: best effort, KEEP_LAST 10 (it never slows a writer).
 """

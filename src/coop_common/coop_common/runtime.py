@@ -78,25 +78,50 @@ def make_executor():
     return EventsExecutor()
 
 
-REALTIME_PRIORITY = Spec("realtime_priority", 0, "SCHED_FIFO priority 1-99 for this process (needs CAP_SYS_NICE); "
+REALTIME_PRIORITY = Spec("realtime_priority", 0, "SCHED_FIFO priority 1-99 for this node's loop thread (the "
+                         "middleware's receive threads one below, every other thread normal; needs CAP_SYS_NICE); "
                          "0 = normal scheduling", lo=0, hi=99)
+CPU_AFFINITY = Spec("cpu_affinity", [], "CPUs this node's threads may run on (e.g. [1]); empty = every CPU",
+                    length=-1, optional=True, elem="int", lo=0)
 
 
-def set_realtime_priority(node, priority: int) -> bool:
-    """SCHED_FIFO at `priority` (1-99) for every thread of this process, the DDS threads included
-    (call it after the executor exists). 0 = leave the scheduling alone. Without the privilege
-    (CAP_SYS_NICE or an rtprio limit) it logs one warning and the node runs on as before."""
+def check_cpu_affinity(cpus) -> None:
+    """Refuse (ParameterError) a `cpu_affinity` with a CPU this process may not run on."""
+    from . import rtsched
+    from .spec import ParameterError
+    why = rtsched.check_cpus(cpus) if cpus else None
+    if why:
+        raise ParameterError(f"parameter 'cpu_affinity' = {list(cpus)}: {why}")
+
+
+def set_realtime_priority(node, priority: int, cpu_affinity=()) -> bool:
+    """The real-time layout of coop_common.rtsched for the calling thread as the loop thread (call it after the
+    executor exists, from the thread that spins it), plus mlockall; `cpu_affinity` pins the process. 0 = leave the
+    scheduling alone. Without the privilege it logs one warning and the node runs on as before."""
+    from . import rtsched
+    log = node.get_logger()
+    if cpu_affinity:
+        try:
+            rtsched.pin(cpu_affinity)
+            log.info(f"cpu_affinity: every thread on CPUs {sorted(cpu_affinity)}")
+        except OSError as exc:
+            log.warning(f"cpu_affinity {list(cpu_affinity)}: not applied ({exc})")
     if priority <= 0:
         return False
+    placements = rtsched.layout(rtsched.threads(), threading.get_native_id(), int(priority))
     try:
-        # the main thread last: once it reports SCHED_FIFO, every thread that existed before does too
-        tids = sorted((int(t) for t in os.listdir("/proc/self/task")), key=lambda t: t == os.getpid())
-        for tid in tids:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+        rtsched.apply(placements)
     except (OSError, ValueError) as exc:
-        node.get_logger().warning(f"realtime_priority {priority}: not applied ({exc}); running with normal scheduling")
+        rtsched.apply(rtsched.layout(rtsched.threads(), -1, 0))        # all back to normal scheduling
+        log.warning(f"realtime_priority {priority}: not applied ({exc}); running with normal scheduling")
         return False
-    node.get_logger().info(f"realtime_priority: SCHED_FIFO {priority} on {len(tids)} threads")
+    why = rtsched.lock_memory()
+    if why:
+        log.warning(f"mlockall: not applied ({why}); pages may fault inside a period")
+    receive = [p.name for p in placements if p.role == "receive"]
+    log.info(f"realtime_priority: loop thread SCHED_FIFO {priority}, {len(receive)} receive threads SCHED_FIFO "
+             f"{priority - 1} ({', '.join(receive)}), {len(placements) - len(receive) - 1} other threads normal"
+             + ("" if why else "; memory locked"))
     return True
 
 
@@ -125,13 +150,14 @@ def flush_publishers(node, timeout_sec: float = 4.0) -> list:
 
 
 def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
-              realtime_priority: int = 0, drain_while=None, drain_timeout: float = 2.0,
+              realtime_priority: int = 0, cpu_affinity=(), drain_while=None, drain_timeout: float = 2.0,
               flush_timeout: float = 4.0) -> int:
     """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
     deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine.
-    `realtime_priority` > 0 puts the process under SCHED_FIFO (see `set_realtime_priority`).
+    `realtime_priority` > 0 puts the loop thread under SCHED_FIFO, `cpu_affinity` pins the process
+    (see `set_realtime_priority`).
     `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
     `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
     Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s)."""
@@ -146,7 +172,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     gc.set_threshold(700, 10, 1000)         # young collections stay small; full ones become rare
     executor = make_executor()
     executor.add_node(node)
-    set_realtime_priority(node, realtime_priority)
+    set_realtime_priority(node, realtime_priority, cpu_affinity)
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))

@@ -8,6 +8,7 @@ Publishes (absolute names, coop_common.contract):
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
   /sim/run, /sim/run_state coop_msgs/RunInfo, RunState (latched: the run id; on change: safe hold, held time)
+  /sim/progress            coop_msgs/RunProgress (latched, once per simulated second: how far the run is)
   /tf, /tf_static, /markers, /arm<i>/robot_description  3D views at viz_rate (frames.SimView, tfout)
 Subscribes:
   /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = stamp of the state it answers)
@@ -31,7 +32,8 @@ from coop_common import auth, contract as C, defaults as D, messages as M, qos, 
 from coop_common.identity import new_run_id
 from coop_common.params import check_overrides, declare, watch
 from coop_common.spec import Spec, specs_of
-from coop_msgs.msg import EffortCommand, InternalForce, RecorderProgress, RunInfo, RunState, SimStatus
+from coop_msgs.msg import (EffortCommand, InternalForce, RecorderProgress, RunInfo, RunProgress, RunState,
+                           SimStatus)
 
 from .frames import SimView, urdfs
 from .params import PlantParams
@@ -80,6 +82,7 @@ NODE_SPECS = STEPPER_SPECS + auth.SPECS + [
         hi=1000,
     ),
     runtime.REALTIME_PRIORITY,
+    runtime.CPU_AFFINITY,
     *tfout.SPECS,
 ]
 
@@ -106,6 +109,8 @@ class SimNode(Node):
         self.plant.warm_up()
         self.arms = [a for a, _ in self.plant.params.arms]
         self.realtime_priority = p["realtime_priority"]
+        self.cpu_affinity = p["cpu_affinity"]
+        runtime.check_cpu_affinity(self.cpu_affinity)
         self.extra_subs = p["extra_subscribers"]
         self.run_id = new_run_id()
         self.domain = self.context.get_domain_id()
@@ -126,6 +131,7 @@ class SimNode(Node):
             self.get_logger(),
             run_id=self.run_id,
             on_run_state=self.publish_run_state,
+            on_run_progress=self.publish_progress,
             auth=self.auth,
             writers=self.command_writers,
         )
@@ -149,6 +155,7 @@ class SimNode(Node):
         """The latched run identity and state, and the watch for another sim on this domain."""
         self.pub_run = self.create_publisher(RunInfo, C.RUN_INFO, qos.LATCHED)
         self.pub_run_state = self.create_publisher(RunState, C.RUN_STATE, qos.LATCHED)
+        self.pub_progress = self.create_publisher(RunProgress, C.RUN_PROGRESS, qos.LATCHED)
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         info = M.run_info(
             self.run_id,
@@ -272,6 +279,10 @@ class SimNode(Node):
         m = M.run_state(st, self.run_id, k, hold, held_time, holds, finished, bound, rebinds)
         self.pub_run_state.publish(m)
 
+    def publish_progress(self, k, steps, held_time, finished):
+        st = M.stamp(C.step_ns(k, self.stepper.period_ns))
+        self.pub_progress.publish(M.run_progress(st, self.run_id, k, steps, held_time, finished))
+
     def publish_state(self):
         wall_ns = time.time_ns()
         k = self.plant.k
@@ -334,6 +345,7 @@ def main(args=None):
         stop_when=node.stop_now,
         poll=node.poll,
         realtime_priority=node.realtime_priority,
+        cpu_affinity=node.cpu_affinity,
         on_stop=node.on_stop,
     )
     return node.exit_code()

@@ -12,7 +12,9 @@ The safe hold is what a drive does on a fault (Plant.hold_torque): a stiff joint
 moment of the fault plus gravity feed-forward, so the load stays where it is. It is coordinated: while any
 arm is held, every arm is held about its own pose then (no arm keeps moving against a held one). Every
 change of the hold is reported through `on_run_state` (the sim publishes it latched on /sim/run_state), with the
-sim time spent in holds, so the controllers freeze x_d during a hold and resume along x_d(t - held_time). On
+sim time spent in holds, so the controllers freeze x_d during a hold and resume along x_d(t - held_time). Once per
+simulated second and at the end, `on_run_progress` reports how far the run has come (the sim publishes
+/sim/progress). On
 release the torque is blended from the hold to the commands over `release_ramp` periods (bumpless transfer).
 Identity: a command is taken only if it carries this run's id and comes from the controller instance the arm is
 bound to (coop_common.identity.InstanceGate); exactly one answer per arm per step counts.
@@ -35,7 +37,7 @@ class Stepper:
     `log` has info/warning/error(msg, **kw). Arms are indexed 0..n-1 in `joint_names` order."""
 
     def __init__(self, plant, joint_names, settings: StepperSettings, period_ns, n_steps, publish, ready, log, *,
-                 run_id="", on_run_state=None, clock=time.monotonic, auth=None, writers=None):
+                 run_id="", on_run_state=None, on_run_progress=None, clock=time.monotonic, auth=None, writers=None):
         self.plant = plant
         self.settings = settings
         self.mode = settings.mode
@@ -47,6 +49,7 @@ class Stepper:
         self.log = log
         self.clock = clock
         self.on_run_state = on_run_state
+        self.on_run_progress = on_run_progress
         n = len(joint_names)
         self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock, auth, writers)
         self.flow = FlowControl(settings, log)
@@ -97,6 +100,10 @@ class Stepper:
             ids = self.gate.instances
             self.on_run_state(self.plant.k, self.safe.active, self.held_time, self.safe.holds, self.done,
                               list(ids.bound), list(ids.rebinds))
+
+    def _report_progress(self):
+        if self.on_run_progress is not None:
+            self.on_run_progress(self.plant.k, self.n_steps, self.held_time, self.done)
 
     def counters(self) -> dict:
         held = self.safe.active                         # the hold is coordinated: every arm is held, or none
@@ -264,6 +271,7 @@ class Stepper:
         if self.plant.k % max(1, int(round(1.0 / self.period_s))) == 0:   # once per simulated second
             self.log.info(f"progress: t = {self.plant.t:.1f} s"
                           + (f" / {self.n_steps * self.period_s:.1f} s" if self.n_steps > 0 else ""))
+            self._report_progress()
         if self.n_steps >= 0 and self.plant.k >= self.n_steps:
             self.finish()
 
@@ -273,6 +281,7 @@ class Stepper:
         self.done = True
         if self.started:
             self._report_hold()                       # finished: the other nodes may leave (exit_with_sim)
+            self._report_progress()
         wall = self.clock() - (self.wall_start if self.wall_start is not None else self.clock())
         f = self.flow
         self.log.info(f"done: {self.plant.k} steps in {wall:.2f} s wall ({self.plant.k / max(wall, 1e-9):.0f} steps/s); "

@@ -53,11 +53,11 @@ class Log:
         self.lines.append(("error", m))
 
 
-def make(mode="lockstep", n_steps=10, ready=True, run_id="", on_run_state=None, **kw):
+def make(mode="lockstep", n_steps=10, ready=True, run_id="", on_run_state=None, on_run_progress=None, **kw):
     plant, clock, log, pubs = FakePlant(), Clock(), Log(), []
     settings = StepperSettings(mode=mode, **kw)
     st = Stepper(plant, NAMES, settings, P, n_steps, lambda: pubs.append(plant.k), lambda: ready, log, run_id=run_id,
-                 on_run_state=on_run_state, clock=clock)
+                 on_run_state=on_run_state, on_run_progress=on_run_progress, clock=clock)
     return st, plant, clock, log, pubs
 
 
@@ -115,6 +115,16 @@ def test_lockstep_finishes_after_n_steps():
         cmd(st, 1, k)
     assert plant.k == 3 and st.done and pubs == [0, 1, 2, 3]
     assert any("done: 3 steps" in m for _, m in log.lines)
+
+
+def test_progress_is_reported_once_per_simulated_second_and_at_the_end():
+    reports = []
+    st, plant, clock, log, pubs = make(n_steps=600, on_run_progress=lambda *a: reports.append(a))
+    st.lockstep_tick()
+    for k in range(600):
+        cmd(st, 0, k)
+        cmd(st, 1, k)
+    assert reports == [(250, 600, 0.0, False), (500, 600, 0.0, False), (600, 600, 0.0, True)]
 
 
 @pytest.mark.parametrize("stamp,kind", [(P // 2, "future"), (2 * P, "future")])

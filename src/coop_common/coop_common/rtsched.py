@@ -1,0 +1,122 @@
+"""The real-time thread layout of a node process. No rclpy.
+
+With `realtime_priority` P > 0 (docs/architecture.md "Real time"):
+- the loop thread (the one that spins the executor, the node's step) runs SCHED_FIFO at P;
+- the middleware's receive threads (Fast DDS `dds.shm.*`, `dds.udp.*`, `dds.tcp.*`, data-sharing `dds.dsha.*`) run
+  SCHED_FIFO at P - 1: they deliver what wakes the loop, so they preempt normal work, but never the loop itself;
+- every other thread (the Fast DDS event, asynchronous-writer, watchdog and discovery threads, BLAS workers, the
+  interpreter's helpers) stays under normal scheduling, so nothing that can spin or poll holds a core at a FIFO
+  priority. Threads at the same FIFO priority do not time-slice: one that spins keeps its core for ever.
+A FIFO thread blocks whenever it has nothing to do, so on two cores the loop threads of three nodes and their
+receive threads share the cores without starving anything for longer than one step's work.
+
+`mlockall` keeps the process's pages resident (no page fault inside a period); `cpu_affinity` pins the whole
+process to a set of CPUs. Each is one clear warning when it cannot be applied, and the node runs on.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+
+RECEIVE_PREFIXES = ("dds.shm.", "dds.udp.", "dds.tcp.", "dds.dsha.")
+MCL_CURRENT, MCL_FUTURE = 1, 2                     # sys/mman.h
+
+
+@dataclass(frozen=True)
+class Placement:
+    tid: int
+    name: str
+    role: str            # "loop" | "receive" | "normal"
+    policy: int          # os.SCHED_FIFO or os.SCHED_OTHER
+    priority: int
+
+
+def is_receive_thread(name: str) -> bool:
+    return name.startswith(RECEIVE_PREFIXES) and not name.endswith(".wdog")
+
+
+def layout(threads: dict, loop_tid: int, priority: int) -> list:
+    """Where each thread ({tid: name}) goes for a loop at FIFO `priority` (>= 1)."""
+    out = []
+    for tid, name in sorted(threads.items()):
+        if tid == loop_tid:
+            out.append(Placement(tid, name, "loop", os.SCHED_FIFO, priority))
+        elif is_receive_thread(name) and priority > 1:
+            out.append(Placement(tid, name, "receive", os.SCHED_FIFO, priority - 1))
+        else:
+            out.append(Placement(tid, name, "normal", os.SCHED_OTHER, 0))
+    return out
+
+
+def threads(pid: int | str = "self") -> dict:
+    """{tid: name} of a process's threads (/proc/PID/task/*/comm); threads that exit meanwhile are left out."""
+    out = {}
+    base = f"/proc/{pid}/task"
+    for t in os.listdir(base):
+        try:
+            with open(f"{base}/{t}/comm") as f:
+                out[int(t)] = f.read().strip()
+        except OSError:
+            pass
+    return out
+
+
+def apply(placements) -> None:
+    """Set every placement (OSError without the privilege: CAP_SYS_NICE or an rtprio limit)."""
+    for p in placements:
+        try:
+            os.sched_setscheduler(p.tid, p.policy, os.sched_param(p.priority))
+        except ProcessLookupError:
+            pass                                     # the thread ended meanwhile
+
+
+def lock_memory() -> str | None:
+    """mlockall(MCL_CURRENT | MCL_FUTURE); None on success, else why not."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+        return os.strerror(ctypes.get_errno())
+    return None
+
+
+def pin(cpus) -> None:
+    """Pin every thread of this process to `cpus` (OSError for a CPU this process may not use)."""
+    for tid in threads():
+        try:
+            os.sched_setaffinity(tid, set(cpus))
+        except ProcessLookupError:
+            pass
+
+
+def check_cpus(cpus) -> str | None:
+    """Why `cpus` cannot be this process's affinity, or None."""
+    allowed = os.sched_getaffinity(0)
+    bad = sorted(set(cpus) - allowed)
+    if bad:
+        return f"CPUs {bad} are not available to this process (allowed: {sorted(allowed)})"
+    return None
+
+
+@dataclass(frozen=True)
+class ThreadUse:
+    tid: int
+    name: str
+    policy: int
+    priority: int
+    cpu_s: float         # user + system CPU time so far
+
+
+def thread_use(pid: int) -> list:
+    """Every thread of process `pid` with its scheduling and CPU time (/proc/PID/task/*/stat): what a watchdog
+    reads to name the thread that held a core."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = []
+    for tid, name in threads(pid).items():
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        # fields after "(comm)": [0] state ... utime=[11], stime=[12], rt_priority=[37], policy=[38]
+        out.append(ThreadUse(tid, name, int(fields[38]), int(fields[37]), (int(fields[11]) + int(fields[12])) / tick))
+    return out

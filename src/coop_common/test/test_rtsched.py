@@ -1,0 +1,52 @@
+"""rtsched.py: which thread of a node process runs at which priority, and what /proc tells about threads."""
+import os
+import threading
+
+from coop_common import rtsched
+
+NODE_THREADS = {100: "python", 101: "python", 102: "dds.shm.wdog", 103: "dds.ev.0", 104: "dds.udp.7400",
+                105: "dds.shm.7001", 106: "dds.asyn.0.0", 107: "dds.dsha.3", 108: "dds.tcp.1", 109: "dds.udp.7411"}
+
+
+def test_only_the_loop_runs_at_the_priority_receive_threads_one_below_the_rest_normal():
+    placed = {p.tid: p for p in rtsched.layout(NODE_THREADS, 100, 50)}
+    assert (placed[100].role, placed[100].policy, placed[100].priority) == ("loop", os.SCHED_FIFO, 50)
+    receive = sorted(t for t, p in placed.items() if p.role == "receive")
+    assert receive == [104, 105, 107, 108, 109]
+    assert all(placed[t].policy == os.SCHED_FIFO and placed[t].priority == 49 for t in receive)
+    normal = sorted(t for t, p in placed.items() if p.role == "normal")
+    assert normal == [101, 102, 103, 106]                  # BLAS/helper, shm watchdog, events, asynchronous writer
+    assert all(placed[t].policy == os.SCHED_OTHER and placed[t].priority == 0 for t in normal)
+
+
+def test_at_priority_one_the_receive_threads_stay_normal():
+    placed = rtsched.layout(NODE_THREADS, 100, 1)
+    assert [p.tid for p in placed if p.policy == os.SCHED_FIFO] == [100]
+
+
+def test_a_loop_thread_that_is_not_the_main_thread():
+    placed = {p.tid: p.role for p in rtsched.layout(NODE_THREADS, 106, 10)}
+    assert placed[106] == "loop" and placed[100] == "normal"
+
+
+def test_threads_and_their_use_come_from_proc():
+    done = threading.Event()
+    t = threading.Thread(target=done.wait, name="probe-thread")
+    t.start()
+    try:
+        mine = rtsched.threads()
+        assert mine[threading.get_native_id()] and t.native_id in mine
+        use = {u.tid: u for u in rtsched.thread_use(os.getpid())}
+        me = use[threading.get_native_id()]
+        assert me.policy == os.sched_getscheduler(0) and me.cpu_s > 0.0
+        assert use[t.native_id].policy == os.SCHED_OTHER
+    finally:
+        done.set()
+        t.join()
+
+
+def test_cpus_this_process_may_not_use_are_named():
+    allowed = sorted(os.sched_getaffinity(0))
+    assert rtsched.check_cpus(allowed) is None
+    assert rtsched.check_cpus([allowed[-1] + 64]) == (
+        f"CPUs [{allowed[-1] + 64}] are not available to this process (allowed: {allowed})")
