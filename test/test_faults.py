@@ -570,13 +570,11 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
           f"held {drift * 1e3:.2f} mm; |x - x_d| 2 s after the stall max {max(after) * 1e3:.1f} mm")
     assert drift <= 5e-3, drift
     assert after and max(after) < 40e-3
-    # Arm 1's controller, resumed, works through the states queued during its stall; beside two CPU-bound processes
-    # that backlog once made its law fail 3 steps in a row ("no own estimate for peer step ..."), and it exited 3
-    # (diverged) at the end, after everything asserted above had held. Removing the backlog is the real-time
-    # issue's (26); here its exit may be 3, arm 2's must be 0.
-    for c, allowed in ((c1, (0, 3)), (c2, (0,))):
+    # Arm 1's controller, resumed, answers only the newest state (qos.NEWEST): no backlog of queued states, no law
+    # failure, a clean exit for both.
+    for c in (c1, c2):
         c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) in allowed
+        assert c.wait(timeout=30) == 0
 
 
 class EstimateStray:

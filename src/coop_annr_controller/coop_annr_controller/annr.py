@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coop_common.exchange import OWN_HISTORY
+from coop_common.exchange import OWN_HISTORY, STALE_WINDOW
 from coop_common.spec import doc
 
 from . import annr_kernel as K
@@ -174,10 +174,16 @@ class AnnrController:
 
     # -- Eqs. 11-25 -------------------------------------------------------------------------
     def own_at(self, step: int, own: Estimate) -> Estimate:
-        """Our estimate of `step`, to time-align e_s with a peer estimate of that step (D5)."""
+        """Our estimate of `step`, to time-align e_s with a peer estimate of that step (D5). In realtime this arm
+        answers only the newest state, so after a late period it has no estimate of the steps it skipped: then the
+        nearest one it has within STALE_WINDOW steps stands in (D5a; lockstep never skips a step)."""
         mine = self._own.get(step)
         if mine is None and len(self._own) == 1:
             mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
+        if mine is None:
+            near = min(self._own, key=lambda s: (abs(s - step), s))
+            if abs(near - step) <= STALE_WINDOW:
+                mine = self._own[near]
         if mine is None:
             raise ValueError(f"arm {self.arm}: no own estimate for peer step {step} (own step {own.step})")
         return mine

@@ -91,7 +91,8 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
-        self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, qos.STEP)
+        state_qos = qos.NEWEST if p["mode"] == "realtime" else qos.STEP     # realtime: never a backlog
+        self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, state_qos)
         self.sub_peer = [
             self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.EXCHANGE)
             for j in p["peers"]

@@ -103,6 +103,20 @@ def test_sync_error_is_antisymmetric_bit_exactly(ref):
         prev = own
 
 
+def test_own_estimate_of_a_skipped_step_is_the_nearest_one(ref):
+    """D5a: a realtime arm that answered only states 0..3 and 10 time-aligns with a peer estimate of step 8 using
+    its own estimate of step 10 (the nearest it has), and refuses one beyond STALE_WINDOW."""
+    from coop_common.exchange import STALE_WINDOW
+    c = _pair("working")[0]
+    q = ref.static_grasp()[0]
+    mine = {k: c.estimate(k, q + 1e-3 * k, np.zeros(3)) for k in (0, 1, 2, 3, 10)}
+    assert c.own_at(2, mine[10]) is mine[2]                       # the exact step when it has it
+    assert c.own_at(8, mine[10]) is mine[10]                      # 8 -> 10 (2 away) rather than 3 (5 away)
+    assert c.own_at(5, mine[10]) is mine[3]
+    with pytest.raises(ValueError, match="no own estimate for peer step"):
+        c.own_at(10 + STALE_WINDOW + 1, mine[10])
+
+
 def _run_static(ref, variant, steps=250):
     """Toy closed chain: both arms frozen at a consistent grasp; only the estimators/adaptation run."""
     ctrls = _pair(variant)

@@ -18,7 +18,7 @@ import sys
 import time
 
 from coop_annr_controller import trajectory as tr
-from coop_common import auth, defaults as D
+from coop_common import auth, defaults as D, rtsched
 
 from . import netns
 
@@ -257,6 +257,13 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     key = ("-p", f"auth_key_file:={auth.create_key(os.path.join(g.log_dir, 'run.key'))}") if authenticate else ()
     sim_argv += key
     ctrl_argv = {n: argv + list(key) for n, argv in ctrl_argv.items()}
+    supervised = False
+    if realtime_priority:          # above the nodes: its timeout and its stops run whatever they do
+        why = rtsched.supervise(min(99, int(realtime_priority) + 10))
+        supervised = why is None
+        if why:
+            print(f"[graph] cannot supervise at a real-time priority ({why}); the nodes' own guard still holds",
+                  file=sys.stderr)
     t0 = time.monotonic()
     codes = {}
     pending = sorted(faults, key=lambda f: f["at"])
@@ -312,6 +319,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             json.dump({"faults": net.faults, "traffic": net.traffic() if net.up else {}, "hosts": net.addr},
                       open(os.path.join(g.log_dir, "network.json"), "w"), indent=1)    # (bags/<name>.logs/)
             net.down()
+        if supervised:
+            rtsched.unsupervise()
     wall = time.monotonic() - t0
     return (bag_dir if record else None), codes, wall
 

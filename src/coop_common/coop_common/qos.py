@@ -2,6 +2,8 @@
 
 - STEP: the per-step writers and readers (joint states, estimates, status, ground truth): reliable, KEEP_LAST
   flow.WRITER_DEPTH, so a lockstep sample the recorder has not taken is still in the history (coop_common.flow).
+- NEWEST: a realtime controller's reader of its joint states: reliable, KEEP_LAST 1, so a controller that was late
+  (stalled, descheduled) answers only the newest state and never works through a backlog of old ones.
 - COMMAND: the sim's command readers: reliable, KEEP_ALL, so no command of a flood is dropped uncounted.
 - EXCHANGE: a controller's readers of its peers' estimates: reliable, KEEP_ALL, so a foreign writer's flood can
   never evict the bound peer's samples from the reader's history (each one is checked and refused in turn).
@@ -23,6 +25,8 @@ STREAM_DEPTH = 10
 
 STEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=WRITER_DEPTH,
                   durability=DurabilityPolicy.VOLATILE)
+NEWEST = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                    durability=DurabilityPolicy.VOLATILE)
 COMMAND = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 EXCHANGE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 RECORD = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH)

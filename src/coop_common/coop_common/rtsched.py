@@ -10,6 +10,12 @@ With `realtime_priority` P > 0 (docs/architecture.md "Real time"):
 A FIFO thread blocks whenever it has nothing to do, so on two cores the loop threads of three nodes and their
 receive threads share the cores without starving anything for longer than one step's work.
 
+A guard makes a livelock impossible by construction: RLIMIT_RTTIME caps the CPU time a real-time thread may use
+without blocking (`RTTIME_SOFT_S`). A thread that exceeds it (it spins, or works through a backlog without ever
+waiting) makes the kernel send SIGXCPU, and the handler puts every thread of the process back under normal
+scheduling, so the node runs on as a normal process and says so; the hard limit (`RTTIME_HARD_S`, SIGKILL) is
+reached only if even that fails.
+
 `mlockall` keeps the process's pages resident (no page fault inside a period); `cpu_affinity` pins the whole
 process to a set of CPUs. Each is one clear warning when it cannot be applied, and the node runs on.
 """
@@ -17,9 +23,13 @@ from __future__ import annotations
 
 import ctypes
 import os
+import resource
+import signal
 from dataclasses import dataclass
 
 RECEIVE_PREFIXES = ("dds.shm.", "dds.udp.", "dds.tcp.", "dds.dsha.")
+RTTIME_SOFT_S = 0.5          # a real-time thread running this long without blocking is demoted (SIGXCPU)
+RTTIME_HARD_S = 5.0          # ... and killed at this (only if the demotion failed)
 MCL_CURRENT, MCL_FUTURE = 1, 2                     # sys/mman.h
 
 
@@ -69,6 +79,39 @@ def apply(placements) -> None:
             os.sched_setscheduler(p.tid, p.policy, os.sched_param(p.priority))
         except ProcessLookupError:
             pass                                     # the thread ended meanwhile
+
+
+def demote_all() -> None:
+    """Every thread of this process back under normal scheduling (always permitted)."""
+    apply(layout(threads(), -1, 0))
+
+
+def guard(on_demoted) -> None:
+    """Arm the RLIMIT_RTTIME guard for this process: on SIGXCPU every thread is demoted, then `on_demoted()` runs
+    (in the main thread, from the Python signal handler)."""
+    def demote(signum, frame):
+        demote_all()
+        on_demoted()
+
+    signal.signal(signal.SIGXCPU, demote)
+    limit = (int(RTTIME_SOFT_S * 1e6), int(RTTIME_HARD_S * 1e6))      # microseconds
+    resource.setrlimit(resource.RLIMIT_RTTIME, limit)
+
+
+def supervise(priority: int) -> str | None:
+    """Put the calling thread (a runner that starts and stops real-time nodes) at SCHED_FIFO `priority`, with
+    reset-on-fork, so its timeouts and stops still run when the nodes below it misbehave, and the processes it
+    starts begin under normal scheduling. None on success, else why not."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(int(priority)))
+    except OSError as exc:
+        return str(exc)
+    return None
+
+
+def unsupervise() -> None:
+    """The calling thread back under normal scheduling (the runner's run is over)."""
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 def lock_memory() -> str | None:

@@ -109,7 +109,13 @@ def set_realtime_priority(node, priority: int, cpu_affinity=()) -> bool:
     if priority <= 0:
         return False
     placements = rtsched.layout(rtsched.threads(), threading.get_native_id(), int(priority))
+
+    def demoted():
+        log.error(f"realtime_priority {priority}: a real-time thread ran {rtsched.RTTIME_SOFT_S:g} s without "
+                  "blocking; every thread is back under normal scheduling, so it cannot hold a core")
+
     try:
+        rtsched.guard(demoted)
         rtsched.apply(placements)
     except (OSError, ValueError) as exc:
         rtsched.apply(rtsched.layout(rtsched.threads(), -1, 0))        # all back to normal scheduling

@@ -1,8 +1,15 @@
 """rtsched.py: which thread of a node process runs at which priority, and what /proc tells about threads."""
 import os
+import subprocess
+import sys
 import threading
 
+import pytest
+
 from coop_common import rtsched
+
+FIFO_PERMITTED = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
+                                 "os.sched_param(1))"], capture_output=True).returncode == 0
 
 NODE_THREADS = {100: "python", 101: "python", 102: "dds.shm.wdog", 103: "dds.ev.0", 104: "dds.udp.7400",
                 105: "dds.shm.7001", 106: "dds.asyn.0.0", 107: "dds.dsha.3", 108: "dds.tcp.1", 109: "dds.udp.7411"}
@@ -50,3 +57,25 @@ def test_cpus_this_process_may_not_use_are_named():
     assert rtsched.check_cpus(allowed) is None
     assert rtsched.check_cpus([allowed[-1] + 64]) == (
         f"CPUs [{allowed[-1] + 64}] are not available to this process (allowed: {allowed})")
+
+
+SPINNER = """
+import os, sys, time
+from coop_common import rtsched
+demoted = []
+rtsched.guard(lambda: demoted.append(time.monotonic()))
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+t0 = time.monotonic()
+while not demoted and time.monotonic() - t0 < 10.0:
+    pass                                                   # spins at FIFO 1, never blocks
+print(len(demoted), round(demoted[0] - t0, 2) if demoted else None, os.sched_getscheduler(0) == os.SCHED_OTHER)
+"""
+
+
+@pytest.mark.skipif(not FIFO_PERMITTED, reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
+def test_a_real_time_thread_that_spins_is_demoted_by_the_kernel_guard():
+    r = subprocess.run([sys.executable, "-c", SPINNER], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    n, after, normal = r.stdout.split()
+    assert n == "1" and normal == "True"
+    assert rtsched.RTTIME_SOFT_S <= float(after) < rtsched.RTTIME_SOFT_S + 1.0     # the soft limit, not the 10 s
