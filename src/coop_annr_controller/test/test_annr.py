@@ -235,12 +235,13 @@ def test_variants():
 
 
 def test_missing_own_estimate_for_the_peer_step_is_an_error(ref):
+    """No own estimate within STALE_WINDOW (40) steps of the peer's step 3: e_s cannot be time-aligned (D5, D5a)."""
     c = _pair("working")[0]
     q = ref.static_grasp()[0]
-    c.estimate(9, q, np.zeros(3))
-    own = c.estimate(10, q, np.zeros(3))
+    c.estimate(59, q, np.zeros(3))
+    own = c.estimate(60, q, np.zeros(3))
     with pytest.raises(ValueError, match="no own estimate"):
-        c.step(0.04, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
+        c.step(0.24, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
 
 
 def test_first_step_after_a_restart_uses_the_current_estimate_for_e_s(ref):
