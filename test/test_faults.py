@@ -466,6 +466,23 @@ def _hdr(k):
     return h
 
 
+def _wait_or_explain(p, timeout):
+    """p's exit code; if it has not exited after `timeout` s, fail with where each of its threads waits and the end
+    of its output (a hang must say where it is)."""
+    try:
+        return p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        where = []
+        for tid in sorted(os.listdir(f"/proc/{p.pid}/task")):
+            name = open(f"/proc/{p.pid}/task/{tid}/comm").read().strip()
+            state = open(f"/proc/{p.pid}/task/{tid}/stat").read().rsplit(")", 1)[1].split()[0]
+            wchan = open(f"/proc/{p.pid}/task/{tid}/wchan").read()
+            where.append(f"{tid} {name} {state} {wchan}")
+        p.kill()
+        pytest.fail(f"pid {p.pid} still running {timeout} s after SIGINT; threads: {where}; output: "
+                    f"{p.stdout.read()[-3000:]!r}")
+
+
 def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, procs):
     """A whole second graph started on the same domain mid-run: its sim refuses (exit 5), and its two controllers,
     which then bind to the first graph's run (its latched RunInfo) and answer its states like restarted ones, are
@@ -492,7 +509,7 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
             except subprocess.TimeoutExpired:
                 c.send_signal(signal.SIGINT)
         # an intruder may give up: 3 (its law failed) or 4 (its own sim, which refused, is gone: sim_timeout)
-        outs = [c.wait(timeout=30) for c in (c1, c2, *others[:2])]
+        outs = [_wait_or_explain(c, 30) for c in (c1, c2, *others[:2])]
         assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3, 4}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
         if intrude:
             print([ln for ln in s.stdout.read().decode(errors="replace").splitlines() if "now bound" in ln or "done" in ln])

@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from graphutil import cfg, distinct_steps, exe, spin_until
+from graphutil import ProgressWatch, cfg, distinct_steps, exe, spin_until
 
 RECORDER = os.path.join(get_package_prefix("coop_recorder"), "lib", "coop_recorder", "recorder")
 COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
@@ -339,11 +339,12 @@ def test_graph_runner_interrupted_stops_every_node_and_keeps_the_bag(procs, tmp_
     import sys
     p = procs([sys.executable, "-m", "coop_bringup.graph", "--name", "intr", "--bag-root", str(tmp_path),
                "--duration", "60"])
-    log = tmp_path / "intr.logs" / "sim.log"
+    from coop_bringup.progress import latest
+    watched = str(tmp_path / "intr.logs" / "progress.log")                   # the runner's /sim/progress samples
     end = time.time() + 60
-    while time.time() < end and not (log.exists() and "progress" in log.read_text()):
+    while time.time() < end and latest(watched) is None:
         time.sleep(0.2)
-    assert "progress" in log.read_text()                                     # the run is under way
+    assert latest(watched)["t"] >= 1.0                                       # the run is under way
     assert len(_processes_with(str(tmp_path))) >= 2                          # runner + recorder visible to the scan
     p.send_signal(sig)
     assert p.wait(timeout=30) == rc
@@ -417,8 +418,8 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     assert got == [float(i) for i in range(100)]
 
 
-def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0, rec_args=(),
-                                  recorder_codes=(0,)):
+def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0,
+                                  rec_args=(), recorder_codes=(0,)):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
     time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
     speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
@@ -430,11 +431,11 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
                     cfg("coop_annr_controller", f"arm{a}.yaml"), "-p", "extra_subscribers:=1", *m]) for a in (1, 2)]
     sim = procs([exe("coop_plant_sim", "sim"), "--ros-args", "--params-file", cfg("coop_plant_sim", "circle.yaml"),
                  "-p", "duration:=6.0", "-p", "extra_subscribers:=1", *m, *sim_args])
-    deadline, seen = time.monotonic() + 90, b""
-    while time.monotonic() < deadline and b"progress: t = 1.0" not in seen:
-        time.sleep(0.05)
-        seen += sim.stdout.read()
-    assert b"progress: t = 1.0" in seen, seen[-3000:]
+    watch = ProgressWatch(rclpy)
+    try:
+        assert watch.until_t(1.0, 90.0, stop=lambda: sim.poll() is not None), sim.stdout.read()[-3000:]
+    finally:
+        watch.close()
     os.kill(rec.pid, signal.SIGSTOP)
     time.sleep(freeze)
     os.kill(rec.pid, signal.SIGCONT)
@@ -445,14 +446,14 @@ def _graph_with_a_frozen_recorder(procs, tmp_path, name, *sim_args, mode="lockst
         except subprocess.TimeoutExpired:
             raise AssertionError(p.stdout.read()[-3000:].decode(errors="replace")) from None
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
-    return steps, (seen + sim.stdout.read()).decode(errors="replace")
+    return steps, sim.stdout.read().decode(errors="replace")
 
 
-def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(procs, tmp_path):
+def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(rclpy_ctx, procs, tmp_path):
     """(the CPU-contention test): beside two CPU-bound processes, the lockstep sim never runs more
     than flow_window steps ahead of the recorder's progress, so a stalled recorder stalls the run instead of losing
     samples: every step 0..1500 on every per-step topic, /clock included."""
-    steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "flow", hogs=2)
+    steps, log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "flow", hogs=2)
     for t in ("/sim/run", "/sim/run_state"):
         steps.pop(t)
     assert len(steps) == 14 and set(steps.values()) == {1501}, steps
@@ -466,20 +467,24 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
     print(done.group(0))
 
 
-def test_without_flow_control_the_same_freeze_loses_samples(procs, tmp_path):
+def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tmp_path):
     """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
    , so the test above can fail."""
     # Without flow control a frozen recorder can also miss the end of the run: once in a clean-clone CI run
     # (2026-12-15) it received nothing after SIGCONT (the middleware's shared-memory delivery to a stopped reader)
     # and waited for the graph forever; here it gives up after 5 s of silence (exit 4, the bag finalised).
-    steps, log = _graph_with_a_frozen_recorder(procs, tmp_path, "noflow", "-p", "flow_window:=0", rec_args=(
+    steps, log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "noflow", "-p", "flow_window:=0", rec_args=(
         "-p", "graph_timeout:=5.0", "-p", "on_graph_lost:=exit"), recorder_codes=(0, 4))
     speed = re.search(r"\((\d+) steps/s\)", log)
     if steps["/sim/status"] == 1501 and speed and int(speed.group(1)) < 400:
         pytest.skip(f"host too slow ({speed.group(1)} steps/s): the 2 s freeze did not outrun the middleware's buffers, "
                     "so this control cannot show the loss here (it did at 500-700 steps/s)")
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps
-    assert _reported_equals_truth(os.path.join(tmp_path, "noflow")) > 0            # and the summary says exactly that
+    bag = os.path.join(tmp_path, "noflow")
+    if _reported_equals_truth(bag) == 0:            # every gap was the end: the recorder missed the run's last states
+        import json
+        out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
+        assert any(w.startswith("run did not finish") for w in json.loads(out.stdout)["warnings"]), out.stdout[-2000:]
 
 
 def _shape(v):
@@ -557,11 +562,11 @@ def _reported_equals_truth(bag, sim_topics=8):
     return sum(truth.values())
 
 
-def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(procs, tmp_path):
+def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(rclpy_ctx, procs, tmp_path):
     """Realtime cannot wait for the recorder: frozen for 0.5 s (125 steps) it must report exactly what the bag lacks.
     (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen
     for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open.)"""
-    _graph_with_a_frozen_recorder(procs, tmp_path, "rt", mode="realtime", freeze=0.5)
+    _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "rt", mode="realtime", freeze=0.5)
     _reported_equals_truth(os.path.join(tmp_path, "rt"))
 
 

@@ -108,9 +108,11 @@ class AnnrController:
 
     def __init__(self, arm: int, believed_base, gains: AnnrGains, trajectory, dt: float,
                  radius: float = 0.2, psi: float = 0.0, lengths=(0.6, 0.6, 0.2), variant: str = "working",
-                 sensor=None, believed_yaw: float = 0.0):
-        """`sensor`: calibration.CalibrationParams to calibrate the absolute base from an object-pose sensor (D8)."""
+                 sensor=None, believed_yaw: float = 0.0, realtime: bool = False):
+        """`sensor`: calibration.CalibrationParams to calibrate the absolute base from an object-pose sensor (D8).
+        `realtime`: this arm may skip states (it answers only the newest), so e_s may use a nearby own estimate (D5a)."""
         self.arm = int(arm)
+        self.realtime = bool(realtime)
         self.g = gains
         self.variant = variant
         self.traj = trajectory
@@ -176,11 +178,12 @@ class AnnrController:
     def own_at(self, step: int, own: Estimate) -> Estimate:
         """Our estimate of `step`, to time-align e_s with a peer estimate of that step (D5). In realtime this arm
         answers only the newest state, so after a late period it has no estimate of the steps it skipped: then the
-        nearest one it has within STALE_WINDOW steps stands in (D5a; lockstep never skips a step)."""
+        nearest one it has within STALE_WINDOW steps stands in (D5a). Lockstep never skips a step: there a missing
+        one is an error."""
         mine = self._own.get(step)
         if mine is None and len(self._own) == 1:
             mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
-        if mine is None:
+        if mine is None and self.realtime:
             near = min(self._own, key=lambda s: (abs(s - step), s))
             if abs(near - step) <= STALE_WINDOW:
                 mine = self._own[near]

@@ -42,11 +42,13 @@ def gain_specs(law: str, variant: str = "", prefix: str = "gains.", n_arms: int 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,
                     believed_base=None, trajectory="circle", rate_hz: float = D.RATE_HZ,
                     radius: float = D.OBJECT_RADIUS, psi: float | None = None, lengths=D.LINK_LENGTHS,
-                    elbow: int | None = None, n_arms: int = 2, sensor: dict | None = None, believed_yaw: float = 0.0):
+                    elbow: int | None = None, n_arms: int = 2, sensor: dict | None = None, believed_yaw: float = 0.0,
+                    realtime: bool = False):
     """`gains`: overrides by field name, validated against the law's gain specs. `n_arms`: the arms that share
     the disc (ERC's default f_d is a 1/n_arms share of its weight). `sensor`: CalibrationParams fields ({} = its
     defaults) to calibrate ANNR's absolute base from the object-pose sensor (docs/control.md D8); None = off.
-    `believed_yaw`: the yaw of the base frame the law believes (rad; D9)."""
+    `believed_yaw`: the yaw of the base frame the law believes (rad; D9). `realtime`: the controller answers only
+    the newest state (docs/control.md D5a)."""
     variant = check_variant(law, variant)
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be > 0, got {rate_hz}")
@@ -73,7 +75,7 @@ def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict 
         raise ParameterError(f"the object sensor calibrates ANNR's base estimate; law '{law}' estimates no base")
     if law == "annr":
         cal = None if sensor is None else CalibrationParams(**sensor)
-        return AnnrController(arm, base, g, traj, dt, variant=variant, sensor=cal, **common)
+        return AnnrController(arm, base, g, traj, dt, variant=variant, sensor=cal, realtime=realtime, **common)
     if law == "pid":
         return PidController(arm, base, g, traj, dt, elbow=elbow, variant=variant, **common)
     return ErcController(arm, base, g, traj, dt, variant=variant, **common)

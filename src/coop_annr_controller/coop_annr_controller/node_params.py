@@ -68,7 +68,7 @@ def law_options(p: dict) -> dict:
     from .sensor_input import sensor_params
     check_peers(p["arm"], p["peers"], p["n_arms"])
     return dict(radius=p["object_radius"], psi=p["grasp_angle_offset"], n_arms=p["n_arms"], sensor=sensor_params(p),
-                believed_yaw=p["believed_yaw"])
+                believed_yaw=p["believed_yaw"], realtime=p["mode"] == "realtime")
 
 
 def namespace_problem(namespace: str, arm: int) -> str | None:

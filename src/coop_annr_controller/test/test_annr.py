@@ -107,9 +107,13 @@ def test_own_estimate_of_a_skipped_step_is_the_nearest_one(ref):
     """D5a: a realtime arm that answered only states 0..3 and 10 time-aligns with a peer estimate of step 8 using
     its own estimate of step 10 (the nearest it has), and refuses one beyond STALE_WINDOW."""
     from coop_common.exchange import STALE_WINDOW
-    c = _pair("working")[0]
+    c = make_controller(1, "annr", "working", {}, (-0.39, 0.01), "hold", psi=0.0, realtime=True)
+    lock = _pair("working")[0]
     q = ref.static_grasp()[0]
     mine = {k: c.estimate(k, q + 1e-3 * k, np.zeros(3)) for k in (0, 1, 2, 3, 10)}
+    locked = {k: lock.estimate(k, q + 1e-3 * k, np.zeros(3)) for k in (0, 1, 2, 3, 10)}
+    with pytest.raises(ValueError, match="no own estimate for peer step"):
+        lock.own_at(8, locked[10])                                # lockstep: a missing step is an error
     assert c.own_at(2, mine[10]) is mine[2]                       # the exact step when it has it
     assert c.own_at(8, mine[10]) is mine[10]                      # 8 -> 10 (2 away) rather than 3 (5 away)
     assert c.own_at(5, mine[10]) is mine[3]
@@ -235,13 +239,12 @@ def test_variants():
 
 
 def test_missing_own_estimate_for_the_peer_step_is_an_error(ref):
-    """No own estimate within STALE_WINDOW (40) steps of the peer's step 3: e_s cannot be time-aligned (D5, D5a)."""
     c = _pair("working")[0]
     q = ref.static_grasp()[0]
-    c.estimate(59, q, np.zeros(3))
-    own = c.estimate(60, q, np.zeros(3))
+    c.estimate(9, q, np.zeros(3))
+    own = c.estimate(10, q, np.zeros(3))
     with pytest.raises(ValueError, match="no own estimate"):
-        c.step(0.24, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
+        c.step(0.04, q, np.zeros(3), own, Estimate(2, 3, own.pose, own.pose_rate, np.zeros(2)))
 
 
 def test_first_step_after_a_restart_uses_the_current_estimate_for_e_s(ref):
