@@ -75,20 +75,23 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
     probe = Probe(rclpy_ctx)
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 500, 60.0), "the run did not start"
+        t_kill = time.time_ns()
         c1.send_signal(signal.SIGKILL)
-        t_kill, k_kill = time.time_ns(), probe.status[-1].step            # (the probe may lag: use wall stamps)
         # 10 s of hold and more, in sim time (a loaded realtime sim overruns, so wall time gives fewer steps)
-        assert probe.until(lambda: probe.status[-1].step > k_kill + 2600, 60.0)
+        assert probe.until(lambda: probe.status[-1].step > 500 + 2600, 60.0)
     finally:
         probe.close()
+    # The sim's step at the kill, from the sim's own wall stamps: the probe takes seven topics at 250 Hz in Python
+    # and can be hundreds of steps behind the sim when the kill is sent (clean-clone CI: 164 steps).
+    k_kill = max(m.step for m in probe.status if m.publish_wall_ns < t_kill)
     st = [m for m in probe.status if m.publish_wall_ns >= t_kill]
     held = [m for m in st if m.watchdog_hold[0]]
     assert held, "arm 1 was never held"
     k_hold = held[0].step
-    # within 0.3 s of sim time of the kill (3 silent periods + the probe's lag; k_kill <= the sim's step at the kill,
-    # so this over-counts). Not in wall time: the sim itself can stall for ~1 s of wall time right after a reader
-    # process is killed (clean-clone CI: hold at step 504, published 1.02 s after the kill; Fast DDS's shared-memory
-    # port health check defaults to 1000 ms), and the plant does not advance while the sim is stalled.
+    # within 0.3 s of sim time of the kill (3 silent periods and the last command's delivery; k_kill <= the sim's
+    # step at the kill, so this over-counts). Not in wall time: the sim itself can stall for ~1 s of wall time right
+    # after a reader process is killed (clean-clone CI: hold at step 504, published 1.02 s after the kill; Fast DDS's
+    # shared-memory port health check defaults to 1000 ms), and the plant does not advance while the sim is stalled.
     gaps = np.diff([m.publish_wall_ns for m in st]) * 1e-9
     assert k_hold - k_kill <= 75, (k_hold, k_kill, gaps.max() if gaps.size else None)
     pose = np.array([m.object_twist[:3] for m in st if m.step >= k_hold])
