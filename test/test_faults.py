@@ -63,6 +63,14 @@ class Probe:
     def until(self, cond, timeout):
         return spin_until(self.ex, cond, timeout)
 
+    def step_at(self, wall_ns, timeout=30.0):
+        """The sim's last step published before `wall_ns`, from the sim's own wall stamps (the probe takes seven
+        topics at 250 Hz in Python and can be hundreds of steps behind: clean-clone CI once saw 164). Status is
+        reliable and in order, so once one published at or after `wall_ns` is here, every earlier one is; it waits
+        up to `timeout` for that one (none comes while a lockstep sim waits for a killed arm)."""
+        self.until(lambda: self.status and self.status[-1].publish_wall_ns >= wall_ns, timeout)
+        return max(m.step for m in self.status if m.publish_wall_ns < wall_ns)
+
     def close(self):
         self.ex.shutdown()
         self.node.destroy_node()
@@ -78,12 +86,10 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
         t_kill = time.time_ns()
         c1.send_signal(signal.SIGKILL)
         # 10 s of hold and more, in sim time (a loaded realtime sim overruns, so wall time gives fewer steps)
-        assert probe.until(lambda: probe.status[-1].step > 500 + 2600, 60.0)
+        k_kill = probe.step_at(t_kill)
+        assert probe.until(lambda: probe.status[-1].step > k_kill + 2600, 60.0)
     finally:
         probe.close()
-    # The sim's step at the kill, from the sim's own wall stamps: the probe takes seven topics at 250 Hz in Python
-    # and can be hundreds of steps behind the sim when the kill is sent (clean-clone CI: 164 steps).
-    k_kill = max(m.step for m in probe.status if m.publish_wall_ns < t_kill)
     st = [m for m in probe.status if m.publish_wall_ns >= t_kill]
     held = [m for m in st if m.watchdog_hold[0]]
     assert held, "arm 1 was never held"
@@ -217,10 +223,11 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
     s = sim(procs, *args, "-p", f"duration:={duration}")
     try:
         assert probe.until(lambda: probe.status and probe.status[-1].step >= 1500, 90.0), "the run did not start"
+        t_kill = time.time_ns()
         c1.send_signal(signal.SIGKILL)
         c1.wait()
-        k_kill = probe.status[-1].step
         probe.until(lambda: False, 3.0)
+        k_kill = probe.step_at(t_kill, timeout=3.0)
         c1b = controller(procs, 1, *args, *ck(1))
 
         def fail(what):                             # stop the nodes, then say where each one was
