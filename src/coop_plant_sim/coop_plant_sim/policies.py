@@ -36,9 +36,10 @@ class StepperSettings:
         read_only=False))
     watchdog_periods: int = field(default=3, metadata=doc(
         "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000, read_only=False))
-    max_command_age: int = field(default=2, metadata=doc(
-        "realtime: a command answering a state this many periods old or older is beyond the delay margin (2 periods "
-        "for ANNR and PID, scripts/delay_margin.py)", lo=1, hi=1000, read_only=False))
+    max_command_age: int = field(default=3, metadata=doc(
+        "realtime: a command answering a state this many periods old or older is beyond the delay margin (every law "
+        "tracks with 2 periods of extra delay, PID and ERC fail at 3: scripts/delay_margin.py)", lo=1, hi=1000,
+        read_only=False))
     late_periods: int = field(default=5, metadata=doc(
         "realtime: that many periods in a row beyond max_command_age put the graph in the safe hold", lo=1,
         hi=1_000_000, read_only=False))
@@ -238,6 +239,8 @@ class Watchdog:
         self.silent = [0] * n_arms         # periods in a row without a fresh command
         self.late_run = [0] * n_arms       # periods in a row beyond the delay margin
         self.ok_run = [0] * n_arms         # periods in a row within it
+        # fresh commands by age in periods: 0, 1, ..., and in the last bin `max_command_age` (as at the start) and older
+        self.ages = [[0] * (settings.max_command_age + 1) for _ in range(n_arms)]
 
     def tick(self, a: int, k: int, fresh: bool, cmd_step: int, held: bool):
         """One period of arm `a` at step k: 'hold' (with the reason), 'release', or None."""
@@ -248,6 +251,9 @@ class Watchdog:
             self.missing[a] += 1
             self.silent[a] += 1
         age = k - cmd_step
+        if fresh:
+            bins = self.ages[a]
+            bins[min(age, len(bins) - 1)] += 1
         in_margin = fresh and age < s.max_command_age
         self.late_run[a] = 0 if in_margin else self.late_run[a] + (age >= s.max_command_age)
         self.ok_run[a] = self.ok_run[a] + 1 if in_margin else 0

@@ -5,7 +5,9 @@ feeds it commands and publishes what it asks for.
 
 Lockstep: state k is published; the plant integrates k -> k+1 only when every arm's command answering
 k is in; after `resend_period` s without them the state is published again.
-Realtime: every period the plant integrates with the latest valid command of each arm (zero-order
+Realtime: state 0 is published once the graph is ready, and the wall clock starts only when every arm has answered
+it (re-sent every `resend_period` s meanwhile), so no step is integrated before every controller is in the loop.
+Then every period the plant integrates with the latest valid command of each arm (zero-order
 hold); a command that answers an older step is late, a period without one is missing, and after
 `watchdog_periods` missing periods in a row the arm is put in the safe hold until commands resume.
 The safe hold is what a drive does on a fault (Plant.hold_torque): a stiff joint PD about the pose at the
@@ -60,6 +62,7 @@ class Stepper:
         self.deferred = False                           # lockstep: every arm answered, waiting for the recorder
         self.lost = False                               # the run was stopped because an arm went silent
         self.started = False
+        self.primed = False                             # realtime: every arm answered step 0, the clock runs
         self.done = False
         self.diverged = False
         self.resends = 0
@@ -120,6 +123,8 @@ class Stepper:
         if self.gate.instances.rebinds[a] != before:    # rebound: every controller learns who owns the arm now
             self._report_hold()
         self.silence.heard[a] = self.clock()
+        if self.mode == "realtime" and self.started and not self.primed and self.gate.all_answered(0):
+            self._prime()
         if self.mode == "lockstep" and self.started and self.gate.all_answered(self.plant.k):
             self.deferred = True
             self._advance_when_flow_allows()
@@ -150,6 +155,25 @@ class Stepper:
         self._report_hold()
         self._publish()
         return True
+
+    def _prime(self):
+        """Realtime: every arm has answered state 0; the clock starts now, and the first tick integrates with those
+        answers (age 0)."""
+        self.primed = True
+        now = self.clock()
+        self.log.info(f"realtime: every arm answered step 0 {now - self.wall_start:.3f} s after it went out; "
+                      "the clock starts")
+        self.wall_start = now
+        self.next_deadline = now + self.period_s
+
+    def _resend_if_due(self):
+        """A state that not every arm has answered goes out again after `resend_period` s."""
+        if self.clock() - self.last_pub <= self.settings.resend_period:
+            return
+        self.resends += 1
+        self.log.warning(f"{self.mode}: no commands for step {self.plant.k} yet, re-publishing its state "
+                         f"(commands seen for steps {self.gate.cmd_step})")
+        self._publish()
 
     def check_silence(self):
         """Liveness: an arm without a valid command for `silence_timeout` s is lost. `stop` ends the run (the node
@@ -193,21 +217,15 @@ class Stepper:
             return
         if self.deferred:                                   # answered by all: only the recorder is waited for
             return self._advance_when_flow_allows()
-        if self.clock() - self.last_pub > self.settings.resend_period:
-            self.resends += 1
-            self.log.warning(f"lockstep: no commands for step {self.plant.k} yet, re-publishing its state "
-                             f"(commands seen for steps {self.gate.cmd_step})")
-            self._publish()
+        self._resend_if_due()
 
     def poll(self) -> float:
         """Realtime deadline scheduler: tick when due; return the time until the next deadline (s)."""
         if self.mode != "realtime" or self.done:
             return 0.05
         now = self.clock()
-        if self.next_deadline is None:
+        if self.next_deadline is None:                         # not started, or step 0 not answered by every arm
             self.realtime_tick()
-            if self.started:
-                self.next_deadline = now + self.period_s
             return 0.005
         if now >= self.next_deadline:
             self.realtime_tick()
@@ -229,6 +247,9 @@ class Stepper:
             return
         self.check_silence()
         if self.done:
+            return
+        if not self.primed:
+            self._resend_if_due()
             return
         k = self.plant.k
         was_held = self.safe.active
@@ -289,6 +310,9 @@ class Stepper:
                       f"saturated={self.plant.saturated} resends={self.resends} duplicates={self.gate.duplicates} "
                       f"rebinds={self.gate.instances.rebinds} holds={self.safe.holds} held={self.held_time:.3f} s "
                       f"overruns={self.overruns} recorder waits={f.waits} ({f.wait_s:.2f} s)")
+        if self.mode == "realtime":
+            self.log.info("command ages (periods late, fresh commands per arm; the last is beyond the margin): "
+                          + "; ".join(f"{lab} {ages}" for lab, ages in zip(self.labels, self.watchdog.ages)))
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3
             self.log.info(f"realtime tick interval (last {len(g)}): p50 {np.percentile(g, 50):.3f} ms, "

@@ -98,6 +98,7 @@ def test_the_watchdog_holds_after_missing_or_late_periods_and_releases_after_fre
     late = Watchdog(StepperSettings(watchdog_periods=100, late_periods=3, max_command_age=2), 1)
     verdicts = [late.tick(0, k, True, k - 2, False) for k in range(2, 5)]     # fresh, but 2 periods old
     assert verdicts[:2] == [None, None] and verdicts[2][0] == "hold" and "delay margin" in verdicts[2][1]
+    assert w.ages == [[2, 0, 0]] and late.ages == [[0, 0, 3]]                 # fresh commands counted by age
 
 
 class Plant:

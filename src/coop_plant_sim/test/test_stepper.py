@@ -65,6 +65,13 @@ def cmd(st, a, k, eff=(1.0, 2.0, 3.0), names=None):
     st.command(a, k * P, list(eff), NAMES[a] if names is None else names)
 
 
+def rt_start(st):
+    """Realtime: the first tick publishes state 0, and both arms answer it (1, 2, 3 N m), so the clock runs."""
+    st.realtime_tick()
+    cmd(st, 0, 0)
+    cmd(st, 1, 0)
+
+
 def test_lockstep_waits_for_every_arm_then_advances_once():
     st, plant, clock, log, pubs = make()
     st.lockstep_tick()
@@ -161,9 +168,30 @@ def test_lockstep_garbage_answer_holds_the_last_valid_command(eff, names, kind):
     assert plant.k == 2 and plant.applied[1][0].tolist() == [7.0, 8.0, 9.0]
 
 
+def test_realtime_starts_its_clock_only_when_every_arm_has_answered_step_0():
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, resend_period=0.5)
+    assert st.poll() == 0.005 and st.started and pubs == [0]   # the graph is ready: state 0 goes out
+    cmd(st, 1, 0)
+    for _ in range(60):                                     # 0.6 s with arm 1 still silent
+        clock.t += 0.01
+        assert st.poll() == 0.005
+    assert plant.k == 0 and st.missing == [0, 0] and st.holds == 0     # nothing integrated, nothing held
+    assert pubs == [0, 0] and st.resends == 1               # state 0 re-sent after resend_period
+    clock.t += 0.01
+    cmd(st, 0, 0, (7.0, 8.0, 9.0))                          # the last arm answers: the clock starts now
+    assert ("info", "realtime: every arm answered step 0 0.610 s after it went out; the clock starts") in log.lines
+    assert st.poll() == pytest.approx(0.004)
+    clock.t += 0.004
+    st.poll()
+    assert plant.k == 1 and [t.tolist() for t in plant.applied[0]] == [[7.0, 8.0, 9.0], [1.0, 2.0, 3.0]]
+    assert st.late == [0, 0] and st.missing == [0, 0]       # both answers of step 0 were on time
+
+
 def test_realtime_deadlines_and_overruns():
     st, plant, clock, log, pubs = make("realtime", n_steps=-1)
     assert st.poll() == 0.005 and st.started and pubs == [0]   # first tick starts the run
+    cmd(st, 0, 0)
+    cmd(st, 1, 0)                                           # every arm answered step 0: the clock starts
     clock.t += 0.001
     assert st.poll() == pytest.approx(0.003)               # next deadline at +4 ms
     clock.t += 0.003
@@ -205,7 +233,8 @@ def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them(
 def test_watchdog_periods_change_at_run_time():
     st, plant, *_ = make("realtime", n_steps=-1, watchdog_periods=3)
     st.set("watchdog_periods", 1)
-    st.realtime_tick()
+    rt_start(st)
+    st.realtime_tick()                                      # step 0 integrated with both answers
     cmd(st, 1, plant.k)
     st.realtime_tick()
     assert st.hold == [True, False]
@@ -213,11 +242,12 @@ def test_watchdog_periods_change_at_run_time():
 
 def test_realtime_late_and_stale_commands():
     st, plant, *_ = make("realtime", n_steps=-1)
+    rt_start(st)
     st.realtime_tick()
-    st.realtime_tick()                                      # now at step 1
-    cmd(st, 0, 0)                                           # answers step 0: late, still used
-    assert st.late == [1, 0] and st.cmd_step[0] == 0
-    cmd(st, 0, 0)                                           # again: stale
+    st.realtime_tick()                                      # now at step 2
+    cmd(st, 0, 1)                                           # answers step 1: late, still used
+    assert st.late == [1, 0] and st.cmd_step[0] == 1
+    cmd(st, 0, 1)                                           # again: stale
     assert st.reject_kinds == {(0, "stale"): 1}
 
 
@@ -270,12 +300,13 @@ def test_a_silent_arm_is_reported_once_with_on_silence_wait_and_the_run_goes_on(
 
 
 def _late_run(age, periods, **kw):
-    """Realtime ticks where arm 1 always answers the state `age` periods old; arm 2 is on time."""
+    """Realtime ticks where arm 1 always answers the state `age` periods old; arm 2 is on time (both answered step
+    0 at the start)."""
     st, plant, clock, log, pubs = make("realtime", n_steps=-1, **kw)
-    st.realtime_tick()
+    rt_start(st)
     held = []
     for _ in range(periods):
-        if plant.k - age >= 0:
+        if plant.k - age > 0:
             cmd(st, 0, plant.k - age)
         cmd(st, 1, plant.k)
         st.realtime_tick()
@@ -283,17 +314,19 @@ def _late_run(age, periods, **kw):
     return st, held, log
 
 
-def test_commands_one_period_late_are_within_the_delay_margin():
-    st, held, log = _late_run(1, 100)
-    assert not any(held) and st.late[0] == 99 and st.holds == 0     # (the first period has nothing to be late for)
+@pytest.mark.parametrize("age", [1, 2])
+def test_commands_one_or_two_periods_late_are_within_the_delay_margin(age):
+    st, held, log = _late_run(age, 100)
+    # every answer after step 0 is late (steps 1 .. 99 - age); step 0 was answered at the start
+    assert not any(held) and st.late[0] == 99 - age and st.holds == 0 and st.late[1] == 0
 
 
 def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
-    st, held, log = _late_run(2, 30, late_periods=5)
+    st, held, log = _late_run(3, 30, late_periods=5, watchdog_periods=10)
     first = held.index(True)
-    assert first == 5                           # age >= 2 from the 2nd tick on (nothing yet, then 2 old): 5 in a row
+    assert first == 7                           # age 3 at the ticks of steps 3 .. 7: 5 in a row
     assert all(held[first:]) and st.holds == 1
-    assert any("commands 2+ periods old for 5 periods (beyond the delay margin), safe hold" in m for _, m in log.lines)
+    assert any("commands 3+ periods old for 5 periods (beyond the delay margin), safe hold" in m for _, m in log.lines)
 
 
 def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
@@ -363,21 +396,22 @@ def test_release_is_a_linear_blend_from_the_hold_into_the_commands_and_holds_are
     st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
                                     hold_stiffness=(0.0, 0.0, 0.0), hold_damping=(0.0, 0.0, 0.0),
                                     on_run_state=lambda *a: reports.append(a))
-    st.realtime_tick()                           # start: reported (step 0, no hold)
+    rt_start(st)                                 # start: reported (step 0, no hold)
+    st.realtime_tick()                           # step 0 integrated with both answers
     st.realtime_tick()                           # silent: held (the fake hold torque is the 100 marker)
     for _ in range(5):
         cmd(st, 0, plant.k, (200.0, 200.0, 200.0))
         cmd(st, 1, plant.k, (200.0, 200.0, 200.0))
         st.realtime_tick()
     arm1 = [t[0][0] for t in plant.applied]
-    assert arm1 == [100.0, 125.0, 150.0, 175.0, 200.0, 200.0]    # w = 1/4, 2/4, 3/4, then the commands
+    assert arm1 == [1.0, 100.0, 125.0, 150.0, 175.0, 200.0, 200.0]    # w = 1/4, 2/4, 3/4, then the commands
     period = P * 1e-9
     # every report carries the bound instances (instance 0 here, once each arm's first command bound it) and the
     # rebinds (none); a first binding is not a change of the run state, a rebind is (test_policies, test_faults)
-    assert reports == [(0, False, 0.0, 0, False, [None, None], [0, 0]), (0, True, 0.0, 1, False, [None, None], [0, 0]),
-                       (1, False, period, 1, False, [0, 0], [0, 0])]
+    assert reports == [(0, False, 0.0, 0, False, [None, None], [0, 0]), (1, True, 0.0, 1, False, [0, 0], [0, 0]),
+                       (2, False, period, 1, False, [0, 0], [0, 0])]
     st.finish()
-    assert reports[-1] == (6, False, period, 1, True, [0, 0], [0, 0])  # the end of the run is reported too
+    assert reports[-1] == (7, False, period, 1, True, [0, 0], [0, 0])  # the end of the run is reported too
     assert st.held_time == period
 
 
@@ -387,7 +421,8 @@ def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pos
     of a blend holds the pose of that moment (a stale pose there gave 89 N m steps in the realtime restart test)."""
     st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
                                     hold_stiffness=(10.0, 10.0, 10.0), hold_damping=(0.0, 0.0, 0.0))
-    st.realtime_tick()                           # start
+    rt_start(st)
+    st.realtime_tick()                           # step 0 integrated with both answers
     st.realtime_tick()                           # silent: held about q = 0 (fake hold torque 10 (q_hold - q) + 100)
     plant.y[0] = 0.1                             # arm 1, joint 1 pushed while held: the hold pulls back
     st.realtime_tick()
@@ -398,7 +433,7 @@ def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pos
         st.realtime_tick()
     st.realtime_tick()                           # silent in the middle of the blend: held again, here
     arm1 = [round(float(t[0][0]), 9) for t in plant.applied]
-    assert arm1 == [100.0, 99.0, 0.75 * 99.0 + 0.25 * 200.0, 0.5 * 99.0 + 0.5 * 200.0, 100.0]
+    assert arm1 == [1.0, 100.0, 99.0, 0.75 * 99.0 + 0.25 * 200.0, 0.5 * 99.0 + 0.5 * 200.0, 100.0]
     assert st.holds == 2 and st.q_hold[0][0] == 0.3
 
 
