@@ -17,6 +17,7 @@ import json
 import math
 import os
 import platform
+import signal
 import subprocess
 import sys
 import tempfile
@@ -32,6 +33,48 @@ import floor  # noqa: E402  (bench/floor.py)
 
 def pct(a, q):
     return float(np.percentile(np.asarray(a), q))
+
+
+class StageTimeout(Exception):
+    pass
+
+
+def _on_alarm(signum, frame):
+    raise StageTimeout()
+
+
+def stage(R, key, limit_s, fn, *args, **kw):
+    """R[key] = fn(*args, **kw), within `limit_s` s of wall time: a stage that runs over or raises is recorded as
+    {"failed": why} and the bench goes on (the processes a graph stage started are stopped by graph.run's own
+    cleanup, which the timeout's exception unwinds through)."""
+    old = signal.signal(signal.SIGALRM, _on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, limit_s)
+    t0 = time.monotonic()
+    try:
+        R[key] = fn(*args, **kw)
+    except StageTimeout:
+        R[key] = {"failed": f"over its wall-clock limit of {limit_s:g} s"}
+    except Exception as exc:
+        R[key] = {"failed": f"{type(exc).__name__}: {exc}"}
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    if "failed" in R[key]:
+        print(f"bench: stage {key} FAILED after {time.monotonic() - t0:.0f} s: {R[key]['failed']}", flush=True)
+    return R[key]
+
+
+def row(R, keys, name, target, make):
+    """One table row (name, result, target, met): make() gives (result, met); a row whose stage failed, or whose
+    numbers are missing, says so and is not met."""
+    failed = [f"{k}: {R[k]['failed']}" for k in keys if isinstance(R.get(k), dict) and "failed" in R[k]]
+    if failed:
+        return (name, "stage failed: " + "; ".join(failed), target, False)
+    try:
+        res, ok = make()
+    except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
+        return (name, f"no result ({type(exc).__name__}: {exc})", target, False)
+    return (name, res, target, ok)
 
 
 def bench_annr_step(n):
@@ -334,6 +377,8 @@ def _floor_ratio_row(R):
 
 
 def _rt_row(name, r, target, sim_counters=False):
+    if "failed" in r:
+        return (name, f"stage failed: {r['failed']}", f"≥ {target} %", False)
     ok = r.get("both_commands_in_time_pct", 0) >= target
     c = r.get("canary", {})
     extra = ""
@@ -349,8 +394,20 @@ def _rt_row(name, r, target, sim_counters=False):
            f"p50/p99/max {r.get('latency_ms_p50', float('nan')):.2f}/{r.get('latency_ms_p99', float('nan')):.2f}/"
            f"{r.get('latency_ms_max', float('nan')):.2f} ms; host stall (> 1 ms) during "
            f"{c.get('missed_steps_with_a_stall_pct', float('nan')):.0f} % of missed vs "
-           f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps" + extra)
+           f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps; misses without a host "
+           f"stall {_unexplained_pct(r):.2f} % of steps" + extra)
     return (name, res, f"≥ {target} %", ok)
+
+
+def _unexplained_pct(r):
+    """Missed steps that no canary stall explains, as a share of all steps (nan without the numbers)."""
+    c = r.get("canary", {})
+    missed = r.get("steps_missed_union")
+    steps = r.get("sim_steps") or r.get("steps")
+    with_stall = c.get("missed_steps_with_a_stall_pct")
+    if missed is None or not steps or with_stall is None:
+        return float("nan")
+    return 100.0 * missed * (1.0 - with_stall / 100.0) / steps
 
 
 def _floor_text(f):
@@ -371,52 +428,86 @@ def main(argv=None):
     a = ap.parse_args(argv)
     sm = a.smoke
     R = {}
+
+    def graph_limit(seconds):
+        """A graph stage's wall-clock limit (s): three times the run, plus start-up and the bag's analysis."""
+        return seconds * 3 + 120
+
     print("bench: ANNR step, plant step ...", flush=True)
-    R["annr_step"] = bench_annr_step(50 if sm else 20000)
-    R["plant_step"] = bench_plant_step(20 if sm else 5000)
-    R["auth_step"] = bench_auth(50 if sm else 20000)
+    stage(R, "annr_step", 300, bench_annr_step, 50 if sm else 20000)
+    stage(R, "plant_step", 300, bench_plant_step, 20 if sm else 5000)
+    stage(R, "auth_step", 300, bench_auth, 50 if sm else 20000)
     print("bench: batch 15 s ...", flush=True)
-    R["batch_15s"] = bench_batch(0.1 if sm else 15.0, 1 if sm else 3)
+    stage(R, "batch_15s", 300, bench_batch, 0.1 if sm else 15.0, 1 if sm else 3)
     print("bench: lockstep DDS (events vs single executor) ...", flush=True)
-    R["lockstep_dds_15s"] = bench_dds(0.2 if sm else 15.0, "events")
-    R["lockstep_dds_15s_single_executor"] = bench_dds(0.2 if sm else 15.0, "single")
+    d = 0.2 if sm else 15.0
+    stage(R, "lockstep_dds_15s", graph_limit(d), bench_dds, d, "events")
+    stage(R, "lockstep_dds_15s_single_executor", graph_limit(d), bench_dds, d, "single")
     print("bench: realtime 250 / 500 Hz ...", flush=True)
-    R["realtime_250hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=250.0)
-    R["realtime_250hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=250.0,
-                                             realtime_priority=RT_PRIORITY)
-    R["realtime_500hz_60s"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0)
-    R["realtime_500hz_60s_fifo"] = bench_dds(0.3 if sm else 60.0, "events", mode="realtime", rate=500.0,
-                                             realtime_priority=RT_PRIORITY)
+    d = 0.3 if sm else 60.0
+    for key, rate, prio in (("realtime_250hz_60s", 250.0, 0), ("realtime_250hz_60s_fifo", 250.0, RT_PRIORITY),
+                            ("realtime_500hz_60s", 500.0, 0), ("realtime_500hz_60s_fifo", 500.0, RT_PRIORITY)):
+        stage(R, key, graph_limit(d), bench_dds, d, "events", mode="realtime", rate=rate, realtime_priority=prio)
     print("bench: realtime 1 kHz, SCHED_FIFO ...", flush=True)     # ros2_control's usual rate
-    R["realtime_1khz_20s_fifo"] = bench_dds(0.3 if sm else 20.0, "events", mode="realtime", rate=1000.0,
-                                            realtime_priority=RT_PRIORITY)
+    d = 0.3 if sm else 20.0
+    stage(R, "realtime_1khz_20s_fifo", graph_limit(d), bench_dds, d, "events", mode="realtime", rate=1000.0,
+          realtime_priority=RT_PRIORITY)
     print("bench: transport floor, CPU availability probe ...", flush=True)
-    R["transport_floor"] = bench_floor(100 if sm else 3750, 1 if sm else 3, R["plant_step"]["median_us"],
-                                       R["annr_step"]["median_us"])
-    R["cpu_availability"] = canary.alone(0.3 if sm else 20.0)
+    plant_us = R["plant_step"].get("median_us", 100.0)
+    law_us = R["annr_step"].get("median_us", 35.0)
+    stage(R, "transport_floor", 600, bench_floor, 100 if sm else 3750, 1 if sm else 3, plant_us, law_us)
+    stage(R, "cpu_availability", 120, canary.alone, 0.3 if sm else 20.0)
     print("bench: recorder ...", flush=True)
-    R["recorder"] = bench_recorder(2000.0, 0.3 if sm else 10.0)
+    stage(R, "recorder", 120, bench_recorder, 2000.0, 0.3 if sm else 10.0)
     print("bench: sweep ...", flush=True)
-    R["sweep_100"] = bench_sweep(2 if sm else 100, 0.1 if sm else 15.0)
+    stage(R, "sweep_100", 600, bench_sweep, 2 if sm else 100, 0.1 if sm else 15.0)
+    lock = R["lockstep_dds_15s"]
+    single = R["lockstep_dds_15s_single_executor"]
+
+    def batch_over_dds():
+        return ((lock["sim_loop_wall_s"] or 0) / max(R["batch_15s"]["median_s"], 1e-9)
+                * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0))
+
     rows = [
-        ("ANNR control step (core)", f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs", "≤ 60 µs median", R["annr_step"]["median_us"] <= 60),
-        ("plant step (4 ms)", f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs", "≤ 400 µs median", R["plant_step"]["median_us"] <= 400),
-        ("batch 15 s scenario", f"{R['batch_15s']['median_s']:.2f} s median", "≤ 1 s", R["batch_15s"]["median_s"] <= 1.0),
-        ("lockstep DDS 15 s, 4 procs (events)", f"{R['lockstep_dds_15s']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s']['steps_per_s'] or 0:.0f} steps/s); {R['lockstep_dds_15s']['wall_s']:.1f} s incl. start-up", "≤ 2.5 s", (R["lockstep_dds_15s"]["sim_loop_wall_s"] or 1e9) <= 2.5),
-        ("  same, SingleThreadedExecutor", f"{R['lockstep_dds_15s_single_executor']['sim_loop_wall_s'] or 0:.2f} s loop ({R['lockstep_dds_15s_single_executor']['steps_per_s'] or 0:.0f} steps/s)", "(comparison)", None),
-        ("  transport floor, same pattern, no work", _floor_text(R["transport_floor"]), "(bound)", None),
-        _floor_ratio_row(R),
-        ("  batch / DDS speed ratio", f"{(R['lockstep_dds_15s']['sim_loop_wall_s'] or 0) / max(R['batch_15s']['median_s'], 1e-9) * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0):.1f}×", "(comparison)", None),
+        row(R, ["annr_step"], "ANNR control step (core)", "≤ 60 µs median", lambda: (
+            f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs",
+            R["annr_step"]["median_us"] <= 60)),
+        row(R, ["plant_step"], "plant step (4 ms)", "≤ 400 µs median", lambda: (
+            f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs",
+            R["plant_step"]["median_us"] <= 400)),
+        row(R, ["batch_15s"], "batch 15 s scenario", "≤ 1 s", lambda: (
+            f"{R['batch_15s']['median_s']:.2f} s median", R["batch_15s"]["median_s"] <= 1.0)),
+        row(R, ["lockstep_dds_15s"], "lockstep DDS 15 s, 4 procs (events)", "≤ 2.5 s", lambda: (
+            f"{lock['sim_loop_wall_s'] or 0:.2f} s loop ({lock['steps_per_s'] or 0:.0f} steps/s); "
+            f"{lock['wall_s']:.1f} s incl. start-up", (lock["sim_loop_wall_s"] or 1e9) <= 2.5)),
+        row(R, ["lockstep_dds_15s_single_executor"], "  same, SingleThreadedExecutor", "(comparison)", lambda: (
+            f"{single['sim_loop_wall_s'] or 0:.2f} s loop ({single['steps_per_s'] or 0:.0f} steps/s)", None)),
+        row(R, ["transport_floor"], "  transport floor, same pattern, no work", "(bound)", lambda: (
+            _floor_text(R["transport_floor"]), None)),
+        row(R, ["lockstep_dds_15s", "transport_floor"], "  lockstep loop / 14-topic floor", "≤ 1.5×",
+            lambda: _floor_ratio_row(R)[1:4:2]),
+        row(R, ["lockstep_dds_15s", "batch_15s"], "  batch / DDS speed ratio", "(comparison)", lambda: (
+            f"{batch_over_dds():.1f}×", None)),
         _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
         _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
         _rt_row(f"realtime 1 kHz 20 s, SCHED_FIFO {RT_PRIORITY}", R["realtime_1khz_20s_fifo"], 99.0, sim_counters=True),
-        ("  CPU availability (host stalls)", _canary_text(R["cpu_availability"]), "(machine)", None),
-        ("summary of the 15 s bag", f"{R['lockstep_dds_15s']['summary_s']:.2f} s (load + metrics, in-process)", "< 2 s", R["lockstep_dds_15s"]["summary_s"] < 2.0),
-        ("recorder", f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s ({R['recorder']['sent']} sent)", "0 drops at ≥ 2000/s", R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900),
-        ("100-run sweep, 2 cores", f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)", "< 120 s", R["sweep_100"]["wall_s"] < 120),
-        ("run key per arm per step", f"{R['auth_step']['median_us']:.1f} µs median over building the messages unsigned ({R['auth_step']['plain_median_us']:.1f} µs), p99 {R['auth_step']['p99_us']:.1f} µs", "≤ 50 µs median (5 % of 1 kHz)", R["auth_step"]["median_us"] <= 50),
+        row(R, ["cpu_availability"], "  CPU availability (host stalls)", "(machine)", lambda: (
+            _canary_text(R["cpu_availability"]), None)),
+        row(R, ["lockstep_dds_15s"], "summary of the 15 s bag", "< 2 s", lambda: (
+            f"{lock['summary_s']:.2f} s (load + metrics, in-process)", lock["summary_s"] < 2.0)),
+        row(R, ["recorder"], "recorder", "0 drops at ≥ 2000/s", lambda: (
+            f"{R['recorder']['drops']} drops at {R['recorder']['offered_msgs_per_s']:.0f} msgs/s "
+            f"({R['recorder']['sent']} sent)",
+            R["recorder"]["drops"] == 0 and R["recorder"]["offered_msgs_per_s"] >= 1900)),
+        row(R, ["sweep_100"], "100-run sweep, 2 cores", "< 120 s", lambda: (
+            f"{R['sweep_100']['wall_s']:.1f} s ({R['sweep_100']['ok']}/{R['sweep_100']['runs']} ok)",
+            R["sweep_100"]["wall_s"] < 120)),
+        row(R, ["auth_step"], "run key per arm per step", "≤ 50 µs median (5 % of 1 kHz)", lambda: (
+            f"{R['auth_step']['median_us']:.1f} µs median over building the messages unsigned "
+            f"({R['auth_step']['plain_median_us']:.1f} µs), p99 {R['auth_step']['p99_us']:.1f} µs",
+            R["auth_step"]["median_us"] <= 50)),
     ]
     print("\n| measure | result | target | met |\n|---|---|---|---|")
     for name, res, tgt, ok in rows:

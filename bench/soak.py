@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """make soak: long realtime runs beside CPU-bound load; writes bench/soak.json (about an hour).
 
-  python bench/soak.py                       # 6 x 5 min at 250 Hz beside 2 busy loops, then one 30 min run
-  python bench/soak.py --runs 2 --minutes 1 --long-minutes 0     # a short version
+  python bench/soak.py                       # 6 x 5 min at 250 Hz beside 2 busy loops, the same 6 with the sim and
+                                             # the controllers at SCHED_FIFO 50, then one 30 min run
+  python bench/soak.py --runs 2 --fifo-runs 0 --minutes 1 --long-minutes 0     # a short version
 
 Per run: did the plant diverge (sim exit 3, or a non-finite pose), ΔX / ΔR rms over the run after 2 s, the share of
 steps integrated with both arms' fresh commands (from the sim's own counters), the safe holds engaged, and the
@@ -72,7 +73,7 @@ class MemorySampler(threading.Thread):
         return out
 
 
-def one_run(minutes, name, root):
+def one_run(minutes, name, root, realtime_priority=0):
     """Only the topics the verdict needs are decoded (a 5 min bag holds 1.2 M messages; decoding them all beside
     the busy loops took longer than the run)."""
     from coop_bringup import graph
@@ -82,7 +83,8 @@ def one_run(minutes, name, root):
     mem = MemorySampler()
     mem.start()
     bag, codes, wall = graph.run("annr", "", "circle", minutes * 60.0, name, root, mode="realtime", rate=250.0,
-                                 record=True, timeout=minutes * 60.0 * 3 + 120, progress=False)
+                                 record=True, timeout=minutes * 60.0 * 3 + 120, progress=False,
+                                 realtime_priority=realtime_priority)
     mem.stop.set()
     last, holds, prev, held = None, 0, False, 0.0
     pose, xd = {}, {}
@@ -102,7 +104,7 @@ def one_run(minutes, name, root):
     err = np.array([pose[k] - xd[k] for k in ks]).reshape(-1, 3)
     finite = bool(all(np.all(np.isfinite(v)) for v in pose.values()))
     m = np.ones(len(err), bool)
-    out = {"minutes": minutes, "codes": codes, "wall_s": wall, "diverged": codes.get("sim") == 3 or not finite,
+    out = {"minutes": minutes, "realtime_priority": realtime_priority, "codes": codes, "wall_s": wall, "diverged": codes.get("sim") == 3 or not finite,
            "dx_rms_mm": float(np.sqrt(np.mean(err[:, 0] ** 2)) * 1e3) if m.any() else None,
            "dR_rms_mrad": float(np.sqrt(np.mean(err[:, 2] ** 2)) * 1e3) if m.any() else None,
            "holds": int(holds), "held_time_s": float(held), "memory": mem.growth()}
@@ -123,10 +125,13 @@ def main(argv=None):
     ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--long-minutes", type=float, default=30.0)
     ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside every run")
+    ap.add_argument("--fifo-runs", type=int, default=None, help="runs with --realtime-priority (default: --runs)")
+    ap.add_argument("--realtime-priority", type=int, default=50, help="SCHED_FIFO priority of those runs")
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "soak.json"))
     a = ap.parse_args(argv)
     hogs = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(a.hogs)]
-    R = {"loaded": [], "long": None}
+    fifo_runs = a.runs if a.fifo_runs is None else a.fifo_runs
+    R = {"loaded": [], "loaded_fifo": [], "long": None}
     try:
         with tempfile.TemporaryDirectory() as d:
             for i in range(a.runs):
@@ -135,6 +140,13 @@ def main(argv=None):
                 _write(R, a)                                    # after every run: a cut-short soak keeps its runs
                 print("  ", {k: R["loaded"][-1].get(k) for k in ("diverged", "dx_rms_mm", "holds", "in_time_pct_bounds")},
                       flush=True)
+            for i in range(fifo_runs):
+                print(f"soak: SCHED_FIFO {a.realtime_priority} run {i + 1}/{fifo_runs}, {a.minutes} min beside "
+                      f"{a.hogs} busy loops ...", flush=True)
+                R["loaded_fifo"].append(one_run(a.minutes, f"soak_fifo{i}", d, a.realtime_priority))
+                _write(R, a)
+                print("  ", {k: R["loaded_fifo"][-1].get(k) for k in ("diverged", "dx_rms_mm", "holds",
+                                                                       "in_time_pct_bounds")}, flush=True)
             if a.long_minutes > 0:
                 for h in hogs:
                     h.kill()
@@ -152,9 +164,14 @@ def main(argv=None):
 
 def _write(R, a):
     runs = R["loaded"]
-    R["verdict"] = {"divergences": sum(r["diverged"] for r in runs) + bool(R["long"] and R["long"]["diverged"]),
+    fifo = R["loaded_fifo"]
+    R["verdict"] = {"divergences": sum(r["diverged"] for r in runs + fifo) + bool(R["long"] and R["long"]["diverged"]),
                     "dx_rms_mm": [r["dx_rms_mm"] for r in runs], "dR_rms_mrad": [r["dR_rms_mrad"] for r in runs],
-                    "in_time_pct_bounds": [r.get("in_time_pct_bounds") for r in runs]}
+                    "in_time_pct_bounds": [r.get("in_time_pct_bounds") for r in runs],
+                    "held_time_s": [r["held_time_s"] for r in runs],
+                    "fifo": {"dx_rms_mm": [r["dx_rms_mm"] for r in fifo], "holds": [r["holds"] for r in fifo],
+                             "held_time_s": [r["held_time_s"] for r in fifo],
+                             "in_time_pct_bounds": [r.get("in_time_pct_bounds") for r in fifo]}}
     R["_machine"] = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(), "cpus": os.cpu_count(),
                      "args": vars(a)}
     json.dump(R, open(a.out, "w"), indent=2, default=str)

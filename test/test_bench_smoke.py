@@ -3,6 +3,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -72,3 +73,24 @@ def test_n_arms_bench_smoke(tmp_path):
     # every arm adds its 5 per-step topics (joint_states, grasp_wrench, command, estimate, status) to the sim's 4;
     # each carries every step (a state the sim re-sent to a slow starter is counted apart)
     assert [c["per_step_topics"] for c in res["cases"]] == [5 * c["arms"] + 4 for c in res["cases"]], res["cases"]
+
+
+def test_a_stage_over_its_wall_clock_limit_is_reported_failed_and_the_bench_goes_on():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import run_all
+    R = {}
+    run_all.stage(R, "stuck", 0.3, time.sleep, 60)               # a stage that would hang
+    assert R["stuck"] == {"failed": "over its wall-clock limit of 0.3 s"}
+    run_all.stage(R, "broken", 5, lambda: {}["x"])
+    assert R["broken"] == {"failed": "KeyError: 'x'"}
+    run_all.stage(R, "fine", 5, lambda: {"x": 1})                  # the next stage runs as usual
+    assert R["fine"] == {"x": 1}
+    assert run_all.row(R, ["fine", "stuck"], "m", "t", lambda: ("r", True)) == (
+        "m", "stage failed: stuck: over its wall-clock limit of 0.3 s", "t", False)
+    assert run_all.row(R, ["fine"], "m", "t", lambda: (f"{R['fine']['y']}", True)) == (
+        "m", "no result (KeyError: 'y')", "t", False)
+    assert run_all._rt_row("rt", R["stuck"], 99.0) == (
+        "rt", "stage failed: over its wall-clock limit of 0.3 s", "≥ 99.0 %", False)
+    # misses no host stall explains, as a share of all steps: 10 missed of 1000, 40 % of them during a stall
+    assert run_all._unexplained_pct({"steps_missed_union": 10, "sim_steps": 1000,
+                                     "canary": {"missed_steps_with_a_stall_pct": 40.0}}) == 0.6

@@ -5,8 +5,6 @@ import math
 import pytest
 import os
 import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -152,8 +150,7 @@ def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_a
     from coop_common import rtsched
     exe = os.path.join(get_package_prefix("coop_plant_sim"), "lib", "coop_plant_sim", "sim")
     p = procs([exe, "--ros-args", "-p", "realtime_priority:=7"])      # no controllers: it waits for the graph
-    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(7))"   # may this user do it?
-    permitted = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+    permitted = rtsched.fifo_permitted(7)
 
     deadline = time.monotonic() + 30
     use = []

@@ -8,14 +8,10 @@ import time
 
 import pytest
 
+from coop_common import rtsched
 from graphutil import ProgressWatch
 
 HOG = "while True: pass"
-
-
-def fifo_permitted() -> bool:
-    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"
-    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
 
 
 def graph_pids(marker: str) -> dict:
@@ -44,7 +40,7 @@ def busiest_fifo_thread(pids: dict) -> str:
     return f"{pids[pid]} (pid {pid}) thread {u.name} (tid {u.tid}, FIFO {u.priority}) used {used:.0%} of a core"
 
 
-@pytest.mark.skipif(not fifo_permitted(), reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
+@pytest.mark.skipif(not rtsched.fifo_permitted(50), reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
 def test_a_fifo_graph_at_1_khz_beside_two_cpu_hogs_never_livelocks(rclpy_ctx, tmp_path):
     from coop_bringup import graph
     hogs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(2)]

@@ -25,6 +25,8 @@ import ctypes
 import os
 import resource
 import signal
+import subprocess
+import sys
 from dataclasses import dataclass
 
 RECEIVE_PREFIXES = ("dds.shm.", "dds.udp.", "dds.tcp.", "dds.dsha.")
@@ -96,6 +98,13 @@ def guard(on_demoted) -> None:
     signal.signal(signal.SIGXCPU, demote)
     limit = (int(RTTIME_SOFT_S * 1e6), int(RTTIME_HARD_S * 1e6))      # microseconds
     resource.setrlimit(resource.RLIMIT_RTTIME, limit)
+
+
+def fifo_permitted(priority: int = 1) -> bool:
+    """May this user put a thread under SCHED_FIFO `priority` (CAP_SYS_NICE or an rtprio limit)? Asked of a child
+    process, so the caller's own scheduling is untouched."""
+    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({int(priority)}))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
 
 
 def supervise(priority: int) -> str | None:

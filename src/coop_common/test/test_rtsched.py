@@ -8,8 +8,7 @@ import pytest
 
 from coop_common import rtsched
 
-FIFO_PERMITTED = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
-                                 "os.sched_param(1))"], capture_output=True).returncode == 0
+FIFO_PERMITTED = rtsched.fifo_permitted()
 
 NODE_THREADS = {100: "python", 101: "python", 102: "dds.shm.wdog", 103: "dds.ev.0", 104: "dds.udp.7400",
                 105: "dds.shm.7001", 106: "dds.asyn.0.0", 107: "dds.dsha.3", 108: "dds.tcp.1", 109: "dds.udp.7411"}
