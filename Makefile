@@ -38,3 +38,4 @@ lint: bootstrap
 	@scripts/with_env.sh ruff check .
 soak: bootstrap
 	@scripts/with_env.sh python bench/soak.py
+	@scripts/with_env.sh python bench/stall_flood.py

@@ -67,6 +67,8 @@ def stage(R, key, limit_s, fn, *args, **kw):
 def row(R, keys, name, target, make):
     """One table row (name, result, target, met): make() gives (result, met); a row whose stage failed, or whose
     numbers are missing, says so and is not met."""
+    if any("skipped" in R.get(k, {}) for k in keys):
+        return (name, "skipped (--smoke runs one stage per code path)", target, None)
     failed = [f"{k}: {R[k]['failed']}" for k in keys if isinstance(R.get(k), dict) and "failed" in R[k]]
     if failed:
         return (name, "stage failed: " + "; ".join(failed), target, False)
@@ -377,6 +379,8 @@ def _floor_ratio_row(R):
 
 
 def _rt_row(name, r, target, sim_counters=False):
+    if "skipped" in r:
+        return (name, "skipped (--smoke runs one stage per code path)", f"≥ {target} %", None)
     if "failed" in r:
         return (name, f"stage failed: {r['failed']}", f"≥ {target} %", False)
     ok = r.get("both_commands_in_time_pct", 0) >= target
@@ -442,11 +446,17 @@ def main(argv=None):
     print("bench: lockstep DDS (events vs single executor) ...", flush=True)
     d = 0.2 if sm else 15.0
     stage(R, "lockstep_dds_15s", graph_limit(d), bench_dds, d, "events")
-    stage(R, "lockstep_dds_15s_single_executor", graph_limit(d), bench_dds, d, "single")
+    if sm:                                  # the same code path as the stage above: not run twice in the smoke
+        R["lockstep_dds_15s_single_executor"] = {"skipped": "smoke"}
+    else:
+        stage(R, "lockstep_dds_15s_single_executor", graph_limit(d), bench_dds, d, "single")
     print("bench: realtime 250 / 500 Hz ...", flush=True)
     d = 0.3 if sm else 60.0
     for key, rate, prio in (("realtime_250hz_60s", 250.0, 0), ("realtime_250hz_60s_fifo", 250.0, RT_PRIORITY),
                             ("realtime_500hz_60s", 500.0, 0), ("realtime_500hz_60s_fifo", 500.0, RT_PRIORITY)):
+        if sm and rate == 500.0:            # the 250 Hz stages run the same code path
+            R[key] = {"skipped": "smoke"}
+            continue
         stage(R, key, graph_limit(d), bench_dds, d, "events", mode="realtime", rate=rate, realtime_priority=prio)
     print("bench: realtime 1 kHz, SCHED_FIFO ...", flush=True)     # ros2_control's usual rate
     d = 0.3 if sm else 20.0

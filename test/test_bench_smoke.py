@@ -23,8 +23,11 @@ def test_bench_smoke(tmp_path):
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
     # SCHED_FIFO refused = a warning, not a failure
-    for key in ("realtime_250hz_60s_fifo", "realtime_500hz_60s_fifo"):
+    for key in ("realtime_250hz_60s_fifo", "realtime_1khz_20s_fifo"):
         assert set(res[key]["codes"].values()) == {0} and res[key]["realtime_priority"] == 50
+    # the stages that repeat a code path with other numbers are skipped in the smoke, and their rows say so
+    skipped = {row["measure"].strip(): row["result"] for row in res["_table"] if row["result"].startswith("skipped")}
+    assert set(skipped) == {"same, SingleThreadedExecutor", "realtime 500 Hz 60 s", "same, SCHED_FIFO 50"}, skipped
     for v in res["transport_floor"].values():                             # every floor run completed its steps
         assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v
     assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
@@ -44,7 +47,8 @@ def test_bench_smoke(tmp_path):
         assert stage in measures, (stage, measures)           # every stage reports a row
     for row in res["_table"]:
         assert row["result"] and row["target"], row
-        assert (row["met"] is None) == row["target"].startswith("("), row      # a comparison carries no verdict
+        skipped = row["result"].startswith("skipped")
+        assert (row["met"] is None) == (row["target"].startswith("(") or skipped), row   # a comparison: no verdict
     full = res["transport_floor"]["all_14_topics_sink_and_work"]
     assert full["hub_us"] == res["plant_step"]["median_us"] and full["messages_per_step"] == 14
 

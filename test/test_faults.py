@@ -181,13 +181,17 @@ def tracking_error(probe):
 def timing_holds(probe, k_kill, k_back, ramp=50):
     """Steps under a safe hold other than the fault's own (k_kill..k_back), or in the `release_ramp` blend after one:
     on a loaded host the realtime sim holds by itself when commands come late (by design), and the tracking error
-    there says nothing about the restart."""
+    there says nothing about the restart. A timing hold that was already on when the kill came and became the
+    fault's hold counts up to the kill (clean-clone CI: held from step 988, killed at 1500; its held steps 1250-1475
+    were taken for the tracking before the fault)."""
     out, start = set(), None
     for r in sorted(probe.run_state, key=lambda m: m.step):
         if r.hold and start is None:
             start = r.step
         elif not r.hold and start is not None:
-            if not (start <= k_kill + 5 and r.step >= k_back):
+            if start <= k_kill + 5 and r.step >= k_back:           # the fault's own hold
+                out.update(range(start, k_kill + 1))
+            else:
                 out.update(range(start, r.step + ramp + 1))
             start = None
     if start is not None and start > k_kill + 5:                   # held until the end
@@ -549,13 +553,15 @@ def _keyed(tmp_path):
     return ("-p", f"auth_key_file:={create_key(str(tmp_path / 'run.key'))}")
 
 
+@pytest.mark.parametrize("stall_s", [0.4, 2.5])
 def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_over_a_stalled_arm(
-        rclpy_ctx, procs, tmp_path):
+        rclpy_ctx, procs, tmp_path, stall_s):
     """The hijack: realtime, a run key on the sim and both controllers; a stray copies the run id (latched /sim/run)
     and arm 1's instance (its commands) and answers every state first with the drive limits; arm 1's controller is
-    stopped (SIGSTOP) for 2.5 s, longer than `rebind_after`. The stray never binds: each of its commands is
-    refused as unauthenticated, the graph holds while arm 1 is silent, and the real controller drives again after
-    SIGCONT."""
+    stopped (SIGSTOP) for 0.4 s, or for 2.5 s (longer than `rebind_after`). The stray never binds: each of its
+    commands is refused as unauthenticated, the graph holds while arm 1 is silent, and the real controller drives
+    again after SIGCONT, answering only the newest state. `bench/stall_flood.py` runs this 10 times per stall beside
+    two CPU-bound processes."""
     rt = ("-p", "mode:=realtime")
     key = _keyed(tmp_path)
     c1, c2 = controller(procs, 1, *rt, *key), controller(procs, 2, *rt, *key)
@@ -568,7 +574,7 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
         assert probe.until(lambda: stray.sent >= 100, 30.0), stray.sent
         c1.send_signal(signal.SIGSTOP)
         t_stop = time.time_ns()
-        probe.until(lambda: time.time_ns() - t_stop > 2.5e9, 10.0)
+        probe.until(lambda: time.time_ns() - t_stop > stall_s * 1e9, 10.0)
         c1.send_signal(signal.SIGCONT)
         k_back = probe.status[-1].step
         assert probe.until(lambda: s.poll() is not None, 90.0)
@@ -593,8 +599,8 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
     drift = float(np.abs(pose - pose[0]).max())
     err = tracking_error(probe)
     after = [v for k, v in err.items() if k >= k_back + 500]
-    print(f"hijack with a key: stray sent {stray.sent}, rejected {last.rejected_commands.tolist()}; drift while "
-          f"held {drift * 1e3:.2f} mm; |x - x_d| 2 s after the stall max {max(after) * 1e3:.1f} mm")
+    print(f"hijack with a key, {stall_s} s stall: stray sent {stray.sent}, rejected {last.rejected_commands.tolist()}; "
+          f"drift while held {drift * 1e3:.2f} mm; |x - x_d| 2 s after the stall max {max(after) * 1e3:.1f} mm")
     assert drift <= 5e-3, drift
     assert after and max(after) < 40e-3
     # Arm 1's controller, resumed, answers only the newest state (qos.NEWEST): no backlog of queued states, no law
