@@ -32,7 +32,8 @@ class StepperSettings:
     mode: str = field(default="lockstep", metadata=doc(
         "lockstep (deterministic, waits for every command) | realtime (wall clock)", choices=MODES))
     resend_period: float = field(default=0.5, metadata=doc(
-        "lockstep: re-publish the current state after this long without every command", "s", lo=0.0, lo_open=True,
+        "lockstep, and realtime until every arm has answered step 0: re-publish the current state after this long "
+        "without every command", "s", lo=0.0, lo_open=True,
         read_only=False))
     watchdog_periods: int = field(default=3, metadata=doc(
         "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000, read_only=False))
