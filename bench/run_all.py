@@ -64,14 +64,23 @@ def stage(R, key, limit_s, fn, *args, **kw):
     return R[key]
 
 
+def _unrun(name, target, stages):
+    """The row of stages that did not all run: skipped in the smoke, or failed (each named by its label, if it has
+    one); None if every stage ran. `stages`: (label, result) pairs."""
+    if any("skipped" in r for _, r in stages):
+        return (name, "skipped (--smoke runs one stage per code path)", target, None)
+    failed = [f"{label}: {r['failed']}" if label else r["failed"] for label, r in stages if "failed" in r]
+    if failed:
+        return (name, "stage failed: " + "; ".join(failed), target, False)
+    return None
+
+
 def row(R, keys, name, target, make):
     """One table row (name, result, target, met): make() gives (result, met); a row whose stage failed, or whose
     numbers are missing, says so and is not met."""
-    if any("skipped" in R.get(k, {}) for k in keys):
-        return (name, "skipped (--smoke runs one stage per code path)", target, None)
-    failed = [f"{k}: {R[k]['failed']}" for k in keys if isinstance(R.get(k), dict) and "failed" in R[k]]
-    if failed:
-        return (name, "stage failed: " + "; ".join(failed), target, False)
+    unrun = _unrun(name, target, [(k, R.get(k, {})) for k in keys])
+    if unrun:
+        return unrun
     try:
         res, ok = make()
     except (KeyError, TypeError, ValueError, ZeroDivisionError) as exc:
@@ -379,10 +388,9 @@ def _floor_ratio_row(R):
 
 
 def _rt_row(name, r, target, sim_counters=False):
-    if "skipped" in r:
-        return (name, "skipped (--smoke runs one stage per code path)", f"≥ {target} %", None)
-    if "failed" in r:
-        return (name, f"stage failed: {r['failed']}", f"≥ {target} %", False)
+    unrun = _unrun(name, f"≥ {target} %", [("", r)])
+    if unrun:
+        return unrun
     ok = r.get("both_commands_in_time_pct", 0) >= target
     c = r.get("canary", {})
     extra = ""

@@ -29,7 +29,6 @@ def graph_pids(marker: str) -> dict:
 
 def busiest_fifo_thread(pids: dict) -> str:
     """The real-time thread that used the most CPU over one second, named (what held a core)."""
-    from coop_common import rtsched
     before = {(pid, u.tid): u.cpu_s for pid in pids for u in rtsched.thread_use(pid)}
     time.sleep(1.0)
     rows = [(u.cpu_s - before.get((pid, u.tid), u.cpu_s), pid, u) for pid in pids for u in rtsched.thread_use(pid)

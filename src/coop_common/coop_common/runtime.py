@@ -118,7 +118,7 @@ def set_realtime_priority(node, priority: int, cpu_affinity=()) -> bool:
         rtsched.guard(demoted)
         rtsched.apply(placements)
     except (OSError, ValueError) as exc:
-        rtsched.apply(rtsched.layout(rtsched.threads(), -1, 0))        # all back to normal scheduling
+        rtsched.demote_all()
         log.warning(f"realtime_priority {priority}: not applied ({exc}); running with normal scheduling")
         return False
     why = rtsched.lock_memory()

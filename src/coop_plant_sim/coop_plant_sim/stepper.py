@@ -62,7 +62,6 @@ class Stepper:
         self.deferred = False                           # lockstep: every arm answered, waiting for the recorder
         self.lost = False                               # the run was stopped because an arm went silent
         self.started = False
-        self.primed = False                             # realtime: every arm answered step 0, the clock runs
         self.done = False
         self.diverged = False
         self.resends = 0
@@ -92,6 +91,11 @@ class Stepper:
     hold = property(lambda self: self.safe.hold)
     holds = property(lambda self: self.safe.holds)
     q_hold = property(lambda self: self.safe.q_hold)
+
+    @property
+    def primed(self) -> bool:
+        """Realtime: every arm has answered step 0, so the clock runs (`_prime` set its first deadline)."""
+        return self.next_deadline is not None
 
     @property
     def held_time(self) -> float:
@@ -159,7 +163,6 @@ class Stepper:
     def _prime(self):
         """Realtime: every arm has answered state 0; the clock starts now, and the first tick integrates with those
         answers (age 0)."""
-        self.primed = True
         now = self.clock()
         self.log.info(f"realtime: every arm answered step 0 {now - self.wall_start:.3f} s after it went out; "
                       "the clock starts")
