@@ -26,8 +26,8 @@ from coop_plant_sim.stepper import SPECS
 def nonlinear(law, variant, d, duration, base_err=None):
     sc = Scenario(law=law, variant=variant, duration=duration, command_delay=d)
     plant, _, rec = run(sc)
-    n = len(rec["t"])
-    err = float(np.abs(rec["pose"][:, :2] - rec["xd"][:, :2]).max()) if n else float("inf")
+    n = rec.steps
+    err = float(np.abs(rec.pose[:, :2] - rec.xd[:, :2]).max()) if n else float("inf")
     if n < int(round(duration * sc.rate_hz)):
         return "diverged", err, plant.saturated
     if sum(plant.saturated):

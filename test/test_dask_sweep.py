@@ -71,7 +71,7 @@ def test_a_worker_killed_mid_sweep_loses_no_run(cluster, tmp_path):
     from coop_batch import sweeps
     from coop_batch.batch import Scenario
     addr, workers = cluster
-    jobs = [(i, dict(Scenario(duration=4.0, believed_base_1=(-0.4 + 0.002 * i, 0.0)).__dict__)) for i in range(10)]
+    jobs = [(i, dict(Scenario(duration=4.0, believed_bases={1: (-0.4 + 0.002 * i, 0.0)}).__dict__)) for i in range(10)]
     out = {}
     t = threading.Thread(target=lambda: out.update(zip(("rows", "info"), sweeps.run_jobs(jobs, addr, progress=False))))
     with Client(addr, timeout="10s") as watch:

@@ -179,11 +179,11 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
     from coop_batch.batch import Scenario, run
     k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6)
     _, _, b = run(Scenario(law="annr", duration=0.6))
-    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]
-    assert len(dds_pose) == len(b["t"]) == 150
-    assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
+    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:b.steps]
+    assert len(dds_pose) == b.steps == 150
+    assert np.max(np.abs(dds_pose - b.pose[:, :2])) <= 1e-12
     tau = np.array([m.effort for m in rec["st1"]])[:150]
-    assert np.max(np.abs(tau - b["tau1"])) <= 1e-9
+    assert np.max(np.abs(tau - b.arm[1].tau)) <= 1e-9
 
 
 def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):
@@ -192,11 +192,11 @@ def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):
     from coop_batch.batch import Scenario, run
     k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6, arms=3, topology="ring")
     _, _, b = run(Scenario(law="annr", duration=0.6, arms=3, topology="ring"))
-    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:len(b["t"])]
-    assert len(dds_pose) == len(b["t"]) == 150
-    assert np.max(np.abs(dds_pose - b["pose"][:, :2])) <= 1e-12
+    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:b.steps]
+    assert len(dds_pose) == b.steps == 150
+    assert np.max(np.abs(dds_pose - b.pose[:, :2])) <= 1e-12
     for a in (1, 2, 3):
-        assert np.max(np.abs(np.array([m.effort for m in rec[f"st{a}"]])[:150] - b[f"tau{a}"])) <= 1e-9
+        assert np.max(np.abs(np.array([m.effort for m in rec[f"st{a}"]])[:150] - b.arm[a].tau)) <= 1e-9
         assert list(rec[f"st{a}"][0].peers) == sorted({1, 2, 3} - {a})
         assert [m.peer_step for m in rec[f"st{a}"]][:150] == [0] + list(range(149))
 

@@ -41,7 +41,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
         for n in (*nodes, probe):
             n.destroy_node()
     _, ctrls, rec = run(Scenario(duration=1.0, object_sensor=sensor, calibration={}))
-    want = [m for _, m in rec["measured"]]
+    want = [m for _, m in rec.measured]
     stamp = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000   # noqa: E731
     # states 0..250, one sample every 5 steps (10 of them "no data" markers of the 0.2 s dropout), the last in flight
     assert [stamp(m) for m in got] == [m.step for m in want] and len(want) == 51 - 1
@@ -57,7 +57,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     for a in (1, 2):
         steps = sorted(base[a])[:250]                          # the DDS graph also answers the final state 250
         assert steps == list(range(250))
-        assert np.max(np.abs(np.array([base[a][k] for k in steps]) - rec[f"base{a}"])) <= 1e-12
+        assert np.max(np.abs(np.array([base[a][k] for k in steps]) - rec.arm[a].base)) <= 1e-12
 
 
 def test_a_batch_bag_keeps_the_measurements(tmp_path):
@@ -68,4 +68,4 @@ def test_a_batch_bag_keeps_the_measurements(tmp_path):
     bag = write_bag(rec, str(tmp_path / "s"))
     got = [(topic, log_ns) for topic, _, log_ns, _ in read_raw(bag) if topic == "/object/pose_measured"]
     # the batch bag, like the rest of it, covers steps 0..n-1 (the DDS graph's also holds the final state n)
-    assert [ns // 4_000_000 for _, ns in got] == [k for k, _ in rec["measured"] if k < 125] == list(range(5, 121, 5))
+    assert [ns // 4_000_000 for _, ns in got] == [k for k, _ in rec.measured if k < 125] == list(range(5, 121, 5))

@@ -22,8 +22,6 @@ import numpy as np
 
 from coop_common import auth, contract as C
 
-ARMS = (1, 2)     # the arm ids of a bag without a RunInfo (the paper's two); otherwise the RunInfo's
-
 WINDOW = (2.0, 15.0)
 SCHEMA_VERSION = 1
 
@@ -46,12 +44,18 @@ class Run:
     true_base: dict = field(default_factory=dict)  # arm -> (2,)
     law: str = ""
     variant: str = ""
-    arms: tuple = ARMS                           # the layout's arm ids
+    arms: tuple = ()                             # the layout's arm ids
     edges: list = field(default_factory=list)    # the communication graph [(i, j), ...] (from the statuses' peers)
     internal_norm: np.ndarray = None             # ||(I - G+ G) F|| (N), docs/physics.md P10
     timing: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     max_abs_torque: float = None                 # over every recorded status of every arm (not only scored steps)
+
+    def first_pair(self):
+        """(i, j): the layout's first two arms with base estimates, whose relative base B_j - B_i is the paper's
+        Fig. 6 quantity; None with fewer than two."""
+        arms = [a for a in (self.arms or sorted(self.base)) if len(self.base.get(a, ()))]
+        return tuple(arms[:2]) if len(arms) >= 2 else None
 
 
 def _rms(x):
@@ -138,10 +142,12 @@ def summarize(run: Run, window=WINDOW) -> dict:
                                  "error": (b[-1] - tb).tolist() if tb is not None else None}
             if len(run.yaw.get(arm, ())):
                 base[f"arm{arm}"]["yaw_final"] = float(run.yaw[arm][-1])
-    if 1 in run.base and 2 in run.base and len(run.base[1]) and len(run.base[2]):
-        n = min(len(run.base[1]), len(run.base[2]))
-        rel = run.base[2][:n] - run.base[1][:n]
-        truth = (run.true_base[2] - run.true_base[1]) if run.true_base else None
+    pair = run.first_pair()
+    if pair is not None:
+        i, j = pair
+        n = min(len(run.base[i]), len(run.base[j]))
+        rel = run.base[j][:n] - run.base[i][:n]
+        truth = (run.true_base[j] - run.true_base[i]) if i in run.true_base and j in run.true_base else None
         entry = {"final": rel[-1].tolist(), "truth": truth.tolist() if truth is not None else None}
         if truth is not None:
             dev = np.max(np.abs(rel - truth), axis=1)
@@ -238,7 +244,8 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
     """Assemble a Run from decoded messages keyed by topic: {topic: [(log_time_ns, msg), ...]}. `key`: the run's
     key, to leave out (and count) commands and estimates a foreign writer published."""
     infos = by_topic.get(C.RUN_INFO, [])
-    arms = tuple(int(a) for a in infos[-1][1].arms) if infos else ARMS   # the layout's arm ids (N arms)
+    # the layout's arm ids: the RunInfo's, or in a bag without one, those whose status was recorded
+    arms = tuple(int(a) for a in infos[-1][1].arms) if infos else C.arms_with(by_topic, C.STATUS)
     forged = _authenticated(by_topic, arms, key) if key is not None and key.enabled else {}
     status = {a: by_topic.get(C.arm_topic(a, C.STATUS), []) for a in arms}
     poses = by_topic.get(C.OBJECT_POSE, [])
@@ -285,7 +292,7 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
             run.law, run.variant = status[a][0][1].law, status[a][0][1].variant
     if sims:
         last = sims[-1][1]
-        tb = list(getattr(last, "true_bases", [])) or list(last.true_base_1) + list(last.true_base_2)
+        tb = list(last.true_bases)
         run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(arms) if 2 * i + 2 <= len(tb)}
         walls = [ns for ns, _ in sims]
         dur = (walls[-1] - walls[0]) * 1e-9

@@ -70,21 +70,23 @@ def fig_joints(runs, names, out):
 
 
 def base_figure(runs, names):
-    """Fig. 6: relative translational base estimate B2 - B1 against the truth."""
+    """Fig. 6: relative translational base estimate B_j - B_i of the layout's first two arms against the truth."""
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    i, j = 1, 2
     for run, name in zip(runs, names):
-        if 1 not in run.base or not len(run.base[1]):
+        if run.first_pair() is None:
             continue
-        n = min(len(run.base[1]), len(run.base[2]))
-        rel = run.base[2][:n] - run.base[1][:n]
+        i, j = run.first_pair()
+        n = min(len(run.base[i]), len(run.base[j]))
+        rel = run.base[j][:n] - run.base[i][:n]
         ax[0].plot(run.t[:n], rel[:, 0], label=_label(run, name))
         ax[1].plot(run.t[:n], rel[:, 1])
-        if run.true_base:
-            truth = run.true_base[2] - run.true_base[1]
+        if i in run.true_base and j in run.true_base:
+            truth = run.true_base[j] - run.true_base[i]
             ax[0].axhline(truth[0], color="k", ls="--", lw=0.8)
             ax[1].axhline(truth[1], color="k", ls="--", lw=0.8)
-    ax[0].set_ylabel("B2x - B1x (m)")
-    ax[1].set_ylabel("B2y - B1y (m)")
+    ax[0].set_ylabel(f"B{j}x - B{i}x (m)")
+    ax[1].set_ylabel(f"B{j}y - B{i}y (m)")
     ax[1].set_xlabel("time (s)")
     ax[0].legend(fontsize=8)
     return fig

@@ -55,6 +55,19 @@ def test_the_base_figure_draws_the_relative_estimate_against_the_truth():
         assert np.allclose(truth.get_ydata(), (r.true_base[2] - r.true_base[1])[k])    # the dashed truth line
 
 
+def test_the_base_figure_and_summary_take_the_layout_s_first_pair_not_arms_1_and_2():
+    from coop_analysis.metrics import summarize
+    r = run()
+    r.base, r.true_base, r.arms = {3: r.base[1], 5: r.base[2]}, {3: r.true_base[1], 5: r.true_base[2]}, (3, 5)
+    fig = plots.base_figure([r], ["a"])
+    assert [ax.get_ylabel() for ax in fig.axes] == ["B5x - B3x (m)", "B5y - B3y (m)"]
+    estimate, _ = lines(fig.axes[0])
+    assert np.allclose(estimate.get_ydata(), (r.base[5] - r.base[3])[:, 0])
+    rel = summarize(r)["base"]["relative"]
+    assert rel["final"] == pytest.approx((r.base[5] - r.base[3])[-1].tolist())
+    assert rel["truth"] == pytest.approx([0.8, 0.0])
+
+
 def test_all_figures_writes_one_file_per_figure(tmp_path):
     paths = plots.all_figures([run()], ["a"], str(tmp_path))
     assert [p.rsplit("/", 1)[1] for p in paths] == ["fig2_5_errors.png", "fig3_4_joints.png", "fig6_base.png"]

@@ -25,6 +25,8 @@ from coop_annr_controller.factory import make_controller
 from coop_annr_controller.loop import Answered, CommandOut, ControlLoop
 from coop_annr_controller.supervision import Supervisor
 
+from .record import Record, RecordBuilder
+
 BATCH_RUN_ID = "batch"      # the run id every batch loop is bound to (a batch bag's RunInfo says mode 'batch')
 
 
@@ -36,14 +38,12 @@ class Scenario:
     duration: float = D.DURATION_S
     rate_hz: float = D.RATE_HZ
     gains: dict = field(default_factory=dict)
-    believed_base_1: tuple = D.BELIEVED_BASE[1]
-    believed_base_2: tuple = D.BELIEVED_BASE[2]
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
     command_delay: int = 0          # extra periods between a command and the state it is applied to (delay margin)
     arms: int = 2                   # N arms (the plant's layout: coop_common.defaults, or plant.armK)
     topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
-    believed_bases: dict = field(default_factory=dict)   # arm (>= 3) -> believed base; default: defaults.py
+    believed_bases: dict = field(default_factory=dict)   # arm -> believed base [x, y]; default: defaults.py
     object_sensor: dict | None = None   # the object tracker's TrackerParams fields ({} = its defaults); None = off
     believed_yaws: dict = field(default_factory=dict)    # arm -> believed base yaw (rad; D9); default 0
     calibration: dict | None = None     # ANNR: calibrate the absolute base from the sensor (CalibrationParams fields,
@@ -57,8 +57,6 @@ class Scenario:
         return tuple(float(v) for v in x)
 
     def believed_base(self, arm: int):
-        if arm in (1, 2):
-            return getattr(self, f"believed_base_{arm}")
         return tuple(self.believed_bases.get(arm, self.believed_bases.get(str(arm), D.believed_base(arm))))
 
 
@@ -145,10 +143,7 @@ def run(sc: Scenario, record: bool = True):
     loops = [make_loop(c, sc.rate_hz, nbrs[a], arm.torque_limit) for (a, arm), c in zip(plant.params.arms, ctrls)]
     bus = _Bus(loops)
     n = int(round(sc.duration * sc.rate_hz))
-    per_arm = ("q", "qd", "tau", "applied", "base", "res", "est", "wrench")
-    keys = ("t", "pose", "twist", "xd", "internal", "internal_norm", "pair_squeeze", "peer_step") + tuple(
-        f"{k}{a}" for k in per_arm for a in arms)
-    rec = {k: [] for k in keys} if record else None
+    rec = RecordBuilder(arms) if record else None
     viz_every = max(1, int(round(sc.rate_hz / sc.viz_rate))) if record and sc.viz_rate > 0 else 0
     sim_view = SimView(plant) if viz_every else None           # what the sim and the controllers' TfOut publish
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
@@ -168,29 +163,8 @@ def run(sc: Scenario, record: bool = True):
         taus = bus.step(k, states)
         if taus is None:
             break
-        answers = bus.answers
         if record:
-            out0 = plant.output()
-            rec["t"].append(t)
-            rec["pose"].append(out0.object_pose)
-            rec["twist"].append(out0.object_twist)
-            rec["xd"].append(answers[0].result.x_desired)
-            rec["internal"].append(out0.internal)
-            rec["internal_norm"].append(out0.internal_norm)
-            rec["pair_squeeze"].append(out0.pair_squeeze)
-            rec["peer_step"].append(min(a.peer_step for a in answers))
-            if viz_every and k % viz_every == 0:               # (k, sim frames, sim marks, {arm: (frame, marks)})
-                n_views = k // viz_every
-                rec.setdefault("view", []).append((k, sim_view.frames(), sim_view.markers(out0), {
-                    a: ((C.PLANE, C.arm_frame(a, "base_estimate"), *ans.result.base, ans.result.yaw),
-                        V.controller_marks(a, ans.result, c.traj, t, n_views))
-                    for a, c, ans in zip(arms, ctrls, answers)}))
-            for i, a in enumerate(arms):
-                ans = answers[i]
-                for key, v in (("q", states[i][0]), ("qd", states[i][1]), ("tau", taus[i]),
-                               ("applied", out0.effort[i]), ("wrench", out0.wrench_on_object[i]),
-                               ("base", ans.result.base), ("res", ans.result), ("est", ans.own)):
-                    rec[f"{key}{a}"].append(v)
+            _record_step(rec, k, t, plant, arms, states, taus, bus.answers, ctrls, sim_view, viz_every)
         try:
             if sc.command_delay:                       # what a late graph does: the command of step k lands at k+d
                 for q, tau in zip(late, taus):
@@ -203,19 +177,34 @@ def run(sc: Scenario, record: bool = True):
         tracker.sample(n, plant.object_state[0])
         measured += [(n, m) for m in tracker.deliver(n)]
     if record:
-        rec = {k: (v if k[:3] in ("res", "est") or k == "view" else np.asarray(v)) for k, v in rec.items()}
-        rec["law"], rec["variant"] = ctrls[0].law, ctrls[0].variant
-        rec["arms"], rec["edges"] = arms, topology.edges(len(arms), sc.topology)
-        rec["pairs"] = [(arms[i], arms[j]) for i, j in plant.pairs]
-        rec["measured"] = measured
-        rec["true_base"] = tuple(tuple(arm.base) for _, arm in plant.params.arms)
-        rec["true_yaw"] = tuple(float(arm.base_yaw) for _, arm in plant.params.arms)
-        rec["rate_hz"] = sc.rate_hz
-        rec["duration"] = sc.duration
-        rec["clipped"] = [loop.clipped for loop in loops]      # commands each controller clipped at the source
-        rec["urdf"] = urdfs(plant.params) if viz_every else {}
+        rec = rec.finish({a: loop.clipped for a, loop in zip(arms, loops)},
+                         law=ctrls[0].law, variant=ctrls[0].variant,
+                         edges=topology.edges(len(arms), sc.topology),
+                         pairs=[(arms[i], arms[j]) for i, j in plant.pairs],
+                         true_base={a: tuple(arm.base) for a, arm in plant.params.arms},
+                         true_yaw={a: float(arm.base_yaw) for a, arm in plant.params.arms},
+                         rate_hz=sc.rate_hz, duration=sc.duration, measured=measured,
+                         urdf=urdfs(plant.params) if viz_every else {})
     return plant, ctrls, rec
 
 
-def diverged(rec, sc: Scenario) -> bool:
-    return len(rec["t"]) < int(round(sc.duration * sc.rate_hz))
+def _record_step(rec: RecordBuilder, k, t, plant, arms, states, taus, answers, ctrls, sim_view, viz_every):
+    """Step k into the record: the plant's outputs, each arm's state, command and law result, and the 3D views."""
+    out0 = plant.output()
+    rec.add(t=t, pose=out0.object_pose, twist=out0.object_twist, xd=answers[0].result.x_desired,
+            internal=out0.internal, internal_norm=out0.internal_norm, pair_squeeze=out0.pair_squeeze,
+            peer_step=min(a.peer_step for a in answers))
+    if viz_every and k % viz_every == 0:
+        n_views = k // viz_every
+        rec.views.append((k, sim_view.frames(), sim_view.markers(out0), {
+            a: ((C.PLANE, C.arm_frame(a, "base_estimate"), *ans.result.base, ans.result.yaw),
+                V.controller_marks(a, ans.result, c.traj, t, n_views))
+            for a, c, ans in zip(arms, ctrls, answers)}))
+    for i, a in enumerate(arms):
+        ans = answers[i]
+        rec.add_arm(a, q=states[i][0], qd=states[i][1], tau=taus[i], applied=out0.effort[i],
+                    wrench=out0.wrench_on_object[i], base=ans.result.base, results=ans.result, estimates=ans.own)
+
+
+def diverged(rec: Record, sc: Scenario) -> bool:
+    return rec.steps < int(round(sc.duration * sc.rate_hz))

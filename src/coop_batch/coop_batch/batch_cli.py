@@ -15,13 +15,13 @@ import sys
 import time
 
 from coop_analysis.cli import summary_text
+from coop_analysis.metrics import summarize
 from coop_annr_controller import trajectory
 from coop_common.contract import Exit
 
 from .batch import Scenario, diverged, run
 from .batch_bag import write_bag
 from .overrides import BadInput, parse_sets
-from .summary import run_to_metrics
 from .sweeps import sweep
 
 MAX_DURATION_S = 1e5          # a batch run keeps its whole record in memory: about 28 h of sim time at 250 Hz
@@ -78,14 +78,14 @@ def _main(a):
         t0 = time.perf_counter()
         _, _, rec = run(sc)
         wall = time.perf_counter() - t0
-        s = run_to_metrics(rec)
+        s = summarize(rec.to_run())
         if a.bag:
             write_bag(rec, a.bag)
         if a.json:
             print(json.dumps(s, indent=2, sort_keys=True))
         else:
-            print(summary_text(f"batch {sc.law}/{rec['variant']} {sc.trajectory}", s))
-            print(f"wall: {wall:.2f} s for {len(rec['t'])} steps" + (f"; bag: {a.bag}" if a.bag else ""))
+            print(summary_text(f"batch {sc.law}/{rec.variant} {sc.trajectory}", s))
+            print(f"wall: {wall:.2f} s for {rec.steps} steps" + (f"; bag: {a.bag}" if a.bag else ""))
         if diverged(rec, sc) or not s["bounded"]:
             return Exit.DIVERGED
         return Exit.OK

@@ -31,8 +31,8 @@ def parse_sets(sc: Scenario, sets):
 
 
 def apply_overrides(sc: Scenario, values: dict, where: str = ""):
-    """Set Scenario fields, `gains.<name>` and `plant.<name>` from `values`; an unknown key is refused (BadInput)
-    with the list of valid ones (shared by --set and sweep specs)."""
+    """Set Scenario fields, `gains.<name>`, `plant.<name>` and `believed_bases.<arm>` from `values`; an unknown key
+    is refused (BadInput) with the list of valid ones (shared by --set and sweep specs)."""
     top = sorted(f.name for f in fields(Scenario) if f.name not in ("gains", "plant"))
     for key, v in values.items():          # the law and variant first: they decide which gains exist
         if key in ("law", "variant"):
@@ -48,8 +48,14 @@ def apply_overrides(sc: Scenario, values: dict, where: str = ""):
             if key[6:].split(".")[0] not in plant:
                 raise BadInput(f"{where}{key}: unknown plant parameter; valid: {', '.join(plant)}")
             sc.plant[key[6:]] = v
+        elif key.startswith("believed_bases."):
+            arm = key[len("believed_bases."):]
+            if not arm.isdigit() or int(arm) < 1:
+                raise BadInput(f"{where}{key}: expected believed_bases.<arm>, an arm id >= 1")
+            sc.believed_bases = {**sc.believed_bases, int(arm): tuple(v)}
         elif key in top:
             setattr(sc, key, tuple(v) if isinstance(v, list) else v)
         else:
-            raise BadInput(f"{where}{key}: unknown key; valid: {', '.join(top)}, gains.<name>, plant.<name>")
+            raise BadInput(f"{where}{key}: unknown key; valid: {', '.join(top)}, gains.<name>, plant.<name>, "
+                           "believed_bases.<arm>")
     return sc

@@ -16,14 +16,14 @@ Spec (YAML):
   base: {law: annr, variant: working, trajectory: circle, duration: 15}
   grid: {variant: [working, learning]}                   # every combination of these values
   random:                                                 # drawn per run, from the run's own seed
-    believed_base_1: {uniform: [[-0.43, -0.03], [-0.37, 0.03]]}     # lo, hi (per element)
+    believed_bases.1: {uniform: [[-0.43, -0.03], [-0.37, 0.03]]}    # lo, hi (per element)
     plant.object_mass: {normal: [1.5, 0.1]}                          # mean, standard deviation
     trajectory: {choice: [circle, straight]}
   seeds: [1, 2, 3]            # replicas: each grid point runs `runs` draws per seed
   runs: 10
   group_by: [variant]         # the report's groups (default: all runs together)
-Keys are Scenario fields, gains.<name> or plant.<name> (batch --set's keys); an unknown one is refused with the
-list of valid ones.
+Keys are Scenario fields, gains.<name>, plant.<name> or believed_bases.<arm> (batch --set's keys); an unknown one
+is refused with the list of valid ones.
 """
 from __future__ import annotations
 
@@ -36,9 +36,10 @@ import time
 
 import numpy as np
 
+from coop_analysis.metrics import summarize
+
 from .batch import Scenario, diverged, run
 from .overrides import BadInput, apply_overrides
-from .summary import run_to_metrics
 
 SPEC_KEYS = ("name", "base", "grid", "random", "seeds", "runs", "group_by")
 DRAWS = ("uniform", "normal", "choice")
@@ -254,13 +255,13 @@ def one(job):
     t0 = time.perf_counter()
     try:
         _, _, rec = run(sc)
-        s = run_to_metrics(rec)
+        s = summarize(rec.to_run())
         status = "diverged" if diverged(rec, sc) or not s["bounded"] else "ok"
     except Exception as exc:          # noqa: BLE001 - a failed run is recorded, never stops the sweep
-        return {"run": i, "status": f"failed: {exc}", **labels, **_flat_inputs(sc_dict)}
+        return {"run": i, "status": f"failed: {exc}", **labels, **_flat_inputs(sc)}
     rel = s["base"].get("relative", {}).get("error") or [np.nan, np.nan]
-    cm = np.mean([np.subtract(sc.believed_base(a), tb) for a, tb in zip(rec["arms"], rec["true_base"])], axis=0)
-    return {"run": i, "status": status, **labels, **_flat_inputs(sc_dict), "wall_s": time.perf_counter() - t0,
+    cm = np.mean([np.subtract(sc.believed_base(a), tb) for a, tb in rec.true_base.items()], axis=0)
+    return {"run": i, "status": status, **labels, **_flat_inputs(sc), "wall_s": time.perf_counter() - t0,
             "common_mode_err_x_mm": cm[0] * 1e3, "common_mode_err_y_mm": cm[1] * 1e3,
             "rms_dx_mm": _mm(s["tracking"]["x"]["rms_window"]), "rms_dy_mm": _mm(s["tracking"]["y"]["rms_window"]),
             "rms_dR_mrad": _mm(s["tracking"]["R"]["rms_window"]), "fint_mean_N": s["internal_force"]["mean_window"],
@@ -271,9 +272,12 @@ def _mm(v):
     return None if v is None else v * 1e3
 
 
-def _flat_inputs(d):
-    return {"b1x": d["believed_base_1"][0], "b1y": d["believed_base_1"][1], "b2x": d["believed_base_2"][0],
-            "b2y": d["believed_base_2"][1]}
+def _flat_inputs(sc: Scenario):
+    """Every arm's believed base as columns b<arm>x, b<arm>y."""
+    cols = {}
+    for a in range(1, int(sc.arms) + 1):
+        cols[f"b{a}x"], cols[f"b{a}y"] = sc.believed_base(a)
+    return cols
 
 
 def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out, progress=True, scheduler="local",
@@ -289,7 +293,7 @@ def sweep(n, base_error, law, variant, trajectory, duration, workers, seed, out,
         for i in range(n):
             e = rng.uniform(-base_error, base_error, 4)
             sc = Scenario(law=law, variant=variant, trajectory=trajectory, duration=duration,
-                          believed_base_1=(-0.4 + e[0], 0.0 + e[1]), believed_base_2=(0.4 + e[2], 0.0 + e[3]))
+                          believed_bases={1: (-0.4 + e[0], 0.0 + e[1]), 2: (0.4 + e[2], 0.0 + e[3])})
             jobs.append((i, sc.__dict__.copy()))
         meta = {"name": f"{n} runs, {law}{'/' + variant if variant else ''}, {trajectory}, base errors U(+-{base_error} m) "
                         "per axis", "group_by": []}

@@ -7,6 +7,7 @@ import pytest
 
 from coop_annr_controller.laws import Estimate, StepResult
 from coop_batch.batch_bag import write_bag
+from coop_batch.record import ArmTrace, Record
 from coop_analysis.cli import main as cli_main
 from coop_analysis.metrics import load_bag, summarize
 
@@ -26,12 +27,13 @@ def synthetic():
                        base=(b1 if a == 1 else b2)[k]) for k in range(N)] for a in (1, 2)]
     est = [[Estimate(a, k, xd[k], np.zeros(3), (b1 if a == 1 else b2)[k]) for k in range(N)] for a in (1, 2)]
     internal = np.column_stack((t, np.zeros(N), np.zeros(N), t))
-    return dict(t=t, pose=pose, twist=np.zeros((N, 3)), xd=xd, q1=np.zeros((N, 3)), q2=np.zeros((N, 3)), qd1=qd, qd2=qd,
-                tau1=np.array([r.tau for r in res[0]]), tau2=np.array([r.tau for r in res[1]]),
-                applied1=np.zeros((N, 3)), applied2=np.zeros((N, 3)), internal=internal, base1=b1, base2=b2,
-                res1=res[0], res2=res[1], est1=est[0], est2=est[1], peer_step=np.maximum(np.arange(N) - 1, 0),
-                wrench1=np.zeros((N, 3)), wrench2=np.zeros((N, 3)), law="annr", variant="synthetic",
-                true_base=((-0.4, 0.0), (0.4, 0.0)), rate_hz=250.0)
+    arm = {a: ArmTrace(q=np.zeros((N, 3)), qd=qd, tau=np.array([r.tau for r in res[a - 1]]), applied=np.zeros((N, 3)),
+                       base=(b1, b2)[a - 1], wrench=np.zeros((N, 3)), results=res[a - 1], estimates=est[a - 1])
+           for a in (1, 2)}
+    return Record(t=t, pose=pose, twist=np.zeros((N, 3)), xd=xd, internal=internal, internal_norm=np.zeros(N),
+                  pair_squeeze=np.zeros((N, 1)), peer_step=np.maximum(np.arange(N) - 1, 0), arm=arm, law="annr",
+                  variant="synthetic", edges=[(1, 2)], pairs=[(1, 2)], true_base={1: (-0.4, 0.0), 2: (0.4, 0.0)},
+                  true_yaw={1: 0.0, 2: 0.0}, rate_hz=250.0, duration=15.0)
 
 
 @pytest.fixture(scope="module")
@@ -81,9 +83,8 @@ def test_plot_writes_figures(bag, tmp_path, capsys):
 
 def test_batch_bag_round_trip_matches_direct_metrics(tmp_path):
     from coop_batch.batch import Scenario, run
-    from coop_batch.summary import run_to_metrics
     _, _, rec = run(Scenario(law="annr", duration=1.0))
-    direct = run_to_metrics(rec)
+    direct = summarize(rec.to_run())
     via_bag = summarize(load_bag(write_bag(rec, str(tmp_path / "b"))))
     for ax in ("x", "y", "R"):
         assert via_bag["tracking"][ax]["rms_all"] == pytest.approx(direct["tracking"][ax]["rms_all"], rel=1e-12)
@@ -176,7 +177,7 @@ def test_a_run_that_did_not_finish_says_so_with_the_time_reached_and_the_last_st
         by_topic[t] = [(ns, m) for ns, m in by_topic[t] if t == C.RUN_INFO or
                        (t != C.RUN_STATE or not m.finished) and (t in C.LATCHED_TOPICS or step(m) <= 1000)]
     warn = [w for w in summarize(run_from_messages(by_topic))["warnings"] if "did not finish" in w]
-    assert warn == ["run did not finish: t = 4.0 s (the sim's last status: step 1000; the recorder's newest step: "
+    assert warn == ["run did not finish: t = 4.0 of 15 s (the sim's last status: step 1000; the recorder's newest step: "
                     "1000; no 'finished' run state was recorded)"], warn
 
 

@@ -9,7 +9,8 @@ def test_paper_study_never_hits_the_default_limits():
     for traj in ("circle", "straight"):
         for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
             plant, _, rec = run(Scenario(law=law, variant=variant, trajectory=traj, duration=15.0))
-            assert rec["clipped"] == [0, 0] and plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
+            clipped = [tr.clipped for tr in rec.arm.values()]
+            assert clipped == [0, 0] and plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
 
 
 def _hold_after_motion(with_feedforward=True, seconds=10.0):
@@ -41,7 +42,8 @@ def test_damping_only_hold_drops_the_disc():
 @pytest.mark.parametrize("item, said", [
     ("nope=1", "--set nope: unknown key; valid: "), ("gains.nope=1", "--set gains.nope: unknown annr gain; valid: "),
     ("plant.nope=1", "--set plant.nope: unknown plant parameter; valid: "), ("gains.kappa=abc", "is not JSON"),
-    ("gains.kappa", "expected KEY=JSON"), ("gains.kappa=-1.0", "kappa")])
+    ("gains.kappa", "expected KEY=JSON"), ("gains.kappa=-1.0", "kappa"),
+    ("believed_bases.x=[0, 0]", "--set believed_bases.x: expected believed_bases.<arm>")])
 def test_batch_run_refuses_bad_overrides_in_one_line(item, said, capsys):
     """unknown --set keys are refused with the valid ones listed; bad values are one line, exit 2."""
     from coop_batch.batch_cli import main
@@ -60,6 +62,23 @@ def test_bad_run_arguments_are_one_line_and_exit_2(capsys, args, said):
     assert main(["run", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("batch: error: ") and said in err and "\n" not in err, err
+
+
+def test_every_arm_s_believed_base_is_one_key_and_a_sweep_row_names_each_arm_s():
+    """believed_bases.<arm> sets any arm's believed base, the first two as the rest; a sweep row has b<arm>x/y for
+    every arm of the layout, and its common mode is the mean of (believed - true) over them."""
+    from coop_batch.batch import Scenario
+    from coop_batch.overrides import apply_overrides
+    from coop_batch.sweeps import one
+    from coop_common import defaults as D
+    sc = apply_overrides(Scenario(arms=3), {"believed_bases.1": [-0.41, 0.02], "believed_bases.3": [0.0, -0.5]})
+    assert sc.believed_base(1) == (-0.41, 0.02) and sc.believed_base(3) == (0.0, -0.5)
+    assert sc.believed_base(2) == D.believed_base(2)
+    row = one((0, dict(Scenario(arms=3, duration=0.1, believed_bases=sc.believed_bases).__dict__)))
+    assert row["status"] == "ok" and (row["b1x"], row["b1y"], row["b3x"], row["b3y"]) == (-0.41, 0.02, 0.0, -0.5)
+    assert (row["b2x"], row["b2y"]) == D.believed_base(2) and "b4x" not in row
+    want = np.mean([np.subtract(sc.believed_base(a), D.true_base(a)) for a in (1, 2, 3)], axis=0) * 1e3
+    assert (row["common_mode_err_x_mm"], row["common_mode_err_y_mm"]) == pytest.approx(tuple(want), abs=1e-9)
 
 
 def test_an_existing_bag_is_refused_before_the_run(tmp_path, capsys):

@@ -7,7 +7,7 @@ from coop_batch.batch import Scenario, run
 
 def bases(sc):
     _, ctrls, rec = run(sc)
-    return rec, {a: rec[f"base{a}"] - np.asarray(tb) for a, tb in zip(rec["arms"], rec["true_base"])}, ctrls
+    return rec, {a: tr.base - np.asarray(rec.true_base[a]) for a, tr in rec.arm.items()}, ctrls
 
 
 def test_the_sensor_makes_the_absolute_base_observable():
@@ -36,7 +36,7 @@ def test_outliers_are_gated_and_a_dropout_holds_the_estimate():
 def test_base_yaw_relative_from_e_s_absolute_from_the_sensor():
     """D9: true yaws -2 and +3 deg, believed 0 (errors +2, -3 deg). Encoders + e_s: the relative yaw converges,
     the common mode (-0.5 deg) stays; with the sensor both yaws end within 0.05 deg and the tracking bars hold."""
-    from coop_batch.summary import run_to_metrics
+    from coop_analysis.metrics import summarize
     d = np.deg2rad
     base = dict(variant="learning", duration=6.0, gains={"kappa_yaw": 5.0},
                 plant={"arm1": {"base_yaw": d(-2.0)}, "arm2": {"base_yaw": d(3.0)}})
@@ -44,8 +44,8 @@ def test_base_yaw_relative_from_e_s_absolute_from_the_sensor():
     for sensor in (False, True):
         _, _, rec = run(Scenario(object_sensor={} if sensor else None, calibration={"yaw": True} if sensor else None,
                                  **base))
-        err = np.array([[r.yaw for r in rec[f"res{a}"]] for a in (1, 2)]).T - np.array(rec["true_yaw"])
-        out[sensor] = (err, run_to_metrics(rec)["tracking"])
+        err = np.array([rec.arm[a].yaw - rec.true_yaw[a] for a in rec.arms]).T
+        out[sensor] = (err, summarize(rec.to_run())["tracking"])
     (e0, _), (e1, tr) = out[False], out[True]
     assert abs(e0[0, 0] - e0[0, 1] - d(5.0)) < d(0.5)                  # it starts 5 deg apart
     assert abs(e0[-1, 0] - e0[-1, 1]) < d(0.15)                        # relative: observable from e_s (0.07 deg)

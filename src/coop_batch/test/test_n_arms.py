@@ -10,12 +10,12 @@ from coop_common import defaults as D
 
 
 def _window(rec, t0=2.0):
-    m = rec["t"] >= t0
-    return m, (rec["pose"] - rec["xd"])[m]
+    m = rec.t >= t0
+    return m, (rec.pose - rec.xd)[m]
 
 
 def _base_errors(rec, k):
-    return np.array([rec[f"base{a}"][k] for a in rec["arms"]]) - np.array(rec["true_base"])
+    return np.array([rec.arm[a].base[k] - rec.true_base[a] for a in rec.arms])
 
 
 @pytest.fixture(scope="module")
@@ -23,9 +23,8 @@ def sag():
     """The mean tracking error of each N with exact believed bases: what gravity alone leaves (docs/control.md)."""
     out = {}
     for n in (2, 3, 4):
-        exact = {a: D.TRUE_BASE[a] for a in range(3, n + 1)}
-        _, _, rec = run(Scenario(arms=n, topology="ring", believed_base_1=D.TRUE_BASE[1],
-                                 believed_base_2=D.TRUE_BASE[2], believed_bases=exact, duration=8.0))
+        exact = {a: D.TRUE_BASE[a] for a in range(1, n + 1)}
+        _, _, rec = run(Scenario(arms=n, topology="ring", believed_bases=exact, duration=8.0))
         out[n] = _window(rec)[1].mean(axis=0)
     return out
 
@@ -36,14 +35,14 @@ def two_arm_norm():
     out = {}
     for traj in ("circle", "straight"):
         _, _, two = run(Scenario(trajectory=traj))
-        out[traj] = two["internal_norm"][two["t"] >= 2.0].mean()
+        out[traj] = two.internal_norm[two.t >= 2.0].mean()
     return out
 
 
 @pytest.mark.parametrize("n, topo, traj", [(3, "ring", "circle"), (4, "ring", "straight"), (4, "complete", "circle")])
 def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag, two_arm_norm):
     _, _, rec = run(Scenario(arms=n, topology=topo, trajectory=traj))
-    assert len(rec["t"]) == 3750 and rec["arms"] == list(range(1, n + 1))
+    assert rec.steps == 3750 and rec.arms == tuple(range(1, n + 1))
     m, e = _window(rec)
     rms = np.sqrt((e ** 2).mean(axis=0))
     assert rms[0] <= 1e-3 and rms[2] <= 1e-3, rms                      # ΔX <= 1 mm, ΔR <= 1 mrad over [2, 15] s
@@ -54,7 +53,7 @@ def test_n_arms_track_synchronise_and_keep_the_internal_force(n, topo, traj, sag
     common = _base_errors(rec, 0).mean(axis=0)
     assert np.allclose(e[:, :2].mean(axis=0), -common + sag[n][:2], atol=3e-4), (e.mean(axis=0), common, sag[n])
     assert np.allclose(_base_errors(rec, -1).mean(axis=0), common, atol=1e-9)
-    assert rec["internal_norm"][m].mean() <= 2 * two_arm_norm[traj]
+    assert rec.internal_norm[m].mean() <= 2 * two_arm_norm[traj]
 
 
 def test_pid_and_erc_carry_the_disc_with_three_arms_as_well_as_with_two():
@@ -65,10 +64,10 @@ def test_pid_and_erc_carry_the_disc_with_three_arms_as_well_as_with_two():
         worst, fint = {}, {}
         for n in (2, 3):
             _, ctrls, rec = run(Scenario(arms=n, law=law, duration=3.0))
-            assert len(rec["t"]) == 750 and not any(c.needs_peer for c in ctrls)
+            assert rec.steps == 750 and not any(c.needs_peer for c in ctrls)
             m, err = _window(rec, 1.0)
             worst[n] = np.abs(err).max()
-            fint[n] = rec["internal_norm"][m].max()
+            fint[n] = rec.internal_norm[m].max()
         assert worst[3] <= 1.5 * worst[2] and fint[3] <= 2.0 * fint[2], (law, worst, fint)
     assert np.allclose(ctrls[0].f_d, [0.0, -1.5 * 9.8 / 3, 0.0])       # ERC's share is 1/N of the weight
 
@@ -83,11 +82,10 @@ def test_a_disconnected_graph_or_an_unreachable_layout_is_refused():
 
 def test_a_four_arm_ring_bag_round_trips_into_the_n_arm_summary(tmp_path):
     from coop_batch.batch_bag import write_bag
-    from coop_batch.summary import run_to_metrics
     from coop_analysis.cli import summary_text
     from coop_analysis.metrics import load_bag, summarize
     _, _, rec = run(Scenario(arms=4, topology="ring", duration=2.2))
-    direct = run_to_metrics(rec)
+    direct = summarize(rec.to_run())
     run_ = load_bag(write_bag(rec, str(tmp_path / "n4")))
     s = summarize(run_)
     assert run_.arms == (1, 2, 3, 4) and run_.edges == [(1, 2), (1, 4), (2, 3), (3, 4)]

@@ -16,9 +16,10 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 
 from coop_annr_controller import trajectory as tr
-from coop_common import auth, defaults as D, rtsched
+from coop_common import auth, defaults as D, rosargs, rtsched
 
 from . import netns
 
@@ -91,32 +92,32 @@ def _yaml_value(v) -> str:
     return str(v)
 
 
-def _flatten(d: dict, prefix="") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
+@dataclass
+class NodeArgs:
+    """What graph gives one node: its params files, then its parameter values, then the caller's own `--ros-args`
+    arguments, later ones winning as rcl applies them. `values()` is what the node will read, for the checks
+    across nodes; `argv()` is its command line, built from the same fields."""
+    pkg: str
+    exe: str
+    node: str                                      # the node's name (for node-targeted `-p node:name:=value`)
+    namespace: str = ""
+    files: list = field(default_factory=list)
+    params: dict = field(default_factory=dict)
+    extra: list = field(default_factory=list)
 
+    def values(self) -> dict:
+        out = {}
+        for path in self.files:
+            out.update(rosargs.params_file_values(path))
+        out.update(self.params)
+        out.update(rosargs.command_line_values(["--ros-args", *self.extra], self.node))
+        return out
 
-def node_params(argv) -> dict:
-    """The parameters a node's command line gives it: its --params-file(s) (the `/**` section and any
-    node-named one), then every `-p name:=value`, later ones winning, as rcl does."""
-    import yaml
-    out = {}
-    args = list(argv)
-    for i, a in enumerate(args):
-        if a == "--params-file" and i + 1 < len(args):
-            with open(args[i + 1]) as f:
-                doc = yaml.safe_load(f) or {}
-            for section in doc.values():
-                out.update(_flatten((section or {}).get("ros__parameters", {})))
-        elif a == "-p" and i + 1 < len(args) and ":=" in args[i + 1]:
-            name, _, value = args[i + 1].partition(":=")
-            out[name] = yaml.safe_load(value)
-    return out
+    def argv(self) -> list:
+        ns = ["-r", f"__ns:={self.namespace}"] if self.namespace else []
+        files = [a for path in self.files for a in ("--params-file", path)]
+        values = [a for k, v in self.params.items() for a in ("-p", f"{k}:={_yaml_value(v)}")]
+        return executable(self.pkg, self.exe) + ["--ros-args", *ns, *files, *values, *self.extra]
 
 
 def check_consistency(sim: dict, controllers: dict) -> None:
@@ -158,19 +159,14 @@ def _layout(arms, topology, trajectory, duration):
         raise GraphConfigError(str(exc)) from None
 
 
-def _calibration_args(law, on, sensor_args):
+def _calibration_params(law, on, sensor_args):
     """The controllers' object_sensor / sensor.* parameters, matched to the tracker's rate and latency (D8)."""
     if not on or law != "annr":
-        return []
+        return {}
     from coop_batch.batch import sensor_calibration
-    tracker = {}
-    for arg in sensor_args:                               # "-p", "rate:=100.0", ...
-        k, sep, v = str(arg).partition(":=")
-        if sep and k in ("rate", "latency"):
-            tracker[k] = float(v)
-    cal = sensor_calibration(tracker)
-    return ["-p", "object_sensor:=true", "-p", f"sensor.rate:={float(cal['rate'])}",
-            "-p", f"sensor.apply_delay:={cal['apply_delay']}"]
+    given = rosargs.command_line_values(["--ros-args", *sensor_args], "object_tracker")
+    cal = sensor_calibration({k: float(given[k]) for k in ("rate", "latency") if k in given})
+    return {"object_sensor": True, "sensor.rate": float(cal["rate"]), "sensor.apply_delay": cal["apply_delay"]}
 
 
 def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root):
@@ -224,28 +220,29 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     for taken in (bag_dir, bag_dir + ".logs"):          # never overwrite an earlier run's bag or logs
         if os.path.exists(taken):
             raise GraphConfigError(f"run name '{name}' is taken: {taken} exists; choose another --name")
-    extra = "1" if record else "0"
-    rt = ("-p", f"realtime_priority:={int(realtime_priority)}") if realtime_priority else ()
-    traj_args = [a for k, v in tr.to_params(trajectory).items() for a in ("-p", f"{k}:={_yaml_value(v)}")]
+    extra = 1 if record else 0
+    rt = {"realtime_priority": int(realtime_priority)} if realtime_priority else {}
     pose0 = [float(v) for v in tr.make(trajectory)(0.0)[0]]
     sim_cfg = config("coop_plant_sim", "straight.yaml" if trajectory == "straight" else "circle.yaml")
     nbrs = _layout(arms, topology, trajectory, duration)
-    ctrl_argv = {f"controller_arm{arm}": executable("coop_annr_controller", "controller") + [
-        "--ros-args", "-r", f"__ns:=/arm{arm}",
-        *(["--params-file", config("coop_annr_controller", f"arm{arm}.yaml")] if arm in D.ARMS else []),
-        "-p", f"arm:={arm}", "-p", f"n_arms:={arms}", "-p", f"peers:={_yaml_value(list(nbrs[arm]))}",
-        "-p", f"law:={law}", *(["-p", f"variant:={variant}"] if variant else []), *traj_args,
-        "-p", f"rate:={float(rate)}", "-p", f"mode:={mode}", "-p", f"extra_subscribers:={extra}", *rt,
-        "-p", f"checkpoint_file:={os.path.join(bag_dir + '.logs', f'arm{arm}.checkpoint.npz')}",
-        "-p", "exit_with_sim:=false", *_calibration_args(law, object_sensor and calibrate, sensor_args),
-        *extra_ctrl_args]                                   # this runner stops every node itself, the recorder last
+    ctrls = {f"controller_arm{arm}": NodeArgs(
+        "coop_annr_controller", "controller", "controller", namespace=f"/arm{arm}",
+        files=[config("coop_annr_controller", f"arm{arm}.yaml")] if arm in D.ARMS else [],
+        params={"arm": arm, "n_arms": arms, "peers": list(nbrs[arm]), "law": law,
+                **({"variant": variant} if variant else {}), **tr.to_params(trajectory),
+                "rate": float(rate), "mode": mode, "extra_subscribers": extra, **rt,
+                "checkpoint_file": os.path.join(bag_dir + ".logs", f"arm{arm}.checkpoint.npz"),
+                "exit_with_sim": False,                     # this runner stops every node itself, the recorder last
+                **_calibration_params(law, object_sensor and calibrate, sensor_args)},
+        extra=list(extra_ctrl_args))
         for arm in nbrs}
-    sim_argv = executable("coop_plant_sim", "sim") + [
-        "--ros-args", "--params-file", sim_cfg, "-p", f"n_arms:={arms}", "-p", f"duration:={float(duration)}",
-        "-p", f"mode:={mode}",
-        "-p", f"rate:={float(rate)}", "-p", f"initial_pose:={_yaml_value(pose0)}", "-p", f"extra_subscribers:={extra}",
-        *rt, *extra_sim_args]
-    check_consistency(node_params(sim_argv), {n: node_params(a) for n, a in ctrl_argv.items()})
+    sim_node = NodeArgs("coop_plant_sim", "sim", "plant_sim", files=[sim_cfg],
+                        params={"n_arms": arms, "duration": float(duration), "mode": mode, "rate": float(rate),
+                                "initial_pose": pose0, "extra_subscribers": extra, **rt},
+                        extra=list(extra_sim_args))
+    check_consistency(sim_node.values(), {n: c.values() for n, c in ctrls.items()})
+    sim_argv = sim_node.argv()
+    ctrl_argv = {n: c.argv() for n, c in ctrls.items()}
     names = (["recorder"] if record else []) + (["viewer"] if live is not None else []) + list(ctrl_argv) + (
         ["tracker"] if object_sensor else []) + ["sim"]
     bad = sorted({f["node"] for f in faults} - set(names))

@@ -14,14 +14,26 @@ def _ctrl(**p):
     return {"rate": 250.0, **{k: v for k, v in tr.to_params("circle").items()}, **p}
 
 
-def test_node_params_reads_params_files_then_overrides(tmp_path):
+def test_a_node_s_values_are_its_files_then_its_params_then_the_caller_s_and_its_argv_says_the_same(tmp_path):
+    from coop_common.rosargs import command_line_values, params_file_values
     f = tmp_path / "a.yaml"
     f.write_text("/**:\n  ros__parameters:\n    rate: 100.0\n    trajectory:\n      type: straight\n    gains:\n"
                  "      K_P: [1.0, 2.0, 3.0]\n")
-    p = graph.node_params(["exe", "--ros-args", "--params-file", str(f), "-p", "rate:=250.0",
-                           "-p", "trajectory.offset:=[0.0, 0.7, 0.0]"])
-    assert p == {"rate": 250.0, "trajectory.type": "straight", "gains.K_P": [1.0, 2.0, 3.0],
-                 "trajectory.offset": [0.0, 0.7, 0.0]}
+    node = graph.NodeArgs("coop_annr_controller", "controller", "controller", namespace="/arm2", files=[str(f)],
+                          params={"rate": 250.0, "trajectory.offset": [0.0, 0.7, 0.0], "exit_with_sim": False,
+                                  "checkpoint_file": "/tmp/a:b.npz"},
+                          extra=["-p", "gains.K_P:=[4.0, 5.0, 6.0]", "-p", "plant_sim:rate:=9.0"])
+    want = {"rate": 250.0, "trajectory.type": "straight", "gains.K_P": [4.0, 5.0, 6.0],
+            "trajectory.offset": [0.0, 0.7, 0.0], "exit_with_sim": False, "checkpoint_file": "/tmp/a:b.npz"}
+    assert node.values() == want                     # the other node's `plant_sim:rate` is not this node's
+    argv = node.argv()
+    assert argv[0].endswith("lib/coop_annr_controller/controller") and argv[1:4] == ["--ros-args", "-r", "__ns:=/arm2"]
+    files = {argv[i + 1] for i, a in enumerate(argv) if a == "--params-file"}
+    read = {}
+    for path in files:
+        read.update(params_file_values(path))
+    read.update(command_line_values(argv, "controller"))
+    assert read == want                              # what the node will read from its command line
 
 
 def test_a_consistent_graph_passes_and_the_same_graph_a_millimetre_off_does_not():

@@ -112,6 +112,13 @@ def arm_topic(arm: int, name: str) -> str:
     return f"{arm_namespace(arm)}/{name}"
 
 
+def arms_with(topics, name: str) -> tuple:
+    """The arm ids whose per-arm topic `name` is among `topics`, in order: arms_with(['/arm2/status'], STATUS) == (2,)."""
+    suffix = f"/{name}"
+    ids = [t[len("/arm"):-len(suffix)] for t in topics if t.startswith("/arm") and t.endswith(suffix)]
+    return tuple(sorted(int(i) for i in ids if i.isdigit() and int(i) >= 1))
+
+
 def joint_names(arm: int, n_joints: int = 3) -> list:
     return [f"arm{check_arm(arm)}_joint{j}" for j in range(1, n_joints + 1)]
 

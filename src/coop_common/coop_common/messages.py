@@ -138,10 +138,8 @@ def internal_force(st: Time, step: int, fi, norm=0.0, pairs=(), squeeze=()) -> I
 
 
 def true_bases(msg: SimStatus, bases) -> SimStatus:
-    """Set the true bases of every arm (arm order) once: true_bases, and true_base_1/2 for the first two."""
-    bases = [[float(v) for v in b] for b in bases]
-    msg.true_base_1, msg.true_base_2 = bases[0], bases[1]
-    msg.true_bases = [v for b in bases for v in b]
+    """Set the true bases of every arm (arm order) once: true_bases = [x_1, y_1, x_2, y_2, ..]."""
+    msg.true_bases = [float(v) for b in bases for v in b]
     return msg
 
 

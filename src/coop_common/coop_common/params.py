@@ -15,12 +15,12 @@ import difflib
 import math
 import sys
 
-import yaml
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 
+from .rosargs import command_line_values
 from .spec import ParameterError, Spec
 
 _ARRAY_TYPES = {"int_array": Parameter.Type.INTEGER_ARRAY, "float_array": Parameter.Type.DOUBLE_ARRAY,
@@ -63,29 +63,6 @@ def declare(node, specs) -> dict:
         if value is None and spec.kind.endswith("_array"):
             value = []
         out[spec.name] = spec.check(value)
-    return out
-
-
-def command_line_values(argv, node_name: str) -> dict:
-    """{name: value} of the `-p name:=value` (or `--param`) arguments in `argv`'s `--ros-args` sections that apply
-    to `node_name`, each value read as rcl reads it (YAML)."""
-    out = {}
-    inside = False
-    args = list(argv or [])
-    for i, a in enumerate(args):
-        if a == "--ros-args":
-            inside = True
-        elif a == "--":
-            inside = False
-        elif inside and a in ("-p", "--param") and i + 1 < len(args) and ":=" in args[i + 1]:
-            name, _, text = args[i + 1].partition(":=")
-            target, _, param = name.rpartition(":")
-            if target and target != node_name:
-                continue
-            try:
-                out[param] = yaml.safe_load(text)
-            except yaml.YAMLError:
-                out[param] = text
     return out
 
 

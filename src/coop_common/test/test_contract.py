@@ -18,6 +18,13 @@ def test_topics_and_names_are_data_for_any_arm():
         C.arm_topic(1, "joint_state")
 
 
+def test_the_arms_of_a_topic_list():
+    topics = ["/arm3/status", "/arm1/status", "/arm12/status", "/arm2/estimate", "/armx/status", "/sim/status"]
+    assert C.arms_with(topics, C.STATUS) == (1, 3, 12)
+    assert C.arms_with(topics, C.ESTIMATE) == (2,)
+    assert C.arms_with([], C.STATUS) == ()
+
+
 def test_stamp_step_grid():
     p = C.period_ns(250.0)
     assert p == 4_000_000 and C.period_ns(1000) == 1_000_000

@@ -52,7 +52,7 @@ def test_read_only_is_refused_and_a_dynamic_change_is_checked_then_applied(rclpy
 
 
 def test_the_command_line_values_are_read_per_node_as_rcl_reads_them():
-    from coop_common.params import command_line_values
+    from coop_common.rosargs import command_line_values
     argv = ["prog", "-p", "x:=1", "--ros-args", "-p", "rate:=fast", "--param", "peers:=[a, b]", "-p", "sim:ratee:=5",
             "-p", "other:rate:=1.0", "-r", "__ns:=/arm1", "--", "-p", "late:=2"]
     assert command_line_values(argv, "sim") == {"rate": "fast", "peers": ["a", "b"], "ratee": 5}

@@ -5,8 +5,6 @@ std_msgs/Header header        # stamp: sim time of the state just published
 string run_id              # RunInfo.run_id of the run this message belongs to
 uint64 step                   # step k whose state was just published
 string mode                   # lockstep | realtime
-float64[2] true_base_1        # true base of arm 1 [x, y] (m)
-float64[2] true_base_2        # true base of arm 2 [x, y] (m)
 float64[] true_bases          # every arm's true base, [x_1, y_1, x_2, y_2, ..] in arm order (m)
 float64[6] object_twist       # true object [x, y, R, x_dot, y_dot, R_dot] (m, rad, m/s, rad/s)
 uint64[] rejected_commands     # per arm (arm order): commands rejected by validation so far
