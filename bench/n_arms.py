@@ -66,8 +66,9 @@ def measure(smoke=False):
     out = {"duration_s": dur, "batch_duration_s": bdur, "cases": []}
     for n, topo in (CASES[:1] + CASES[2:3] if smoke else CASES):      # smoke: N = 2 and the N = 4 ring only
         print(f"bench n_arms: N = {n}, {topo} ...", flush=True)
-        out["cases"].append({**dds(n, topo, dur), "unrecorded": dds_unrecorded(n, topo, dur),
-                             "batch": batch(n, topo, bdur, reps)})
+        unrecorded = {"skipped": "smoke", "steps_per_s": None} if smoke else dds_unrecorded(n, topo, dur)
+        out["cases"].append({**dds(n, topo, dur), "unrecorded": unrecorded,   # (the smoke: the same graph as the
+                             "batch": batch(n, topo, bdur, reps)})           # recorded one, without its recorder)
     base = out["cases"][0]
     for c in out["cases"]:
         c["dds_ratio_to_n2"] = (c["steps_per_s"] or 0) / max(base["steps_per_s"] or 1e-9, 1e-9)

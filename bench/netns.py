@@ -45,20 +45,14 @@ def link_down(duration, at=4.0, seconds=0.2):
     """Realtime over netns with one 0.2 s cut of arm 2's link: the tracking error before, during and after it
     (steps mapped to wall time by SimStatus.publish_wall_ns; 'during' = the cut plus 0.5 s)."""
     import numpy as np
-    from mcap_ros2.decoder import DecoderFactory
     from coop_bringup import graph
-    from coop_recorder.bagio import read_raw, read_schemas
-    from coop_analysis.metrics import load_bag
+    from coop_analysis.metrics import decode_bag, load_bag
     with tempfile.TemporaryDirectory() as d:
         bag, codes, _ = graph.run("annr", "", "circle", duration, "b", d, mode="realtime", timeout=duration * 40 + 120,
                                   progress=False, hosts="netns", faults=[f"arm2:down={seconds}@{at:g}"])
         net = json.load(open(f"{bag}.logs/network.json"))
         cut = [f["wall_ns"] for f in net["faults"] if f["fault"] in ("down", "up")]
-        schemas, dec, wall = read_schemas(bag), DecoderFactory(), {}
-        for topic, sname, _, data in read_raw(bag):
-            if topic == "/sim/status":
-                m = dec.decoder_for("cdr", schemas[sname])(data)
-                wall[int(m.step)] = m.publish_wall_ns
+        wall = {int(m.step): m.publish_wall_ns for _, m in decode_bag(bag, ["/sim/status"])["/sim/status"]}
         run = load_bag(bag)
         steps = np.round(run.t / run.period).astype(int)
         w = np.array([wall.get(int(k), 0) for k in steps])

@@ -280,14 +280,21 @@ def _attribute(canary_raw, windows):
     return s
 
 
-def bench_floor(steps, repeats, plant_us, law_us):
+FLOOR_PATTERNS = (("states_commands", False, False, False, 0),
+                  ("with_estimate_exchange", True, False, False, 0),
+                  ("with_exchange_and_sink", True, True, False, 0),
+                  ("all_14_topics_sink_and_work", True, True, True, 6))   # (key, exchange, sink, work, telemetry)
+
+
+def bench_floor(steps, repeats, plant_us, law_us, patterns=None):
     """The graph's lockstep message pattern without its work (bench/floor.py), same executor and QoS;
-    last, all 14 topics of the graph with busy waits as long as the measured plant and control steps."""
+    last, all 14 topics of the graph with busy waits as long as the measured plant and control steps.
+    `patterns`: the keys to run (default: all)."""
     out = {}
-    for key, ex, sink, hub_us, echo_us, tel in (("states_commands", False, False, 0, 0, 0),
-                                                ("with_estimate_exchange", True, False, 0, 0, 0),
-                                                ("with_exchange_and_sink", True, True, 0, 0, 0),
-                                                ("all_14_topics_sink_and_work", True, True, plant_us, law_us, 6)):
+    for key, ex, sink, work, tel in FLOOR_PATTERNS:
+        if patterns is not None and key not in patterns:
+            continue
+        hub_us, echo_us = (plant_us, law_us) if work else (0, 0)
         runs = [floor.run(steps, ex, sink, hub_us=hub_us, echo_us=echo_us, telemetry=tel) for _ in range(repeats)]
         rates = [r.get("steps_per_s", 0.0) for r in runs]
         out[key] = {"steps": steps, "repeats": repeats, "steps_per_s_median": float(np.median(rates)),
@@ -462,7 +469,7 @@ def main(argv=None):
     d = 0.3 if sm else 60.0
     for key, rate, prio in (("realtime_250hz_60s", 250.0, 0), ("realtime_250hz_60s_fifo", 250.0, RT_PRIORITY),
                             ("realtime_500hz_60s", 500.0, 0), ("realtime_500hz_60s_fifo", 500.0, RT_PRIORITY)):
-        if sm and rate == 500.0:            # the 250 Hz stages run the same code path
+        if sm and (rate == 500.0 or prio):  # 250 Hz default and 1 kHz SCHED_FIFO run the same code paths
             R[key] = {"skipped": "smoke"}
             continue
         stage(R, key, graph_limit(d), bench_dds, d, "events", mode="realtime", rate=rate, realtime_priority=prio)
@@ -473,7 +480,8 @@ def main(argv=None):
     print("bench: transport floor, CPU availability probe ...", flush=True)
     plant_us = R["plant_step"].get("median_us", 100.0)
     law_us = R["annr_step"].get("median_us", 35.0)
-    stage(R, "transport_floor", 600, bench_floor, 100 if sm else 3750, 1 if sm else 3, plant_us, law_us)
+    smoke_floors = ("with_exchange_and_sink", "all_14_topics_sink_and_work") if sm else None   # one per code path
+    stage(R, "transport_floor", 600, bench_floor, 100 if sm else 3750, 1 if sm else 3, plant_us, law_us, smoke_floors)
     stage(R, "cpu_availability", 120, canary.alone, 0.3 if sm else 20.0)
     print("bench: recorder ...", flush=True)
     stage(R, "recorder", 120, bench_recorder, 2000.0, 0.3 if sm else 10.0)

@@ -23,18 +23,20 @@ def test_bench_smoke(tmp_path):
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2
     # SCHED_FIFO refused = a warning, not a failure
-    for key in ("realtime_250hz_60s_fifo", "realtime_1khz_20s_fifo"):
-        assert set(res[key]["codes"].values()) == {0} and res[key]["realtime_priority"] == 50
+    assert set(res["realtime_250hz_60s"]["codes"].values()) == {0} and res["realtime_250hz_60s"]["realtime_priority"] == 0
+    fifo = res["realtime_1khz_20s_fifo"]
+    assert set(fifo["codes"].values()) == {0} and fifo["realtime_priority"] == 50
     # the stages that repeat a code path with other numbers are skipped in the smoke, and their rows say so
     skipped = {row["measure"].strip(): row["result"] for row in res["_table"] if row["result"].startswith("skipped")}
     assert set(skipped) == {"same, SingleThreadedExecutor", "realtime 500 Hz 60 s", "same, SCHED_FIFO 50"}, skipped
+    assert res["realtime_250hz_60s_fifo"] == {"skipped": "smoke"}
+    assert sorted(res["transport_floor"]) == ["all_14_topics_sink_and_work", "with_exchange_and_sink"]
     for v in res["transport_floor"].values():                             # every floor run completed its steps
         assert v["completed"] == [100] and min(v["steps_per_s_all"]) > 0, v
     assert res["transport_floor"]["with_exchange_and_sink"]["messages_per_step"] == 6
     assert res["cpu_availability"]["wakeups"] > 0
     # a 0.3 s SCHED_FIFO smoke on a loaded 2-core host can starve the (nice 5) recorder of every per-step message:
     # the bench then says so (bag_error) instead of crashing; otherwise the stall attribution is there
-    fifo = res["realtime_250hz_60s_fifo"]
     if "bag_error" in fifo:
         assert "not a coop" in fifo["bag_error"], fifo["bag_error"]
     else:
@@ -77,6 +79,7 @@ def test_n_arms_bench_smoke(tmp_path):
     # every arm adds its 5 per-step topics (joint_states, grasp_wrench, command, estimate, status) to the sim's 4;
     # each carries every step (a state the sim re-sent to a slow starter is counted apart)
     assert [c["per_step_topics"] for c in res["cases"]] == [5 * c["arms"] + 4 for c in res["cases"]], res["cases"]
+    assert all(c["unrecorded"] == {"skipped": "smoke", "steps_per_s": None} for c in res["cases"])
 
 
 def test_a_stage_over_its_wall_clock_limit_is_reported_failed_and_the_bench_goes_on():

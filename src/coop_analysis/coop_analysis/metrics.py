@@ -15,6 +15,7 @@ Definitions (docs/analysis.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import gc
 import math
 import os
 
@@ -192,21 +193,40 @@ def _pairs(run: Run) -> dict:
     return out
 
 
-def load_bag(bag: str, key_file: str | None = None) -> Run:
-    """Decode a bag with mcap_ros2 (no rclpy needed) into a Run; a bag cut short by a kill works too. `key_file`:
-    the run key (coop_common.auth; default: `<bag>.logs/run.key`, where `graph` writes it, if it is there):
-    commands and estimates without a valid MAC are counted and left out (a foreign writer)."""
+def decode_bag(bag: str, topics=None) -> dict:
+    """{topic: [(log_time_ns, message), ...]} of a bag, decoded with mcap_ros2 (no rclpy needed); a bag cut short by
+    a kill works too. `topics`: decode only these (default: every topic)."""
     from mcap_ros2.decoder import DecoderFactory
-    from coop_recorder.bagio import is_complete, read_raw, read_schemas
+    from coop_recorder.bagio import read_raw, read_schemas
 
     dec = DecoderFactory()
     schemas = read_schemas(bag)
     cache = {}
     by_topic = {}
-    for topic, sname, log_ns, data in read_raw(bag):
-        if sname not in cache:
-            cache[sname] = dec.decoder_for("cdr", schemas[sname])
-        by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
+    # The decoded messages are ~50,000 small objects per 15 s bag, none in a reference cycle. The cyclic collector's
+    # passes over them cost more than the decoding itself (3.4 s against 1.4 s with it paused), so it waits.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for topic, sname, log_ns, data in read_raw(bag):
+            if topics is not None and topic not in topics:
+                continue
+            if sname not in cache:
+                cache[sname] = dec.decoder_for("cdr", schemas[sname])
+            by_topic.setdefault(topic, []).append((log_ns, cache[sname](data)))
+    finally:
+        if collecting:
+            gc.enable()
+    return by_topic
+
+
+def load_bag(bag: str, key_file: str | None = None) -> Run:
+    """A bag (decode_bag) as a Run. `key_file`: the run key (coop_common.auth; default: `<bag>.logs/run.key`, where
+    `graph` writes it, if it is there): commands and estimates without a valid MAC are counted and left out (a
+    foreign writer)."""
+    from coop_recorder.bagio import is_complete
+
+    by_topic = decode_bag(bag)
     default_key = os.path.normpath(bag) + ".logs/run.key"
     key_file = key_file or (default_key if os.path.exists(default_key) else None)
     run = run_from_messages(by_topic, auth.from_file(key_file) if key_file else None)

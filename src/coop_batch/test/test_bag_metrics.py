@@ -9,7 +9,7 @@ from coop_annr_controller.laws import Estimate, StepResult
 from coop_batch.batch_bag import write_bag
 from coop_batch.record import ArmTrace, Record
 from coop_analysis.cli import main as cli_main
-from coop_analysis.metrics import load_bag, summarize
+from coop_analysis.metrics import decode_bag, load_bag, summarize
 
 N = 3751            # 15 s at 250 Hz, steps 0..3750
 
@@ -41,8 +41,23 @@ def bag(tmp_path_factory):
     return write_bag(synthetic(), str(tmp_path_factory.mktemp("b") / "synthetic"))
 
 
-def test_known_answers_through_a_bag(bag):
-    s = summarize(load_bag(bag))
+@pytest.fixture(scope="module")
+def loaded(bag):
+    return load_bag(bag)
+
+
+@pytest.fixture(scope="module")
+def decoded(bag):
+    """The bag decoded once; a test that drops messages takes its own copy of the lists (`_lists`)."""
+    return decode_bag(bag)
+
+
+def _lists(decoded):
+    return {t: list(v) for t, v in decoded.items()}
+
+
+def test_known_answers_through_a_bag(loaded):
+    s = summarize(loaded)
     assert s["steps"] == N and s["law"] == "annr" and s["variant"] == "synthetic"
     tr = s["tracking"]
     assert tr["x"]["rms_window"] == pytest.approx(1e-3, rel=1e-9)
@@ -91,40 +106,27 @@ def test_batch_bag_round_trip_matches_direct_metrics(tmp_path):
     assert via_bag["base"]["relative"]["final"] == pytest.approx(direct["base"]["relative"]["final"], abs=1e-15)
 
 
-def test_run_identity_and_holds_reach_the_summary(bag):
+def test_run_identity_and_holds_reach_the_summary(loaded, decoded):
     from coop_analysis.metrics import run_from_messages
     from coop_common import contract as C, messages as M
-    run = load_bag(bag)
+    run = loaded
     assert len(run.timing["run_id"]) == 32 and run.timing["holds"] == 0 and not run.warnings   # batch: one run id
     # a bag holding two runs and a hold: both are said
-    from coop_recorder.bagio import read_raw, read_schemas
-    from mcap_ros2.decoder import DecoderFactory
-    dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
-    for topic, sname, ns, data in read_raw(bag):
-        by_topic.setdefault(topic, []).append((ns, dec.decoder_for("cdr", schemas[sname])(data)))
+    by_topic = _lists(decoded)
     by_topic[C.RUN_STATE] += [(0, M.run_state(M.stamp(0), run.timing["run_id"], 500, False, 1.5, 2))]
     by_topic[C.RUN_INFO] += [(0, M.run_info("0" * 32, 0, "lockstep", 250.0, [1, 2], "h", 1, 0))]
     w = run_from_messages(by_topic).warnings
     assert any("2 runs in one bag" in x for x in w) and any("safe hold 2 times" in x and "1.500 s" in x for x in w)
 
 
-def _decoded(bag):
-    from coop_recorder.bagio import read_raw, read_schemas
-    from mcap_ros2.decoder import DecoderFactory
-    dec, schemas, by_topic = DecoderFactory(), read_schemas(bag), {}
-    for topic, sname, ns, data in read_raw(bag):
-        by_topic.setdefault(topic, []).append((ns, dec.decoder_for("cdr", schemas[sname])(data)))
-    return by_topic
-
-
-def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metric(bag):
+def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metric(loaded, decoded):
     """a recorder that loses steps 973-981 of arm 1's joint states (as a lockstep demo once did) and
     three /object/pose samples: the loss is counted exactly per topic, from the step numbers, the gaps are named,
     and the chatter metric (rms second difference) uses consecutive steps only, so it does not change."""
     from coop_analysis.metrics import run_from_messages
     from coop_common import contract as C
-    clean = summarize(run_from_messages(_decoded(bag)))
-    by_topic = _decoded(bag)
+    clean = summarize(loaded)
+    by_topic = _lists(decoded)
     js = C.arm_topic(1, C.JOINT_STATES)
     step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
     by_topic[js] = [(ns, m) for ns, m in by_topic[js] if not 973 <= step(m) <= 981]
@@ -144,13 +146,13 @@ def test_lost_steps_are_counted_per_topic_named_and_bridged_by_the_chatter_metri
     assert naive != pytest.approx(0.04, rel=1e-6)
 
 
-def test_a_lost_tail_is_counted_from_the_sims_finished_run_state(bag):
+def test_a_lost_tail_is_counted_from_the_sims_finished_run_state(decoded):
     """A recorder that fell behind and lost the run's last 40 steps on every topic (realtime over a network, issue
     14): the sim's latched 'finished' run state names the last step, so the tail counts as lost, per topic."""
     from types import SimpleNamespace
     from coop_analysis.metrics import run_from_messages
     from coop_common import contract as C
-    by_topic = _decoded(bag)
+    by_topic = _lists(decoded)
     step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
     last = max(step(m) for _, m in by_topic[C.SIM_STATUS])
     for t in list(by_topic):
@@ -165,13 +167,13 @@ def test_a_lost_tail_is_counted_from_the_sims_finished_run_state(bag):
     assert s["timing"]["lost_messages"][C.OBJECT_POSE] == 40 and s["timing"]["lost_messages"][C.SIM_STATUS] == 40
 
 
-def test_a_run_that_did_not_finish_says_so_with_the_time_reached_and_the_last_steps(bag):
+def test_a_run_that_did_not_finish_says_so_with_the_time_reached_and_the_last_steps(loaded, decoded):
     """A finished run (the batch bag ends with the sim's 'finished' run state) has no such warning; the same bag cut
     at step 1000, the way a killed sim or a truncated bag leaves it, says how far the run came."""
     from coop_analysis.metrics import run_from_messages
     from coop_common import contract as C
-    assert not [w for w in summarize(load_bag(bag))["warnings"] if "did not finish" in w]
-    by_topic = _decoded(bag)
+    assert not [w for w in summarize(loaded)["warnings"] if "did not finish" in w]
+    by_topic = _lists(decoded)
     step = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000      # noqa: E731
     for t in list(by_topic):
         by_topic[t] = [(ns, m) for ns, m in by_topic[t] if t == C.RUN_INFO or
@@ -187,7 +189,7 @@ def test_with_the_run_key_commands_and_estimates_of_a_foreign_writer_are_counted
     from coop_analysis.metrics import run_from_messages
     from coop_common import auth, contract as C
     key = auth.from_file(auth.create_key(str(tmp_path / "run.key")))
-    by_topic = _decoded(bag)
+    by_topic = decode_bag(bag)
     cmds, ests = by_topic[C.arm_topic(1, C.EFFORT_COMMAND)], by_topic[C.arm_topic(2, C.ESTIMATE)]
     for topic in [C.arm_topic(a, t) for a in (1, 2) for t in (C.EFFORT_COMMAND, C.ESTIMATE)]:
         for i, (_, m) in enumerate(by_topic[topic]):

@@ -58,20 +58,24 @@ class Graph:
         self.procs[name] = (p, log)
         return p
 
-    def stop(self, name, sig=signal.SIGINT, timeout=10.0):
-        p, log = self.procs[name]
-        if p.poll() is None:
-            p.send_signal(sig)
+    def stop(self, names, sig=signal.SIGINT, timeout=10.0) -> dict:
+        """Signal every one of `names` at once, then wait for each (killed after `timeout`); {name: exit code}."""
+        for name in names:
+            p, _ = self.procs[name]
+            if p.poll() is None:
+                p.send_signal(sig)
+        deadline = time.monotonic() + timeout
+        codes = {}
+        for name in names:
+            p, log = self.procs[name]
             try:
-                p.wait(timeout)
+                p.wait(max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
-        log.close()
-        return p.returncode
-
-    def stop_all(self):
-        return {n: self.stop(n) for n in list(self.procs)}
+            log.close()
+            codes[name] = p.returncode
+        return codes
 
 
 class GraphConfigError(ValueError):
@@ -310,8 +314,10 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             time.sleep(0.05 if pending else 0.2)
     finally:
         # publishers first, the recorder last: it must still be there to take the controllers' final messages
-        for n in sorted(g.procs, key=lambda n: (n == "recorder", n != "sim", n == "progress")):
-            codes[n] = g.stop(n)
+        # (the sim, then every other node together, then the progress reader, then the recorder)
+        for group in (["sim"], [n for n in g.procs if n not in ("sim", "progress", "recorder")], ["progress"],
+                      ["recorder"]):
+            codes.update(g.stop([n for n in group if n in g.procs]))
         if net:
             json.dump({"faults": net.faults, "traffic": net.traffic() if net.up else {}, "hosts": net.addr},
                       open(os.path.join(g.log_dir, "network.json"), "w"), indent=1)    # (bags/<name>.logs/)
