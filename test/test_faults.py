@@ -505,15 +505,22 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
     def poses(intrude):
         probe = Probe(rclpy_ctx, full=True)
         c1, c2 = controller(procs, 1), controller(procs, 2)
-        s = sim(procs, "-p", "duration:=12.0", "-p", "extra_subscribers:=1")
+        s = sim(procs, "-p", "duration:=0.0", "-p", "extra_subscribers:=1")          # until this test stops it
         others = []
+
+        def reached():                   # an intruder's estimates seen, or its commands refused by the first sim
+            return any(len(probe.instances[a]) > 1 for a in (1, 2)) or sum(probe.status[-1].rejected_commands) > 0
         try:
+            assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
             if intrude:
-                assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
                 others = [controller(procs, 1), controller(procs, 2), sim(procs, "-p", "duration:=5.0")]
                 assert probe.until(lambda: others[2].poll() is not None, 60.0), "the second sim did not refuse"
-            probe.until(lambda: s.poll() is not None, 120.0)
-            probe.until(lambda: probe.status and probe.status[-1].step >= 3000, 10.0)
+                # the first graph runs on until the intruders have reached it, however long they take to start
+                probe.until(reached, 60.0)
+            k = probe.status[-1].step
+            probe.until(lambda: probe.status[-1].step >= max(3000, k + 750), 60.0)
+            s.send_signal(signal.SIGINT)
+            probe.until(lambda: s.poll() is not None, 30.0)
         finally:
             probe.close()
         assert s.wait(timeout=10) == 0
