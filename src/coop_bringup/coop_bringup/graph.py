@@ -194,7 +194,7 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None, authenticate=True):
+        live=None, authenticate=True, pin=False):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -202,7 +202,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     `object_sensor`: start the object tracker (`sensor_args`: its -p name:=value pairs); ANNR controllers then
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
     the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>.
-    `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller."""
+    `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller.
+    `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`)."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
     from . import progress as watch                   # rclpy: only once a run really starts
     env = dict(os.environ)
@@ -244,6 +245,11 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                         params={"n_arms": arms, "duration": float(duration), "mode": mode, "rate": float(rate),
                                 "initial_pose": pose0, "extra_subscribers": extra, **rt},
                         extra=list(extra_sim_args))
+    if pin:
+        cpus = rtsched.graph_cpus(list(ctrls), os.sched_getaffinity(0))
+        for n, node in (("sim", sim_node), *ctrls.items()):
+            if n in cpus:
+                node.params["cpu_affinity"] = cpus[n]
     check_consistency(sim_node.values(), {n: c.values() for n, c in ctrls.items()})
     sim_argv = sim_node.argv()
     ctrl_argv = {n: c.argv() for n, c in ctrls.items()}
@@ -377,6 +383,8 @@ def main(argv=None):
                     help="no run key: commands and estimates unauthenticated (coop_common.auth)")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
+    ap.add_argument("--pin", action="store_true",
+                    help="pin the sim to one CPU and the controllers to the others (each node's cpu_affinity)")
     a = ap.parse_args(argv)
     try:
         a.trajectory = tr.parse(a.trajectory)
@@ -389,7 +397,7 @@ def main(argv=None):
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
-                               calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth)
+                               calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth, pin=a.pin)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

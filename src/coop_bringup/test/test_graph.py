@@ -1,6 +1,7 @@
 """graph.py: settings that must agree across nodes are checked before anything starts, and a JSON
 trajectory reaches every node as nested parameters with the sim started where the trajectory starts."""
 import json
+import os
 
 import pytest
 
@@ -65,11 +66,15 @@ def test_cli_refuses_bad_json_and_inconsistent_settings(capsys):
     assert exit_.value.code == 2 and "unknown trajectory type 'spiral'" in capsys.readouterr().err
 
 
-def test_json_trajectory_runs_the_graph_from_its_start(tmp_path):
+def test_json_trajectory_runs_the_graph_from_its_start_and_pin_places_the_nodes(tmp_path):
     bag, codes, _ = graph.run(trajectory=SINE, duration=0.2, name="sine", bag_root=str(tmp_path), timeout=120,
-                              progress=False)
+                              progress=False, pin=True)
     assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}, codes
     assert "initial pose=[0.0, 0.7, 0.0]" in open(f"{bag}.logs/sim.log").read()
+    cpus = sorted(os.sched_getaffinity(0))                 # --pin: the sim alone on one CPU, the controllers elsewhere
+    if len(cpus) >= 2:
+        for node, cpu in (("sim", cpus[0]), ("controller_arm1", cpus[1]), ("controller_arm2", cpus[1])):
+            assert f"cpu_affinity: every thread on CPUs [{cpu}]" in open(f"{bag}.logs/{node}.log").read(), node
     from coop_analysis.metrics import load_bag
     run = load_bag(bag)
     assert len(run.t) == 51 and abs(run.xd[10, 0] - 0.1 * __import__("math").sin(10 * 0.004)) < 1e-12

@@ -140,6 +140,20 @@ def pin(cpus) -> None:
             pass
 
 
+def graph_cpus(controllers, cpus) -> dict:
+    """A graph's pinning ({node: [cpu]}): the sim alone on the first of `cpus`, the controllers spread over the others
+    in turn, so the plant step and the control steps that answer it run on different cores. Nodes not named float
+    (the recorder, the tracker, the viewer). Fewer than two CPUs: nothing is pinned ({})."""
+    cpus = sorted(cpus)
+    if len(cpus) < 2:
+        return {}
+    rest = cpus[1:]
+    out = {"sim": [cpus[0]]}
+    for i, name in enumerate(controllers):
+        out[name] = [rest[i % len(rest)]]
+    return out
+
+
 def check_cpus(cpus) -> str | None:
     """Why `cpus` cannot be this process's affinity, or None."""
     allowed = os.sched_getaffinity(0)

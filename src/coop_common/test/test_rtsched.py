@@ -72,6 +72,14 @@ print(len(demoted), round(demoted[0] - t0, 2) if demoted else None, os.sched_get
 
 
 @pytest.mark.skipif(not FIFO_PERMITTED, reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
+def test_a_graph_pins_the_sim_alone_and_spreads_the_controllers_over_the_other_cpus():
+    ctrls = ["controller_arm1", "controller_arm2", "controller_arm3"]
+    assert rtsched.graph_cpus(ctrls[:2], {0, 1}) == {"sim": [0], "controller_arm1": [1], "controller_arm2": [1]}
+    assert rtsched.graph_cpus(ctrls, {3, 1, 2}) == {"sim": [1], "controller_arm1": [2], "controller_arm2": [3],
+                                                    "controller_arm3": [2]}
+    assert rtsched.graph_cpus(ctrls, {0}) == {}
+
+
 def test_a_real_time_thread_that_spins_is_demoted_by_the_kernel_guard():
     r = subprocess.run([sys.executable, "-c", SPINNER], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stderr
