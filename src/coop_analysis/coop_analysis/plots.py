@@ -74,9 +74,10 @@ def base_figure(runs, names):
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     i, j = 1, 2
     for run, name in zip(runs, names):
-        if run.first_pair() is None:
+        pair = run.first_pair()
+        if pair is None:
             continue
-        i, j = run.first_pair()
+        i, j = pair
         n = min(len(run.base[i]), len(run.base[j]))
         rel = run.base[j][:n] - run.base[i][:n]
         ax[0].plot(run.t[:n], rel[:, 0], label=_label(run, name))
