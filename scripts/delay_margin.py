@@ -8,6 +8,9 @@ Two views: the linearised sampled-data loop of the joint PID (Eq. 39) and of the
 (coop_plant_sim.linear, exact ZOH, spectral radius), and the nonlinear batch runner (all three laws on the
 coupled plant, the command of step k applied at step k + d). A nonlinear run counts as unstable when it diverges,
 saturates a drive, or more than doubles its undelayed disc error (+ 5 mm).
+
+The burst margin (`--gaps`): no extra delay, but once a second the commands of B steps in a row are lost and the
+plant keeps applying the last one (what a realtime sim does over missing commands), B = each of --gaps.
 """
 from __future__ import annotations
 
@@ -23,11 +26,14 @@ from coop_plant_sim.plant import Plant
 from coop_plant_sim.stepper import SPECS
 
 
-def nonlinear(law, variant, d, duration, base_err=None):
-    sc = Scenario(law=law, variant=variant, duration=duration, command_delay=d)
+def nonlinear(law, variant, d, duration, base_err=None, gap=0, t0=0.0):
+    """(outcome, max disc error from t0 on, saturated drives)."""
+    gaps = (int(Scenario().rate_hz), gap) if gap else ()
+    sc = Scenario(law=law, variant=variant, duration=duration, command_delay=d, command_gaps=gaps)
     plant, _, rec = run(sc)
     n = rec.steps
-    err = float(np.abs(rec.pose[:, :2] - rec.xd[:, :2]).max()) if n else float("inf")
+    after = rec.t >= t0
+    err = float(np.abs(rec.pose[after, :2] - rec.xd[after, :2]).max()) if after.any() else float("inf")
     if n < int(round(duration * sc.rate_hz)):
         return "diverged", err, plant.saturated
     if sum(plant.saturated):
@@ -36,10 +42,19 @@ def nonlinear(law, variant, d, duration, base_err=None):
     return ("unstable" if worse else "stable"), err, plant.saturated
 
 
+def gap_run(law, variant, duration, gap):
+    """The disc's pose per step with a once-a-second gap of `gap` lost commands (0: none)."""
+    gaps = (int(Scenario().rate_hz), gap) if gap else ()
+    _, _, rec = run(Scenario(law=law, variant=variant, duration=duration, command_gaps=gaps))
+    return rec.pose
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=5.0)
     ap.add_argument("--max-delay", type=int, default=8)
+    ap.add_argument("--gaps", type=int, nargs="*", default=[],
+                    help="burst margin: lengths (steps) of a once-a-second gap of lost commands")
     a = ap.parse_args(argv)
     plant = Plant(PlantParams(friction_on=False, disturbance_on=False))
     hold = {s.name: np.array(s.default * 2, float).reshape(6, 1) for s in SPECS if s.name.startswith("hold_")}
@@ -63,6 +78,25 @@ def main(argv=None):
                 margin = d
         print(f"| {law}{'/' + variant if variant else ''} | " + " | ".join(cells) +
               f" | {'> ' + str(a.max_delay) if margin is None else margin} |", flush=True)
+    if a.gaps:
+        print(f"\n## Nonlinear batch, circle, {a.duration:g} s, a gap of B lost commands once a second from 1 s "
+              "(the disc's largest deviation from the gap-free run [mm], and the outcome)\n")
+        print("| law | " + " | ".join(f"B = {g}" for g in a.gaps) + " | first failing B |")
+        print("|---" * (len(a.gaps) + 2) + "|")
+        for law, variant in (("annr", "working"), ("pid", ""), ("erc", "")):
+            _, base, _ = nonlinear(law, variant, 0, a.duration, t0=1.0)
+            ref = gap_run(law, variant, a.duration, 0)
+            cells, first = [], None
+            for g in a.gaps:
+                out, _, _ = nonlinear(law, variant, 0, a.duration, base, gap=g, t0=1.0)
+                pose = gap_run(law, variant, a.duration, g)
+                n = min(len(pose), len(ref))
+                dev = float(np.abs(pose[:n, :2] - ref[:n, :2]).max())
+                cells.append(f"{dev * 1e3:.3g} {out}")
+                if out != "stable" and first is None:
+                    first = g
+            print(f"| {law}{'/' + variant if variant else ''} | " + " | ".join(cells) +
+                  f" | {'none' if first is None else first} |", flush=True)
     return 0
 
 

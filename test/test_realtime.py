@@ -9,7 +9,7 @@ import time
 import pytest
 
 from coop_common import rtsched
-from graphutil import ProgressWatch
+from graphutil import ProgressWatch, spin_until
 
 HOG = "while True: pass"
 
@@ -56,7 +56,8 @@ def test_a_fifo_graph_at_1_khz_beside_two_cpu_hogs_never_livelocks(rclpy_ctx, tm
         assert watch.until_t(1.0, 90.0, stop=lambda: not t.is_alive()), "the run did not reach t = 1 s"
         started = time.monotonic()
         finished = lambda: watch.samples[-1]["finished"]                 # noqa: E731
-        watch.until_t(5.0, 14.0, stop=finished)
+        # the end, not t = 5 s: the sim reports its last second (t = 5, not finished) just before it finishes
+        spin_until(watch.ex, finished, 14.0)
         if not finished():
             held = busiest_fifo_thread(graph_pids(str(tmp_path)))
             pytest.fail(f"4 s of a 1 kHz run took over {time.monotonic() - started:.0f} s of wall time: {held}")

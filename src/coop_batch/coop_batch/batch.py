@@ -41,6 +41,9 @@ class Scenario:
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
     command_delay: int = 0          # extra periods between a command and the state it is applied to (delay margin)
+    command_gaps: tuple = ()        # (every, length) in steps: from step `every` on, every `every` steps the commands
+                                    # of `length` steps in a row are lost and the plant keeps the last one it applied
+                                    # (a realtime sim's zero-order hold over missing commands; the burst margin)
     arms: int = 2                   # N arms (the plant's layout: coop_common.defaults, or plant.armK)
     topology: str = "complete"      # the communication graph (coop_common.topology): complete, ring, line, "1-2,.."
     believed_bases: dict = field(default_factory=dict)   # arm -> believed base [x, y]; default: defaults.py
@@ -147,6 +150,7 @@ def run(sc: Scenario, record: bool = True):
     viz_every = max(1, int(round(sc.rate_hz / sc.viz_rate))) if record and sc.viz_rate > 0 else 0
     sim_view = SimView(plant) if viz_every else None           # what the sim and the controllers' TfOut publish
     late = [collections.deque([np.zeros(3)] * sc.command_delay) for _ in ctrls]   # commands still in flight
+    applied = None                                             # the commands the plant applied last
     tracker = Tracker(TrackerParams(**sc.object_sensor), sc.rate_hz) if sc.object_sensor is not None else None
     measured = []                                              # (delivery step, Measurement), as the node sends them
     for k in range(n):
@@ -170,6 +174,9 @@ def run(sc: Scenario, record: bool = True):
                 for q, tau in zip(late, taus):
                     q.append(tau)
                 taus = [q.popleft() for q in late]
+            if applied is not None and in_gap(k, sc.command_gaps):
+                taus = applied
+            applied = taus
             plant.advance(*taus)                               # (the outputs are read at the next step)
         except np.linalg.LinAlgError:
             break
@@ -186,6 +193,14 @@ def run(sc: Scenario, record: bool = True):
                          rate_hz=sc.rate_hz, duration=sc.duration, measured=measured,
                          urdf=urdfs(plant.params) if viz_every else {})
     return plant, ctrls, rec
+
+
+def in_gap(k: int, gaps) -> bool:
+    """Is step k inside one of Scenario.command_gaps' periodic gaps?"""
+    if not gaps:
+        return False
+    every, length = gaps
+    return k >= every and k % every < length
 
 
 def _record_step(rec: RecordBuilder, k, t, plant, arms, states, taus, answers, ctrls, sim_view, viz_every):

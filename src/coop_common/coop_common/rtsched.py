@@ -62,10 +62,15 @@ def layout(threads: dict, loop_tid: int, priority: int) -> list:
 
 
 def threads(pid: int | str = "self") -> dict:
-    """{tid: name} of a process's threads (/proc/PID/task/*/comm); threads that exit meanwhile are left out."""
+    """{tid: name} of a process's threads (/proc/PID/task/*/comm); threads that exit meanwhile are left out, and a
+    process that has exited has none."""
     out = {}
     base = f"/proc/{pid}/task"
-    for t in os.listdir(base):
+    try:
+        tids = os.listdir(base)
+    except FileNotFoundError:
+        return out
+    for t in tids:
         try:
             with open(f"{base}/{t}/comm") as f:
                 out[int(t)] = f.read().strip()

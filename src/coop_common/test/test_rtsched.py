@@ -72,6 +72,12 @@ print(len(demoted), round(demoted[0] - t0, 2) if demoted else None, os.sched_get
 
 
 @pytest.mark.skipif(not FIFO_PERMITTED, reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
+def test_a_process_that_has_exited_has_no_threads():
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    assert rtsched.threads(p.pid) == {} and rtsched.thread_use(p.pid) == []
+
+
 def test_a_graph_pins_the_sim_alone_and_spreads_the_controllers_over_the_other_cpus():
     ctrls = ["controller_arm1", "controller_arm2", "controller_arm3"]
     assert rtsched.graph_cpus(ctrls[:2], {0, 1}) == {"sim": [0], "controller_arm1": [1], "controller_arm2": [1]}
