@@ -19,7 +19,8 @@ class ArmTrace:
     q: np.ndarray                  # (n, 3) joint angles of state k (rad)
     qd: np.ndarray                 # (n, 3) joint velocities (rad/s)
     tau: np.ndarray                # (n, 3) the controller's command for state k (N m)
-    applied: np.ndarray            # (n, 3) the effort the plant applied over step k (after the drive limits)
+    applied: np.ndarray            # (n, 3) the effort that brought the plant to state k, after the drive limits
+                                   # (what state k's JointState.effort carries)
     base: np.ndarray               # (n, 2) the controller's base estimate (m)
     wrench: np.ndarray             # (n, 3) the grasp wrench on the object (N, N, N m)
     results: list                  # the law's StepResult per step

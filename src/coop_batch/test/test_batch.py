@@ -13,6 +13,21 @@ def test_paper_study_never_hits_the_default_limits():
             assert clipped == [0, 0] and plant.saturated == [0, 0] and plant.k == 3750, (traj, law)
 
 
+def test_a_gap_of_lost_commands_keeps_the_last_command_and_changes_nothing_before_it():
+    """Scenario.command_gaps (250, 8): steps 250-257 and 500-507 of a 2.2 s run lose their commands, the plant
+    keeps the one it applied at step 249 (and 499); before the first gap the run is the gap-free one, bit for bit."""
+    from coop_batch.batch import in_gap
+    assert [k for k in range(560) if in_gap(k, (250, 8))] == [*range(250, 258), *range(500, 508)]
+    assert not in_gap(0, (250, 8)) and not in_gap(300, ())
+    _, _, ref = run(Scenario(duration=2.2))
+    _, _, gap = run(Scenario(duration=2.2, command_gaps=(250, 8)))
+    assert np.array_equal(gap.pose[:251], ref.pose[:251])          # state 250 is the last one the gap cannot reach
+    assert not np.array_equal(gap.pose[251:], ref.pose[251:])
+    for a in (1, 2):                                 # the effort that brought states 251-258: the one of state 250
+        assert all(np.array_equal(gap.arm[a].applied[k + 1], gap.arm[a].applied[250]) for k in range(250, 258))
+    assert np.abs(gap.pose[:, :2] - ref.pose[:, :2]).max() < 1e-4   # 32 ms without commands: < 0.1 mm
+
+
 def _hold_after_motion(with_feedforward=True, seconds=10.0):
     plant, _, _ = run(Scenario(law="annr", duration=2.0), record=False)       # carrying the disc at ~0.13 m/s
     x0 = plant.y[6:9].copy()
