@@ -11,11 +11,12 @@ import time
 
 import numpy as np
 import pytest
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from graphutil import ProgressWatch, cfg, exe, spin_until
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+RUN_STATES = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def controller(procs, arm, *extra):
@@ -43,7 +44,10 @@ class Probe:
         self.status, self.run, self.run_state, self.effort, self.cmds = [], [], [], {1: {}, 2: {}}, {1: {}, 2: {}}
         self.node.create_subscription(SimStatus, "/sim/status", self.status.append, QOS)
         self.node.create_subscription(RunInfo, "/sim/run", self.run.append, LATCHED_QOS)
-        self.node.create_subscription(RunState, "/sim/run_state", self.run_state.append, LATCHED_QOS)
+        # every run state, not the newest only: tracking_error and timing_holds replay the holds step by step, and a
+        # probe that falls behind would otherwise lose a hold and its release between two takes (the writer's
+        # latched depth is 1; this reader keeps what arrives)
+        self.node.create_subscription(RunState, "/sim/run_state", self.run_state.append, RUN_STATES)
         for a in (1, 2):
             self.node.create_subscription(JointState, f"/arm{a}/joint_states", lambda m, a=a: self.effort[a].__setitem__(
                 (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000, np.array(m.effort)), QOS)
@@ -424,8 +428,6 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
     assert sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
 
 
-@pytest.mark.xfail(strict=False, reason="realtime under load: stray commands lost uncounted (docs/architecture.md "
-                   "'Known losses') and, once in a fresh clone, a controller exiting 3 at the end; owned by issue 26")
 def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs):
     """Realtime, 15 s: a stray of the right run sends, for every state and before the real answer, NaN, Inf, a
     wrong length, a stale and a future step, and a finite-huge +-1e4 N m command (1500 commands/s on arm 1's
