@@ -1,5 +1,8 @@
 """Helpers shared by the graph-level tests."""
+import subprocess
 import time
+
+import pytest
 
 
 def exe(pkg, name):
@@ -55,3 +58,20 @@ def distinct_steps(bag, period_ns=4_000_000):
         n[topic] = n.get(topic, 0) + 1
         seen.setdefault(topic, set()).add(stamp_ns(data) // period_ns)
     return {t: (n[t], len(seen[t])) for t in n}
+
+
+def where(p) -> str:
+    """Where each thread of a running process waits, and the end of its output (a hang must say where it is)."""
+    from coop_common import rtsched
+    threads = [f"{u.tid} {u.name} {u.state} {u.wchan}" for u in rtsched.thread_use(p.pid)]
+    return f"pid {p.pid} threads: {threads}; output: {p.stdout.read()[-3000:]!r}"
+
+
+def wait_or_explain(p, timeout):
+    """p's exit code; if it has not exited after `timeout` s, kill it and fail saying where it waited."""
+    try:
+        return p.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        why = where(p)
+        p.kill()
+        pytest.fail(f"still running {timeout} s after SIGINT: {why}")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from graphutil import ProgressWatch, cfg, exe, spin_until
+from graphutil import ProgressWatch, cfg, exe, spin_until, wait_or_explain
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 RUN_STATES = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -482,27 +482,10 @@ def _hdr(k):
     return h
 
 
-def _wait_or_explain(p, timeout):
-    """p's exit code; if it has not exited after `timeout` s, fail with where each of its threads waits and the end
-    of its output (a hang must say where it is)."""
-    try:
-        return p.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        where = []
-        for tid in sorted(os.listdir(f"/proc/{p.pid}/task")):
-            name = open(f"/proc/{p.pid}/task/{tid}/comm").read().strip()
-            state = open(f"/proc/{p.pid}/task/{tid}/stat").read().rsplit(")", 1)[1].split()[0]
-            wchan = open(f"/proc/{p.pid}/task/{tid}/wchan").read()
-            where.append(f"{tid} {name} {state} {wchan}")
-        p.kill()
-        pytest.fail(f"pid {p.pid} still running {timeout} s after SIGINT; threads: {where}; output: "
-                    f"{p.stdout.read()[-3000:]!r}")
-
-
 def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, procs):
     """A whole second graph started on the same domain mid-run: its sim refuses (exit 5), and its two controllers,
-    which then bind to the first graph's run (its latched RunInfo) and answer its states like restarted ones, are
-    rejected by the sim (foreign_instance) and by the first graph's controllers (estimates of another instance of
+    started after that, bind to the first graph's run (its latched RunInfo) and answer its states like restarted ones,
+    are rejected by the sim (foreign_instance) and by the first graph's controllers (estimates of another instance of
     their peer). The first graph's trajectory is bit-identical to a run without the intruders."""
     def poses(intrude):
         probe = Probe(rclpy_ctx, full=True)
@@ -515,8 +498,12 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
         try:
             assert probe.until(lambda: probe.status and probe.status[-1].step >= 100, 60.0)
             if intrude:
-                others = [controller(procs, 1), controller(procs, 2), sim(procs, "-p", "duration:=5.0")]
-                assert probe.until(lambda: others[2].poll() is not None, 60.0), "the second sim did not refuse"
+                # the second sim first, then its controllers once it has refused: started together, a controller
+                # could bind to the refusing sim's own RunInfo and never meet the first graph (it then rejects every
+                # message as another run's and exits 4 when that sim is gone; seen in a fresh clone, both arms)
+                second = sim(procs, "-p", "duration:=5.0")
+                assert probe.until(lambda: second.poll() is not None, 60.0), "the second sim did not refuse"
+                others = [controller(procs, 1), controller(procs, 2), second]
                 # the first graph runs on until the intruders have reached it, however long they take to start
                 probe.until(reached, 60.0)
             k = probe.status[-1].step
@@ -532,7 +519,7 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
             except subprocess.TimeoutExpired:
                 c.send_signal(signal.SIGINT)
         # an intruder may give up: 3 (its law failed) or 4 (its own sim, which refused, is gone: sim_timeout)
-        outs = [_wait_or_explain(c, 30) for c in (c1, c2, *others[:2])]
+        outs = [wait_or_explain(c, 30) for c in (c1, c2, *others[:2])]
         assert outs[:2] == [0, 0] and set(outs[2:]) <= {0, 3, 4}, [c.stdout.read()[-1500:] for c in (c1, c2, *others[:2])]
         if intrude:
             print([ln for ln in s.stdout.read().decode(errors="replace").splitlines() if "now bound" in ln or "done" in ln])

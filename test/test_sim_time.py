@@ -7,7 +7,7 @@ import time
 import yaml
 from ament_index_python.packages import get_package_share_directory
 
-from graphutil import distinct_steps, exe
+from graphutil import distinct_steps, exe, where
 
 
 def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path):
@@ -27,7 +27,8 @@ def test_use_sim_time_everywhere_runs_and_the_bag_is_in_sim_time(procs, tmp_path
     nodes = [rec, *ctrl, sim]
     while time.monotonic() < end and any(p.poll() is None for p in nodes):
         time.sleep(0.2)
-    outs = [p.stdout.read().decode(errors="replace") if p.poll() is not None else "(running)" for p in nodes]
+    outs = [p.stdout.read().decode(errors="replace") if p.poll() is not None else f"(running) {where(p)}"
+            for p in nodes]
     assert [p.poll() for p in nodes] == [0, 0, 0, 0], "\n\n".join(o[-1500:] for o in outs)   # each left by itself
     bag = os.path.join(tmp_path, "st")
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]

@@ -175,19 +175,24 @@ class ThreadUse:
     policy: int
     priority: int
     cpu_s: float         # user + system CPU time so far
+    state: str           # R running, S sleeping, D in uninterruptible wait, ...
+    wchan: str           # the kernel function it waits in ("0": none)
 
 
 def thread_use(pid: int) -> list:
-    """Every thread of process `pid` with its scheduling and CPU time (/proc/PID/task/*/stat): what a watchdog
-    reads to name the thread that held a core."""
+    """Every thread of process `pid` with its scheduling, CPU time, state and wait channel (/proc/PID/task/*): what
+    a watchdog reads to name the thread that held a core, or where a process that will not exit waits."""
     tick = os.sysconf("SC_CLK_TCK")
     out = []
     for tid, name in threads(pid).items():
         try:
             with open(f"/proc/{pid}/task/{tid}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{pid}/task/{tid}/wchan") as f:
+                wchan = f.read().strip()
         except OSError:
             continue
         # fields after "(comm)": [0] state ... utime=[11], stime=[12], rt_priority=[37], policy=[38]
-        out.append(ThreadUse(tid, name, int(fields[38]), int(fields[37]), (int(fields[11]) + int(fields[12])) / tick))
+        out.append(ThreadUse(tid, name, int(fields[38]), int(fields[37]), (int(fields[11]) + int(fields[12])) / tick,
+                             fields[0], wchan))
     return out

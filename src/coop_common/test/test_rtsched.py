@@ -46,6 +46,8 @@ def test_threads_and_their_use_come_from_proc():
         me = use[threading.get_native_id()]
         assert me.policy == os.sched_getscheduler(0) and me.cpu_s > 0.0
         assert use[t.native_id].policy == os.SCHED_OTHER
+        assert me.state == "R" and use[t.native_id].state == "S"      # this one reads /proc; the other waits
+        assert "futex" in use[t.native_id].wchan                      # on its Event's lock
     finally:
         done.set()
         t.join()
