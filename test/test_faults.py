@@ -407,7 +407,7 @@ def _lockstep_poses(rclpy_ctx, procs, stray_make=None, seconds=3.0):
     assert s.wait(timeout=10) == 0
     for c in (c1, c2):
         c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) == 0
+        assert wait_or_explain(c, 30) == 0            # (a fresh clone once saw arm 2 still running 30 s after it)
     return {m.step: tuple(m.object_twist) for m in probe.status}, probe.status[-1], stray
 
 
