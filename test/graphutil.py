@@ -74,4 +74,4 @@ def wait_or_explain(p, timeout):
     except subprocess.TimeoutExpired:
         why = where(p)
         p.kill()
-        pytest.fail(f"still running {timeout} s after SIGINT: {why}")
+        pytest.fail(f"still running after {timeout} s more: {why}")

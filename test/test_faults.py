@@ -113,7 +113,7 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
     assert np.all(np.isfinite(pose))
     s.send_signal(signal.SIGINT)
     c2.send_signal(signal.SIGINT)
-    assert s.wait(timeout=30) == 0 and c2.wait(timeout=30) == 0
+    assert wait_or_explain(s, 30) == 0 and wait_or_explain(c2, 30) == 0
 
 
 def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(rclpy_ctx, procs):
@@ -132,7 +132,7 @@ def test_a_dead_controller_in_lockstep_stops_the_sim_with_exit_4(rclpy_ctx, proc
     assert re.search(rb"arm1(, arm2)?: no valid command for 2 s", log) and b"stopping the run (on_silence: stop)" in log, \
         said or log[-3000:]
     c2.send_signal(signal.SIGINT)
-    assert c2.wait(timeout=30) == 0
+    assert wait_or_explain(c2, 30) == 0
 
 
 def test_sim_killed_every_node_says_so_and_exits(rclpy_ctx, procs, tmp_path):
@@ -261,7 +261,7 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
     for c in (s, c1b, c2):
         c.send_signal(signal.SIGINT)
     for c in (s, c1b, c2):
-        assert c.wait(timeout=30) == 0
+        assert wait_or_explain(c, 30) == 0
     outs = {"sim": s.stdout.read(), "arm1 (first)": c1.stdout.read(), "arm1 (restarted)": c1b.stdout.read(),
             "arm2": c2.stdout.read()}
     print("output sizes:", {k: len(v) for k, v in outs.items()})
@@ -326,11 +326,11 @@ def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rcl
     finally:
         probe.close()
     s.send_signal(signal.SIGINT)
-    assert s.wait(timeout=30) == 0
+    assert wait_or_explain(s, 30) == 0
     assert {m.run_id for m in probe.status} == {probe.run[0].run_id}
     assert all(m.rejected_commands.tolist() == [0, 0] for m in probe.status)
     for c in (c1, c2):
-        assert c.wait(timeout=30) == 0                                     # they leave with their sim (exit_with_sim)
+        assert wait_or_explain(c, 30) == 0                                     # they leave with their sim (exit_with_sim)
 
 
 def test_two_sims_started_together_both_refuse(procs):
@@ -472,7 +472,7 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
     assert last.saturated_commands.tolist() == [0, 0] and max(late) < 40e-3   # bounded; a clean run: 7.8 mm
     for c in (c1, c2):
         c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) == 0
+        assert wait_or_explain(c, 30) == 0
 
 
 def _hdr(k):
@@ -603,7 +603,7 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
     # failure, a clean exit for both.
     for c in (c1, c2):
         c.send_signal(signal.SIGINT)
-        assert c.wait(timeout=30) == 0
+        assert wait_or_explain(c, 30) == 0
 
 
 class EstimateStray:
