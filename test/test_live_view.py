@@ -79,8 +79,9 @@ def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(t
     assert codes.get("viewer") == 0 and all(c == 0 for n, c in codes.items() if n != "graph"), codes
     print({t: len(v) for t, v in got.items()})
     assert len(got["/tf"]) >= 45 and len(got["/markers"]) >= 45, {t: len(v) for t, v in got.items()}   # >= 15 views
+    viewer_log = open(f"{bag}.logs/viewer.log").read()
     for topic, msgs in got.items():
-        assert msgs, f"nothing received on {topic}"
+        assert msgs, f"nothing received on {topic}; the viewer's log:\n{viewer_log[-3000:]}"
         c = msgs[0][1]
         assert c["encoding"] == "cdr" and c["schemaEncoding"] == "ros2msg"
         assert c["schema"] == full_text(c["schemaName"])        # what Foxglove needs to decode it

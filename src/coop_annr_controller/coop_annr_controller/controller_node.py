@@ -264,11 +264,10 @@ def main(args=None):
     node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args)
     if node is None:
         return C.Exit.BAD_INPUT
-    runtime.spin_node(
+    return runtime.spin_node(
         node, stop_when=node.stop_now, on_stop=node.report, realtime_priority=node.realtime_priority,
-        cpu_affinity=node.cpu_affinity,
+        cpu_affinity=node.cpu_affinity, exit_code=node.exit_code,
     )
-    return node.exit_code()
 
 
 if __name__ == "__main__":

@@ -17,11 +17,12 @@ import time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from .exitguard import ExitGuard
 from .params import check_overrides
 from .spec import Spec
 
 
-
+TEARDOWN_LIMIT = 5.0             # s after the publishers' flush: the rest of a node's exit (see spin_node)
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}
 
@@ -157,8 +158,8 @@ def flush_publishers(node, timeout_sec: float = 4.0) -> list:
 
 def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
               realtime_priority: int = 0, cpu_affinity=(), drain_while=None, drain_timeout: float = 2.0,
-              flush_timeout: float = 4.0) -> int:
-    """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return 0.
+              flush_timeout: float = 4.0, exit_code=lambda: 0) -> int:
+    """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return `exit_code()`.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a
     deadline scheduler for wall-clock loops that rclpy timers cannot hold on a loaded 2-core machine.
@@ -166,7 +167,9 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     (see `set_realtime_priority`).
     `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
     `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
-    Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s)."""
+    Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s).
+    After `on_stop()` the rest is bounded (exitguard.ExitGuard): the process ends at most `TEARDOWN_LIMIT` s after
+    the flush, with `exit_code()`, whatever the middleware's teardown does."""
     if not _OLD_HANDLERS:                                     # `init` was not used: catch from now on
         STOP.clear()
         for s in (signal.SIGINT, signal.SIGTERM):
@@ -190,15 +193,24 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     finally:
         if on_stop is not None:
             on_stop()
+        guard = ExitGuard(flush_timeout + TEARDOWN_LIMIT)
+        guard.arm(exit_code)
+        guard.at("flushing the publishers")
         flush_publishers(node, flush_timeout)
+        guard.at("removing the node from the executor")
         executor.remove_node(node)
-        executor.shutdown(timeout_sec=1.0) if hasattr(executor, "shutdown") else None
+        if hasattr(executor, "shutdown"):
+            guard.at("shutting the executor down")
+            executor.shutdown(timeout_sec=1.0)
+        guard.at("destroying the node")
         node.destroy_node()
+        guard.at("shutting rclpy down")
         rclpy.try_shutdown()
+        guard.at("interpreter exit")
         # The node is down and the process exits: a Ctrl-C or a runner's SIGINT landing now (interpreter and numba
         # teardown, ~0.1 s) must not turn a clean exit into -SIGINT. Python's finalisation resets a Python handler to
         # SIG_DFL, but leaves SIG_IGN alone.
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, signal.SIG_IGN)
         _OLD_HANDLERS.clear()
-    return 0
+    return exit_code()

@@ -340,15 +340,15 @@ def main(args=None):
     if node is None:
         return C.Exit.BAD_INPUT
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.
-    runtime.spin_node(
+    return runtime.spin_node(
         node,
         stop_when=node.stop_now,
         poll=node.poll,
         realtime_priority=node.realtime_priority,
         cpu_affinity=node.cpu_affinity,
         on_stop=node.on_stop,
+        exit_code=node.exit_code,
     )
-    return node.exit_code()
 
 
 if __name__ == "__main__":

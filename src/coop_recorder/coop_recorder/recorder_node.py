@@ -239,14 +239,14 @@ def main(args=None):
     node = runtime.make_node(RecorderNode, "coop_recorder recorder", args)
     if node is None:
         return 2
-    runtime.spin_node(
+    return runtime.spin_node(
         node,
         stop_when=lambda: node.lost or node.finished and node.exit_with_sim,
         on_stop=node.finalize,
         drain_while=node.still_receiving,
         drain_timeout=5.0,
+        exit_code=lambda: C.Exit.FAILED if node.failed else C.Exit.LOST if node.lost else C.Exit.OK,
     )
-    return 1 if node.failed else 4 if node.lost else 0
 
 
 if __name__ == "__main__":

@@ -83,9 +83,11 @@ class ViewerNode(Node):
             )
 
     def close(self):
+        never = [t for t, data in self.live.latched.items() if data is None]
         self.get_logger().info(
             f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
-            f"{self.live.resends} latched re-sends"
+            f"{self.live.resends} latched re-sends; per topic {self.live.sent}"
+            + (f"; latched topics that never had a message: {never}" if never else "")
         )
         self.live.stop()
 

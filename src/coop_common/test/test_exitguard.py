@@ -1,0 +1,38 @@
+"""The exit guard with real processes: one whose teardown waits for ever (GIL released) ends with its own code and
+says where it waited; one that hangs holding the GIL is ended by the backstop; one that exits in time is untouched."""
+import subprocess
+import sys
+
+ARMED = """
+import sys, time
+from coop_common.exitguard import ExitGuard
+g = ExitGuard(limit=0.5, backstop=1.0)
+g.arm(code=lambda: 3)
+g.at("{step}")
+{body}
+sys.exit(0)
+"""
+
+
+def _run(step, body):
+    return subprocess.run([sys.executable, "-c", ARMED.format(step=step, body=body)], capture_output=True, text=True,
+                          timeout=60)
+
+
+def test_a_teardown_that_waits_for_ever_ends_with_the_nodes_code_and_says_where():
+    r = _run("destroying the node", "time.sleep(3600)")
+    assert r.returncode == 3, r
+    assert "exit guard: still running 0.5 s after the node's work ended (in: destroying the node); exiting with " \
+           "code 3" in r.stderr
+    assert 'File "<string>", line 7 in <module>' in r.stderr   # the sleep's line
+
+
+def test_a_hang_that_holds_the_gil_is_ended_by_the_backstop():
+    r = _run("in C", "import re\nre.fullmatch(r'(a+)+$', 'a' * 64 + 'b')")   # the regex engine never releases the GIL
+    assert r.returncode == 1, r
+    assert "Timeout (0:00:01.500000)!" in r.stderr and "exit guard" not in r.stderr
+
+
+def test_a_process_that_exits_in_time_keeps_its_code_and_writes_nothing():
+    r = _run("done", "pass")
+    assert r.returncode == 0 and r.stderr == "", r
