@@ -17,12 +17,14 @@ import time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from .exitguard import ExitGuard
+from .contract import Exit
+from .exitguard import ExitGuard, SignalWatch
 from .params import check_overrides
 from .spec import Spec
 
 
 TEARDOWN_LIMIT = 5.0             # s after the publishers' flush: the rest of a node's exit (see spin_node)
+STOP_LIMIT = 5.0                 # s after a signal (and the drain): the node's loop has ended and on_stop begun
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}
 
@@ -168,8 +170,10 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     `drain_while()`, if given, keeps the executor running after the stop while it returns True (at most
     `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
     Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s).
-    After `on_stop()` the rest is bounded (exitguard.ExitGuard): the process ends at most `TEARDOWN_LIMIT` s after
-    the flush, with `exit_code()`, whatever the middleware's teardown does."""
+    Both ends are bounded (coop_common.exitguard). After `on_stop()`, the process ends at most `TEARDOWN_LIMIT` s
+    after the flush, with `exit_code()`, whatever the middleware's teardown does. After SIGINT/SIGTERM, a loop that
+    has not reached `on_stop()` within `drain_timeout + STOP_LIMIT` s (a main thread stuck in C++ never runs
+    Python's handler) is ended with Exit.FAILED and every thread's stack."""
     if not _OLD_HANDLERS:                                     # `init` was not used: catch from now on
         STOP.clear()
         for s in (signal.SIGINT, signal.SIGTERM):
@@ -182,6 +186,8 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     executor = make_executor()
     executor.add_node(node)
     set_realtime_priority(node, realtime_priority, cpu_affinity)
+    stopping = ExitGuard(drain_timeout + STOP_LIMIT, what="SIGINT/SIGTERM")
+    watch = SignalWatch(stopping, code=lambda: Exit.FAILED)
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
@@ -191,6 +197,8 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
             while rclpy.ok() and drain_while() and time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.02)
     finally:
+        stopping.cancel()
+        watch.close()
         if on_stop is not None:
             on_stop()
         guard = ExitGuard(flush_timeout + TEARDOWN_LIMIT)

@@ -1,5 +1,7 @@
 """The exit guard with real processes: one whose teardown waits for ever (GIL released) ends with its own code and
-says where it waited; one that hangs holding the GIL is ended by the backstop; one that exits in time is untouched."""
+says where it waited; one that hangs holding the GIL is ended by the backstop; one that exits in time is untouched;
+after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its code."""
+import signal
 import subprocess
 import sys
 
@@ -36,3 +38,37 @@ def test_a_hang_that_holds_the_gil_is_ended_by_the_backstop():
 def test_a_process_that_exits_in_time_keeps_its_code_and_writes_nothing():
     r = _run("done", "pass")
     assert r.returncode == 0 and r.stderr == "", r
+
+
+WATCHED = """
+import signal, sys, threading, time
+from coop_common.exitguard import ExitGuard, SignalWatch
+stop = threading.Event()
+signal.signal(signal.SIGINT, lambda *_: stop.set())
+guard = ExitGuard(limit=0.5, backstop=1.0, what="SIGINT/SIGTERM")
+SignalWatch(guard, code=lambda: 1)
+print("ready", flush=True)
+{body}
+sys.exit(0)
+"""
+
+
+def _signalled(body):
+    p = subprocess.Popen([sys.executable, "-c", WATCHED.format(body=body)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline() == "ready\n"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    return p.returncode, err
+
+
+def test_a_signalled_process_whose_loop_never_stops_is_ended_with_a_failure_and_its_stacks():
+    rc, err = _signalled("threading.Event().wait()")              # the loop never looks at `stop`
+    assert rc == 1, err
+    assert "still running 0.5 s after SIGINT/SIGTERM (in: waiting for the node to stop); exiting with code 1" in err
+    assert 'File "<string>", line 9 in <module>' in err            # where the loop waits
+
+
+def test_a_signalled_process_that_reaches_its_stop_cancels_the_guard_and_keeps_its_code():
+    rc, err = _signalled("stop.wait()\nguard.cancel()\ntime.sleep(3.0)")   # longer than limit + backstop
+    assert rc == 0 and err == "", err
