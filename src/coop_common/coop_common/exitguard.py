@@ -10,6 +10,9 @@ Two moments are bounded (`runtime.spin_node` uses both):
   between bytecodes: a main thread stuck in C++ never runs it. `SignalWatch` learns of the signal from CPython's C
   handler (signal.set_wakeup_fd) on its own thread, and arms a guard that `spin_node` cancels once `on_stop` starts.
 
+`LoopWatch` reports, once and without ending anything, a node loop that has not come back for a long time: where a
+main thread hangs before any stop.
+
 `ExitGuard.arm(code)` starts two clocks:
 
 - after `limit` s, a watcher thread writes one line naming the step it is stuck in, every thread's Python stack, and
@@ -29,6 +32,7 @@ import select
 import signal
 import sys
 import threading
+import time
 
 
 class ExitGuard:
@@ -93,3 +97,31 @@ class SignalWatch:
     def close(self):
         """Give the wakeup fd back (the watch thread stays blocked: it is a daemon)."""
         signal.set_wakeup_fd(self._old)
+
+
+class LoopWatch:
+    """Report once, with every thread's stack, a loop that has not come back for `stall` s (`beat()` each pass):
+    where a node's main thread hangs, which nothing else would show. It never ends the process."""
+
+    def __init__(self, stall: float, out=None):
+        self.stall = float(stall)
+        self.out = out if out is not None else sys.stderr
+        self.last = time.monotonic()
+        self._stopped = threading.Event()
+        threading.Thread(target=self._watch, name="loop_watch", daemon=True).start()
+
+    def beat(self):
+        self.last = time.monotonic()
+
+    def stop(self):
+        self._stopped.set()
+
+    def _watch(self):
+        while not self._stopped.wait(min(1.0, self.stall)):
+            away = time.monotonic() - self.last
+            if away >= self.stall:
+                self.out.write(f"loop watch: the node's loop has not come back for {away:.1f} s; every thread's "
+                               "stack:\n")
+                faulthandler.dump_traceback(file=self.out, all_threads=True)
+                self.out.flush()
+                return

@@ -18,13 +18,14 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from .contract import Exit
-from .exitguard import ExitGuard, SignalWatch
+from .exitguard import ExitGuard, LoopWatch, SignalWatch
 from .params import check_overrides
 from .spec import Spec
 
 
 TEARDOWN_LIMIT = 5.0             # s after the publishers' flush: the rest of a node's exit (see spin_node)
 STOP_LIMIT = 5.0                 # s after a signal (and the drain): the node's loop has ended and on_stop begun
+LOOP_STALL = 20.0                # s: a loop pass that takes this long is reported once, with every thread's stack
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}
 
@@ -173,7 +174,8 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     Both ends are bounded (coop_common.exitguard). After `on_stop()`, the process ends at most `TEARDOWN_LIMIT` s
     after the flush, with `exit_code()`, whatever the middleware's teardown does. After SIGINT/SIGTERM, a loop that
     has not reached `on_stop()` within `drain_timeout + STOP_LIMIT` s (a main thread stuck in C++ never runs
-    Python's handler) is ended with Exit.FAILED and every thread's stack."""
+    Python's handler) is ended with Exit.FAILED and every thread's stack. A loop pass that takes `LOOP_STALL` s is
+    reported once, with every thread's stack (a hang before any stop), and not ended."""
     if not _OLD_HANDLERS:                                     # `init` was not used: catch from now on
         STOP.clear()
         for s in (signal.SIGINT, signal.SIGTERM):
@@ -188,8 +190,10 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     set_realtime_priority(node, realtime_priority, cpu_affinity)
     stopping = ExitGuard(drain_timeout + STOP_LIMIT, what="SIGINT/SIGTERM")
     watch = SignalWatch(stopping, code=lambda: Exit.FAILED)
+    loop = LoopWatch(LOOP_STALL)
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
+            loop.beat()
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
             executor.spin_once(timeout_sec=wait)
         if drain_while is not None:
@@ -197,6 +201,7 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
             while rclpy.ok() and drain_while() and time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.02)
     finally:
+        loop.stop()
         stopping.cancel()
         watch.close()
         if on_stop is not None:

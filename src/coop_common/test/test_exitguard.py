@@ -1,6 +1,7 @@
 """The exit guard with real processes: one whose teardown waits for ever (GIL released) ends with its own code and
 says where it waited; one that hangs holding the GIL is ended by the backstop; one that exits in time is untouched;
-after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its code."""
+after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its code; a loop
+that does not come back is reported once and not ended."""
 import signal
 import subprocess
 import sys
@@ -72,3 +73,19 @@ def test_a_signalled_process_whose_loop_never_stops_is_ended_with_a_failure_and_
 def test_a_signalled_process_that_reaches_its_stop_cancels_the_guard_and_keeps_its_code():
     rc, err = _signalled("stop.wait()\nguard.cancel()\ntime.sleep(3.0)")   # longer than limit + backstop
     assert rc == 0 and err == "", err
+
+
+def test_a_loop_that_does_not_come_back_is_reported_once_with_its_stack_and_is_not_ended():
+    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.5)\ntime.sleep(3.0)\n"
+    r = subprocess.run([sys.executable, "-c", "import sys, time\n" + body + "sys.exit(0)"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r
+    assert r.stderr.count("loop watch: the node's loop has not come back for") == 1, r.stderr
+    assert 'File "<string>", line 4 in <module>' in r.stderr                   # the sleep
+
+
+def test_a_stopped_loop_watch_reports_nothing():
+    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.5)\nw.stop()\ntime.sleep(1.5)\n"
+    r = subprocess.run([sys.executable, "-c", "import sys, time\n" + body + "sys.exit(0)"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and r.stderr == "", r
