@@ -99,7 +99,7 @@ INVALID = {
                                 ("arm2.base:=[3.0, 0.0]", b"out of reach"), ("rate:=abc", b"rate"),
                                 ("rate:=-5.0", b"rate"), ("duration:=.nan", b"value: nan"),
                                 ("duration:=1.0e308", b"duration"), ("mode:=fast", b"one of"),
-                                ("watchdog_periods:=0", b"watchdog_periods"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
+                                ("watchdog_timeout:=0.0", b"watchdog_timeout"), ("hold_damping:=[1.0, -1.0, 1.0]", b">= 0"),
                                 ("resend_period:=0.0", b"resend_period"), ("realtime_priority:=120", b"realtime_priority"),
                                 ("ratee:=500.0", b"unknown parameter 'ratee' (did you mean rate"),
                                 ("auth_key_file:=/nonexistent/run.key", b"auth_key_file"),

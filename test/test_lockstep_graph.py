@@ -324,14 +324,14 @@ def test_running_nodes_refuse_changes_they_cannot_apply_and_apply_the_others(rcl
         r = sim.set_parameters([Parameter(name, value=value)])[0]
         assert not r.successful and "read-only" in r.reason, (name, r.reason)
     assert sim.stepper.period_ns == 4_000_000 and sim.stepper.mode == "lockstep"
-    r = sim.set_parameters([Parameter("watchdog_periods", value=0)])[0]           # rclpy's IntegerRange
-    assert not r.successful and "watchdog_periods" in r.reason and sim.stepper.settings.watchdog_periods == 3
+    r = sim.set_parameters([Parameter("watchdog_timeout", value=0.0)])[0]         # the spec's own check (> 0)
+    assert not r.successful and "watchdog_timeout" in r.reason and sim.stepper.settings.watchdog_timeout == 0.032
     r = sim.set_parameters([Parameter("hold_damping", value=[1.0, -2.0, 3.0])])[0]  # the spec's own check
     assert not r.successful and "hold_damping" in r.reason and ">= 0" in r.reason
     assert sim.stepper.settings.hold_damping == (60.0, 60.0, 30.0)
-    r = sim.set_parameters([Parameter("watchdog_periods", value=5), Parameter("hold_damping", value=[1.0, 2.0, 3.0])])
+    r = sim.set_parameters([Parameter("watchdog_timeout", value=0.02), Parameter("hold_damping", value=[1.0, 2.0, 3.0])])
     assert all(x.successful for x in r)
-    assert sim.stepper.settings.watchdog_periods == 5 and sim.stepper.settings.hold_damping == (1.0, 2.0, 3.0)
+    assert sim.stepper.settings.watchdog_timeout == 0.02 and sim.stepper.settings.hold_damping == (1.0, 2.0, 3.0)
     for n in (sim, ctrl):
         n.destroy_node()
 

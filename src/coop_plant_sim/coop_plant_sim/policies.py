@@ -35,8 +35,10 @@ class StepperSettings:
         "lockstep, and realtime until every arm has answered step 0: re-publish the current state after this long "
         "without every command", "s", lo=0.0, lo_open=True,
         read_only=False))
-    watchdog_periods: int = field(default=3, metadata=doc(
-        "realtime: periods without commands before the safe hold", lo=1, hi=1_000_000, read_only=False))
+    watchdog_timeout: float = field(default=0.032, metadata=doc(
+        "realtime: time without a fresh command before the safe hold; meanwhile the plant keeps the last command (the "
+        "burst margin: 32 ms moves the disc 0.02 mm under ANNR and PID, docs/control.md)", "s", lo=0.0, lo_open=True,
+        hi=10.0, read_only=False))
     max_command_age: int = field(default=3, metadata=doc(
         "realtime: a command answering a state this many periods old or older is beyond the delay margin (every law "
         "tracks with 2 periods of extra delay, PID and ERC fail at 3: scripts/delay_margin.py)", lo=1, hi=1000,
@@ -230,12 +232,13 @@ class FlowControl:
 
 
 class Watchdog:
-    """Realtime, every period: an arm with no fresh command for `watchdog_periods` periods, or with commands beyond
-    the delay margin (`max_command_age`) for `late_periods` periods, must be held; `release_periods` fresh in-margin
+    """Realtime, every period: an arm with no fresh command for `watchdog_timeout` s, or with commands beyond the
+    delay margin (`max_command_age`) for `late_periods` periods, must be held; `release_periods` fresh in-margin
     periods release it."""
 
-    def __init__(self, settings: StepperSettings, n_arms: int):
+    def __init__(self, settings: StepperSettings, n_arms: int, period_ns: int):
         self.settings = settings
+        self.period_ns = int(period_ns)
         self.missing = [0] * n_arms
         self.silent = [0] * n_arms         # periods in a row without a fresh command
         self.late_run = [0] * n_arms       # periods in a row beyond the delay margin
@@ -260,8 +263,9 @@ class Watchdog:
         self.ok_run[a] = self.ok_run[a] + 1 if in_margin else 0
         if held:
             return ("release", "") if self.ok_run[a] >= s.release_periods else None
-        if self.silent[a] >= s.watchdog_periods:
-            return "hold", f"no commands for {self.silent[a]} periods"
+        silent_ns = self.silent[a] * self.period_ns
+        if silent_ns >= round(s.watchdog_timeout * 1e9):
+            return "hold", f"no commands for {silent_ns / 1e6:g} ms ({self.silent[a]} periods)"
         if self.late_run[a] >= s.late_periods:
             return "hold", (f"commands {s.max_command_age}+ periods old for {self.late_run[a]} periods (beyond the "
                             "delay margin)")

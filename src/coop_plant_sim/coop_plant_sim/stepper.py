@@ -9,7 +9,7 @@ Realtime: state 0 is published once the graph is ready, and the wall clock start
 it (re-sent every `resend_period` s meanwhile), so no step is integrated before every controller is in the loop.
 Then every period the plant integrates with the latest valid command of each arm (zero-order
 hold); a command that answers an older step is late, a period without one is missing, and after
-`watchdog_periods` missing periods in a row the arm is put in the safe hold until commands resume.
+`watchdog_timeout` s of missing periods in a row the arm is put in the safe hold until commands resume.
 The safe hold is what a drive does on a fault (Plant.hold_torque): a stiff joint PD about the pose at the
 moment of the fault plus gravity feed-forward, so the load stays where it is. It is coordinated: while any
 arm is held, every arm is held about its own pose then (no arm keeps moving against a held one). Every
@@ -55,7 +55,7 @@ class Stepper:
         n = len(joint_names)
         self.gate = CommandGate(settings, joint_names, period_ns, run_id, log, clock, auth, writers)
         self.flow = FlowControl(settings, log)
-        self.watchdog = Watchdog(settings, n)
+        self.watchdog = Watchdog(settings, n, period_ns)
         self.safe = SafeHold(settings, n)
         self.silence = SilenceDetector(settings, n, clock())
         self.labels = self.gate.labels

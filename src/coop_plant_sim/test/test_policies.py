@@ -91,11 +91,12 @@ def test_flow_control_waits_at_the_window_and_gives_up_once_after_the_timeout():
 
 
 def test_the_watchdog_holds_after_missing_or_late_periods_and_releases_after_fresh_ones():
-    w = Watchdog(StepperSettings(watchdog_periods=2, late_periods=3, max_command_age=2, release_periods=2), 1)
+    w = Watchdog(StepperSettings(watchdog_timeout=0.008, late_periods=3, max_command_age=2, release_periods=2), 1,
+                 4_000_000)
     assert w.tick(0, 1, False, 0, False) is None
     assert w.tick(0, 2, False, 0, False)[0] == "hold" and w.missing == [2]
     assert w.tick(0, 3, True, 3, True) is None and w.tick(0, 4, True, 4, True) == ("release", "")
-    late = Watchdog(StepperSettings(watchdog_periods=100, late_periods=3, max_command_age=2), 1)
+    late = Watchdog(StepperSettings(watchdog_timeout=0.4, late_periods=3, max_command_age=2), 1, 4_000_000)
     verdicts = [late.tick(0, k, True, k - 2, False) for k in range(2, 5)]     # fresh, but 2 periods old
     assert verdicts[:2] == [None, None] and verdicts[2][0] == "hold" and "delay margin" in verdicts[2][1]
     assert w.ages == [[2, 0, 0]] and late.ages == [[0, 0, 3]]                 # fresh commands counted by age

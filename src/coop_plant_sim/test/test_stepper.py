@@ -204,7 +204,7 @@ def test_realtime_deadlines_and_overruns():
 
 
 def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them():
-    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, hold_stiffness=(10.0, 10.0, 10.0),
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_timeout=0.012, hold_stiffness=(10.0, 10.0, 10.0),
                                        hold_damping=(20.0, 20.0, 5.0), release_periods=1, release_ramp=0)
     st.realtime_tick()                                      # start
     for k in range(8):
@@ -225,14 +225,14 @@ def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them(
     assert arm2[4:6] == [hold2] * 2                          # coordinated: the healthy arm is held too
     assert arm1[6] == [1.0, 2.0, 3.0] and arm2[6] == [1.0, 2.0, 3.0]  # commands again once arm 1 is back
     assert [m for lvl, m in log.lines if "safe hold" in m or "released" in m] == [
-        "arm1: no commands for 3 periods, safe hold (every arm holds its pose at this moment)",
+        "arm1: no commands for 12 ms (3 periods), safe hold (every arm holds its pose at this moment)",
         "arm1: commands resumed, watchdog hold released",
         "safe hold released at step 6 after 0.008 s of holds in all; blending into the commands over 0 periods"]
 
 
-def test_watchdog_periods_change_at_run_time():
-    st, plant, *_ = make("realtime", n_steps=-1, watchdog_periods=3)
-    st.set("watchdog_periods", 1)
+def test_the_watchdog_timeout_changes_at_run_time():
+    st, plant, *_ = make("realtime", n_steps=-1, watchdog_timeout=0.012)
+    st.set("watchdog_timeout", 0.004)
     rt_start(st)
     st.realtime_tick()                                      # step 0 integrated with both answers
     cmd(st, 1, plant.k)
@@ -322,7 +322,7 @@ def test_commands_one_or_two_periods_late_are_within_the_delay_margin(age):
 
 
 def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
-    st, held, log = _late_run(3, 30, late_periods=5, watchdog_periods=10)
+    st, held, log = _late_run(3, 30, late_periods=5, watchdog_timeout=0.04)
     first = held.index(True)
     assert first == 7                           # age 3 at the ticks of steps 3 .. 7: 5 in a row
     assert all(held[first:]) and st.holds == 1
@@ -330,7 +330,7 @@ def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
 
 
 def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
-    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_periods=3, release_periods=10)
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_timeout=0.012, release_periods=10)
     st.realtime_tick()
     for k in range(30):
         if not 3 <= k < 8:
@@ -393,7 +393,7 @@ def test_a_restarted_controller_is_bound_once_the_old_instance_is_silent():
 
 def test_release_is_a_linear_blend_from_the_hold_into_the_commands_and_holds_are_reported():
     reports = []
-    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
+    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_timeout=0.004, release_periods=1, release_ramp=3,
                                     hold_stiffness=(0.0, 0.0, 0.0), hold_damping=(0.0, 0.0, 0.0),
                                     on_run_state=lambda *a: reports.append(a))
     rt_start(st)                                 # start: reported (step 0, no hold)
@@ -419,7 +419,7 @@ def test_a_release_blends_from_the_last_hold_torque_and_a_new_hold_keeps_the_pos
     """Bumpless both ways: after a release the blend starts from the hold torque last applied (frozen), not from a PD
     about the old pose that would pull back the arms the controllers move on; a hold that engages again in the middle
     of a blend holds the pose of that moment (a stale pose there gave 89 N m steps in the realtime restart test)."""
-    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_periods=1, release_periods=1, release_ramp=3,
+    st, plant, clock, log, _ = make("realtime", n_steps=-1, watchdog_timeout=0.004, release_periods=1, release_ramp=3,
                                     hold_stiffness=(10.0, 10.0, 10.0), hold_damping=(0.0, 0.0, 0.0))
     rt_start(st)
     st.realtime_tick()                           # step 0 integrated with both answers
