@@ -48,3 +48,20 @@ def params_file_values(path: str) -> dict:
     for section in doc.values():
         out.update(_flatten((section or {}).get("ros__parameters", {})))
     return out
+
+
+def argv_values(argv, node_name: str) -> dict:
+    """{name: value} rcl gives `node_name` from its whole command line: every `--params-file` of its `--ros-args`
+    sections in order, then the `-p` arguments, which win."""
+    out = {}
+    inside = False
+    args = list(argv or [])
+    for i, a in enumerate(args):
+        if a == "--ros-args":
+            inside = True
+        elif a == "--":
+            inside = False
+        elif inside and a == "--params-file" and i + 1 < len(args):
+            out.update(params_file_values(args[i + 1]))
+    out.update(command_line_values(argv, node_name))
+    return out

@@ -44,9 +44,36 @@ def init(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def make_node(cls, what: str, args=None):
+def dds_thread_settings(node_name: str, args=None) -> tuple:
+    """Before rclpy.init: give Fast DDS the thread settings of the `realtime_priority` this node's command line asks
+    for (coop_common.ddsthreads), so each DDS thread is created with its scheduling. (priority, profile path or None);
+    a profile that cannot be written is one warning, and the by-name layout of set_realtime_priority still applies."""
+    import sys
+    from . import ddsthreads
+    from .rosargs import argv_values
+    try:
+        priority = int(argv_values(sys.argv if args is None else args, node_name).get(REALTIME_PRIORITY.name, 0))
+        return priority, ddsthreads.install(priority)
+    except (OSError, ValueError, TypeError) as exc:
+        print(f"{node_name}: no Fast DDS thread settings ({exc}); the threads are placed by name", file=sys.stderr)
+        return 0, None
+
+
+def make_node(cls, what: str, args=None, realtime_name: str | None = None):
     """rclpy.init + construct the node; a bad parameter, a missing or malformed params file or a bad
-    path is one clear line on stderr and None (the caller exits 2) instead of a traceback."""
+    path is one clear line on stderr and None (the caller exits 2) instead of a traceback. `realtime_name`: the
+    node's name, for a node with `realtime_priority` (its DDS threads get their settings at creation)."""
+    profile = None
+    if realtime_name is not None:
+        _, profile = dds_thread_settings(realtime_name, args)
+    try:
+        return _construct(cls, what, args)
+    finally:
+        if profile is not None:                # read when the node's participant was created: not needed any more
+            os.unlink(profile)
+
+
+def _construct(cls, what: str, args):
     import sys
     from rclpy._rclpy_pybind11 import RCLError
     try:

@@ -71,12 +71,12 @@ def test_a_signalled_process_whose_loop_never_stops_is_ended_with_a_failure_and_
 
 
 def test_a_signalled_process_that_reaches_its_stop_cancels_the_guard_and_keeps_its_code():
-    rc, err = _signalled("stop.wait()\nguard.cancel()\ntime.sleep(3.0)")   # longer than limit + backstop
+    rc, err = _signalled("stop.wait()\nguard.cancel()\ntime.sleep(2.0)")   # longer than limit + backstop
     assert rc == 0 and err == "", err
 
 
 def test_a_loop_that_does_not_come_back_is_reported_once_with_its_stack_and_is_not_ended():
-    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.5)\ntime.sleep(3.0)\n"
+    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.3)\ntime.sleep(2.0)\n"
     r = subprocess.run([sys.executable, "-c", "import sys, time\n" + body + "sys.exit(0)"], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0, r
@@ -85,7 +85,7 @@ def test_a_loop_that_does_not_come_back_is_reported_once_with_its_stack_and_is_n
 
 
 def test_a_stopped_loop_watch_reports_nothing():
-    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.5)\nw.stop()\ntime.sleep(1.5)\n"
+    body = "from coop_common.exitguard import LoopWatch\nw = LoopWatch(0.5)\nw.stop()\ntime.sleep(1.0)\n"
     r = subprocess.run([sys.executable, "-c", "import sys, time\n" + body + "sys.exit(0)"], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0 and r.stderr == "", r

@@ -57,3 +57,13 @@ def test_the_command_line_values_are_read_per_node_as_rcl_reads_them():
             "-p", "other:rate:=1.0", "-r", "__ns:=/arm1", "--", "-p", "late:=2"]
     assert command_line_values(argv, "sim") == {"rate": "fast", "peers": ["a", "b"], "ratee": 5}
     assert command_line_values(argv, "other") == {"rate": 1.0, "peers": ["a", "b"]}
+
+
+def test_the_whole_command_line_gives_the_params_files_in_order_and_the_p_arguments_last(tmp_path):
+    from coop_common.rosargs import argv_values
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("/**:\n  ros__parameters:\n    realtime_priority: 10\n    rate: 250.0\n")
+    b.write_text("controller:\n  ros__parameters:\n    realtime_priority: 20\n")
+    argv = ["prog", "--ros-args", "-p", "realtime_priority:=50", "--params-file", str(a), "--params-file", str(b)]
+    assert argv_values(argv, "controller") == {"realtime_priority": 50, "rate": 250.0}     # -p wins over the files
+    assert argv_values(argv[:2] + argv[4:], "controller") == {"realtime_priority": 20, "rate": 250.0}  # file order
