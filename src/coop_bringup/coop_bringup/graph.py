@@ -82,6 +82,9 @@ class GraphConfigError(ValueError):
     """Settings that must agree across nodes do not (refused before any node starts)."""
 
 
+RCL_ONLY_BOOLS = ("y", "n")               # rcl's parameter parser reads these as booleans; PyYAML does not
+
+
 def _yaml_value(v) -> str:
     """A parameter value as one `-p name:=value` token (YAML; no shell quoting involved)."""
     if isinstance(v, (list, tuple)):
@@ -92,7 +95,8 @@ def _yaml_value(v) -> str:
         return repr(v)
     if isinstance(v, str):                 # quoted when YAML would read it as another type ("on", "1e3", "null")
         import yaml
-        return v if v and isinstance(yaml.safe_load(v), str) and ":" not in v else "'" + v.replace("'", "''") + "'"
+        plain = v and isinstance(yaml.safe_load(v), str) and ":" not in v and v.lower() not in RCL_ONLY_BOOLS
+        return v if plain else "'" + v.replace("'", "''") + "'"
     return str(v)
 
 

@@ -98,3 +98,17 @@ def test_a_bag_root_that_is_a_file_is_refused(tmp_path, capsys):
     (tmp_path / "f").write_text("")
     assert graph.main(["--bag-root", str(tmp_path / "f")]) == 2
     assert "is not a directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["n", "Y", "on", "null", "a:b", "st"])
+def test_a_string_parameter_that_rcl_would_read_as_another_type_is_quoted(name):
+    """`graph --name n` once gave the recorder run_name False: rcl's parser reads y/n as booleans, PyYAML does not."""
+    import rclpy
+    ctx = rclpy.Context()
+    rclpy.init(args=["--ros-args", "-p", f"run_name:={graph._yaml_value(name)}"], context=ctx)
+    try:
+        node = rclpy.create_node("probe", context=ctx, automatically_declare_parameters_from_overrides=True)
+        assert node.get_parameter("run_name").value == name
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
