@@ -6,10 +6,8 @@ from __future__ import annotations
 import yaml
 
 
-def command_line_values(argv, node_name: str) -> dict:
-    """{name: value} of the `-p name:=value` (or `--param`) arguments in `argv`'s `--ros-args` sections that apply
-    to `node_name`, each value read as rcl reads it (YAML)."""
-    out = {}
+def _ros_args(argv):
+    """(argument, the one after it or None) for each argument inside `argv`'s `--ros-args` sections."""
     inside = False
     args = list(argv or [])
     for i, a in enumerate(args):
@@ -17,8 +15,17 @@ def command_line_values(argv, node_name: str) -> dict:
             inside = True
         elif a == "--":
             inside = False
-        elif inside and a in ("-p", "--param") and i + 1 < len(args) and ":=" in args[i + 1]:
-            name, _, text = args[i + 1].partition(":=")
+        elif inside:
+            yield a, args[i + 1] if i + 1 < len(args) else None
+
+
+def command_line_values(argv, node_name: str) -> dict:
+    """{name: value} of the `-p name:=value` (or `--param`) arguments in `argv`'s `--ros-args` sections that apply
+    to `node_name`, each value read as rcl reads it (YAML)."""
+    out = {}
+    for a, value in _ros_args(argv):
+        if a in ("-p", "--param") and value is not None and ":=" in value:
+            name, _, text = value.partition(":=")
             target, _, param = name.rpartition(":")
             if target and target != node_name:
                 continue
@@ -54,14 +61,8 @@ def argv_values(argv, node_name: str) -> dict:
     """{name: value} rcl gives `node_name` from its whole command line: every `--params-file` of its `--ros-args`
     sections in order, then the `-p` arguments, which win."""
     out = {}
-    inside = False
-    args = list(argv or [])
-    for i, a in enumerate(args):
-        if a == "--ros-args":
-            inside = True
-        elif a == "--":
-            inside = False
-        elif inside and a == "--params-file" and i + 1 < len(args):
-            out.update(params_file_values(args[i + 1]))
+    for a, path in _ros_args(argv):
+        if a == "--params-file" and path is not None:
+            out.update(params_file_values(path))
     out.update(command_line_values(argv, node_name))
     return out
