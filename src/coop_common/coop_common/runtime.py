@@ -46,17 +46,27 @@ def init(args=None):
 
 def dds_thread_settings(node_name: str, args=None) -> tuple:
     """Before rclpy.init: give Fast DDS the thread settings of the `realtime_priority` this node's command line asks
-    for (coop_common.ddsthreads), so each DDS thread is created with its scheduling. (priority, profile path or None);
-    a profile that cannot be written is one warning, and the by-name layout of set_realtime_priority still applies."""
+    for (coop_common.ddsthreads), so each DDS thread is created with its scheduling. (priority, profile path or None).
+    Nothing is set, silently, for a command line rcl or the node will refuse in one line of its own (a missing
+    params file, a priority out of range) or a priority this user may not take (set_realtime_priority says so); a
+    base profile that cannot be read is one warning. The by-name layout of set_realtime_priority applies in any case."""
     import sys
-    from . import ddsthreads
+    from . import ddsthreads, rtsched
     from .rosargs import argv_values
+    from .spec import ParameterError
+    import yaml
     try:
-        priority = int(argv_values(sys.argv if args is None else args, node_name).get(REALTIME_PRIORITY.name, 0))
-        return priority, ddsthreads.install(priority)
-    except (OSError, ValueError, TypeError) as exc:
-        print(f"{node_name}: no Fast DDS thread settings ({exc}); the threads are placed by name", file=sys.stderr)
+        asked = argv_values(sys.argv if args is None else args, node_name).get(REALTIME_PRIORITY.name, 0)
+        priority = REALTIME_PRIORITY.check(asked)
+    except (OSError, ValueError, TypeError, ParameterError, yaml.YAMLError):
         return 0, None
+    if not ddsthreads.settings(priority) or not rtsched.fifo_permitted(priority):
+        return priority, None
+    try:
+        return priority, ddsthreads.install(priority)
+    except (OSError, ValueError) as exc:
+        print(f"{node_name}: no Fast DDS thread settings ({exc}); the threads are placed by name", file=sys.stderr)
+        return priority, None
 
 
 def make_node(cls, what: str, args=None, realtime_name: str | None = None):
