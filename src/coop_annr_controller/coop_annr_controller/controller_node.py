@@ -261,7 +261,9 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    node = runtime.make_node(ControllerNode, "coop_annr_controller: invalid parameters", args, realtime_name="controller")
+    node = runtime.make_node(
+        ControllerNode, "coop_annr_controller: invalid parameters", args, realtime_name="controller"
+    )
     if node is None:
         return C.Exit.BAD_INPUT
     return runtime.spin_node(

@@ -336,7 +336,9 @@ class SimNode(Node):
 
 
 def main(args=None):
-    node = runtime.make_node(SimNode, "coop_plant_sim: invalid parameters", args, realtime_name="plant_sim")
+    node = runtime.make_node(
+        SimNode, "coop_plant_sim: invalid parameters", args, realtime_name="plant_sim"
+    )
     if node is None:
         return C.Exit.BAD_INPUT
     # spin_node flushes the publishers before exit, so the last states reach every reliable subscriber.

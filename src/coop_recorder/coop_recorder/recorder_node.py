@@ -177,6 +177,13 @@ class RecorderNode(Node):
             )
             self.lost = self.on_lost == "exit"
 
+    def exit_code(self) -> int:
+        if self.failed:
+            return C.Exit.FAILED
+        if self.lost:
+            return C.Exit.LOST
+        return C.Exit.OK
+
     def still_receiving(self, quiet_s: float = 0.1) -> bool:
         """After SIGINT/SIGTERM: true until no message has come for `quiet_s` since the stop, so what the
         middleware already delivered (a lagging recorder's queue) is written before the bag is closed. After the
@@ -245,7 +252,7 @@ def main(args=None):
         on_stop=node.finalize,
         drain_while=node.still_receiving,
         drain_timeout=5.0,
-        exit_code=lambda: C.Exit.FAILED if node.failed else C.Exit.LOST if node.lost else C.Exit.OK,
+        exit_code=node.exit_code,
     )
 
 
