@@ -161,10 +161,11 @@ def claims(S, res):
             "relative base is observed directly through e_s rather than through excitation."]
     lit = S["circle_annr_literal"]
     out += [f"6. **Literal (as printed) ANNR**: {lit['steps']} steps recorded on the circle, bounded: {lit['bounded']}, "
-            f"max |τ| {lit['max_abs_torque']:.3g} N·m (what the law asked for; the drives applied at most their limits). "
+            f"max |τ| commanded {lit['max_abs_torque']:.3g} N·m (each controller clips the law's torque to its copy of "
+            "the drive limits and counts the clipped commands, so no command leaves beyond them). "
             f"It diverges within the first {lit['steps'] / 250:.2f} s on both trajectories; the cause is "
-            "Eq. 25's ė_s·sᵀsgn(s) base update on the stiff grasp (docs/control.md, 'Literal versus working ANNR'). The "
-            "drives clip its torques from the first steps, so the plant stays finite; the law's own state goes non-finite "
+            "Eq. 25's ė_s·sᵀsgn(s) base update on the stiff grasp (docs/control.md, 'Literal versus working ANNR'). Its "
+            "torques are at the limits from the first steps, so the plant stays finite; the law's own state goes non-finite "
             f"and the controller exits with code 3 ('the control law has diverged'; exit codes {res_codes(S)}); the run "
             "stops cleanly and the bag stays readable."]
     return out
