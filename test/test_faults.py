@@ -288,7 +288,9 @@ def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory
           f"largest torque step at the release {jump:.2f} N m (normal tracking: {normal:.2f} N m); run states {states}")
     assert drift < 5e-3                             # these two hold on any host
     rehold = [r.step for r in probe.run_state if r.hold and k_back < r.step <= k_back + 50]
-    assert jump < 10.0 or rehold, (jump, rehold)    # a hold engaging again is a switch by design, not a release step
+    # no step beyond the normal tracking ones (on a loaded host those include earlier holds' switches: a fresh clone
+    # measured 27.7 N m before the fault); a hold engaging again is a switch by design, not a release step
+    assert jump < max(10.0, 1.5 * normal) or rehold, (jump, normal, rehold)
     err = tracking_error(probe)
     other = timing_holds(probe, k_kill, k_back)
     before = [err[k] for k in range(k_kill - 250, k_kill - 25) if k in err and k not in other]
@@ -454,7 +456,7 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
         probe.close()
         if stray:
             stray.close()
-    assert s.wait() == 0, s.stdout.read()[-3000:]
+    assert s.wait() == 0, s.stdout.read().decode(errors="replace")[-8000:]
     last = probe.status[-1]
     err = tracking_error(probe)
     late = [v for k, v in err.items() if k >= 500]

@@ -18,8 +18,9 @@ main thread hangs before any stop.
 - after `limit` s, a watcher thread writes one line naming the step it is stuck in, every thread's Python stack, and
   ends the process with `code()` (os._exit). It needs the GIL, so it covers waits that release it (the usual case
   for a call into C++);
-- after `limit + backstop` s, faulthandler's own C thread (no GIL) writes the stacks and ends the process with
-  code 1. It covers a hang that holds the GIL, and interpreter finalisation, where Python threads no longer run.
+- after `limit + backstop` s, faulthandler's own C thread (no GIL) writes the stacks once, and ends nothing. It
+  covers a wait that holds the GIL, and interpreter finalisation, where Python threads no longer run: there a slow
+  teardown (a reader destroyed with a flood's backlog) cannot be told from a hang, so it is reported, not cut short.
   faulthandler has one such clock per process: the guard armed last owns it.
 
 No rclpy here: the guard is unit-tested alone, with real processes that hang.
@@ -36,7 +37,7 @@ import time
 
 
 class ExitGuard:
-    def __init__(self, limit: float, backstop: float = 5.0, out=None, what: str = "the node's work ended"):
+    def __init__(self, limit: float, backstop: float = 10.0, out=None, what: str = "the node's work ended"):
         self.limit = float(limit)
         self.backstop = float(backstop)
         self.out = out if out is not None else sys.stderr
@@ -47,13 +48,13 @@ class ExitGuard:
         self._lock = threading.Lock()          # arm (any thread) against cancel (the main thread)
 
     def arm(self, code=lambda: 0):
-        """From now on the process ends within `limit` s (`code()`), or `limit + backstop` s (code 1). A no-op once
-        armed or cancelled."""
+        """From now on the process ends within `limit` s with `code()` (if the watcher gets the GIL), and its stacks
+        are written at `limit + backstop` s in any case. A no-op once armed or cancelled."""
         with self._lock:
             if self._armed or self._cancelled.is_set():
                 return
             self._armed = True
-            faulthandler.dump_traceback_later(self.limit + self.backstop, exit=True, file=self.out)
+            faulthandler.dump_traceback_later(self.limit + self.backstop, exit=False, file=self.out)
         threading.Thread(target=self._watch, args=(code,), name="exit_guard", daemon=True).start()
 
     def cancel(self):

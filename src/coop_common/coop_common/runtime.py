@@ -23,8 +23,8 @@ from .params import check_overrides
 from .spec import Spec
 
 
-TEARDOWN_LIMIT = 5.0             # s after the publishers' flush: the rest of a node's exit (see spin_node)
-STOP_LIMIT = 5.0                 # s after a signal (and the drain): the node's loop has ended and on_stop begun
+TEARDOWN_LIMIT = 10.0            # s after the publishers' flush: the rest of a node's exit (see spin_node)
+STOP_LIMIT = 10.0                # s after a signal (and the drain): the node's loop has ended and on_stop begun
 LOOP_STALL = 20.0                # s: a loop pass that takes this long is reported once, with every thread's stack
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}
@@ -209,10 +209,11 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     `drain_timeout` s), so callbacks for messages the middleware already delivered still run.
     Before the node is destroyed, its publishers are flushed (`flush_publishers`, `flush_timeout` s).
     Both ends are bounded (coop_common.exitguard). After `on_stop()`, the process ends at most `TEARDOWN_LIMIT` s
-    after the flush, with `exit_code()`, whatever the middleware's teardown does. After SIGINT/SIGTERM, a loop that
-    has not reached `on_stop()` within `drain_timeout + STOP_LIMIT` s (a main thread stuck in C++ never runs
-    Python's handler) is ended with Exit.FAILED and every thread's stack. A loop pass that takes `LOOP_STALL` s is
-    reported once, with every thread's stack (a hang before any stop), and not ended."""
+    after the flush, with `exit_code()`, unless a wait holds the GIL (then its stacks are written, and it runs on).
+    After SIGINT/SIGTERM, a loop that has not reached `on_stop()` within `drain_timeout + STOP_LIMIT` s (a main
+    thread stuck in C++ never runs Python's handler) is ended with Exit.FAILED and every thread's stack. A loop
+    pass that takes `LOOP_STALL` s is reported once, with every thread's stack (a hang before any stop), and not
+    ended."""
     if not _OLD_HANDLERS:                                     # `init` was not used: catch from now on
         STOP.clear()
         for s in (signal.SIGINT, signal.SIGTERM):

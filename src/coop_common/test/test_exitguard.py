@@ -1,7 +1,7 @@
 """The exit guard with real processes: one whose teardown waits for ever (GIL released) ends with its own code and
-says where it waited; one that hangs holding the GIL is ended by the backstop; one that exits in time is untouched;
-after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its code; a loop
-that does not come back is reported once and not ended."""
+says where it waited; one that waits holding the GIL is reported by the backstop and runs on; one that exits in time
+is untouched; after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its
+code; a loop that does not come back is reported once and not ended."""
 import signal
 import subprocess
 import sys
@@ -30,10 +30,20 @@ def test_a_teardown_that_waits_for_ever_ends_with_the_nodes_code_and_says_where(
     assert 'File "<string>", line 7 in <module>' in r.stderr   # the sleep's line
 
 
-def test_a_hang_that_holds_the_gil_is_ended_by_the_backstop():
-    r = _run("in C", "import re\nre.fullmatch(r'(a+)+$', 'a' * 64 + 'b')")   # the regex engine never releases the GIL
-    assert r.returncode == 1, r
-    assert "Timeout (0:00:01.500000)!" in r.stderr and "exit guard" not in r.stderr
+def test_a_wait_that_holds_the_gil_is_reported_by_the_backstop_and_not_cut_short():
+    body = "import re\nre.fullmatch(r'(a+)+$', 'a' * 64 + 'b')"              # the regex engine never releases the GIL
+    p = subprocess.Popen([sys.executable, "-c", ARMED.format(step="in C", body=body)], stderr=subprocess.PIPE, text=True)
+    lines = []
+    try:
+        for line in p.stderr:                                   # the backstop's report, while the process runs on
+            lines.append(line)
+            if 'File "<string>", line 8 in <module>' in line:
+                break
+        assert p.poll() is None, lines                          # not ended: slow and hung cannot be told apart here
+    finally:
+        p.kill()
+        p.wait()
+    assert lines[0] == "Timeout (0:00:01.500000)!\n" and not any("exit guard" in ln for ln in lines), lines
 
 
 def test_a_process_that_exits_in_time_keeps_its_code_and_writes_nothing():
