@@ -44,7 +44,7 @@ class StepperSettings:
         "tracks with 2 periods of extra delay, PID and ERC fail at 3: scripts/delay_margin.py)", lo=1, hi=1000,
         read_only=False))
     late_periods: int = field(default=5, metadata=doc(
-        "realtime: that many fresh commands in a row beyond max_command_age put the graph in the safe hold", lo=1,
+        "realtime: that many periods in a row beyond max_command_age put the graph in the safe hold", lo=1,
         hi=1_000_000, read_only=False))
     release_ramp: int = field(default=50, metadata=doc(
         "realtime: periods over which the torque is blended from the hold to the commands after a release (bumpless "
@@ -53,8 +53,7 @@ class StepperSettings:
         "a command from a new controller instance of an arm is taken (a restart) only once the bound instance has sent "
         "nothing for this long; before, it is rejected (foreign_instance)", "s", lo=0.0, read_only=False))
     release_periods: int = field(default=10, metadata=doc(
-        "realtime: fresh, in-margin commands before a hold is released (gaps shorter than watchdog_timeout between "
-        "them neither count nor reset)", lo=1, hi=1_000_000,
+        "realtime: periods of fresh, in-margin commands before a hold is released", lo=1, hi=1_000_000,
         read_only=False))
     silence_timeout: float = field(default=10.0, metadata=doc(
         "an arm with no valid command for this long is lost; 0 = never", "s", lo=0.0, read_only=False))
@@ -233,18 +232,17 @@ class FlowControl:
 
 
 class Watchdog:
-    """Realtime, every period: an arm with no fresh command for `watchdog_timeout` s, or with `late_periods` fresh
-    commands in a row beyond the delay margin (`max_command_age`), must be held; `release_periods` fresh in-margin
-    commands release it, counted across gaps shorter than `watchdog_timeout` (what would not start a hold does not
-    prolong one; a gap beyond it, or a late command, starts the count again)."""
+    """Realtime, every period: an arm with no fresh command for `watchdog_timeout` s, or with commands beyond the
+    delay margin (`max_command_age`) for `late_periods` periods, must be held; `release_periods` fresh in-margin
+    periods release it."""
 
     def __init__(self, settings: StepperSettings, n_arms: int, period_ns: int):
         self.settings = settings
         self.period_ns = int(period_ns)
         self.missing = [0] * n_arms
         self.silent = [0] * n_arms         # periods in a row without a fresh command
-        self.late_run = [0] * n_arms       # fresh commands in a row beyond the delay margin
-        self.ok_run = [0] * n_arms         # fresh commands within it since the last late one or over-long gap
+        self.late_run = [0] * n_arms       # periods in a row beyond the delay margin
+        self.ok_run = [0] * n_arms         # periods in a row within it
         # fresh commands by age in periods: 0, 1, ..., and in the last bin `max_command_age` (as at the start) and older
         self.ages = [[0] * (settings.max_command_age + 1) for _ in range(n_arms)]
 
@@ -261,21 +259,15 @@ class Watchdog:
             bins = self.ages[a]
             bins[min(age, len(bins) - 1)] += 1
         in_margin = fresh and age < s.max_command_age
-        if fresh:                          # a gap is the silence budget's to judge, not the delay margin's
-            self.late_run[a] = 0 if in_margin else self.late_run[a] + 1
-        silent_ns = self.silent[a] * self.period_ns
-        within_budget = silent_ns < round(s.watchdog_timeout * 1e9)
-        if in_margin:
-            self.ok_run[a] += 1
-        elif fresh or not within_budget:
-            self.ok_run[a] = 0
-        # else: a gap inside the silence budget (the zero-order hold covers it) neither counts nor resets
+        self.late_run[a] = 0 if in_margin else self.late_run[a] + (age >= s.max_command_age)
+        self.ok_run[a] = self.ok_run[a] + 1 if in_margin else 0
         if held:
             return ("release", "") if self.ok_run[a] >= s.release_periods else None
-        if not within_budget:
+        silent_ns = self.silent[a] * self.period_ns
+        if silent_ns >= round(s.watchdog_timeout * 1e9):
             return "hold", f"no commands for {silent_ns / 1e6:g} ms ({self.silent[a]} periods)"
         if self.late_run[a] >= s.late_periods:
-            return "hold", (f"{self.late_run[a]} commands in a row {s.max_command_age}+ periods old (beyond the "
+            return "hold", (f"commands {s.max_command_age}+ periods old for {self.late_run[a]} periods (beyond the "
                             "delay margin)")
         return None
 

@@ -156,24 +156,3 @@ def test_with_a_run_key_only_signed_commands_bind_and_a_silent_arm_is_never_rebo
     assert g.instances.bound[0] == 7 and g.cmd[0].tolist() == [1.0, 2.0, 3.0]
     assert g.kinds == {(0, "unauthenticated"): 3} and g.rejected == [3, 0]
     assert signed(1, 8) and g.instances.bound[0] == 8                         # a restart that holds the key
-
-
-def test_a_gap_inside_the_silence_budget_is_neither_a_late_hold_nor_a_reset_of_the_release_count():
-    s = StepperSettings(watchdog_timeout=0.032, late_periods=5, max_command_age=3, release_periods=4)
-    w = Watchdog(s, 1, 4_000_000)                                 # 250 Hz: the budget is 8 periods
-    assert [w.tick(0, k, False, 0, False) for k in range(1, 8)] == [None] * 7   # 7 silent periods, the command ages
-    assert w.tick(0, 8, False, 0, False) == ("hold", "no commands for 32 ms (8 periods)")
-    verdicts = []
-    for k, fresh in zip(range(9, 16), (True, True, False, False, True, False, True)):
-        verdicts.append(w.tick(0, k, fresh, k if fresh else 0, True))
-    # fresh at 9, 10, (gap of 2), 13, (gap of 1), 15: the 4th in-margin command releases
-    assert verdicts == [None] * 6 + [("release", "")]
-    again = Watchdog(s, 1, 4_000_000)
-    again.tick(0, 1, True, 1, True)
-    again.tick(0, 2, True, 2, True)
-    for k in range(3, 11):
-        again.tick(0, k, False, 2, True)                          # a gap of 8 periods: beyond the budget
-    assert again.ok_run == [0]
-    late = Watchdog(s, 1, 4_000_000)
-    assert [late.tick(0, k, True, k - 3, False) for k in range(3, 8)][-1][1] == (
-        "5 commands in a row 3+ periods old (beyond the delay margin)")

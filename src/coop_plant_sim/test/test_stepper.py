@@ -324,11 +324,9 @@ def test_commands_one_or_two_periods_late_are_within_the_delay_margin(age):
 def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
     st, held, log = _late_run(3, 30, late_periods=5, watchdog_timeout=0.04)
     first = held.index(True)
-    # steps 1 .. 3 have no answer yet (a gap: the silence budget's to judge); the answers at the ticks of steps
-    # 4 .. 8 (to states 1 .. 5) are each 3 periods old: 5 in a row
-    assert first == 8
+    assert first == 7                           # age 3 at the ticks of steps 3 .. 7: 5 in a row
     assert all(held[first:]) and st.holds == 1
-    assert any("5 commands in a row 3+ periods old (beyond the delay margin), safe hold" in m for _, m in log.lines)
+    assert any("commands 3+ periods old for 5 periods (beyond the delay margin), safe hold" in m for _, m in log.lines)
 
 
 def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
