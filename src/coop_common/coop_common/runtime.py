@@ -44,38 +44,35 @@ def init(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def dds_thread_settings(node_name: str, args=None) -> tuple:
+def dds_thread_settings(node_name: str, args=None) -> str | None:
     """Before rclpy.init: give Fast DDS the thread settings of the `realtime_priority` this node's command line asks
-    for (coop_common.ddsthreads), so each DDS thread is created with its scheduling. (priority, profile path or None).
+    for (coop_common.ddsthreads), so each DDS thread is created with its scheduling; the profile's path, or None.
     Nothing is set, silently, for a command line rcl or the node will refuse in one line of its own (a missing
     params file, a priority out of range) or a priority this user may not take (set_realtime_priority says so); a
     base profile that cannot be read is one warning. The by-name layout of set_realtime_priority applies in any case."""
     import sys
     from . import ddsthreads, rtsched
     from .rosargs import argv_values
-    from .spec import ParameterError
     import yaml
     try:
         asked = argv_values(sys.argv if args is None else args, node_name).get(REALTIME_PRIORITY.name, 0)
-        priority = REALTIME_PRIORITY.check(asked)
-    except (OSError, ValueError, TypeError, ParameterError, yaml.YAMLError):
-        return 0, None
+        priority = REALTIME_PRIORITY.check(asked)          # ParameterError is a ValueError
+    except (OSError, ValueError, TypeError, yaml.YAMLError):
+        return None
     if not ddsthreads.settings(priority) or not rtsched.fifo_permitted(priority):
-        return priority, None
+        return None
     try:
-        return priority, ddsthreads.install(priority)
+        return ddsthreads.install(priority)
     except (OSError, ValueError) as exc:
         print(f"{node_name}: no Fast DDS thread settings ({exc}); the threads are placed by name", file=sys.stderr)
-        return priority, None
+        return None
 
 
 def make_node(cls, what: str, args=None, realtime_name: str | None = None):
     """rclpy.init + construct the node; a bad parameter, a missing or malformed params file or a bad
     path is one clear line on stderr and None (the caller exits 2) instead of a traceback. `realtime_name`: the
     node's name, for a node with `realtime_priority` (its DDS threads get their settings at creation)."""
-    profile = None
-    if realtime_name is not None:
-        _, profile = dds_thread_settings(realtime_name, args)
+    profile = None if realtime_name is None else dds_thread_settings(realtime_name, args)
     try:
         return _construct(cls, what, args)
     finally:

@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
 
@@ -46,8 +47,14 @@ def test_threads_and_their_use_come_from_proc():
         me = use[threading.get_native_id()]
         assert me.policy == os.sched_getscheduler(0) and me.cpu_s > 0.0
         assert use[t.native_id].policy == os.SCHED_OTHER
-        assert me.state == "R" and use[t.native_id].state == "S"      # this one reads /proc; the other waits
-        assert "futex" in use[t.native_id].wchan                      # on its Event's lock
+        assert me.state == "R"                                        # this one reads /proc
+        # the other waits on its Event's lock once it has got there; a new thread on a busy host may not have yet
+        end = time.monotonic() + 30
+        other = use[t.native_id]
+        while (other.state != "S" or other.wchan == "0") and time.monotonic() < end:
+            time.sleep(0.01)
+            other = {u.tid: u for u in rtsched.thread_use(os.getpid())}[t.native_id]
+        assert other.state == "S" and "futex" in other.wchan, other
     finally:
         done.set()
         t.join()
