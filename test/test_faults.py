@@ -221,6 +221,41 @@ def max_torque_step(probe, k0, k1):
     return worst
 
 
+def release_blend(probe, k_back, ramp, lookback=25):
+    """The release after the hold that ends at step k_back, checked against the sim's bumpless rule: the torque
+    applied over the i-th period of the ramp (the effort of state k_back + i) is (1 - w_i) h + w_i c with
+    w_i = i / (ramp + 1), h the last hold torque (the effort of state k_back) and c a command the arm's controller
+    sent for one of the `lookback` steps before (the sim holds the newest one it took). Returns (periods checked,
+    the largest distance in N m of a recovered c from every command the controller sent, where it was). Stops at a
+    hold engaging again, which ends the ramp by design."""
+    rehold = [r.step for r in probe.run_state if r.hold and r.step > k_back]
+    end = min([k_back + ramp] + rehold)
+    checked, worst, where = 0, 0.0, None
+    for a, eff in probe.effort.items():
+        h = eff.get(k_back)
+        if h is None or len(h) != 3:
+            continue
+        for i in range(1, end - k_back + 1):
+            applied = eff.get(k_back + i)
+            if applied is None or len(applied) != 3:
+                continue
+            w = i / (ramp + 1.0)
+            c = (applied - (1.0 - w) * h) / w
+            sent = [probe.cmds[a][j] for j in range(k_back + i - lookback, k_back + i) if j in probe.cmds[a]]
+            d = min((float(np.abs(c - x).max()) for x in sent), default=float("inf"))
+            checked += 1
+            if d > worst:
+                worst, where = d, (a, k_back + i, np.round(c, 3).tolist())
+    return checked, worst, where
+
+
+def command_slew(probe, a, k0, k1):
+    """Largest change of arm a's commands between consecutive answered steps in [k0, k1) (N m), and how many."""
+    ks = [k for k in range(k0, k1) if k in probe.cmds[a]]
+    steps = [float(np.abs(probe.cmds[a][k] - probe.cmds[a][j]).max()) for j, k in zip(ks, ks[1:])]
+    return max(steps, default=0.0), len(ks)
+
+
 def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
     """Kill arm 1's controller after 6 s of tracking, start a new one 3 s later with the same checkpoint file;
     return the probe, the step of the kill and the step at which the new controller took over."""
@@ -272,25 +307,35 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
 
 @pytest.mark.parametrize("mode", ["realtime", "lockstep"])
 def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory(rclpy_ctx, procs, tmp_path, mode):
-    """The disc stays within 5 mm during the hold, and within 2 s of the restart the tracking
-    error (against the re-timed trajectory) is back within 1 mm of its value before the fault, with no torque step
-    beyond the normal tracking ones (the release is blended over `release_ramp` periods)."""
+    """The disc stays within 5 mm during the hold, and within 2 s of the restart the tracking error (against the
+    re-timed trajectory) is back within 1 mm of its value before the fault. Realtime: the hold is released only
+    into a restarted controller that answers steadily, and bumplessly: over `release_ramp` periods the applied torque
+    is exactly the blend from the last hold torque to commands the controllers sent. What the law itself commands
+    after the release (it accelerates the disc back onto the re-timed trajectory: beside two CPU-bound processes its
+    commands moved 4-12 N m per period) is judged by the recovery of the tracking error, not by a torque bound."""
     probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
     pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
     engaged = [r.step for r in probe.run_state if r.hold and r.step <= k_kill + 25]   # the fault's hold began at the
     k_hold = max(engaged) if mode == "realtime" else k_kill     # last engagement before the watchdog had to fire
     held = [k for k in range(k_hold, k_back) if k in pose]
     drift = max((np.abs(pose[k] - pose[held[0]]).max() for k in held), default=0.0)   # from the pose it holds
-    jump = max_torque_step(probe, k_back - 5, k_back + 50)
-    normal = max_torque_step(probe, k_kill - 250, k_kill - 25)
     states = [(r.step, r.hold, round(r.held_time, 3)) for r in probe.run_state]
     print(f"{mode}: kill at step {k_kill}, hold from {k_hold}, back at {k_back}; drift in the hold {drift * 1e3:.3f} mm; "
-          f"largest torque step at the release {jump:.2f} N m (normal tracking: {normal:.2f} N m); run states {states}")
+          f"largest applied torque step at the release {max_torque_step(probe, k_back - 5, k_back + 50):.2f} N m; "
+          f"run states {states}")
     assert drift < 5e-3                             # these two hold on any host
-    rehold = [r.step for r in probe.run_state if r.hold and k_back < r.step <= k_back + 50]
-    # no step beyond the normal tracking ones (on a loaded host those include earlier holds' switches: a fresh clone
-    # measured 27.7 N m before the fault); a hold engaging again is a switch by design, not a release step
-    assert jump < max(10.0, 1.5 * normal) or rehold, (jump, normal, rehold)
+    if mode == "realtime":
+        from coop_plant_sim.policies import StepperSettings
+        st = StepperSettings()
+        steady, answers = command_slew(probe, 1, k_back - st.release_periods, k_back)
+        checked, off, where = release_blend(probe, k_back, st.release_ramp)
+        slew, _ = command_slew(probe, 1, k_back, k_back + st.release_ramp)
+        print(f"restarted arm 1: largest command change over the {st.release_periods} steps before the release "
+              f"{steady:.2e} N m ({answers} answers), over the ramp {slew:.2f} N m; the blend checked over {checked} "
+              f"arm-periods, largest distance of a recovered command from a sent one {off:.1e} N m {where}")
+        # held about a still pose with x_d frozen, a controller past its start answers the same to ~1e-4 N m
+        assert answers >= 2 and steady < 0.5, (steady, answers)
+        assert checked >= 2 and off < 1e-6, (checked, off, where)
     err = tracking_error(probe)
     other = timing_holds(probe, k_kill, k_back)
     before = [err[k] for k in range(k_kill - 250, k_kill - 25) if k in err and k not in other]
