@@ -95,7 +95,7 @@ CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange",
          "coop_analysis.metrics", "coop_analysis.sections", "coop_batch.sweeps", "coop_analysis.animate",
          "coop_annr_controller.loop", "coop_batch.batch",
          "coop_plant_sim.frames", "coop_annr_controller.annr_kernel", "coop_common.view", "coop_viewer.live",
-         "coop_analysis.tfcheck"]
+         "coop_analysis.tfcheck", "coop_plant_sim.rigid_body_check"]
 BLOCK = """
 import importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):
@@ -144,7 +144,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
                "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm", "foxglove": "python3-foxglove-sdk-pip"}
 
 
-ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest"})
+ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest", "pinocchio": "pinocchio"})
 INDIRECT = {"coop_batch": {"python3-pyarrow-pip"}}     # pandas' parquet engine: used, never imported by name
 
 
