@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from graphutil import ProgressWatch, cfg, exe, spin_until, wait_or_explain
@@ -399,6 +400,7 @@ class Stray:
         from sensor_msgs.msg import JointState
         self.node = rclpy.create_node("stray")
         self.C, self.make, self.run_id, self.instance, self.sent = EffortCommand, make, "", instance, 0
+        self.not_sent = 0
         self.own = instance
         self.until_step = until_step
         # KEEP_ALL: the flood is never dropped from the stray's own history, so whatever is missing was lost by the sim
@@ -428,7 +430,11 @@ class Stray:
                        name=["arm1_joint1", "arm1_joint2", "arm1_joint3"])
             for f, v in fields.items():
                 setattr(c, f, v)
-            self.pub.publish(c)
+            try:
+                self.pub.publish(c)
+            except RCLError:            # its own KEEP_ALL writer is full (the sim has not acknowledged in time):
+                self.not_sent += 1      # this one never left, and is not in `sent`
+                continue
             self.sent += 1
 
 
@@ -505,7 +511,8 @@ def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, p
     last = probe.status[-1]
     err = tracking_error(probe)
     late = [v for k, v in err.items() if k >= 500]
-    print(f"flood: {stray.sent} stray commands; rejected {last.rejected_commands.tolist()}, saturated "
+    print(f"flood: {stray.sent} stray commands ({stray.not_sent} its own full writer refused); rejected "
+          f"{last.rejected_commands.tolist()}, saturated "
           f"{last.saturated_commands.tolist()}; |x - x_d| after 2 s: max {max(late) * 1e3:.1f} mm; "
           f"holds {probe.run_state[-1].holds}")
     assert last.step == 3750 and all(np.all(np.isfinite(m.object_twist)) for m in probe.status)
