@@ -349,3 +349,50 @@ def test_controller_refuses_a_sim_on_another_rate(rclpy_ctx):
     ctrl.destroy_node()
 
 
+
+
+def test_every_node_reports_on_diagnostics_and_the_final_reports_carry_the_exact_counts(rclpy_ctx):
+    """/diagnostics (diagnostic_msgs/DiagnosticArray): the sim's run and per-arm command statuses, and each
+    controller's loop, once per second of wall time and when each node stops, with the run's own counts."""
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_common.runtime import make_executor
+    from coop_plant_sim.sim_node import SimNode
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    sim = SimNode(parameter_overrides=params(duration=2.0))
+    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a, peers=[3 - a])) for a in (1, 2)]
+    probe = rclpy_ctx.create_node("diagnostics_probe")
+    arrays = []
+    probe.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, QOS)
+    ex = make_executor()
+    for n in (sim, probe, *ctrls):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: sim.done, 120.0)
+        k = sim.plant.k
+        assert spin_until(ex, lambda: all(c.loop.answered == k for c in ctrls), 10.0)
+        assert spin_until(ex, lambda: len(arrays) >= 3, 10.0)      # periodic reports (1 s of wall time apart)
+        periodic = len(arrays)
+        sim.on_stop()
+        for c in ctrls:
+            c.report()
+        assert spin_until(ex, lambda: len(arrays) >= periodic + 3, 10.0)
+    finally:
+        ex.shutdown()
+        for n in (sim, probe, *ctrls):
+            n.destroy_node()
+    last = {s.name: s for m in arrays for s in m.status}
+    assert sorted(last) == ["arm1/controller: loop", "arm2/controller: loop", "plant_sim: arm1 commands",
+                            "plant_sim: arm2 commands", "plant_sim: run"]
+    values = {n: {kv.key: kv.value for kv in s.values} for n, s in last.items()}
+    run = last["plant_sim: run"]
+    assert (run.level, run.message, run.hardware_id) == (DiagnosticStatus.OK, "finished", "sim")
+    assert values["plant_sim: run"]["step"] == str(k) == "500" and values["plant_sim: run"]["holds"] == "0"
+    for a in (1, 2):
+        arm = last[f"plant_sim: arm{a} commands"]
+        assert arm.level == DiagnosticStatus.OK and arm.hardware_id == f"arm{a}"
+        assert values[f"plant_sim: arm{a} commands"]["rejected"] == "0"
+        loop = last[f"arm{a}/controller: loop"]
+        assert (loop.level, loop.message) == (DiagnosticStatus.OK, "answering every state")
+        v = values[f"arm{a}/controller: loop"]
+        assert (v["answered_steps"], v["last_answered_step"], v["rejected_inputs"]) == (str(k + 1), str(k), "0")
+        assert v["law"] == "annr" and v["variant"] == "working"

@@ -17,13 +17,14 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from coop_common import auth, contract as C, liveness, messages as M, qos, runtime, tfout, view as V
+from coop_common import auth, contract as C, diagout, liveness, messages as M, qos, runtime, tfout, view as V
 from coop_common.identity import Ownership, new_instance
 from coop_common.params import check_overrides, declare
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
 from . import trajectory
 from .factory import gain_specs, make_controller
+from .health import ControllerHealth
 from .laws import Estimate
 from .loop import Answered, CommandOut, ControlLoop, EstimateOut
 from .node_params import HEAD_SPECS, arm_specs, gain_values, law_options, layout_error, namespace_problem
@@ -88,6 +89,8 @@ class ControllerNode(Node):
             arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"])
         )
         self.tf = tfout.TfOut(self, self.rate, p["viz_rate"])
+        self.health = ControllerHealth(self.loop, self.get_fully_qualified_name().lstrip("/"))
+        self.diag = diagout.DiagnosticsOut(self, self.health.reports)
         self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
@@ -258,6 +261,7 @@ class ControllerNode(Node):
         sensor = getattr(self.ctrl, "sensor", None)
         extra = f"; sensor samples {self.loop.samples} ({sensor.counters()})" if sensor is not None else ""
         self.get_logger().info(f"arm {self.arm}: {self.loop.summary()}{extra}")
+        self.diag.publish()                             # the final counts
 
 
 def main(args=None):

@@ -336,3 +336,30 @@ def test_a_torque_beyond_the_drive_limits_is_clipped_before_it_leaves_and_counte
     out = loop.on_state(6 * T, "s6", Q, ZERO)
     assert np.array_equal(out[1].tau, [-2.0, 0.0, 0.5]) and loop.clipped == 2
     assert sum("beyond the drive limits" in m for _, m in loop.log.lines) == 2
+
+
+def test_the_health_report_follows_the_loop_waiting_answering_rejecting_and_diverged():
+    from coop_annr_controller.health import ControllerHealth
+    from coop_common import diagnostics as D
+    loop, law = make(ready=lambda: False)
+    health = ControllerHealth(loop, "arm1/controller")
+    loop.on_state(0, "s0", Q, ZERO)
+    (r,) = health.reports()
+    assert (r.name, r.hardware_id, r.level) == ("arm1/controller: loop", "arm1", D.WARN)
+    assert r.message.startswith("waiting for the graph")
+    loop.graph_ready = lambda: True
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    loop.on_state(T, "s1", Q, ZERO)
+    loop.on_peer(peer(1), RUN)
+    (r,) = health.reports()
+    values = dict(r.values)
+    assert r.level == D.OK and values["answered_steps"] == "2" and values["last_answered_step"] == "1"
+    assert values["law"] == "fake" and values["rejected_inputs"] == "0"
+    loop.on_peer(peer(1, arm=3), RUN)                             # not a peer: rejected
+    (r,) = health.reports()
+    assert r.level == D.WARN and r.message == "1 rejected inputs since the last report"
+    (r,) = health.reports()
+    assert r.level == D.OK and dict(r.values)["rejected_inputs"] == "1"     # a WARN is about the last period
+    loop.diverged = True
+    assert health.reports()[0].level == D.ERROR

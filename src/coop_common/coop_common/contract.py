@@ -25,6 +25,7 @@ RUN_INFO = "/sim/run"              # latched (coop_common.identity)
 RUN_STATE = "/sim/run_state"       # latched, on change
 RUN_PROGRESS = "/sim/progress"     # latched, once per simulated second (not recorded: data for runners and tests)
 CLOCK = "/clock"
+DIAGNOSTICS = "/diagnostics"         # diagnostic_msgs/DiagnosticArray, once per second per node (not recorded)
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}

@@ -34,3 +34,4 @@ LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durabili
                      history=HistoryPolicy.KEEP_LAST, depth=1)
 VIEW = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=VIEW_DEPTH)
 STREAM = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH)
+DIAGNOSTICS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH)

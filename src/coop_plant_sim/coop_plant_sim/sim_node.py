@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from coop_common import auth, contract as C, defaults as D, messages as M, qos, runtime, tfout
+from coop_common import auth, contract as C, defaults as D, diagout, messages as M, qos, runtime, tfout
 from coop_common.identity import new_run_id
 from coop_common.params import check_overrides, declare, watch
 from coop_common.spec import Spec, specs_of
@@ -36,6 +36,7 @@ from coop_msgs.msg import (EffortCommand, InternalForce, RecorderProgress, RunIn
                            SimStatus)
 
 from .frames import SimView, urdfs
+from .health import SimHealth
 from .params import PlantParams
 from .plant import Plant
 from .stepper import SPECS as STEPPER_SPECS, Stepper, StepperSettings
@@ -137,6 +138,7 @@ class SimNode(Node):
         )
         watch(self, STEPPER_SPECS, self.stepper.set)
         self.tf = tfout.TfOut(self, p["rate"], p["viz_rate"], True, urdfs(self.plant.params))
+        self.diag = diagout.DiagnosticsOut(self, SimHealth(self.stepper, self.get_name()).reports)
         self.view = SimView(self.plant)
         self.create_identity(p)
         self.create_state_publishers(p["publish_clock"])
@@ -324,6 +326,7 @@ class SimNode(Node):
         """Ctrl-C or the end: the run is over (the other nodes leave with it)."""
         if self.stepper.started:
             self.stepper.finish()
+        self.diag.publish()                             # the final counts
 
     def exit_code(self) -> int:
         if self.refused is not None:

@@ -465,3 +465,25 @@ def test_lockstep_waits_for_the_recorder_within_the_window_and_gives_up_on_a_dea
     cmd(st, 0, 5)
     cmd(st, 1, 5)
     assert plant.k == 6                                      # no more waiting
+
+
+def test_the_health_report_warns_for_rejected_commands_in_the_last_period_and_for_the_hold():
+    from coop_common import diagnostics as D
+    from coop_plant_sim.health import SimHealth
+    st, plant, clock, log, pubs = make()
+    health = SimHealth(st, "plant_sim")
+    run, arm1, arm2 = health.reports()
+    assert (run.name, run.level, run.message) == ("plant_sim: run", D.WARN, "waiting for the graph")
+    assert (arm1.name, arm1.hardware_id, arm2.name) == ("plant_sim: arm1 commands", "arm1", "plant_sim: arm2 commands")
+    st.lockstep_tick()
+    cmd(st, 0, 0, eff=(float("nan"), 0.0, 0.0))
+    cmd(st, 0, 0)
+    cmd(st, 1, 0)
+    run, arm1, arm2 = health.reports()
+    assert run.level == D.OK and dict(run.values)["step"] == "1" and run.message == "stepping"
+    assert arm1.level == D.WARN and arm1.message == "1 rejected since the last report"
+    assert dict(arm1.values)["rejected"] == "1" and arm2.level == D.OK
+    run, arm1, arm2 = health.reports()
+    assert arm1.level == D.OK and dict(arm1.values)["rejected"] == "1"
+    st.diverged = True
+    assert health.reports()[0].level == D.ERROR
