@@ -223,6 +223,30 @@ def test_a_controller_outside_the_sims_layout_refuses(rclpy_ctx):
     assert not any(c.sup.run.bound for c in ctrls)
 
 
+@pytest.mark.parametrize("sim_set,ctrl_set,why", [
+    (dict(rate=500.0), {}, "the sim runs at rate 500 Hz, this controller was set rate = 250 Hz"),
+    ({}, dict(mode="realtime"), "the sim runs in mode 'lockstep', this controller was set mode = 'realtime'")])
+def test_a_controller_at_another_rate_or_mode_than_the_sim_refuses(rclpy_ctx, sim_set, ctrl_set, why):
+    """Hand-started nodes that disagree: the controller reads the sim's latched RunInfo and refuses in one line (the
+    node then exits 2, BAD_INPUT) before it answers anything."""
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_common.runtime import make_executor
+    from coop_plant_sim.sim_node import SimNode
+    sim = SimNode(parameter_overrides=params(duration=0.1, **sim_set))
+    ctrl = ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, peers=[2], **ctrl_set))
+    ex = make_executor()
+    for n in (sim, ctrl):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: ctrl.refused, 20.0)
+    finally:
+        ex.shutdown()
+        for n in (sim, ctrl):
+            n.destroy_node()
+    assert ctrl.refused == why and ctrl.stop_now() and ctrl.exit_code() == 2
+    assert ctrl.loop.steps == 0
+
+
 def _absurd_torque_graph(rclpy_ctx, **sim_params):
     """Arm 1 answers every state with +-1e12 N m (finite, absurd); arm 2 is a sane stub."""
     from coop_plant_sim.sim_node import SimNode

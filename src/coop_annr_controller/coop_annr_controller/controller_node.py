@@ -27,7 +27,8 @@ from .factory import gain_specs, make_controller
 from .health import ControllerHealth
 from .laws import Estimate
 from .loop import Answered, CommandOut, ControlLoop, EstimateOut
-from .node_params import HEAD_SPECS, arm_specs, gain_values, law_options, layout_error, namespace_problem
+from .node_params import (HEAD_SPECS, arm_specs, gain_values, law_options, layout_error, namespace_problem,
+                          run_mismatch)
 from .sensor_input import SPECS as SENSOR_SPECS
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
@@ -38,6 +39,7 @@ class ControllerNode(Node):
         p = self.declare_all()
         self.arm = p["arm"]
         self.rate = p["rate"]
+        self.mode = p["mode"]
         self.period_ns = C.period_ns(self.rate)
         self.realtime_priority = p["realtime_priority"]
         self.cpu_affinity = p["cpu_affinity"]
@@ -145,6 +147,7 @@ class ControllerNode(Node):
     def bind(self, m: RunInfo):
         if self.refused is None:
             self.refused = layout_error(self.arm, *self.layout, list(m.arms))
+            self.refused = self.refused or run_mismatch(self.rate, self.mode, m.rate, m.mode)
             if self.refused:
                 self.get_logger().error(f"run {m.run_id}: {self.refused}; exiting")
                 return

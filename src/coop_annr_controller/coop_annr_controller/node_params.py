@@ -2,6 +2,8 @@
 factory.gain_specs, trajectory.SPECS)."""
 from __future__ import annotations
 
+import math
+
 from coop_common import defaults as D, liveness
 from coop_common.runtime import CPU_AFFINITY, REALTIME_PRIORITY
 from coop_common.spec import ParameterError, Spec
@@ -60,6 +62,17 @@ def layout_error(arm: int, peers, n_arms: int, run_arms) -> str | None:
         in_layout(arm, peers, run_arms)
     except ParameterError as exc:
         return str(exc)
+    return None
+
+
+def run_mismatch(rate: float, mode: str, run_rate: float, run_mode: str) -> str | None:
+    """Why this controller's rate or mode cannot drive the sim's run (its RunInfo), or None: a controller at
+    another rate finds half the states off its grid and integrates with the wrong period; one in another mode
+    waits where it must answer the newest state, or the reverse."""
+    if not math.isclose(rate, run_rate, rel_tol=1e-12):
+        return f"the sim runs at rate {run_rate:g} Hz, this controller was set rate = {rate:g} Hz"
+    if mode != run_mode:
+        return f"the sim runs in mode '{run_mode}', this controller was set mode = '{mode}'"
     return None
 
 
