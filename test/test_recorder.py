@@ -596,3 +596,24 @@ def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rcl
     node.finalize()
     node.destroy_node()
     assert sum(1 for t, *_ in read_raw(str(tmp_path / "cdr")) if t == "/arm1/status") == 50
+
+
+def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_once_recording_stopped(tmp_path):
+    from types import SimpleNamespace
+
+    from coop_common import diagnostics as D
+    from coop_recorder.health import RecorderHealth
+    rec = SimpleNamespace(bag=SimpleNamespace(counts={"/sim/status": 3, "/arm1/status": 2}, dir=str(tmp_path)),
+                          received=6, foreign={}, failed=None, lost=False, cursor=None)
+    health = RecorderHealth(rec)
+    (r,) = health.reports()
+    v = dict(r.values)
+    assert (r.name, r.level, r.message) == ("recorder: bag", D.OK, "recording")
+    assert (v["received"], v["written"], v["topics"], v["every_topic_up_to_step"]) == ("6", "5", "2", "-1")
+    rec.foreign = {"/sim/status": 4}
+    (r,) = health.reports()
+    assert r.level == D.WARN and r.message == "4 other run messages since the last report (not written)"
+    assert health.reports()[0].level == D.OK
+    rec.failed = OSError(28, "No space left on device")
+    (r,) = health.reports()
+    assert r.level == D.ERROR and r.message.startswith("recording stopped")

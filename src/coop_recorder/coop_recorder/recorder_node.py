@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message
 
 from coop_msgs.msg import RecorderProgress
 
-from coop_common import contract as C, defaults as D, liveness, messages as M, qos, runtime
+from coop_common import contract as C, defaults as D, diagout, liveness, messages as M, qos, runtime
 from coop_common.flow import StepCursor
 from coop_common.identity import RunBinding
 from coop_common.params import declare
@@ -27,6 +27,7 @@ from coop_common.spec import Spec
 
 from .bagio import DEFAULT_QOS_YAML, BagWriter, check_bag_name, check_bag_root, qos_yaml
 from coop_common.schema import full_text, get_message, topic_specs, type_hash
+from .health import RecorderHealth
 
 DEFAULT_TOPICS = [f"{t}|{typ}" for t, typ in C.recorded_topic_types(D.ARMS).items()]
 
@@ -96,6 +97,7 @@ class RecorderNode(Node):
         self.on_lost = p["on_graph_lost"]
         self.lost = False
         runtime.wall_timer(self, 0.5, self.check_graph)
+        self.diag = diagout.DiagnosticsOut(self, RecorderHealth(self, self.get_name()).reports)
         # use_sim_time: log times are sim time (/clock), as `ros2 bag record --use-sim-time` does; else wall time
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
@@ -234,6 +236,7 @@ class RecorderNode(Node):
         except OSError as exc:
             self.get_logger().error(f"could not finalise the bag: {exc}")
             return
+        self.diag.publish()                             # the final counts
         total = sum(self.bag.counts.values())
         self.get_logger().info(
             f"bag finalised: {self.bag.dir} ({total} messages: "
