@@ -1,7 +1,7 @@
 """What the nodes report on /diagnostics, without ROS (docs/architecture.md, "Diagnostics").
 
 Each node turns its core's counters into `Report`s once per `PERIOD` s of wall time and once more when it stops
-(the final counts); `messages.diagnostic_array` makes the standard diagnostic_msgs/DiagnosticArray of them, so
+(the final counts); `diagout.diagnostic_array` makes the standard diagnostic_msgs/DiagnosticArray of them, so
 rqt_robot_monitor, Foxglove's diagnostics panel and diagnostic_aggregator show them. Levels are the standard ones
 (REP-107): OK, WARN, ERROR, STALE. A WARN is about the last period (a counter that rose since the last report),
 an ERROR about the run (a diverged law, a lost arm), so a graph that recovers from a burst of late commands goes

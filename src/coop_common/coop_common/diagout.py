@@ -1,6 +1,6 @@
-"""/diagnostics for a node: a thin ROS helper around coop_common.diagnostics, shared by the sim and the controllers
-(as tfout is for the 3D views). `reports()` gives the node's `Report`s; they go out once per diagnostics.PERIOD s of
-wall time and when the node stops (`publish()`, the final counts)."""
+"""/diagnostics for a node: a thin ROS helper around coop_common.diagnostics, shared by the sim, the controllers and
+the recorder (as tfout is for the 3D views). `reports()` gives the node's `Report`s; they go out once per
+diagnostics.PERIOD s of wall time and when the node stops (`publish()`, the final counts)."""
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -21,9 +21,7 @@ class DiagnosticsOut:
         self.node = node
         self.reports = reports
         self.pub = node.create_publisher(DiagnosticArray, C.DIAGNOSTICS, Q.DIAGNOSTICS)
-        self.sent = 0
         runtime.wall_timer(node, D.PERIOD, self.publish)
 
     def publish(self):
         self.pub.publish(diagnostic_array(self.node.get_clock().now().to_msg(), self.reports()))
-        self.sent += 1

@@ -65,9 +65,23 @@ def relative(a, b) -> float:
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
+def worst(model, ap, gravity: float, yaw: float, n_states: int, rng) -> dict:
+    """The largest relative difference of M, C q_d and G between the builtin (packed arm `ap`) and Pinocchio's
+    `model` over `n_states` random states (q uniform in [-pi, pi], q_d uniform in [-3, 3] rad/s)."""
+    data = model.createData()
+    out = {"M": 0.0, "Cqd": 0.0, "G": 0.0}
+    for _ in range(int(n_states)):
+        q = rng.uniform(-math.pi, math.pi, 3)
+        qd = rng.uniform(-3.0, 3.0, 3)
+        ours = builtin_terms(ap, gravity, yaw, q, qd)
+        theirs = pinocchio_terms(model, data, q, qd)
+        for name, a, b in zip(out, ours, theirs):
+            out[name] = max(out[name], relative(a, b))
+    return out
+
+
 def compare(params: PlantParams, n_states: int = 1000, seed: int = 0, yaws=YAWS) -> list:
-    """One row per (arm, base yaw): the largest relative difference of M, C q_d and G over `n_states` random states
-    (q uniform in [-pi, pi], q_d uniform in [-3, 3] rad/s)."""
+    """One row per (arm, base yaw): `worst` over `n_states` random states."""
     import pinocchio as pin
     rng = np.random.default_rng(seed)
     rows = []
@@ -75,16 +89,8 @@ def compare(params: PlantParams, n_states: int = 1000, seed: int = 0, yaws=YAWS)
         ap = pack_arm(arm, 0.0, params)
         for yaw in sorted({float(arm.base_yaw), *map(float, yaws)}):
             model = pinocchio_model(arm_id, arm, params.gravity, yaw)
-            data = model.createData()
-            worst = {"M": 0.0, "Cqd": 0.0, "G": 0.0}
-            for _ in range(int(n_states)):
-                q = rng.uniform(-math.pi, math.pi, 3)
-                qd = rng.uniform(-3.0, 3.0, 3)
-                ours = builtin_terms(ap, params.gravity, yaw, q, qd)
-                theirs = pinocchio_terms(model, data, q, qd)
-                for name, a, b in zip(worst, ours, theirs):
-                    worst[name] = max(worst[name], relative(a, b))
-            rows.append(dict(arm=arm_id, yaw=yaw, states=int(n_states), **worst, pinocchio=pin.__version__))
+            diff = worst(model, ap, params.gravity, yaw, n_states, rng)
+            rows.append(dict(arm=arm_id, yaw=yaw, states=int(n_states), **diff, pinocchio=pin.__version__))
     return rows
 
 

@@ -26,17 +26,10 @@ def test_every_arm_of_the_six_arm_layout_equals_pinocchio():
         assert max(r["M"], r["Cqd"], r["G"]) < TOL, r
 
 
-def _worst(model, ap, yaw, n=50, seed=3):
-    """Largest relative differences (M, C q_d, G) of the builtin at `ap` and yaw from `model`."""
-    rng = np.random.default_rng(seed)
-    data = model.createData()
-    worst = np.zeros(3)
-    for _ in range(n):
-        q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-3.0, 3.0, 3)
-        ours = R.builtin_terms(ap, 9.81, yaw, q, qd)
-        theirs = R.pinocchio_terms(model, data, q, qd)
-        worst = np.maximum(worst, [R.relative(a, b) for a, b in zip(ours, theirs)])
-    return worst
+def _worst(model, ap, yaw):
+    """Largest relative differences (M, C q_d, G) of the builtin at `ap` and yaw from `model`, over 50 states."""
+    d = R.worst(model, ap, 9.81, yaw, 50, np.random.default_rng(3))
+    return np.array([d["M"], d["Cqd"], d["G"]])
 
 
 def test_the_check_sees_a_wrong_model():
