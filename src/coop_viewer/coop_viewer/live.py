@@ -20,20 +20,29 @@ def header_first(cls) -> bool:
 
 
 class LiveServer:
-    """`add(topic, type, schema text, latched, stamped)` then `log(topic, cdr)` per message. Counts what it sent
-    (`sent`) and what it could not (`failed`, with the last error)."""
+    """`add(topic, type, schema text, latched, stamped)` for the topics known at start, then `start()`, then
+    `log(topic, cdr)` per message (a topic added later is advertised to the connected clients then). Counts what it
+    sent (`sent`) and what it could not (`failed`, with the last error)."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "coop_annr"):
         import foxglove
         self._fx = foxglove
+        self.host, self.requested_port, self.name = host, int(port), name
+        self.server = None
         self.channels, self.stamped, self.latched = {}, {}, {}
         self.sent, self.failed, self.last_error, self.resends = {}, 0, "", 0
         self.now_ns = 0
         self._resubscribed, self._lock = set(), threading.Lock()
+
+    def start(self):
+        """Serve once the channels known at start exist: a client that connects at once (the test's and a user's
+        Foxglove retry) is then advertised all of them. Started first, a client that connected while they were being
+        added went without one of them for the whole run (no /markers, or no URDF, in 2 of 4 runs)."""
         try:
-            self.server = foxglove.start_server(name=name, host=host, port=port, server_listener=self)
+            self.server = self._fx.start_server(name=self.name, host=self.host, port=self.requested_port,
+                                                server_listener=self)
         except Exception as exc:         # noqa: BLE001 - the SDK raises its own error types: one clear line
-            raise OSError(f"cannot serve the live view on {host}:{port}: {exc}") from exc
+            raise OSError(f"cannot serve the live view on {self.host}:{self.requested_port}: {exc}") from exc
 
     @property
     def port(self) -> int:
@@ -78,4 +87,5 @@ class LiveServer:
                 self.resends += 1
 
     def stop(self):
-        self.server.stop()
+        if self.server is not None:
+            self.server.stop()

@@ -47,11 +47,12 @@ class ViewerNode(Node):
         super().__init__("viewer", **node_kwargs)
         p = declare(self, SPECS)
         wanted = topic_specs(p["topics"])  # every topic validated before serving anything
-        self.live = LiveServer(p["host"], p["port"])  # OSError: the port is taken
+        self.live = LiveServer(p["host"], p["port"])
         self.subs = {}
         self.learn_arms = list(p["topics"]) == DEFAULT_TOPICS
         for topic, typ, _, _ in wanted:
             self.serve(topic, typ)
+        self.live.start()  # OSError: the port is taken
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
         runtime.wall_timer(self, 5.0, self.report)
