@@ -35,9 +35,9 @@ class LiveServer:
         self._resubscribed, self._lock = set(), threading.Lock()
 
     def start(self):
-        """Serve once the channels known at start exist: a client that connects at once (the test's and a user's
-        Foxglove retry) is then advertised all of them. Started first, a client that connected while they were being
-        added went without one of them for the whole run (no /markers, or no URDF, in 2 of 4 runs)."""
+        """Serve once the channels known at start exist, so a client that connects at once (Foxglove retries until
+        the port serves) is advertised all of them: one that connects while channels are still being added can miss
+        one of them for the whole run."""
         try:
             self.server = self._fx.start_server(name=self.name, host=self.host, port=self.requested_port,
                                                 server_listener=self)
