@@ -272,6 +272,7 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
         c1.wait()
         probe.until(lambda: False, 3.0)
         k_kill = probe.step_at(t_kill, timeout=3.0)
+        t_restart = time.monotonic()
         c1b = controller(procs, 1, *args, *ck(1))
 
         def fail(what):                             # stop the nodes, then say where each one was
@@ -283,9 +284,13 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
                                      f"\n--- {n}:\n" + c.stdout.read().decode(errors='replace')[-3000:]
                                      for n, c in (("sim", s), ("arm1 restarted", c1b), ("arm2", c2))))
         if mode == "realtime":                      # taken over = the hold released after the kill
-            assert probe.until(lambda: any(not r.hold and r.step > k_kill for r in probe.run_state), 60.0), \
-                "the hold was never released"
+            released = lambda: any(not r.hold and r.step > k_kill for r in probe.run_state)   # noqa: E731
+            # a loaded host can take tens of seconds to start the new process: the run's duration leaves it that time
+            probe.until(lambda: released() or s.poll() is not None, duration)
+            if not released():
+                fail("the hold was never released")
             k_back = min(r.step for r in probe.run_state if not r.hold and r.step > k_kill)
+            print(f"released {time.monotonic() - t_restart:.1f} s after the new controller was started")
         else:                                       # lockstep: time stood still; taken over = the next step
             if not probe.until(lambda: probe.status[-1].step > k_kill + 1, 60.0):
                 fail("the run did not resume")
@@ -314,7 +319,7 @@ def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory
     is exactly the blend from the last hold torque to commands the controllers sent. What the law itself commands
     after the release (it accelerates the disc back onto the re-timed trajectory: beside two CPU-bound processes its
     commands moved 4-12 N m per period) is judged by the recovery of the tracking error, not by a torque bound."""
-    probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 40.0)
+    probe, k_kill, k_back = _restart(rclpy_ctx, procs, tmp_path, mode, 100.0)
     pose = {m.step: np.array(m.object_twist[:2]) for m in probe.status}
     engaged = [r.step for r in probe.run_state if r.hold and r.step <= k_kill + 25]   # the fault's hold began at the
     k_hold = max(engaged) if mode == "realtime" else k_kill     # last engagement before the watchdog had to fire
