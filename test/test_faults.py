@@ -386,6 +386,30 @@ def test_a_second_sim_on_the_domain_is_refused_and_the_running_graph_goes_on(rcl
         assert wait_or_explain(c, 30) == 0                                     # they leave with their sim (exit_with_sim)
 
 
+def test_a_controller_on_another_scenario_than_the_sim_exits_2_in_one_line_and_the_sim_says_what_it_waits_for(procs):
+    """Hand-started: the sim on circle.yaml, arm 1's controller on the straight line. The controller reads the sim's
+    RunInfo and exits 2 naming both start poses before it answers anything; the sim, still waiting, names what is
+    missing (arm 2's controller, and the recorder its extra_subscribers:=1 expects) instead of subscriber counts."""
+    s = sim(procs, "-p", "extra_subscribers:=1")
+    c = controller(procs, 1, "-p", "trajectory.type:=straight")
+    assert c.wait(timeout=60) == 2
+    out = c.stdout.read()
+    lines = [ln for ln in out.splitlines() if b"[ERROR]" in ln]       # one clear line, among the start-up lines
+    assert len(lines) == 1 and b"answered 0 steps" in out, out.decode()
+    assert (b"the sim starts the disc at [0.2, 0.8, 0] but the trajectory straight starts at [0, 0.6, 0] (0.2 off): "
+            b"start the sim with the trajectory's scenario file; exiting") in lines[0], out.decode()
+    want = b"waiting for the graph: no controller yet on arm 2 (no command publisher); no recorder yet"
+    log, t_end = b"", time.monotonic() + 30.0
+    while want not in log and time.monotonic() < t_end and s.poll() is None:    # logged every 2 s while it waits
+        log += s.stdout.read()
+        time.sleep(0.1)
+    s.send_signal(signal.SIGINT)
+    assert wait_or_explain(s, 30) == 0
+    log += s.stdout.read()
+    assert want in log, log[-3000:]
+    assert b"drop extra_subscribers:=1 to run without one" in log, log[-3000:]
+
+
 def test_two_sims_started_together_both_refuse(procs):
     a, b = sim(procs), sim(procs)
     assert a.wait(timeout=60) == 5 and b.wait(timeout=60) == 5

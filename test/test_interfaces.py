@@ -10,6 +10,7 @@ import time
 import numpy as np
 from ament_index_python.packages import get_package_prefix
 
+from coop_common import defaults as D
 from graphutil import cfg, spin_until
 
 
@@ -67,7 +68,7 @@ def test_installed_controller_process_replies_and_exits_on_sigint(rclpy_ctx, pro
     n.create_subscription(EffortCommand, "/arm1/effort_command", replies.append, qos)
     pub = n.create_publisher(JointState, "/arm1/joint_states", qos)
     run = n.create_publisher(RunInfo, "/sim/run", LATCHED_QOS)          # this probe plays the sim: it names the run
-    run.publish(M.run_info("c" * 32, 0, "lockstep", 250.0, [1, 2], "probe", os.getpid(), 0))
+    run.publish(M.run_info("c" * 32, 0, "lockstep", 250.0, [1, 2], "probe", os.getpid(), 0, D.INITIAL_POSE))
     run_state = n.create_publisher(RunState, "/sim/run_state", LATCHED_QOS)   # and its state: a controller that joins
     run_state.publish(M.run_state(M.stamp(0), "c" * 32, 0, False, 0.0, 0))   # after step 0 waits for it (no hold)
     ex = make_executor()
@@ -107,7 +108,8 @@ INVALID = {
                                 ("cpu_affinity:=[-1]", b"cpu_affinity")],
     ("coop_annr_controller", "controller"): [("law:=lqr", b"one of"), ("gains.K_P:=[1.0, .nan, 1.0]", b"finite"),
                                              ("gains.eta:=-1.0", b">= 0"), ("rate:=-1", b"> 0"), ("arm:=3", b"arm 3"),
-                                             ("trajectory.type:=spiral", b"one of"), ("variant:=magic", b"variants"),
+                                             ("trajectory.type:=spiral", b"one of"),
+                                             ("variant:=magic", b"one of working, literal, learning"),
                                              ("gains.K_P:=fast", b"gains.K_P"),
                                              ("gains.zeta:=1.0", b"unknown parameter 'gains.zeta'"),
                                              ("gains.K_P:=[1.0e12, 1.0e12, 1.0e12]", b"gains.K_P"),

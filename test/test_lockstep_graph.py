@@ -225,8 +225,10 @@ def test_a_controller_outside_the_sims_layout_refuses(rclpy_ctx):
 
 @pytest.mark.parametrize("sim_set,ctrl_set,why", [
     (dict(rate=500.0), {}, "the sim runs at rate 500 Hz, this controller was set rate = 250 Hz"),
-    ({}, dict(mode="realtime"), "the sim runs in mode 'lockstep', this controller was set mode = 'realtime'")])
-def test_a_controller_at_another_rate_or_mode_than_the_sim_refuses(rclpy_ctx, sim_set, ctrl_set, why):
+    ({}, dict(mode="realtime"), "the sim runs in mode 'lockstep', this controller was set mode = 'realtime'"),
+    ({}, {"trajectory.type": "straight"}, "the sim starts the disc at [0.2, 0.8, 0] but the trajectory straight starts at "
+     "[0, 0.6, 0] (0.2 off): start the sim with the trajectory's scenario file")])
+def test_a_controller_at_another_rate_mode_or_start_than_the_sim_refuses(rclpy_ctx, sim_set, ctrl_set, why):
     """Hand-started nodes that disagree: the controller reads the sim's latched RunInfo and refuses in one line (the
     node then exits 2, BAD_INPUT) before it answers anything."""
     from coop_annr_controller.controller_node import ControllerNode
@@ -420,3 +422,17 @@ def test_every_node_reports_on_diagnostics_and_the_final_reports_carry_the_exact
         v = values[f"arm{a}/controller: loop"]
         assert (v["answered_steps"], v["last_answered_step"], v["rejected_inputs"]) == (str(k + 1), str(k), "0")
         assert v["law"] == "annr" and v["variant"] == "working"
+
+
+def test_the_variant_parameter_reads_the_variant_that_runs(rclpy_ctx):
+    """Left unset, `variant` is the law's first one, and the parameter says so (`ros2 param get` never reads '')."""
+    from coop_annr_controller.controller_node import ControllerNode
+    for law, want in (("annr", "working"), ("pid", "paper"), ("erc", "paper")):
+        n = ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, peers=[2], law=law))
+        try:
+            assert n.get_parameter("variant").value == want == n.ctrl.variant
+        finally:
+            n.destroy_node()
+    for law, variant in (("pid", "literal"), ("annr", "")):
+        with pytest.raises(Exception, match="parameter 'variant'.*must be one of"):
+            ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, peers=[2], law=law, variant=variant))

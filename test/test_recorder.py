@@ -50,6 +50,7 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     resends = int(re.search(r"resends=(\d+)", open(f"{bag}.logs/sim.log").read()).group(1))
     assert min(counts.values()) == 251 and max(counts.values()) <= 251 + resends, (counts, resends)
     assert meta["custom_data"]["rejected_other_run"] == "{}" and len(meta["custom_data"]["run_id"]) == 32
+    assert meta["custom_data"]["dropped_or_failed"] == "false"                    # JSON, not a Python repr
     for node in codes:                    # every node's last messages were acknowledged before it exited
         log = open(f"{bag}.logs/{node}.log").read()
         assert "not acknowledged" not in log, log
@@ -617,3 +618,12 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     rec.failed = OSError(28, "No space left on device")
     (r,) = health.reports()
     assert r.level == D.ERROR and r.message.startswith("recording stopped")
+
+
+def test_custom_data_values_are_text_or_json():
+    """rosbag2's custom_data is a string map: text is stored as it is, every other value as JSON, never a repr."""
+    from coop_recorder.bagio import custom_value
+    assert custom_value("run 1") == "run 1"
+    assert custom_value(False) == "false"
+    counts = {"/arm2/estimate": 2, "/arm1/effort_command": 1}
+    assert custom_value(counts) == '{"/arm1/effort_command": 1, "/arm2/estimate": 2}'

@@ -7,7 +7,7 @@
     arm: 1
     peers: [2]                    # arms whose estimates enter e_s (Eq. 12)
     law: annr                      # annr | pid | erc
-    variant: ""                    # annr: working (default) | literal; pid, erc: paper
+    # variant: literal             # default: the law's first (annr: working | literal | learning; pid, erc: paper)
     believed_base: [-0.39, 0.01]   # nominal (inaccurate) base [m]; the truth is (±0.4, 0)
     trajectory:
       type: circle                 # circle | straight | hold | sinusoid (then offset, amplitude, frequency, phase)

@@ -27,7 +27,7 @@ from .factory import gain_specs, make_controller
 from .health import ControllerHealth
 from .laws import Estimate
 from .loop import Answered, CommandOut, ControlLoop, EstimateOut
-from .node_params import (HEAD_SPECS, arm_specs, gain_values, law_options, layout_error, namespace_problem,
+from .node_params import (HEAD_SPECS, arm_specs, gain_values, law_specs, law_options, layout_error, namespace_problem,
                           run_mismatch)
 from .sensor_input import SPECS as SENSOR_SPECS
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
@@ -54,7 +54,7 @@ class ControllerNode(Node):
         self.on_sim_lost = p["on_sim_lost"]
         self.sim_beat = liveness.Heartbeat(p["sim_timeout"])
         self.joint_names = C.joint_names(self.arm)
-        traj = trajectory.from_params(declare(self, trajectory.SPECS))
+        self.traj = trajectory.from_params(declare(self, trajectory.SPECS))
         check_overrides(self)                                  # every parameter is declared by now
         self.auth = auth.from_file(p["auth_key_file"])
         self.ctrl = make_controller(
@@ -63,7 +63,7 @@ class ControllerNode(Node):
             p["variant"],
             self.gains,
             p["believed_base"],
-            traj,
+            self.traj,
             self.rate,
             **law_options(p),
         )
@@ -124,7 +124,7 @@ class ControllerNode(Node):
         """Every parameter, validated (node_params, the law's gains, the supervisor's, the sensor's, the
         views')."""
         p = declare(self, HEAD_SPECS)
-        specs = arm_specs(p["arm"]) + auth.SPECS + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
+        specs = law_specs(p["law"]) + arm_specs(p["arm"]) + auth.SPECS + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
         p.update(declare(self, specs))
         self.gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
         return p
@@ -147,7 +147,7 @@ class ControllerNode(Node):
     def bind(self, m: RunInfo):
         if self.refused is None:
             self.refused = layout_error(self.arm, *self.layout, list(m.arms))
-            self.refused = self.refused or run_mismatch(self.rate, self.mode, m.rate, m.mode)
+            self.refused = self.refused or run_mismatch(self.rate, self.mode, self.traj, m.rate, m.mode, m.initial_pose)
             if self.refused:
                 self.get_logger().error(f"run {m.run_id}: {self.refused}; exiting")
                 return

@@ -8,12 +8,12 @@ from coop_common import defaults as D, liveness
 from coop_common.runtime import CPU_AFFINITY, REALTIME_PRIORITY
 from coop_common.spec import ParameterError, Spec
 
-from .factory import LAWS
+from . import trajectory
+from .factory import LAWS, VARIANTS
 
 HEAD_SPECS = [
     Spec("arm", 1, "this arm's id (its namespace is /arm<id>)", lo=1, hi=255),
     Spec("law", "annr", "control law", choices=LAWS),
-    Spec("variant", "", "law variant: annr: working (default) | literal | learning; pid, erc: paper"),
     Spec("mode", "lockstep", "lockstep (wait for the peer estimate) | realtime (use the newest)",
          choices=("lockstep", "realtime")),
     Spec("rate", D.RATE_HZ, "control rate; must match the sim", "Hz", lo=0.0, lo_open=True, hi=10_000.0),
@@ -25,6 +25,12 @@ HEAD_SPECS = [
          "diverged: the controller exits with code 3 and the sim's watchdog holds the arm", lo=1, hi=1_000_000),
     *liveness.specs("sim", 10.0, "exit"),
 ]
+
+
+def law_specs(law: str):
+    """The law's variant: its default is the law's first, so the parameter always reads the variant that runs."""
+    return [Spec("variant", VARIANTS[law][0], "law variant: annr: working (default) | literal | learning; pid, erc: "
+                 "paper", choices=VARIANTS[law])]
 
 
 def arm_specs(arm: int):
@@ -65,15 +71,17 @@ def layout_error(arm: int, peers, n_arms: int, run_arms) -> str | None:
     return None
 
 
-def run_mismatch(rate: float, mode: str, run_rate: float, run_mode: str) -> str | None:
-    """Why this controller's rate or mode cannot drive the sim's run (its RunInfo), or None: a controller at
-    another rate finds half the states off its grid and integrates with the wrong period; one in another mode
-    waits where it must answer the newest state, or the reverse."""
+def run_mismatch(rate: float, mode: str, traj, run_rate: float, run_mode: str, run_pose) -> str | None:
+    """Why this controller's rate, mode or trajectory `traj` cannot drive the sim's run (its RunInfo), or None: a
+    controller at another rate finds half the states off its grid and integrates with the wrong period; one in
+    another mode waits where it must answer the newest state, or the reverse; a trajectory that does not start where
+    the sim starts the disc (another scenario's file) would first drag the disc onto it."""
     if not math.isclose(rate, run_rate, rel_tol=1e-12):
         return f"the sim runs at rate {run_rate:g} Hz, this controller was set rate = {rate:g} Hz"
     if mode != run_mode:
         return f"the sim runs in mode '{run_mode}', this controller was set mode = '{mode}'"
-    return None
+    off = trajectory.start_mismatch(traj, run_pose)
+    return f"{off}: start the sim with the trajectory's scenario file" if off else None
 
 
 def law_options(p: dict) -> dict:

@@ -104,6 +104,31 @@ def make(spec) -> Sinusoid:
     return Sinusoid(**spec)
 
 
+START_TOL = 1e-9     # m, rad: how far a sim may start the disc from the trajectory's start
+
+
+def start_mismatch(spec, pose) -> str | None:
+    """Why a sim that starts the disc at `pose` [x, y, R] cannot run the trajectory `spec` (a name or dict), or None:
+    the controllers would first pull the disc onto the trajectory, through grasp forces far beyond the run's."""
+    x0 = [float(v) for v in make(spec)(0.0)[0]]
+    pose = [float(v) for v in pose]
+    err = max(abs(a - b) for a, b in zip(pose, x0))
+    if err <= START_TOL:
+        return None
+    show = lambda v: "[" + ", ".join(f"{x:.9g}" for x in v) + "]"    # noqa: E731
+    return (f"the sim starts the disc at {show(pose)} but the trajectory {describe(spec)} starts at {show(x0)} "
+            f"({err:.3g} off)")
+
+
+def describe(spec) -> str:
+    """A trajectory spec in one line: its name (also for a dict that holds only the type), or its JSON form."""
+    if isinstance(spec, str):
+        return spec
+    if set(spec) == {"type"}:
+        return str(spec["type"])
+    return json.dumps(spec, separators=(", ", ": "))
+
+
 def from_params(values: dict) -> dict:
     """The nested `trajectory.*` parameters (validated by SPECS) -> the dict `make` takes. Fields left at
     their defaults are dropped, so a field set for the wrong type is refused instead of ignored."""

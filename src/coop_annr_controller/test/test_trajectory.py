@@ -1,4 +1,5 @@
 """trajectory.py: the paper's trajectories, their derivatives, and the nested-parameter form."""
+import json
 import math
 
 import numpy as np
@@ -41,3 +42,13 @@ def test_nested_parameters_round_trip_and_refuse_misplaced_fields():
         tr.from_params({"trajectory.type": "circle", "trajectory.amplitude": (0.1, 0.0, 0.0)})
     with pytest.raises(ParameterError, match="only offset"):
         tr.from_params({"trajectory.type": "hold", "trajectory.frequency": (1.0, 0.0, 0.0)})
+
+
+def test_a_sim_that_starts_the_disc_off_the_trajectory_is_named_with_both_poses():
+    assert tr.start_mismatch("circle", (0.2, 0.8, 0.0)) is None
+    assert tr.start_mismatch("straight", (0.0, 0.6, 1e-10)) is None       # within START_TOL
+    why = tr.start_mismatch("straight", (0.2, 0.8, 0.0))
+    assert why == "the sim starts the disc at [0.2, 0.8, 0] but the trajectory straight starts at [0, 0.6, 0] (0.2 off)"
+    sine = {"type": "sinusoid", "offset": [0.1, 0.7, 0.0], "amplitude": [0.0, 0.0, 0.1], "frequency": [0.0, 0.0, 1.0]}
+    why = tr.start_mismatch(sine, (0.1, 0.7, 0.001))
+    assert why.endswith(f"the trajectory {json.dumps(sine, separators=(', ', ': '))} starts at [0.1, 0.7, 0] (0.001 off)")

@@ -44,7 +44,7 @@ def write_bag(rec: Record, bag_dir: str, run_id: str = "") -> str:
     sim = M.true_bases(SimStatus(run_id=run_id, mode="batch"), [rec.true_base[a] for a in arms])
     try:
         bag.write(C.RUN_INFO, serialize_message(M.run_info(run_id, -1, "batch", rec.rate_hz, list(arms), "", 0, 0,
-                                                          rec.duration)),
+                                                          rec.pose[0], rec.duration)),
                   0)
         bag.write(C.RUN_STATE, serialize_message(M.run_state(M.stamp(0), run_id, 0, False, 0.0, 0)), 0)
         if views:                                              # latched, once: as the sim publishes them

@@ -114,7 +114,7 @@ def test_run_identity_and_holds_reach_the_summary(loaded, decoded):
     # a bag holding two runs and a hold: both are said
     by_topic = _lists(decoded)
     by_topic[C.RUN_STATE] += [(0, M.run_state(M.stamp(0), run.timing["run_id"], 500, False, 1.5, 2))]
-    by_topic[C.RUN_INFO] += [(0, M.run_info("0" * 32, 0, "lockstep", 250.0, [1, 2], "h", 1, 0))]
+    by_topic[C.RUN_INFO] += [(0, M.run_info("0" * 32, 0, "lockstep", 250.0, [1, 2], "h", 1, 0, (0.2, 0.8, 0.0)))]
     w = run_from_messages(by_topic).warnings
     assert any("2 runs in one bag" in x for x in w) and any("safe hold 2 times" in x and "1.500 s" in x for x in w)
 

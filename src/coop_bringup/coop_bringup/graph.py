@@ -143,12 +143,9 @@ def check_consistency(sim: dict, controllers: dict) -> None:
         if t != trajs[first]:
             raise GraphConfigError(f"trajectory: {first} follows {trajs[first]} but {name} follows {t}")
     if first is not None:
-        x0 = tr.make(trajs[first])(0.0)[0]
-        pose = [float(v) for v in sim.get("initial_pose", D.INITIAL_POSE)]
-        err = max(abs(a - b) for a, b in zip(pose, x0))
-        if err > 1e-9:
-            raise GraphConfigError(f"initial_pose: the sim starts the disc at {pose} but the trajectory starts at "
-                                   f"{[float(v) for v in x0]} ({err:.3g} off); derive it from the trajectory")
+        off = tr.start_mismatch(trajs[first], sim.get("initial_pose", D.INITIAL_POSE))
+        if off:
+            raise GraphConfigError(f"initial_pose: {off}; derive it from the trajectory")
 
 
 def _layout(arms, topology, trajectory, duration):

@@ -161,10 +161,10 @@ def sim_status(msg: SimStatus, st: Time, step: int, pose, twist, counters=None, 
 
 
 def run_info(run_id: str, domain_id: int, mode: str, rate: float, arms, host: str, pid: int,
-             wall_ns: int, duration: float = 0.0, authenticated: bool = False) -> RunInfo:
+             wall_ns: int, initial_pose, duration: float = 0.0, authenticated: bool = False) -> RunInfo:
     return RunInfo(run_id=run_id, domain_id=int(domain_id), mode=mode, rate=float(rate), arms=[int(a) for a in arms],
                    host=host, pid=int(pid), start_wall_ns=int(wall_ns), duration=float(max(duration, 0.0)),
-                   authenticated=bool(authenticated))
+                   initial_pose=[float(v) for v in initial_pose], authenticated=bool(authenticated))
 
 
 def run_state(st: Time, run_id: str, step: int, hold: bool, held_time: float, holds: int,

@@ -13,4 +13,5 @@ string host                # host name of the sim
 int32 pid                  # process id of the sim
 int64 start_wall_ns        # wall clock at start (CLOCK_REALTIME, ns since the epoch)
 float64 duration           # planned simulated time (s); 0 = until stopped
+float64[3] initial_pose    # the disc's pose at start [x (m), y (m), R (rad)]: a trajectory must start here
 bool authenticated         # commands and estimates must carry a MAC of the run key (coop_common.auth)

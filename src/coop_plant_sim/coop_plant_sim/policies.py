@@ -8,7 +8,8 @@ them around one Plant; every policy takes its clock readings as arguments, so ea
 - `Watchdog`: realtime: missing and late commands per arm, and when they put an arm in the safe hold or release it;
 - `SafeHold`: the coordinated safe hold (every arm keeps its pose at the fault, with gravity feed-forward) and the
   bumpless release ramp;
-- `SilenceDetector`: an arm without a valid command for `silence_timeout` s is lost.
+- `SilenceDetector`: an arm without a valid command for `silence_timeout` s is lost;
+- `graph_missing`: before the start, what the graph still lacks, in words a user can act on.
 """
 from __future__ import annotations
 
@@ -352,3 +353,25 @@ class SilenceDetector:
         self.reported &= set(silent)
         new = [a for a in silent if a not in self.reported]
         return silent, new
+
+
+def graph_missing(arms, state_subs, command_pubs, extra: int, other_subs) -> list[str]:
+    """What keeps the sim from starting, [] when nothing: `state_subs` and `command_pubs` per arm (subscribers of its
+    joint_states, publishers of its effort_command), `extra` the subscribers expected beyond the controllers
+    (`extra_subscribers`, the recorder) and `other_subs` the subscriber count of each of the sim's other topics."""
+    out = []
+    none = [a for a, n in zip(arms, command_pubs) if n == 0]
+    many = [f"arm{a}: {n}" for a, n in zip(arms, command_pubs) if n > 1]
+    if none:
+        out.append(f"no controller yet on arm {', '.join(map(str, none))} (no command publisher)")
+    if many:
+        out.append(f"more than one command publisher ({', '.join(many)}): waiting for exactly 1 per arm")
+    deaf = [a for a, s, n in zip(arms, state_subs, command_pubs) if n >= 1 and s < 1]
+    if deaf:
+        out.append(f"arm {', '.join(map(str, deaf))}: a command publisher but no joint_states subscriber yet")
+    if extra:
+        want = [1 + extra if n >= 1 else extra for n in command_pubs]
+        if any(s < w for s, w in zip(state_subs, want)) or any(n < extra for n in other_subs):
+            out.append(f"no recorder yet (extra_subscribers:={extra} expects {extra} more subscriber(s) on every topic): "
+                       f"start one, or drop extra_subscribers:={extra} to run without one")
+    return out

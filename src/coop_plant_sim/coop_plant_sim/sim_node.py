@@ -39,6 +39,7 @@ from .frames import SimView, urdfs
 from .health import SimHealth
 from .params import PlantParams
 from .plant import Plant
+from .policies import graph_missing
 from .stepper import SPECS as STEPPER_SPECS, Stepper, StepperSettings
 
 SETTLE_S = 1.0  # the graph must look ready this long before step 0: every endpoint of another sim is seen
@@ -168,6 +169,7 @@ class SimNode(Node):
             socket.gethostname(),
             os.getpid(),
             self.start_ns,
+            p["initial_pose"],
             p["duration"],
             self.auth.enabled,
         )
@@ -246,22 +248,15 @@ class SimNode(Node):
         if self.others or self.count_publishers(C.RUN_INFO) > 1:  # one domain, one graph: both sims refuse
             self.refuse()
             return False
-        need = 1 + int(self.extra_subs)
         subs = [p.get_subscription_count() for p in self.pub_js]
-        cmd_pubs = [s.get_publisher_count() for s in self.subs]
-        ok = all(n >= need for n in subs)
-        ok = ok and all(n == 1 for n in cmd_pubs)  # exactly one: the first valid command binds its instance
-        if any(n > 1 for n in cmd_pubs):
-            self.get_logger().warning(
-                f"command publishers per arm {cmd_pubs}: waiting for 1 each", throttle_duration_sec=2
-            )
-        if self.extra_subs:
-            others = (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status)
-            ok = ok and all(p.get_subscription_count() >= self.extra_subs for p in others)
-        if not ok:
+        cmd_pubs = [s.get_publisher_count() for s in self.subs]       # exactly one: the first command binds it
+        rest = (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status)
+        others = [p.get_subscription_count() for p in rest]
+        missing = graph_missing(self.arms, subs, cmd_pubs, int(self.extra_subs), others)
+        if missing:
             self.get_logger().info(
-                f"waiting for the graph: joint_states subscribers {subs} (need {need}), command "
-                f"publishers {cmd_pubs} (need 1)",
+                f"waiting for the graph: {'; '.join(missing)} (joint_states subscribers {subs}, "
+                f"command publishers {cmd_pubs})",
                 throttle_duration_sec=2.0,
             )
             self.ready_at = None

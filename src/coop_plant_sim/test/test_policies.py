@@ -156,3 +156,22 @@ def test_with_a_run_key_only_signed_commands_bind_and_a_silent_arm_is_never_rebo
     assert g.instances.bound[0] == 7 and g.cmd[0].tolist() == [1.0, 2.0, 3.0]
     assert g.kinds == {(0, "unauthenticated"): 3} and g.rejected == [3, 0]
     assert signed(1, 8) and g.instances.bound[0] == 8                         # a restart that holds the key
+
+
+def test_the_wait_before_the_start_names_what_is_missing():
+    """Before the start the sim says what it waits for, in words a user can act on: with extra_subscribers:=1 and no
+    recorder it names the recorder, not subscriber counts."""
+    from coop_plant_sim.policies import graph_missing
+    assert graph_missing([1, 2], [1, 1], [1, 1], 0, [0, 0, 0]) == []
+    assert graph_missing([1, 2], [2, 2], [1, 1], 1, [1, 1, 1]) == []
+    no_recorder = ("no recorder yet (extra_subscribers:=1 expects 1 more subscriber(s) on every topic): start one, or "
+                   "drop extra_subscribers:=1 to run without one")
+    assert graph_missing([1, 2], [1, 1], [1, 1], 1, [0, 0, 0]) == [no_recorder]
+    assert graph_missing([1, 2], [2, 2], [1, 1], 1, [1, 0, 1]) == [no_recorder]      # one topic not yet matched
+    assert graph_missing([1, 2], [1, 0], [1, 0], 0, []) == ["no controller yet on arm 2 (no command publisher)"]
+    assert graph_missing([1, 2, 3], [2, 1, 1], [1, 0, 0], 1, [1]) == [
+        "no controller yet on arm 2, 3 (no command publisher)"]                           # the recorder is there
+    assert graph_missing([1, 2], [1, 1], [1, 2], 0, []) == [
+        "more than one command publisher (arm2: 2): waiting for exactly 1 per arm"]
+    assert graph_missing([1, 2], [1, 0], [1, 1], 0, []) == [
+        "arm 2: a command publisher but no joint_states subscriber yet"]

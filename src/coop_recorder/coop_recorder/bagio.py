@@ -7,6 +7,7 @@ No rclpy import here: callers pass CDR bytes in (rclpy.serialization.serialize_m
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
 
@@ -132,7 +133,13 @@ class BagWriter:
             "relative_file_paths": [self.file_name],
             "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": int(start)},
                        "duration": {"nanoseconds": int(dur)}, "message_count": total}],
-            "custom_data": {k: str(v) for k, v in custom_data.items()}, "ros_distro": ROS_DISTRO}}
+            "custom_data": {k: custom_value(v) for k, v in custom_data.items()}, "ros_distro": ROS_DISTRO}}
+
+
+def custom_value(v) -> str:
+    """One value of the bag's custom_data, a string map as in rosbag2: text as it is, anything else as JSON (`false`,
+    `{"/arm1/joint_states": 3}`), so any reader can parse it back."""
+    return v if isinstance(v, str) else json.dumps(v, sort_keys=True)
 
 
 def qos_yaml(q) -> str:
