@@ -33,6 +33,10 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}
     meta = yaml.safe_load(open(os.path.join(bag, "metadata.yaml")))["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap" and meta["relative_file_paths"] == ["e2e_0.mcap"]
+    # one time axis: graph runs a lockstep graph on the sim's clock, so the 1 s run is a bag from 0 to 1.0 s exactly
+    # (what came before the first /clock is logged at 0, the last message at the last step's time)
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == 0, meta["starting_time"]
+    assert meta["duration"]["nanoseconds"] == 1_000_000_000, meta["duration"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert len(counts) == 21
     # 3D views: world -> plane and each arm's URDF latched once; /tf and /markers every 5th step (50 Hz)

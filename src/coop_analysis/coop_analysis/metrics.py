@@ -314,7 +314,9 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
         last = sims[-1][1]
         tb = list(last.true_bases)
         run.true_base = {a: np.asarray(tb[2 * i:2 * i + 2]) for i, a in enumerate(arms) if 2 * i + 2 <= len(tb)}
-        walls = [ns for ns, _ in sims]
+        # the loop's wall time: the sim's own wall clock at each publish (a bag's log time is sim time under
+        # use_sim_time); the batch runner has no wall clock per step, and its log time is the step's time
+        walls = [m.publish_wall_ns for _, m in sims] if all(m.publish_wall_ns for _, m in sims) else [ns for ns, _ in sims]
         dur = (walls[-1] - walls[0]) * 1e-9
         steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)
                      for _, m in by_topic[t]] for t in C.per_step_topics(arms) if t in by_topic}

@@ -263,8 +263,11 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     pre = (lambda n: net.prefix(n)) if net else (lambda n: [])   # noqa: E731
     g = Graph(bag_dir + ".logs")
     key = ("-p", f"auth_key_file:={auth.create_key(os.path.join(g.log_dir, 'run.key'))}") if authenticate else ()
-    sim_argv += key
-    ctrl_argv = {n: argv + list(key) for n, argv in ctrl_argv.items()}
+    # lockstep: every node on the sim's clock (/clock), so the bag's log time is the run's time (a 15 s run is a
+    # 15 s bag) and each node's log stamps agree; realtime keeps wall time, as rosbag2 does
+    clock = ["-p", "use_sim_time:=true"] if mode == "lockstep" else []
+    sim_argv += [*key, *clock]
+    ctrl_argv = {n: argv + [*key, *clock] for n, argv in ctrl_argv.items()}
     supervised = False
     if realtime_priority:          # above the nodes: its timeout and its stops run whatever they do
         why = rtsched.supervise(min(99, int(realtime_priority) + 10))
@@ -286,14 +289,16 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                                for f in faults]) if faults else ""
             g.start("recorder", pre("recorder") + executable("coop_recorder", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={_yaml_value(name)}",
-                "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else [])], env)
+                "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else []), *clock], env)
         if live is not None:                              # the live view: best effort, never slows the run
-            g.start("viewer", executable("coop_viewer", "viewer") + ["--ros-args", "-p", f"port:={int(live)}"], env)
+            g.start("viewer", executable("coop_viewer", "viewer") + ["--ros-args", "-p", f"port:={int(live)}", *clock],
+                    env)
         for n, argv in ctrl_argv.items():
             g.start(n, pre(n) + argv, env)
         if object_sensor:                                 # the object tracker: on the sim's rate
             g.start("tracker", pre("tracker") + executable("coop_plant_sim", "tracker") + [
-                "--ros-args", "-p", f"control_rate:={float(rate)}", "-p", "exit_with_sim:=false", *sensor_args], env)
+                "--ros-args", "-p", f"control_rate:={float(rate)}", "-p", "exit_with_sim:=false", *sensor_args, *clock],
+                env)
         # the run's progress as data (/sim/progress), read on the sim's own network host
         g.start("progress", pre("sim") + executable("coop_bringup", "progress"), env)
         sim = g.start("sim", pre("sim") + sim_argv, env)
