@@ -31,7 +31,8 @@ def sim(procs, *extra, **kw):
 
 
 class Probe:
-    """Records /sim/status, the latched /sim/run and /sim/run_state, and the applied torques (joint_states)."""
+    """Records /sim/status, the latched /sim/run and /sim/run_state, the applied torques (joint_states), the
+    commands and the sim's /diagnostics."""
 
     def __init__(self, rclpy, full=False):
         """`full`: also subscribe to what a sim with extra_subscribers:=1 waits for, so it waits for this probe."""
@@ -58,6 +59,12 @@ class Probe:
         for a in (1, 2):
             self.node.create_subscription(ArmEstimate, f"/arm{a}/estimate", lambda m, a=a: self.instances[a].add(
                 m.instance), QOS)
+        from coop_common.qos import DIAGNOSTICS as DIAG_QOS
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.diag = []                                               # (received, name, level, message): the sim's
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self.diag.extend(
+            (time.time_ns(), s.name, int.from_bytes(s.level, "little") if isinstance(s.level, bytes) else int(s.level),
+             s.message) for s in m.status if s.name.startswith("plant_sim:")), DIAG_QOS)
         if full:
             for typ, topic in ((WrenchStamped, "/arm1/grasp_wrench"), (WrenchStamped, "/arm2/grasp_wrench"),
                                (PoseStamped, "/object/pose"), (InternalForce, "/object/internal_force")):
@@ -112,6 +119,15 @@ def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, p
     drift = np.abs(pose[:, :2] - pose[0, :2]).max()
     assert drift < 5e-3, drift                                            # < 5 mm for 10 s
     assert np.all(np.isfinite(pose))
+    # /diagnostics: arm 1's entry was below ERROR before the kill and is ERROR for as long as it is held (every
+    # report that left at least 1.5 s after the hold began); the run's entry says the graph is in the safe hold
+    arm1 = [(t, lvl, msg) for t, name, lvl, msg in probe.diag if name == "plant_sim: arm1 commands"]
+    t_held = held[0].publish_wall_ns
+    assert any(lvl == 0 for t, lvl, _ in arm1 if t < t_kill), arm1[:10]
+    during = [(lvl, msg) for t, lvl, msg in arm1 if t > t_held + 1.5e9]
+    assert len(during) >= 3 and all(lvl == 2 and msg.startswith("held:") for lvl, msg in during), during
+    run = [(lvl, msg) for t, name, lvl, msg in probe.diag if name == "plant_sim: run" and t > t_held + 1.5e9]
+    assert run and all(r == (1, "safe hold: every arm holds its pose") for r in run), run
     s.send_signal(signal.SIGINT)
     c2.send_signal(signal.SIGINT)
     assert wait_or_explain(s, 30) == 0 and wait_or_explain(c2, 30) == 0

@@ -38,7 +38,19 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert meta["starting_time"]["nanoseconds_since_epoch"] == 0, meta["starting_time"]
     assert meta["duration"]["nanoseconds"] == 1_000_000_000, meta["duration"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert len(counts) == 21
+    assert len(counts) == 22
+    # /diagnostics from every node, the recorder's own included, with the standard levels
+    from coop_recorder.bagio import read_raw
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    diag = [deserialize_message(d, DiagnosticArray) for topic, _, _, d in read_raw(bag) if topic == "/diagnostics"]
+    assert len(diag) == counts.pop("/diagnostics")
+    names = {s.name for m in diag for s in m.status}
+    assert {"plant_sim: run", "plant_sim: arm1 commands", "plant_sim: arm2 commands", "arm1/controller: loop",
+            "arm2/controller: loop", "recorder: bag"} <= names, names
+    assert {s.level for m in diag for s in m.status} <= {b"\x00", b"\x01"}     # OK or WARN (waiting), never ERROR
+    last_run = [s for m in diag for s in m.status if s.name == "plant_sim: run"][-1]
+    assert (last_run.level, last_run.message) == (b"\x00", "finished"), last_run   # the sim's final report
     # 3D views: world -> plane and each arm's URDF latched once; /tf and /markers every 5th step (50 Hz)
     # from the sim and each controller
     view = {t: counts.pop(t) for t in ("/tf", "/tf_static", "/markers", "/arm1/robot_description",

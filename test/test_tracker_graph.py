@@ -36,6 +36,8 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     try:
         assert spin_until(ex, lambda: sim.done, 120.0)
         spin_until(ex, lambda: len(got) >= 50, 3.0)
+        from coop_plant_sim.health import TrackerHealth
+        (health,) = TrackerHealth(nodes[1], "object_tracker").reports()     # its /diagnostics, counted from 0
     finally:
         ex.shutdown()
         for n in (*nodes, probe):
@@ -47,6 +49,8 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     assert [stamp(m) for m in got] == [m.step for m in want] and len(want) == 51 - 1
     assert [m.pose.covariance[0] == -1.0 for m in got] == [not m.available for m in want] and sum(
         not m.available for m in want) == 10
+    assert (health.name, health.level, health.message) == ("object_tracker: sensor", 1, "10 dropped since the last report")
+    assert dict(health.values)["step"] == "250" and dict(health.values)["other_run_states"] == "0"
     real = [(g, w) for g, w in zip(got, want) if w.available]
     pose = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
                       2 * np.arctan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)] for m, _ in real])

@@ -4,8 +4,9 @@
 
 Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc) and publishes
 /object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `plane`, stamp = the measurement time,
-delivered `latency` s of sim time later). Keyed to the step, so lockstep runs are reproducible. It exits with
-the run (the sim's /sim/run_state finished), unless -p exit_with_sim:=false."""
+delivered `latency` s of sim time later), and /diagnostics once per second (health.TrackerHealth). Keyed to the
+step, so lockstep runs are reproducible. It exits with the run (the sim's /sim/run_state finished), unless -p
+exit_with_sim:=false."""
 
 from __future__ import annotations
 
@@ -14,12 +15,13 @@ import sys
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
 
-from coop_common import contract as C, defaults as D, messages as M, qos, runtime
+from coop_common import contract as C, defaults as D, diagout, messages as M, qos, runtime
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec, specs_of
 from coop_msgs.msg import RunState, SimStatus
 
+from .health import TrackerHealth
 from .tracker import Tracker, TrackerParams
 
 SPECS = [
@@ -50,6 +52,7 @@ class TrackerNode(Node):
         self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, qos.STEP)
         self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, qos.STEP)
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
+        self.diag = diagout.DiagnosticsOut(self, TrackerHealth(self, self.get_name()).reports)
         self.get_logger().info(
             f"object tracker: {tp['rate']} Hz, latency {tp['latency']} s, noise "
             f"{tp['noise_position']} m / {tp['noise_angle']} rad, outliers {tp['outlier_fraction']}"
@@ -71,6 +74,7 @@ class TrackerNode(Node):
 
     def report(self):
         t = self.tracker
+        self.diag.publish()                             # the final counts
         self.get_logger().info(
             f"object tracker: {t.taken} measurements ({t.outliers} outliers), {t.dropped} dropped "
             f"in dropout bursts, {len(t.pending)} undelivered at the end"

@@ -230,6 +230,29 @@ def test_watchdog_holds_every_arm_about_its_pose_at_the_fault_and_releases_them(
         "safe hold released at step 6 after 0.008 s of holds in all; blending into the commands over 0 periods"]
 
 
+def test_the_health_report_of_a_silent_arm_is_an_error_while_the_watchdog_holds_it():
+    """The arm whose commands stopped is ERROR for as long as it is held; the healthy arm, held with it
+    (the hold is coordinated), is not; both are back below ERROR once commands resume."""
+    from coop_common import diagnostics as D
+    from coop_plant_sim.health import SimHealth
+    st, plant, *_ = make("realtime", n_steps=-1, watchdog_timeout=0.012, release_periods=1, release_ramp=0)
+    health = SimHealth(st, "plant_sim")
+    st.realtime_tick()                                      # start
+    levels = []
+    for k in range(8):
+        if k < 2 or k >= 6:
+            cmd(st, 0, plant.k)
+        cmd(st, 1, plant.k)
+        st.realtime_tick()
+        run, arm1, arm2 = health.reports()
+        levels.append((run.level, arm1.level, arm2.level, dict(arm1.values)["held"]))
+    E, W, O = D.ERROR, D.WARN, D.OK
+    assert [lv[:3] for lv in levels] == [(O, O, O), (O, O, O), (O, W, O), (O, W, O), (W, E, O), (W, E, O),
+                                         (O, O, O), (O, O, O)], levels
+    assert [lv[3] for lv in levels] == ["false"] * 4 + ["true"] * 2 + ["false"] * 2
+    assert health.reports()[1].message == "every command valid and in time"
+
+
 def test_the_watchdog_timeout_changes_at_run_time():
     st, plant, *_ = make("realtime", n_steps=-1, watchdog_timeout=0.012)
     st.set("watchdog_timeout", 0.004)

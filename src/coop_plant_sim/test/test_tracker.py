@@ -47,3 +47,32 @@ def test_bad_settings_are_refused():
         Tracker(TrackerParams(rate=60.0), 250.0)
     with pytest.raises(ParameterError, match="outlier_fraction"):
         Tracker(TrackerParams(outlier_fraction=1.5), 250.0)
+
+
+def test_the_tracker_health_warns_before_the_first_state_and_for_samples_lost_in_the_last_period():
+    from types import SimpleNamespace
+
+    from coop_common import diagnostics as D
+    from coop_common.identity import RunBinding
+    from coop_plant_sim.health import TrackerHealth
+    node = SimpleNamespace(tracker=Tracker(TrackerParams(dropout_start=[1.0], dropout_length=0.5), 250.0),
+                           run=RunBinding(), last_step=-1, finished=False)
+    health = TrackerHealth(node, "object_tracker")
+    levels = []
+    for k in range(0, 500, 125):                       # one report per 0.5 s of states; the burst is [1, 1.5) s
+        (r,) = health.reports()
+        levels.append((r.level, r.message))
+        for j in range(k, k + 125):
+            node.tracker.sample(j, [0.2, 0.8, 0.0])
+            node.last_step = j
+    (r,) = health.reports()
+    levels.append((r.level, r.message))
+    assert levels == [(D.WARN, "waiting for the sim's states"), (D.OK, "measuring"), (D.OK, "measuring"),
+                      (D.WARN, "25 dropped since the last report"), (D.OK, "measuring")]
+    assert r.hardware_id == "tracker" and dict(r.values)["measurements"] == "75" and dict(r.values)["dropped"] == "25"
+    node.finished = True
+    assert health.reports()[0].message == "finished"
+    node.run.accept("a" * 32)
+    node.run.accept("b" * 32)                          # another run's state: counted, WARN
+    (r,) = health.reports()
+    assert (r.level, r.message) == (D.WARN, "1 other run states since the last report")

@@ -151,12 +151,12 @@ class RecorderNode(Node):
         try:
             if topic in self.pending:
                 self.register(topic)
-            self.last_rx_ns = time.time_ns()
-            if topic not in C.LATCHED_TOPICS:  # the run has started: from now on silence is loss
-                self.beat.beat()
-            self.bag.write(
-                topic, data, self.get_clock().now().nanoseconds if self.sim_time else self.last_rx_ns
-            )
+            rx_ns = time.time_ns()
+            if topic not in C.HEALTH_TOPIC_TYPES:  # /diagnostics comes on wall timers, also from this node
+                self.last_rx_ns = rx_ns
+                if topic not in C.LATCHED_TOPICS:  # the run has started: from now on silence is loss
+                    self.beat.beat()
+            self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else rx_ns)
         except OSError as exc:
             self.fail(exc)
         self.received += 1
@@ -222,7 +222,8 @@ class RecorderNode(Node):
             return
         try:
             for topic in [
-                t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES and not C.is_view_topic(t)
+                t for t in self.pending
+                if t not in C.SENSOR_TOPIC_TYPES and t not in C.HEALTH_TOPIC_TYPES and not C.is_view_topic(t)
             ]:
                 self.register(topic)  # never carried a message (opt-in ones: left out)
             self.bag.close(

@@ -3,10 +3,11 @@
 
     ros2 run coop_viewer viewer --ros-args -p port:=8765
 
-then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the
-view never slows the control loop or lockstep's flow control), latched topics transient local. Default topics:
-the 3D views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the
-joint states and statuses; the arms of a layout with more than the default two are learned from /sim/run."""
+then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
+never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the 3D
+views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the joint states
+and statuses, every node's /diagnostics (its own too); the arms of a layout with more than the default two are
+learned from /sim/run."""
 
 from __future__ import annotations
 
@@ -14,11 +15,12 @@ import sys
 
 from rclpy.node import Node
 
-from coop_common import contract as C, defaults as D, qos, runtime
+from coop_common import contract as C, defaults as D, diagout, qos, runtime
 from coop_common.params import declare
 from coop_common.spec import Spec
 from coop_msgs.msg import RunInfo
 
+from .health import ViewerHealth
 from .live import LiveServer, header_first
 from coop_common.schema import full_text, get_message, topic_specs
 
@@ -30,6 +32,7 @@ def live_topic_types(arms) -> dict:
         **C.view_topic_types(arms),
         C.OBJECT_POSE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_POSE],
         C.OBJECT_INTERNAL_FORCE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_INTERNAL_FORCE],
+        **C.HEALTH_TOPIC_TYPES,
         **per_arm,
     }
 
@@ -56,6 +59,7 @@ class ViewerNode(Node):
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
         runtime.wall_timer(self, 5.0, self.report)
+        self.diag = diagout.DiagnosticsOut(self, ViewerHealth(self.live, self.get_name()).reports)
         self.get_logger().info(
             f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}"
         )
@@ -84,6 +88,7 @@ class ViewerNode(Node):
             )
 
     def close(self):
+        self.diag.publish()                             # the final counts
         never = [t for t, data in self.live.latched.items() if data is None]
         self.get_logger().info(
             f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
