@@ -53,7 +53,7 @@ def distinct_steps(bag, period_ns=4_000_000):
     from coop_common.flow import stamp_ns
     seen, n = {}, {}
     for topic, _, _, data in read_raw(bag):
-        if C.is_view_topic(topic) or topic in C.HEALTH_TOPIC_TYPES:   # 3D views, /diagnostics: not one per step
+        if C.is_view_topic(topic) or topic in C.SIDE_TOPIC_TYPES:   # 3D views, /diagnostics: not one per step
             continue
         n[topic] = n.get(topic, 0) + 1
         seen.setdefault(topic, set()).add(stamp_ns(data) // period_ns)

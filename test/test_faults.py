@@ -687,7 +687,11 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
     assert last.saturated_commands.tolist() == [0, 0]                 # no 300 N m command was ever applied
     after = [m for m in probe.status if m.publish_wall_ns >= t_stop]
     first = next((i for i, m in enumerate(after) if m.watchdog_hold[0]), None)
-    assert first is not None, "arm 1 was never held while it was stopped"
+    said = [ln for ln in out.splitlines() if "safe hold" in ln or "released" in ln]
+    steps = [m.step for m in after]
+    assert first is not None, (f"arm 1 was never held while it was stopped, as the probe saw it: {len(after)} statuses "
+                               f"after the stop, steps {steps[:3]}..{steps[-3:]}, largest gap "
+                               f"{max(np.diff(steps), default=0)}; the sim said: {said[:6]}")
     end = next((i for i in range(first, len(after)) if not after[i].watchdog_hold[0]), len(after))
     held = after[first:end]                                           # the stall's hold, until it was released
     pose = np.array([m.object_twist[:2] for m in held])

@@ -344,8 +344,13 @@ def test_running_nodes_refuse_changes_they_cannot_apply_and_apply_the_others(rcl
     ctrl = ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1))
     r = ctrl.set_parameters([Parameter("law", value="pid")])[0]
     assert not r.successful and "read-only" in r.reason and ctrl.ctrl.law == "annr"
-    r = ctrl.set_parameters([Parameter("gains.K_P", value=[1.0, 1.0, 1.0])])[0]
-    assert not r.successful and ctrl.ctrl.KP.tolist() == [8000.0, 8000.0, 3000.0]
+    r = ctrl.set_parameters([Parameter("gains.rbf_grid", value=5)])[0]
+    assert not r.successful and "read-only" in r.reason and ctrl.ctrl.g.rbf_grid == 9
+    r = ctrl.set_parameters([Parameter("gains.K_P", value=[1.0, -1.0, 1.0])])[0]
+    assert not r.successful and "gains.K_P" in r.reason                         # outside its range
+    r = ctrl.set_parameters([Parameter("gains.K_P", value=[1.0, 1.0, 1.0])])[0]     # a run-time gain: accepted,
+    assert r.successful and ctrl.ctrl.KP.tolist() == [8000.0, 8000.0, 3000.0]      # applied at the next new state
+    assert ctrl.loop.queued == {"K_P": (1.0, 1.0, 1.0)}
     for name, value in (("rate", -5.0), ("rate", 500.0), ("mode", "realtime")):
         r = sim.set_parameters([Parameter(name, value=value)])[0]
         assert not r.successful and "read-only" in r.reason, (name, r.reason)
@@ -436,3 +441,51 @@ def test_the_variant_parameter_reads_the_variant_that_runs(rclpy_ctx):
     for law, variant in (("pid", "literal"), ("annr", "")):
         with pytest.raises(Exception, match="parameter 'variant'.*must be one of"):
             ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, peers=[2], law=law, variant=variant))
+
+
+def test_a_gain_set_on_a_running_lockstep_controller_is_applied_at_a_logged_step_and_batch_reproduces_the_run(
+        rclpy_ctx):
+    """SetParameters through the controller's standard parameter service, mid-run: the loop applies it at the next
+    state it answers and logs that step; `batch run --set-at STEP:arm1.gains.K_P=...` then gives the same run."""
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_batch.batch import Scenario, run
+    from coop_batch.overrides import parse_set_at
+    from coop_common.runtime import make_executor
+    from coop_plant_sim.sim_node import SimNode
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    sim = SimNode(parameter_overrides=params(duration=1.0))
+    ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(arm=a)) for a in (1, 2)]
+    probe = rclpy_ctx.create_node("tuner")
+    poses = []
+    probe.create_subscription(PoseStamped, "/object/pose", poses.append, QOS)
+    client = AsyncParameterClient(probe, "/arm1/controller")
+    ex = make_executor()
+    for n in (sim, probe, *ctrls):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: sim.plant.k >= 100, 60.0)
+        future = client.set_parameters([Parameter("gains.K_P", value=[4000.0, 4000.0, 1500.0])])
+        assert spin_until(ex, future.done, 30.0)
+        assert future.result().results[0].successful, future.result().results[0].reason
+        refused = client.set_parameters([Parameter("gains.rbf_grid", value=5)])
+        assert spin_until(ex, refused.done, 30.0)
+        assert not refused.result().results[0].successful, refused.result()   # fixed at construction: read-only
+        assert spin_until(ex, lambda: sim.done, 120.0)
+        spin_until(ex, lambda: len(poses) >= sim.plant.k + 1, 5.0)
+        assert ctrls[0].get_parameter("gains.K_P").value.tolist() == [4000.0, 4000.0, 1500.0]
+    finally:
+        ex.shutdown()
+        for n in (sim, probe, *ctrls):
+            n.destroy_node()
+    (k, done), = ctrls[0].loop.retuned
+    assert 100 <= k < 250 and done == {"K_P": ((8000.0, 8000.0, 3000.0), (4000.0, 4000.0, 1500.0))}
+    assert ctrls[1].loop.retuned == [] and ctrls[0].ctrl.g.rbf_grid == 9
+    sc = parse_set_at(Scenario(duration=1.0), [f"{k}:arm1.gains.K_P=[4000.0, 4000.0, 1500.0]"])
+    _, _, b = run(sc)
+    _, _, unchanged = run(Scenario(duration=1.0))
+    dds = np.array([[m.pose.position.x, m.pose.position.y] for m in poses])[:b.steps]
+    assert len(dds) == b.steps == 250
+    assert np.max(np.abs(dds - b.pose[:, :2])) <= 1e-12
+    assert np.max(np.abs(dds - unchanged.pose[:, :2])) > 1e-6                 # the change did change the run

@@ -4,6 +4,7 @@ order; every node must exit by itself once the sim has finished, and the bag mus
 import os
 import re
 import shutil
+import signal
 import subprocess
 import time
 import uuid
@@ -59,18 +60,67 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
                                capture_output=True, text=True, timeout=120)
             assert r.returncode == 0, r.stderr
             if ln.startswith("ros2 bag info"):
-                assert "Topic information: 21 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
+                assert "Topic information: 22 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
                     in r.stdout, r.stdout
     finally:
         shutil.rmtree(bag, ignore_errors=True)                  # the procs fixture kills what is still running
 
 
+def ros2(line, timeout=120):
+    return subprocess.run(["bash", "-c", f"source scripts/env.sh && ros2 {line}"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_ros2_topic_and_param_work_on_a_running_graph(procs):
+    """What a user reaches for first, as typed: `ros2 topic echo/list/info/hz` and `ros2 param list/get/set/describe`
+    (the shim on a wheels install, the real ros2cli on /opt/ros/jazzy)."""
+    from graphutil import cfg, exe
+    ctrl = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
+                   cfg("coop_annr_controller", f"arm{a}.yaml")]) for a in (1, 2)]
+    sim = procs([exe("coop_plant_sim", "sim"), "--ros-args", "--params-file", cfg("coop_plant_sim", "circle.yaml"),
+                 "-p", "duration:=0.0"])
+    r = ros2("topic echo /sim/status --once")
+    assert r.returncode == 0, r.stderr
+    first = yaml.safe_load(r.stdout.split("\n---", 1)[0])
+    assert re.fullmatch(r"[0-9a-f]{32}", first["run_id"]) and first["step"] >= 0 and len(first["object_twist"]) == 6
+    assert first["header"]["stamp"]["sec"] * 10**9 + first["header"]["stamp"]["nanosec"] == first["step"] * 4_000_000
+    shim = not os.path.exists("/opt/ros/jazzy/bin/ros2")
+    r = ros2("param get /arm1/controller law")
+    assert (r.returncode, r.stdout.strip()) == (0, "String value is: annr"), r.stderr
+    assert ros2("param get /arm1/controller variant").stdout.strip() == "String value is: working"
+    assert ros2("param get /plant_sim rate").stdout.strip() == "Double value is: 250.0"
+    r = ros2("param set /arm1/controller law pid")
+    assert "Setting parameter failed" in r.stdout and "read-only" in r.stdout, (r.stdout, r.stderr)
+    assert r.returncode == 1 or not shim
+    r = ros2("param describe /arm1/controller rate")
+    assert "Parameter name: rate" in r.stdout and "Type: double" in r.stdout and "Read only: true" in r.stdout, r.stdout
+    assert "  law" in ros2("param list /arm1/controller").stdout.splitlines()
+    assert {"/sim/status", "/arm1/effort_command", "/diagnostics"} <= set(ros2("topic list").stdout.split())
+    r = ros2("topic info /arm1/effort_command")
+    assert "Type: coop_msgs/msg/EffortCommand" in r.stdout and "Publisher count: 1" in r.stdout, r.stdout
+    hz = procs(["bash", "-c", "source scripts/env.sh && exec ros2 topic hz /sim/status"], cwd=ROOT)
+    deadline = time.monotonic() + 60
+    out = b""
+    while b"average rate:" not in out and time.monotonic() < deadline:
+        out += hz.stdout.read()
+        time.sleep(0.2)
+    hz.send_signal(signal.SIGINT)
+    assert hz.wait(timeout=30) == 0
+    rate = float(re.search(rb"average rate: ([0-9.]+)", out).group(1))
+    assert rate > 10.0, out                                  # a lockstep run: as fast as the host steps it
+    r = ros2("param get /no_such_node law", timeout=60)
+    assert r.returncode == 1 and "Node not found" in (r.stdout + r.stderr), (r.stdout, r.stderr)
+    sim.send_signal(signal.SIGINT)
+    assert sim.wait(timeout=30) == 0
+    for c in ctrl:
+        assert c.wait(timeout=30) == 0                          # they leave with their sim
+
+
 def test_the_shim_says_what_it_cannot_do():
-    r = subprocess.run(["bash", "-c", "source scripts/env.sh && ros2 topic list"], cwd=ROOT, capture_output=True,
-                       text=True, timeout=30)
+    r = ros2("service list", timeout=30)
     if os.path.exists("/opt/ros/jazzy/bin/ros2"):
         pytest.skip("a real ros2cli is installed: the shim is not used")
-    assert r.returncode == 2 and "implements only" in r.stderr
+    assert r.returncode == 2 and "implements 'ros2 run" in r.stderr
     r = subprocess.run(["bash", "-c", "source scripts/env.sh && ros2 run coop_plant_sim nope"], cwd=ROOT,
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 1 and "no executable 'nope' in package 'coop_plant_sim'" in r.stderr and "sim" in r.stderr

@@ -70,6 +70,8 @@ def summary_text(name, s) -> str:
                      f"messages lost by the recorder: {sum((tm.get('lost_messages') or {}).values())}")
         if tm.get("annotations"):
             lines.append(f"annotations (graph runner): {tm['annotations']}")
+        for c in tm.get("parameter_changes") or []:
+            lines.append(f"parameter change at t = {c['t']:.3f} s: {c['node']} {c['name']} = {c['value']}")
         if tm.get("run_id"):
             lines.append(f"run id {tm['run_id']}; safe holds {tm.get('holds', 0)}, held {_fmt(tm.get('held_time'), 1, 3)} s")
     lines += [f"WARNING: {w}" for w in s.get("warnings") or []]

@@ -242,6 +242,23 @@ def load_bag(bag: str, key_file: str | None = None) -> Run:
     return run
 
 
+_PARAM_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value", 5: "byte_array_value",
+                 6: "bool_array_value", 7: "integer_array_value", 8: "double_array_value", 9: "string_array_value"}
+
+
+def parameter_changes(events) -> list:
+    """Every run-time parameter change a bag's /parameter_events holds (declarations left out), in order:
+    [{"t": the node's clock at the change (s; sim time under use_sim_time), "node", "name", "value"}]."""
+    out = []
+    for _, ev in events:
+        for p in ev.changed_parameters:
+            field = _PARAM_FIELDS.get(int(p.value.type))
+            value = getattr(p.value, field) if field else None
+            out.append({"t": ev.stamp.sec + ev.stamp.nanosec * 1e-9, "node": ev.node, "name": p.name,
+                        "value": list(value) if field and int(p.value.type) >= 5 else value})
+    return out
+
+
 def _step_of(stamp, period_ns):
     return C.join_ns(stamp.sec, stamp.nanosec) // period_ns
 
@@ -347,6 +364,7 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
         if dup:
             run.warnings.append(f"the same step twice on {sorted(dup)} (up to {max(dup.values())} times): states the "
                                 "sim re-sent (lockstep resend_period), or another graph on this ROS domain")
+        run.timing["parameter_changes"] = parameter_changes(by_topic.get(C.PARAMETER_EVENTS, []))
         runs = {m.run_id for _, m in by_topic.get(C.RUN_INFO, [])} | {getattr(m, "run_id", "") for _, m in sims}
         run.timing["run_id"] = ", ".join(sorted(r for r in runs if r))
         rs = [m for _, m in by_topic.get(C.RUN_STATE, [])]

@@ -42,19 +42,25 @@ def joint_grid(n: int) -> tuple:
 
 @dataclass
 class AnnrGains:
-    """Paper gains (Sec. 4.2) and the switches of the working variant (docs/control.md, table D)."""
+    """Paper gains (Sec. 4.2) and the switches of the working variant (docs/control.md, table D). The gains of
+    Eqs. 13-14 and 21-25 may change while running (`read_only=False`, docs/control.md "Gains changed while
+    running"); the network's shape and the variant's switches may not."""
     K_I: tuple = field(default=(0.005, 0.005, 0.005), metadata=doc("integral weight K_I in varsigma (Eq. 13)",
-                                                                    "1/s", lo=0.0, hi=1.0))
+                                                                    "1/s", lo=0.0, hi=1.0, read_only=False))
     K_V: tuple = field(default=(80.0, 80.0, 20.0), metadata=doc("velocity gain K_V in E (Eq. 21)", "N m s/m",
-                                                                 lo=0.0, hi=1e4))
+                                                                 lo=0.0, hi=1e4, read_only=False))
     K_P: tuple = field(default=(8000.0, 8000.0, 3000.0), metadata=doc("position gain K_P in E (Eq. 21)", "N m/m",
-                                                                       lo=0.0, hi=1e6))
-    alpha: float = field(default=0.1, metadata=doc("reference-velocity gain alpha (Eq. 14)", "1/s", lo=0.0, hi=100.0))
-    beta: float = field(default=0.5, metadata=doc("synchronisation weight beta (Eq. 13)", lo=0.0, hi=100.0))
-    kappa: float = field(default=0.05, metadata=doc("base-estimate adaptation rate kappa (Eq. 25)", lo=0.0, hi=10.0))
-    eta: float = field(default=0.2, metadata=doc("NN weight adaptation rate eta (Eq. 24)", lo=0.0, hi=100.0))
-    b0: float = field(default=0.1, metadata=doc("robust gain b0 (Eq. 23)", lo=0.0, hi=100.0))
-    b1: float = field(default=0.5, metadata=doc("robust gain b1 (Eq. 23)", lo=0.0, hi=100.0))
+                                                                       lo=0.0, hi=1e6, read_only=False))
+    alpha: float = field(default=0.1, metadata=doc("reference-velocity gain alpha (Eq. 14)", "1/s", lo=0.0, hi=100.0,
+                                                   read_only=False))
+    beta: float = field(default=0.5, metadata=doc("synchronisation weight beta (Eq. 13)", lo=0.0, hi=100.0,
+                                                  read_only=False))
+    kappa: float = field(default=0.05, metadata=doc("base-estimate adaptation rate kappa (Eq. 25)", lo=0.0, hi=10.0,
+                                                    read_only=False))
+    eta: float = field(default=0.2, metadata=doc("NN weight adaptation rate eta (Eq. 24)", lo=0.0, hi=100.0,
+                                                 read_only=False))
+    b0: float = field(default=0.1, metadata=doc("robust gain b0 (Eq. 23)", lo=0.0, hi=100.0, read_only=False))
+    b1: float = field(default=0.5, metadata=doc("robust gain b1 (Eq. 23)", lo=0.0, hi=100.0, read_only=False))
     rbf_width: float = field(default=0.2, metadata=doc("RBF width b (Eq. 8)", lo=0.0, lo_open=True, hi=1e3))
     # --- variant switches (literal values first in each comment) ---
     base_law_uses_e_s: bool = field(default=True, metadata=doc(     # Eq. 25: literal uses e_s_dot * (s^T sgn s)
@@ -113,7 +119,6 @@ class AnnrController:
         `realtime`: this arm may skip states (it answers only the newest), so e_s may use a nearby own estimate (D5a)."""
         self.arm = int(arm)
         self.realtime = bool(realtime)
-        self.g = gains
         self.variant = variant
         self.traj = trajectory
         self.dt = float(dt)
@@ -122,7 +127,6 @@ class AnnrController:
         self.Theta = None                                      # NN weights Theta_hat_i (Eq. 10), set below
         self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
         self._theta_F = 0.0                                    # ||Theta_hat||_F, kept current
-        self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
         self.centres = PRINTED_CENTRES[:N_INPUTS]
         self.joint_inputs = gains.rbf_inputs == "joints"
         if self.joint_inputs:                                  # L1-L2: q / pi on a grid^3 of centres
@@ -135,9 +139,16 @@ class AnnrController:
         self._inv_b2 = 1.0 / gains.rbf_width ** 2
         self.Theta = np.zeros((n_nodes, 3))
         self._grid = self.grid if self.joint_inputs else np.zeros(1)
-        self._P = K.pack_gains(gains, self.dt, self._inv_b2_joint if self.joint_inputs else self._inv_b2)
+        self.set_gains(gains)
         self.sensor = None if sensor is None else BaseCalibration(sensor, 1.0 / self.dt, believed_base, believed_yaw)
         self._warm_up()
+
+    def set_gains(self, gains: AnnrGains):
+        """Use `gains` from the next step on: the kernel's packed vector is rebuilt (factory.retune checks that only
+        the gains of Eqs. 13-14 and 21-25 change; the network's shape was fixed at construction)."""
+        self.g = gains
+        self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
+        self._P = K.pack_gains(gains, self.dt, self._inv_b2_joint if self.joint_inputs else self._inv_b2)
 
     def _warm_up(self):
         """Load the compiled law (numba's cache: ~0.4 s, once per process) now, not inside the first control period:

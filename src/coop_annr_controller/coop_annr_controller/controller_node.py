@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 
 from coop_common import auth, contract as C, diagout, liveness, messages as M, qos, runtime, tfout, view as V
 from coop_common.identity import Ownership, new_instance
-from coop_common.params import check_overrides, declare
+from coop_common.params import check_overrides, declare, watch
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
 from . import trajectory
@@ -27,8 +27,8 @@ from .factory import gain_specs, make_controller
 from .health import ControllerHealth
 from .laws import Estimate
 from .loop import Answered, CommandOut, ControlLoop, EstimateOut
-from .node_params import (HEAD_SPECS, arm_specs, gain_values, law_specs, law_options, layout_error, namespace_problem,
-                          run_mismatch)
+from .node_params import (HEAD_SPECS, arm_specs, gain_values, law_specs, law_options, layout_error,
+                          namespace_problem, run_mismatch)
 from .sensor_input import SPECS as SENSOR_SPECS
 from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 
@@ -36,6 +36,9 @@ from .supervision import SPECS as SUPERVISION_SPECS, Supervisor
 class ControllerNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("controller", **node_kwargs)
+        runtime.build_or_destroy(self, self.build)
+
+    def build(self):
         p = self.declare_all()
         self.arm = p["arm"]
         self.rate = p["rate"]
@@ -87,6 +90,7 @@ class ControllerNode(Node):
             auth=self.auth,
             torque_limit=p["torque_limit"],
         )
+        watch(self, self.gain_specs, self.on_gain)      # the run-time gains: applied at the next new state
         self.msg_status = ControllerStatus(
             arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"])
         )
@@ -126,8 +130,13 @@ class ControllerNode(Node):
         p = declare(self, HEAD_SPECS)
         specs = law_specs(p["law"]) + arm_specs(p["arm"]) + auth.SPECS + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
         p.update(declare(self, specs))
-        self.gains = gain_values(declare(self, gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])))
+        self.gain_specs = gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])
+        self.gains = gain_values(declare(self, self.gain_specs))
         return p
+
+    def on_gain(self, name: str, value):
+        """An accepted run-time gain change (coop_common.params.watch): the loop applies it at the next state."""
+        self.loop.retune({name.split(".", 1)[1]: value})
 
     @property
     def diverged(self) -> bool:
@@ -147,7 +156,8 @@ class ControllerNode(Node):
     def bind(self, m: RunInfo):
         if self.refused is None:
             self.refused = layout_error(self.arm, *self.layout, list(m.arms))
-            self.refused = self.refused or run_mismatch(self.rate, self.mode, self.traj, m.rate, m.mode, m.initial_pose)
+            mismatch = run_mismatch(self.rate, self.mode, self.traj, m.rate, m.mode, m.initial_pose)
+            self.refused = self.refused or mismatch
             if self.refused:
                 self.get_logger().error(f"run {m.run_id}: {self.refused}; exiting")
                 return

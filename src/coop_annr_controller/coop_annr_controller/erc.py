@@ -23,12 +23,17 @@ from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 @dataclass
 class ErcGains:
-    K_d: float = field(default=2.0, metadata=doc("sliding gain K_d (Eq. 40)", "N m s/rad", lo=0.0, hi=1e3))
+    """Eq. 40's gains: K_d, alpha, gamma and k may change while running; K_f (0 only) and f_d (the load share) not."""
+    K_d: float = field(default=2.0, metadata=doc("sliding gain K_d (Eq. 40)", "N m s/rad", lo=0.0, hi=1e3,
+                                                 read_only=False))
     K_f: float = field(default=0.0, metadata=doc("force-error gain K_f (Eq. 40); needs a force sensor, so only 0",
                                                  lo=0.0, hi=0.0))
-    alpha: float = field(default=10.0, metadata=doc("weight of the sliding integral sigma in s_r", "1/s", lo=0.0, hi=1e3))
-    gamma: tuple = field(default=(70.0, 70.0, 70.0), metadata=doc("task-space error gain in s", "1/s", lo=0.0, hi=1e4))
-    k: float = field(default=5.0, metadata=doc("decay rate of s_d = s(t0) exp(-k (t - t0, hi=1e3))", "1/s", lo=0.0))
+    alpha: float = field(default=10.0, metadata=doc("weight of the sliding integral sigma in s_r", "1/s", lo=0.0, hi=1e3,
+                                                    read_only=False))
+    gamma: tuple = field(default=(70.0, 70.0, 70.0), metadata=doc("task-space error gain in s", "1/s", lo=0.0, hi=1e4,
+                                                                  read_only=False))
+    k: float = field(default=5.0, metadata=doc("decay rate k of s_d = s(t0) exp(-k (t - t0))", "1/s", lo=0.0, hi=1e3,
+                                               read_only=False))
     f_d: tuple = field(default=load_share(), metadata=doc("desired force on the arm: its share of the disc weight",
                                                           "N, N, N m"))
 
@@ -43,13 +48,18 @@ class ErcController:
                  believed_yaw: float = 0.0):
         if gains.K_f != 0.0:
             raise ValueError("ERC with K_f != 0 needs a measured contact force, which this graph does not provide")
-        self.arm, self.dt, self.traj, self.g, self.variant = int(arm), float(dt), trajectory, gains, variant
+        self.arm, self.dt, self.traj, self.variant = int(arm), float(dt), trajectory, variant
         self.model = ArmModel(radius, psi, believed_yaw)
         self.theta = theta_B(believed_base, lengths)
-        self.gamma = np.asarray(gains.gamma, float)
-        self.f_d = np.asarray(gains.f_d, float)
+        self.set_gains(gains)
         self.sigma = np.zeros(3)
         self.s0 = None
+
+    def set_gains(self, gains: ErcGains):
+        """Use `gains` from the next step on (factory.retune checks which may change while running)."""
+        self.g = gains
+        self.gamma = np.asarray(gains.gamma, float)
+        self.f_d = np.asarray(gains.f_d, float)
 
     def estimate(self, step: int, q, qd) -> Estimate:
         return kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)[0]     # Eqs. 3-4

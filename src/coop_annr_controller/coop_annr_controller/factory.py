@@ -1,7 +1,9 @@
-"""Build a controller core from plain parameters (shared by the ROS node and the batch runner), and
-the gain parameter specs of each law (`gain_specs`: one per field of the law's gains dataclass)."""
+"""Build a controller core from plain parameters (shared by the ROS node and the batch runner), the gain
+parameter specs of each law (`gain_specs`: one per field of the law's gains dataclass), and the run-time change of
+the gains that may change while running (`retune`)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from coop_common import defaults as D
@@ -35,8 +37,32 @@ def default_gains(law: str, variant: str = "", n_arms: int = 2):
 
 
 def gain_specs(law: str, variant: str = "", prefix: str = "gains.", n_arms: int = 2):
-    """The `gains.*` parameters of a law/variant, defaults from its gains dataclass."""
+    """The `gains.*` parameters of a law/variant, defaults from its gains dataclass; those with read_only False may
+    change while running."""
     return specs_of(default_gains(law, variant, n_arms), prefix)
+
+
+def check_retune(law: str, variant: str, changes: dict) -> dict:
+    """New values of a law's run-time gains ({field: value}), each checked against its spec. Raises ParameterError
+    for an unknown gain or one fixed at construction (the network's shape, the variant's switches)."""
+    specs = {s.name: s for s in gain_specs(law, variant, prefix="")}
+    checked = {}
+    for name, value in changes.items():
+        spec = specs.get(name)
+        if spec is None or spec.read_only:
+            tunable = sorted(n for n, s in specs.items() if not s.read_only)
+            raise ParameterError(f"gain '{name}' of {law} cannot change while running; these can: {tunable}")
+        value = spec.check(value)
+        checked[name] = tuple(value) if isinstance(value, list) else value
+    return checked
+
+
+def retune(ctrl, changes: dict) -> dict:
+    """Give the running law `ctrl` new run-time gains (check_retune); returns {field: (old, new)}."""
+    checked = check_retune(ctrl.law, ctrl.variant, changes)
+    old = {name: getattr(ctrl.g, name) for name in checked}
+    ctrl.set_gains(dataclasses.replace(ctrl.g, **checked))
+    return {name: (old[name], checked[name]) for name in checked}
 
 
 def make_controller(arm: int, law: str = "annr", variant: str = "", gains: dict | None = None,

@@ -26,6 +26,9 @@ The rules (docs/architecture.md, "Timing" and "Faults and restarts"):
    row set `diverged`.
 7. No command leaves beyond the drives' limits: a torque beyond `torque_limit` is clipped to it (per joint) and the
    command is counted in `clipped`; the sim's own clipping stays as the last line.
+8. A change of the law's run-time gains (`retune`) waits for the next new state: that step and every later one are
+   computed with it. The step is logged and kept in `retuned`, so a batch run can apply the same change at the same
+   step (`batch run --set-at`) and give the same run.
 """
 from __future__ import annotations
 
@@ -40,6 +43,7 @@ from coop_common.auth import Authenticator
 from coop_common.contract import step_of_ns
 from coop_common.exchange import PeerExchange
 
+from .factory import retune
 from .laws import Estimate, StepResult
 
 
@@ -89,6 +93,10 @@ class NullLog:
         pass
 
 
+def _text(v) -> str:
+    return str(list(v)) if isinstance(v, (tuple, list)) else f"{v:g}" if isinstance(v, float) else str(v)
+
+
 class ControlLoop:
     """`graph_ready()` says whether the transport around the loop is up (the node: its publishers and subscribers
     are matched); `log` has info/warning/error(msg, **kw)."""
@@ -116,11 +124,27 @@ class ControlLoop:
         self.rejected = 0
         self.samples = 0
         self.clipped = 0
+        self.queued = {}                # run-time gain changes waiting for the next new state (rule 8)
+        self.retuned = []               # (step, {gain: (old, new)}) as applied
 
     @property
     def answered(self):
         """The last answered step, or None."""
         return self.last_answer.k if self.last_answer is not None else None
+
+    def retune(self, changes: dict):
+        """Queue new values of the law's run-time gains ({field: value}; factory.check_retune) for the next new state."""
+        self.queued.update(changes)
+
+    def _apply_gains(self, k: int):
+        if not self.queued:
+            return
+        changes = self.queued
+        self.queued = {}
+        done = retune(self.ctrl, changes)
+        self.retuned.append((k, done))
+        said = ", ".join(f"gains.{n} = {_text(new)} (was {_text(old)})" for n, (old, new) in done.items())
+        self.log.info(f"step {k}: {said}, from this step on")
 
     def reject(self, what: str) -> list:
         self.rejected += 1
@@ -152,6 +176,7 @@ class ControlLoop:
             return []
         if self.steps == 0 and self.pending is None and self.sup.resumed_from is None:
             self.sup.resume()
+        self._apply_gains(k)
         out = self._flush()
         own = self.ctrl.estimate(k, q, qd)
         self.pending = _Pending(k, stamp, q, qd, own)

@@ -17,10 +17,13 @@ from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 @dataclass
 class PidGains:
+    """Eq. 39's gains; all three may change while running."""
     K_P: tuple = field(default=(3000.0, 3000.0, 3000.0), metadata=doc("proportional gain (Eq. 39)", "N m/rad",
-                                                                       lo=0.0, hi=1e6))
-    K_I: tuple = field(default=(190.0, 190.0, 190.0), metadata=doc("integral gain (Eq. 39)", "N m/(rad s)", lo=0.0, hi=1e5))
-    K_D: tuple = field(default=(80.0, 80.0, 80.0), metadata=doc("derivative gain (Eq. 39)", "N m s/rad", lo=0.0, hi=1e4))
+                                                                       lo=0.0, hi=1e6, read_only=False))
+    K_I: tuple = field(default=(190.0, 190.0, 190.0), metadata=doc("integral gain (Eq. 39)", "N m/(rad s)", lo=0.0,
+                                                                    hi=1e5, read_only=False))
+    K_D: tuple = field(default=(80.0, 80.0, 80.0), metadata=doc("derivative gain (Eq. 39)", "N m s/rad", lo=0.0,
+                                                                 hi=1e4, read_only=False))
 
 
 class PidController:
@@ -34,8 +37,13 @@ class PidController:
         self.arm, self.dt, self.traj, self.elbow, self.variant = int(arm), float(dt), trajectory, int(elbow), variant
         self.model = ArmModel(radius, psi, believed_yaw)
         self.theta = theta_B(believed_base, lengths)
-        self.KP, self.KI, self.KD = (np.asarray(v, float) for v in (gains.K_P, gains.K_I, gains.K_D))
+        self.set_gains(gains)
         self.int_q = np.zeros(3)
+
+    def set_gains(self, gains: PidGains):
+        """Use `gains` from the next step on."""
+        self.g = gains
+        self.KP, self.KI, self.KD = (np.asarray(v, float) for v in (gains.K_P, gains.K_I, gains.K_D))
 
     def estimate(self, step: int, q, qd) -> Estimate:
         return kinematic_estimate(self.model, self.arm, step, q, qd, self.theta)[0]     # Eqs. 3-4

@@ -363,3 +363,36 @@ def test_the_health_report_follows_the_loop_waiting_answering_rejecting_and_dive
     assert r.level == D.OK and dict(r.values)["rejected_inputs"] == "1"     # a WARN is about the last period
     loop.diverged = True
     assert health.reports()[0].level == D.ERROR
+
+
+def test_a_gain_change_waits_for_the_next_new_state_and_is_logged_with_its_step():
+    """Rule 8 with a real law (PID, no peer): the change queued after step 1 is used from state 2 on, never for a
+    re-sent state 1, and the loop says at which step it applied it."""
+    from coop_annr_controller.factory import make_controller
+    law = make_controller(1, "pid", trajectory="hold")
+    loop, _ = make(law=law, peers=())
+    q = np.array([2.0, -1.5, -0.4])
+    first = [o for o in loop.on_state(0, "s0", q, ZERO) + loop.on_state(T, "s1", q, ZERO) if isinstance(o, CommandOut)]
+    loop.retune({"K_P": [1.0, 1.0, 1.0]})
+    again = [o for o in loop.on_state(T, "s1", q, ZERO) if isinstance(o, CommandOut)]
+    assert [c.tau.tolist() for c in again] == [first[1].tau.tolist()]      # a re-sent state: the same command
+    assert np.array_equal(law.KP, [3000.0] * 3) and loop.retuned == []
+    after = [o for o in loop.on_state(2 * T, "s2", q, ZERO) if isinstance(o, CommandOut)]
+    assert np.array_equal(law.KP, [1.0, 1.0, 1.0]) and law.g.K_P == (1.0, 1.0, 1.0)
+    assert loop.retuned == [(2, {"K_P": ((3000.0, 3000.0, 3000.0), (1.0, 1.0, 1.0))})]
+    assert ("info", "step 2: gains.K_P = [1.0, 1.0, 1.0] (was [3000.0, 3000.0, 3000.0]), from this step on") \
+        in loop.log.lines
+    assert abs(after[0].tau[0]) < abs(first[1].tau[0]) / 100            # 3000x less proportional gain
+
+
+def test_only_the_gains_of_the_law_equations_change_while_running():
+    from coop_annr_controller.factory import check_retune
+    from coop_common.spec import ParameterError
+    assert check_retune("annr", "working", {"kappa": 0.1, "K_P": [1.0, 2.0, 3.0]}) == {"kappa": 0.1,
+                                                                                        "K_P": (1.0, 2.0, 3.0)}
+    for law, name, value in (("annr", "rbf_grid", 5), ("annr", "w1_enabled", False), ("erc", "f_d", [0, 0, 0]),
+                             ("pid", "zeta", 1.0)):
+        with pytest.raises(ParameterError, match=f"gain '{name}' of {law} cannot change while running"):
+            check_retune(law, "", {name: value})
+    with pytest.raises(ParameterError, match="kappa"):
+        check_retune("annr", "working", {"kappa": -1.0})                 # outside its range

@@ -52,6 +52,8 @@ class Scenario:
     calibration: dict | None = None     # ANNR: calibrate the absolute base from the sensor (CalibrationParams fields,
                                         # {} = defaults; docs/control.md D8); None = the sensor is only recorded
     viz_rate: float = V.VIZ_RATE        # recorded runs: the 3D views (/tf, /markers) every 1/viz_rate s; 0 = none
+    set_at: tuple = ()                  # run-time gain changes: (step, arm or 0 for every arm, {gain: value}), applied
+                                        # as a running controller applies them (ControlLoop.retune, at state `step`)
 
     def start_pose(self):
         if self.initial_pose is not None:
@@ -163,6 +165,10 @@ def run(sc: Scenario, record: bool = True):
         if not np.all(np.isfinite(plant.y)):
             break
         t = step_time(k, sc.rate_hz)
+        for step, arm, changes in sc.set_at:
+            for a, loop in zip(arms, loops):
+                if step == k and arm in (0, a):
+                    loop.retune(changes)
         states = [plant.joint_state(a) for a in arms]
         taus = bus.step(k, states)
         if taus is None:

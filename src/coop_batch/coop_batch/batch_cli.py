@@ -1,7 +1,7 @@
 """batch: run scenarios in-process (same cores as the nodes, no DDS), optionally writing bags, and sweeps.
 
   batch run   --law annr --trajectory circle [--duration 15] [--arms N --topology ring] [--bag bags/NAME]
-              [--set KEY=JSON ...]
+              [--set KEY=JSON ...] [--set-at STEP:[armN.]gains.NAME=JSON ...]
   batch sweep --runs 100 --base-error 0.03 [--law annr] [--workers 2] --out bench/out/sweep
   batch sweep --spec sweep.yaml --scheduler dask-local:2 | tcp://HOST:8786 --out bags/sweep   (coop_batch.sweeps)
 """
@@ -21,7 +21,7 @@ from coop_common.contract import Exit
 
 from .batch import Scenario, diverged, run
 from .batch_bag import write_bag
-from .overrides import BadInput, parse_sets
+from .overrides import BadInput, parse_set_at, parse_sets
 from .sweeps import sweep
 
 MAX_DURATION_S = 1e5          # a batch run keeps its whole record in memory: about 28 h of sim time at 250 Hz
@@ -42,6 +42,9 @@ def main(argv=None):
     p.add_argument("--no-calibration", action="store_true", help="with --object-sensor: record it only")
     p.add_argument("--bag", default=None, help="write a bag directory here (must not exist)")
     p.add_argument("--set", action="append", help="override: KEY=JSON, e.g. gains.kappa=0.1 or plant.object_mass=3")
+    p.add_argument("--set-at", action="append", metavar="STEP:[armN.]gains.NAME=JSON",
+                   help="a run-time gain change at state STEP (every arm, or arm N), as a SetParameters call on a "
+                   "running controller: e.g. 500:gains.kappa=0.1 (the controller logs the step it applied one at)")
     p.add_argument("--json", action="store_true")
     p = sub.add_parser("sweep", help="random base-error sweep across processes")
     p.add_argument("--runs", type=int, default=100)
@@ -75,6 +78,7 @@ def _main(a):
                              topology=a.topology, object_sensor={} if a.object_sensor else None,
                              calibration={} if a.object_sensor and a.law == "annr" and not a.no_calibration else None),
                     a.set)
+        sc = parse_set_at(sc, a.set_at)
         t0 = time.perf_counter()
         _, _, rec = run(sc)
         wall = time.perf_counter() - t0

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 from dataclasses import fields
 
-from coop_annr_controller.factory import gain_specs
+from coop_annr_controller.factory import check_retune, gain_specs
+from coop_common.spec import ParameterError
 from coop_plant_sim.params import PlantParams
 
 from .batch import Scenario
@@ -28,6 +29,30 @@ def parse_sets(sc: Scenario, sets):
         except json.JSONDecodeError:
             raise BadInput(f"--set {key}: '{val}' is not JSON (strings need quotes: {key}='\"name\"')") from None
     return apply_overrides(sc, values, "--set ")
+
+
+def parse_set_at(sc: Scenario, items):
+    """--set-at STEP:gains.NAME=JSON (every arm) or STEP:armN.gains.NAME=JSON (arm N): a run-time gain change
+    applied at state STEP, as a running controller applies a SetParameters call (Scenario.set_at). Only the gains
+    that may change while running are accepted (factory.check_retune)."""
+    out = list(sc.set_at)
+    for item in items or []:
+        step, colon, rest = item.partition(":")
+        key, eq, val = rest.partition("=")
+        arm, dot, name = key.partition(".gains.") if key.startswith("arm") else ("", "", key.removeprefix("gains."))
+        if not (colon and eq and step.isdigit() and (key.startswith("gains.") or (dot and arm[3:].isdigit()))):
+            raise BadInput(f"--set-at '{item}': expected STEP:gains.NAME=JSON or STEP:armN.gains.NAME=JSON, e.g. "
+                           "500:gains.kappa=0.1")
+        try:
+            value = json.loads(val)
+            changes = check_retune(sc.law, sc.variant, {name: value})
+        except json.JSONDecodeError:
+            raise BadInput(f"--set-at {key}: '{val}' is not JSON") from None
+        except ParameterError as exc:
+            raise BadInput(f"--set-at {item}: {exc}") from None
+        out.append((int(step), int(arm[3:]) if arm else 0, changes))
+    sc.set_at = tuple(out)
+    return sc
 
 
 def apply_overrides(sc: Scenario, values: dict, where: str = ""):

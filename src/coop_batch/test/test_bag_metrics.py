@@ -209,3 +209,18 @@ def test_with_the_run_key_commands_and_estimates_of_a_foreign_writer_are_counted
         f"foreign writer (no valid MAC of the run key), left out: /arm1/effort_command: {forged_cmd} messages; "
         f"/arm2/estimate: {forged_est} messages"]
     assert s["timing"]["messages"][C.arm_topic(2, C.ESTIMATE)] == n_est - forged_est
+
+
+def test_the_summary_lists_run_time_parameter_changes_and_leaves_declarations_out():
+    from types import SimpleNamespace as N
+
+    from coop_analysis.metrics import parameter_changes
+    value = lambda t, **kw: N(type=t, **kw)                                              # noqa: E731
+    declared = N(node="/arm1/controller", stamp=N(sec=0, nanosec=0), changed_parameters=[],
+                 new_parameters=[N(name="gains.K_P", value=value(8, double_array_value=[8000.0, 8000.0, 3000.0]))])
+    changed = N(node="/arm1/controller", stamp=N(sec=1, nanosec=250_000_000), new_parameters=[],
+                changed_parameters=[N(name="gains.K_P", value=value(8, double_array_value=[4000.0, 4000.0, 1500.0])),
+                                    N(name="gains.kappa", value=value(3, double_value=0.2))])
+    assert parameter_changes([(0, declared), (1, changed)]) == [
+        {"t": 1.25, "node": "/arm1/controller", "name": "gains.K_P", "value": [4000.0, 4000.0, 1500.0]},
+        {"t": 1.25, "node": "/arm1/controller", "name": "gains.kappa", "value": 0.2}]

@@ -109,3 +109,22 @@ def test_a_json_trajectory_runs_as_in_the_graph_and_an_unbounded_run_exits_3(cap
     assert main(["run", "--duration", "0.2", "--trajectory", sine, "--json"]) == 0
     assert main(["run", "--duration", "2", "--variant", "literal", "--json"]) == 3     # Eq. 25 as printed diverges
     assert main(["run", "--duration", "2", "--set", "gains.K_P=[1e12, 1e12, 1e12]", "--json"]) == 2   # out of range
+
+
+def test_set_at_changes_a_gain_from_its_step_on_and_bad_ones_are_refused():
+    """--set-at: the same run up to the step, another one after it; an arm can be picked; only run-time gains."""
+    from coop_batch.overrides import BadInput, parse_set_at
+    base = Scenario(duration=0.6)
+    _, _, a = run(base)
+    sc = parse_set_at(Scenario(duration=0.6), ["75:arm1.gains.K_P=[100.0, 100.0, 100.0]"])
+    assert sc.set_at == ((75, 1, {"K_P": (100.0, 100.0, 100.0)}),)
+    _, _, b = run(sc)
+    assert np.array_equal(a.arm[1].tau[:75], b.arm[1].tau[:75]) and np.array_equal(a.arm[2].tau[:75], b.arm[2].tau[:75])
+    assert not np.allclose(a.arm[1].tau[75], b.arm[1].tau[75])             # arm 1 from state 75 on
+    assert np.array_equal(a.arm[2].tau[75], b.arm[2].tau[75])              # arm 2 only once the plant differs
+    every = parse_set_at(Scenario(duration=0.6), ["10:gains.kappa=0.2"])
+    assert every.set_at == ((10, 0, {"kappa": 0.2}),)
+    for bad, why in (("10:gains.rbf_grid=5", "cannot change while running"), ("x:gains.kappa=1", "expected STEP"),
+                     ("10:gains.kappa=fast", "not JSON"), ("10:arm.gains.kappa=1", "expected STEP")):
+        with pytest.raises(BadInput, match=why):
+            parse_set_at(Scenario(), [bad])

@@ -26,8 +26,11 @@ RUN_STATE = "/sim/run_state"       # latched, on change
 RUN_PROGRESS = "/sim/progress"     # latched, once per simulated second (not recorded: data for runners and tests)
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"         # diagnostic_msgs/DiagnosticArray, once per second of wall time per node
-# recorded, but not per step and no sign of the graph's life: every node reports on a wall timer, the recorder too
-HEALTH_TOPIC_TYPES = {DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray"}
+PARAMETER_EVENTS = "/parameter_events"   # rcl_interfaces/ParameterEvent: every declaration and run-time change
+# recorded, but not per step and no sign of the graph's life: every node reports on a wall timer, the recorder too,
+# and every node announces its parameters as it starts
+SIDE_TOPIC_TYPES = {DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+                    PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent"}
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
@@ -55,9 +58,9 @@ def view_topic_types(arms) -> dict:
 
 
 def recorded_topic_types(arms) -> dict:
-    """What the recorder records by default: every topic of the graph, the sensor's, the 3D views' and the nodes'
-    /diagnostics."""
-    return {**topic_types(arms), **SENSOR_TOPIC_TYPES, **view_topic_types(arms), **HEALTH_TOPIC_TYPES}
+    """What the recorder records by default: every topic of the graph, the sensor's, the 3D views', and the nodes'
+    /diagnostics and /parameter_events."""
+    return {**topic_types(arms), **SENSOR_TOPIC_TYPES, **view_topic_types(arms), **SIDE_TOPIC_TYPES}
 
 
 def is_view_topic(topic: str) -> bool:

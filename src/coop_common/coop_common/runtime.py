@@ -101,6 +101,17 @@ def _construct(cls, what: str, args):
         return None
 
 
+def build_or_destroy(node, build):
+    """Run a node's `build()` right after rclpy created it; if it raises (a refused parameter), destroy the node
+    before the error goes on, so no parameter service of a node that never ran is left on the graph (in-process
+    users: a second node of the same name would share its service names)."""
+    try:
+        build()
+    except BaseException:
+        node.destroy_node()
+        raise
+
+
 def wall_timer(node, period_s: float, callback):
     """A timer on the steady (wall) clock, whatever `use_sim_time` says: the sim produces sim time itself and
     must never wait on it, and liveness timeouts are about wall time (a frozen run must still be noticed)."""

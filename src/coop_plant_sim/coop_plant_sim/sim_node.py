@@ -101,6 +101,9 @@ def plant_params(values: dict) -> PlantParams:
 class SimNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__("plant_sim", **node_kwargs)
+        runtime.build_or_destroy(self, self.build)
+
+    def build(self):
         p = declare(self, NODE_SPECS)
         plant_values = declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))
         check_overrides(self)                                  # every parameter is declared by now

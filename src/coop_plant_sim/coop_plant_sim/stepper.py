@@ -76,10 +76,13 @@ class Stepper:
 
     def set(self, name: str, value):
         """Apply an accepted run-time parameter change (coop_common.params.watch): every policy reads it from the
-        one settings object."""
+        one settings object. Each change is logged with the step it takes effect at."""
         if not hasattr(self.settings, name) or name == "mode":
             raise ValueError(f"'{name}' is not a run-time setting of the stepper")
-        setattr(self.settings, name, tuple(float(v) for v in value) if name.startswith("hold_") else value)
+        old = getattr(self.settings, name)
+        new = tuple(float(v) for v in value) if name.startswith("hold_") else value
+        setattr(self.settings, name, new)
+        self.log.info(f"step {self.plant.k}: {name} = {new} (was {old}), from this step on")
 
     # -- what the node and the tests read -----------------------------------------------------
     rejected = property(lambda self: self.gate.rejected)

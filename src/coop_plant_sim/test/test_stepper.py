@@ -254,8 +254,9 @@ def test_the_health_report_of_a_silent_arm_is_an_error_while_the_watchdog_holds_
 
 
 def test_the_watchdog_timeout_changes_at_run_time():
-    st, plant, *_ = make("realtime", n_steps=-1, watchdog_timeout=0.012)
+    st, plant, clock, log, pubs = make("realtime", n_steps=-1, watchdog_timeout=0.012)
     st.set("watchdog_timeout", 0.004)
+    assert log.lines[-1] == ("info", "step 0: watchdog_timeout = 0.004 (was 0.012), from this step on")
     rt_start(st)
     st.realtime_tick()                                      # step 0 integrated with both answers
     cmd(st, 1, plant.k)

@@ -152,7 +152,7 @@ class RecorderNode(Node):
             if topic in self.pending:
                 self.register(topic)
             rx_ns = time.time_ns()
-            if topic not in C.HEALTH_TOPIC_TYPES:  # /diagnostics comes on wall timers, also from this node
+            if topic not in C.SIDE_TOPIC_TYPES:  # /diagnostics comes on wall timers, also from this node
                 self.last_rx_ns = rx_ns
                 if topic not in C.LATCHED_TOPICS:  # the run has started: from now on silence is loss
                     self.beat.beat()
@@ -223,7 +223,7 @@ class RecorderNode(Node):
         try:
             for topic in [
                 t for t in self.pending
-                if t not in C.SENSOR_TOPIC_TYPES and t not in C.HEALTH_TOPIC_TYPES and not C.is_view_topic(t)
+                if t not in C.SENSOR_TOPIC_TYPES and t not in C.SIDE_TOPIC_TYPES and not C.is_view_topic(t)
             ]:
                 self.register(topic)  # never carried a message (opt-in ones: left out)
             self.bag.close(

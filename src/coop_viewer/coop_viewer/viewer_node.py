@@ -6,8 +6,8 @@
 then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
 never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the 3D
 views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the joint states
-and statuses, every node's /diagnostics (its own too); the arms of a layout with more than the default two are
-learned from /sim/run."""
+and statuses, every node's /diagnostics (its own too) and /parameter_events; the arms of a layout with more than
+the default two are learned from /sim/run."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def live_topic_types(arms) -> dict:
         **C.view_topic_types(arms),
         C.OBJECT_POSE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_POSE],
         C.OBJECT_INTERNAL_FORCE: C.GLOBAL_TOPIC_TYPES[C.OBJECT_INTERNAL_FORCE],
-        **C.HEALTH_TOPIC_TYPES,
+        **C.SIDE_TOPIC_TYPES,
         **per_arm,
     }
 
