@@ -23,7 +23,7 @@ CASES = [(2, "complete"), (3, "ring"), (4, "ring"), (6, "ring"), (6, "complete")
 def dds(n, topo, duration):
     from coop_bringup import graph
     from coop_analysis.metrics import load_bag
-    from coop_common import contract as C                # 3D views: at viz_rate or latched, not per step
+    from coop_common import contract as C
     from coop_common.topology import edges
     with tempfile.TemporaryDirectory() as d:
         bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, timeout=duration * 40 + 120,
@@ -31,11 +31,13 @@ def dds(n, topo, duration):
         run = load_bag(bag)
         counts = run.timing.get("messages", {})
         steps = int(run.timing.get("sim_steps") or 0) + 1
+        # every step on a topic; 3D views (viz_rate, latched) and /diagnostics, /parameter_events are not per step
+        full = {t: v for t, v in counts.items() if v >= steps and not C.is_view_topic(t) and t not in C.SIDE_TOPIC_TYPES}
         return {"arms": n, "topology": topo, "edges": len(edges(n, topo)), "codes": codes, "wall_s": wall,
                 "steps_per_s": run.timing.get("steps_per_second"), "sim_loop_wall_s": run.timing.get("wall_time"),
                 "bag_messages_per_step": sum(counts.values()) / max(steps, 1),
-                "per_step_topics": sum(1 for t, v in counts.items() if v >= steps and not C.is_view_topic(t)),   # 5 N + 4
-                "duplicates_or_resends": sum(max(v - steps, 0) for t, v in counts.items() if v >= steps and not C.is_view_topic(t)),
+                "per_step_topics": len(full),   # 5 N + 4
+                "duplicates_or_resends": sum(v - steps for v in full.values()),
                 "lost": sum((run.timing.get("lost_messages") or {}).values())}
 
 

@@ -13,7 +13,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(ROOT, "src")
 NODE_PKGS = ("coop_plant_sim", "coop_annr_controller", "coop_recorder", "coop_viewer", "coop_analysis", "coop_batch",
              "coop_bringup")
-PY_PKGS = ("coop_common",) + NODE_PKGS
+PY_PKGS = ("coop_common",) + NODE_PKGS + ("coop_system_tests",)
+# coop_system_tests' tests are the repository's test/ (its setup.cfg points colcon's pytest there) and conftest.py;
+# the modules of test/ and bench/ they import are local, not dependencies
+SYSTEM_TESTS = [os.path.join(ROOT, "conftest.py")] + [os.path.join(ROOT, "test", f) for f in os.listdir(
+    os.path.join(ROOT, "test")) if f.endswith(".py")]
+LOCAL_MODULES = {os.path.splitext(f)[0] for d in ("test", "bench") for f in os.listdir(os.path.join(ROOT, d))}
 
 
 def imports_of(path):
@@ -145,12 +150,14 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
                "pyarrow": "python3-pyarrow-pip", "tqdm": "python3-tqdm", "foxglove": "python3-foxglove-sdk-pip"}
 
 
-ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest", "pinocchio": "pinocchio"})
+ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest", "pinocchio": "pinocchio",
+                    "websockets": "python3-websockets"})
 INDIRECT = {"coop_batch": {"python3-pyarrow-pip"}}     # pandas' parquet engine: used, never imported by name
 
 
 def _third_party(pkg, sub):
-    imported = set().union(*(imports_of(f) for f in py_files(pkg, sub)))
+    files = SYSTEM_TESTS if (pkg, sub) == ("coop_system_tests", "test") else py_files(pkg, sub)
+    imported = set().union(*(imports_of(f) for f in files)) - LOCAL_MODULES
     return {ROSDEP_KEYS.get(m, m) for m in imported - set(sys.stdlib_module_names) - {pkg, "__future__"}}
 
 
@@ -194,3 +201,21 @@ def test_colcon_test_runs_the_package_tests(tmp_path):
     summary = r.stdout.strip().splitlines()[-1]
     n = int(summary.split("Summary: ")[1].split(" tests")[0])
     assert n > 20 and "0 failures" in summary and "0 errors" in summary, r.stdout
+
+
+def test_colcon_test_collects_every_graph_level_test_too(tmp_path):
+    """coop_system_tests makes `colcon test` run the top-level test/ as well: colcon's pytest, in that package,
+    collects exactly the tests `make test` collects there (collect only: running them twice would double the suite)."""
+    import re
+    import shutil
+    if not shutil.which("colcon"):
+        pytest.skip("colcon is not installed")
+    r = subprocess.run(["colcon", "test", "--packages-select", "coop_system_tests", "--test-result-base", str(tmp_path),
+                        "--event-handlers", "console_direct+", "--pytest-args", "--collect-only", "-q"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, (r.stdout[-3000:], r.stderr[-2000:])
+    colcon = int(re.search(r"(\d+) tests? collected", r.stdout).group(1))
+    here = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "test"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    direct = int(re.search(r"(\d+) tests? collected", here.stdout).group(1))
+    assert colcon == direct > 100, (colcon, direct, r.stdout[-2000:])

@@ -60,7 +60,7 @@ def test_the_four_terminal_block_runs_as_written_and_every_node_exits_by_itself(
                                capture_output=True, text=True, timeout=120)
             assert r.returncode == 0, r.stderr
             if ln.startswith("ros2 bag info"):
-                assert "Topic information: 22 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
+                assert "Topic information: 23 topics" in r.stdout and f"Messages:          {sum(counts.values()) + 3}" \
                     in r.stdout, r.stdout
     finally:
         shutil.rmtree(bag, ignore_errors=True)                  # the procs fixture kills what is still running

@@ -38,7 +38,8 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert meta["starting_time"]["nanoseconds_since_epoch"] == 0, meta["starting_time"]
     assert meta["duration"]["nanoseconds"] == 1_000_000_000, meta["duration"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert len(counts) == 22
+    assert len(counts) == 23
+    assert counts.pop("/parameter_events") > 100          # every node's declarations; no change in this run
     # /diagnostics from every node, the recorder's own included, with the standard levels
     from coop_recorder.bagio import read_raw
     from diagnostic_msgs.msg import DiagnosticArray
@@ -496,7 +497,8 @@ def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tm
     if steps["/sim/status"] == 1501 and speed and int(speed.group(1)) < 400:
         pytest.skip(f"host too slow ({speed.group(1)} steps/s): the 2 s freeze did not outrun the middleware's buffers, "
                     "so this control cannot show the loss here (it did at 500-700 steps/s)")
-    assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, steps
+    done = re.search(r"done: .*", log)
+    assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, (steps, done and done.group(0))
     bag = os.path.join(tmp_path, "noflow")
     if _reported_equals_truth(bag) == 0:            # every gap was the end: the recorder missed the run's last states
         import json

@@ -73,6 +73,8 @@ def scene(run, title: str = ""):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from .plots import LEGEND_PT
     arms = [a for a in run.arms if a in run.q and len(run.q[a]) and a in run.true_base]
     qk = {a: dict(zip(run.q_steps[a].tolist(), run.q[a])) for a in arms}     # by step: gaps stay gaps
     step0 = int(round(run.t[0] / run.period))
@@ -87,14 +89,16 @@ def scene(run, title: str = ""):
     ax.set_ylabel("y (m), gravity along -y")
     ax.plot(run.xd[:, 0], run.xd[:, 1], "--", color="0.6", lw=1, label="desired path")
     lines = {a: ax.plot([], [], "o-", lw=3, ms=4, label=f"arm {a}")[0] for a in arms}
-    est = {a: ax.plot([], [], "x", ms=9, mew=2, color=lines[a].get_color())[0] for a in arms if a in run.base}
+    est = {a: ax.plot([], [], "x", ms=9, mew=2, color=lines[a].get_color(), label=f"arm {a}: estimated base")[0]
+           for a in arms if a in run.base}
     disc = plt.Circle((0, 0), D.OBJECT_RADIUS, fill=False, lw=2, color="k")
     ax.add_patch(disc)
     mark, = ax.plot([], [], "-", color="k", lw=1)
     trail, = ax.plot([], [], "-", color="tab:red", lw=1, label="true disc centre")
     txt = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", family="monospace")
-    ax.legend(loc="lower right", fontsize=7)
-    ax.set_title(title)
+    fig.subplots_adjust(bottom=0.27, top=0.93)             # the legend below the plane: it never covers an arm
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=LEGEND_PT)
+    ax.set_title(title or f"{run.law}{'/' + run.variant if run.variant else ''}: the arms carrying the disc")
 
     def draw(k):
         for a in arms:

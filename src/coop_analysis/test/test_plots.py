@@ -27,8 +27,8 @@ def test_the_error_figure_draws_each_error_in_mm_and_the_internal_force_in_n():
     for panel, want in zip(fig.axes, (err[:, 0], err[:, 1], err[:, 2], r.internal)):
         (ln,) = lines(panel)
         assert np.array_equal(ln.get_xdata(), r.t) and np.allclose(ln.get_ydata(), want)
-    assert [a.get_ylabel() for a in fig.axes] == ["(a) ΔX (mm)", "(b) ΔY (mm)", "(c) ΔR (mrad)",
-                                                  "(d) internal force |f_int| (N)"]
+    assert [a.get_ylabel() for a in fig.axes] == ["ΔX (mm)", "ΔY (mm)", "ΔR (mrad)", "|f_int| (N)"]
+    assert [a.get_title()[:3] for a in fig.axes] == ["(a)", "(b)", "(c)", "(d)"]
     assert fig.axes[0].get_legend().get_texts()[0].get_text() == "a (annr)"
 
 
@@ -37,7 +37,7 @@ def test_the_joint_figure_draws_every_joint_of_every_arm_in_its_own_column():
     fig = plots.joints_figure([r], ["a"])
     angles, rates = fig.axes[0::2], fig.axes[1::2]          # (2 x 2): row 0 angles, row 1 rates; column = arm
     for col, arm in enumerate((1, 2)):
-        assert fig.axes[col].get_title() == f"arm {arm}"
+        assert fig.axes[col].get_title() == f"(a) arm {arm}: joint angles"
         drawn = [ln.get_ydata() for ln in lines(fig.axes[col])]
         assert len(drawn) == 3 and all(np.allclose(d, r.q[arm][:, j]) for j, d in enumerate(drawn))
         drawn = [ln.get_ydata() for ln in lines(fig.axes[2 + col])]
@@ -95,3 +95,49 @@ def test_the_pairs_figure_draws_every_pair_and_marks_the_graph_edges(n):
     assert styles["1-2"] == "-" and styles["2-3"] == ":"
     one_two = next(ln for ln in drawn if " 1-2" in ln.get_label())
     assert np.allclose(one_two.get_ydata(), 1.0)            # |B2 - B1 - (true2 - true1)| = 1 mm
+
+
+def two_runs(arms=(1, 2)):
+    a, b = run(), run(law="pid")
+    b.pose = b.pose + 1e-3                                  # another run: other lines, each visible
+    b.q = {k: v + 0.2 for k, v in b.q.items()}
+    b.qd = {k: v + 0.3 for k, v in b.qd.items()}
+    b.base = {k: v + 2e-3 for k, v in b.base.items()}
+    b.internal = b.internal + 1.0
+    return [a, b], ["a", "b"]
+
+
+@pytest.mark.parametrize("make", [plots.errors_figure, plots.joints_figure, plots.base_figure, plots.pairs_figure])
+def test_every_figure_of_coop_bag_plot_reads_alone(make):
+    """A title and labels on every panel, a legend naming every labelled line in >= 8 pt, and every line visible
+    in its own colour, with two runs overlaid (what `coop_bag plot a b` draws)."""
+    runs, names = two_runs()
+    fig = make(runs, names)
+    assert plots.reading_problems(fig) == [], make.__name__
+    assert fig.get_suptitle() or make is plots.pairs_figure
+
+
+def test_the_joint_figure_tells_joints_by_colour_and_runs_by_line_style_in_every_panel():
+    runs, names = two_runs()
+    fig = plots.joints_figure(runs, names)
+    for a in fig.axes:
+        lns = a.get_lines()
+        assert [ln.get_color() for ln in lns] == ["C0", "C1", "C2"] * 2
+        assert [ln.get_linestyle() for ln in lns] == ["-"] * 3 + ["--"] * 3
+        assert len(a.get_legend().get_texts()) == 6
+
+
+def test_the_checker_finds_what_a_figure_lacks():
+    """reading_problems can fail: a bare panel, a 6 pt legend, a marker left out of the legend, a line drawn over."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1], color="C0", label="shown")
+    ax.plot([0, 1], [1, 0], color="C1", label="left out")
+    ax.legend(handles=ax.get_lines()[:1], fontsize=6)
+    ax.plot([0, 1], [0.5, 0.5], color="C2", lw=1)
+    ax.plot([0, 1], [0.5, 0.5], color="C3", lw=4)            # hides the C2 line entirely
+    problems = plots.reading_problems(fig)
+    plt.close(fig)
+    assert problems == ["panel 0: no title", "panel 0: no x label", "panel 0: no y label",
+                        "panel 0 '': not in the legend: ['left out']", "panel 0 '': legend text of 6 pt (< 8 pt)",
+                        "panel 0 '': line '_child2' (colour C2) is not in the picture"], problems

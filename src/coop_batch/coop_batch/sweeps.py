@@ -30,6 +30,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import json
+import math
 import os
 import sys
 import time
@@ -223,28 +224,52 @@ def write_results(rows, out, meta, info):
     return paths
 
 
+def histogram_bins(n: int) -> int:
+    """Sturges' rule, at least 1: 20 runs get 6 bins, 100 runs 8, so a bin holds a few runs, not 0 or 1."""
+    return max(1, int(math.ceil(math.log2(max(n, 1)) + 1)))
+
+
 def _figures(ok, out):
+    import matplotlib.pyplot as plt
+    for fig, suffix in ((histogram_figure(ok), "_hist.png"), (scatter_figure(ok), "_scatter.png")):
+        fig.savefig(out + suffix, dpi=110)
+        plt.close(fig)
+    return {"hist": out + "_hist.png", "scatter": out + "_scatter.png"}
+
+
+def histogram_figure(ok):
+    """The distribution of each axis' rms tracking error over the runs that finished (`ok`: their table)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(1, 3, figsize=(12, 3.2))
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.6))
     for a, (m, label) in zip(ax, (("rms_dx_mm", "ΔX rms (mm)"), ("rms_dy_mm", "ΔY rms (mm)"),
                                   ("rms_dR_mrad", "ΔR rms (mrad)"))):
-        a.hist(ok[m].dropna(), bins=30)
+        values = ok[m].dropna()
+        a.hist(values, bins=histogram_bins(len(values)))
+        a.set_title(f"{label.split(' (')[0]} over {len(values)} runs")
         a.set_xlabel(label)
-    ax[0].set_ylabel("runs")
+        a.set_ylabel("runs")
+    fig.suptitle("Tracking error of the sweep's runs, [2, 15] s")
     fig.tight_layout()
-    fig.savefig(out + "_hist.png", dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
-    for a, (x, y) in zip(ax, (("common_mode_err_x_mm", "rms_dx_mm"), ("common_mode_err_y_mm", "rms_dy_mm"))):
+    return fig
+
+
+def scatter_figure(ok):
+    """Each run's rms tracking error against its common-mode base error, per axis."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(9, 4.0))
+    for a, (x, y), axis in zip(ax, (("common_mode_err_x_mm", "rms_dx_mm"), ("common_mode_err_y_mm", "rms_dy_mm")),
+                               "xy"):
         a.scatter(ok[x], ok[y], s=8)
-        a.set_xlabel(x.replace("_", " "))
-        a.set_ylabel(y.replace("_", " "))
+        a.set_title(f"tracking error against the common-mode base error, {axis}")
+        a.set_xlabel(f"common-mode base error in {axis} (mm)")
+        a.set_ylabel(f"Δ{axis.upper()} rms (mm)")
+    fig.suptitle("What the arms cannot observe shows in the tracking (docs/control.md)")
     fig.tight_layout()
-    fig.savefig(out + "_scatter.png", dpi=110)
-    plt.close(fig)
-    return {"hist": out + "_hist.png", "scatter": out + "_scatter.png"}
+    return fig
 
 
 def one(job):

@@ -69,3 +69,13 @@ def test_a_frame_has_the_arms_drawn_where_the_joint_states_put_them(bag_run, tmp
     out = animate(run, str(tmp_path / "f.png"), t_to=run.t[k])
     with Image.open(out) as im:
         assert im.size == (600, 500) and im.format == "PNG"
+
+
+def test_the_animation_reads_alone_every_marker_in_its_legend(bag_run):
+    from coop_analysis.animate import scene
+    from coop_analysis.plots import reading_problems
+    fig, ax, draw = scene(bag_run)
+    draw(len(bag_run.t) // 2)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert {"arm 1: estimated base", "arm 2: estimated base", "desired path", "true disc centre"} <= set(labels)
+    assert reading_problems(fig) == [] and ax.get_title().startswith(bag_run.law)

@@ -128,3 +128,20 @@ def test_set_at_changes_a_gain_from_its_step_on_and_bad_ones_are_refused():
                      ("10:gains.kappa=fast", "not JSON"), ("10:arm.gains.kappa=1", "expected STEP")):
         with pytest.raises(BadInput, match=why):
             parse_set_at(Scenario(), [bad])
+
+
+def test_the_sweep_figures_read_alone_with_bins_for_the_sample_count():
+    """20 runs get 6 histogram bins (Sturges), not 30; every panel has its title and labels."""
+    import pandas as pd
+
+    from coop_analysis.plots import reading_problems
+    from coop_batch.sweeps import histogram_bins, histogram_figure, scatter_figure
+    rng = np.random.default_rng(3)
+    ok = pd.DataFrame({k: rng.normal(1.0, 0.2, 20) for k in ("rms_dx_mm", "rms_dy_mm", "rms_dR_mrad",
+                                                            "common_mode_err_x_mm", "common_mode_err_y_mm")})
+    assert [histogram_bins(n) for n in (1, 20, 100, 1000)] == [1, 6, 8, 11]
+    hist = histogram_figure(ok)
+    assert [len(a.patches) for a in hist.axes] == [6, 6, 6]
+    assert [int(sum(p.get_height() for p in a.patches)) for a in hist.axes] == [20, 20, 20]
+    for fig in (hist, scatter_figure(ok)):
+        assert reading_problems(fig) == [] and fig.get_suptitle()
