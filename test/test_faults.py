@@ -414,15 +414,16 @@ def test_a_controller_on_another_scenario_than_the_sim_exits_2_in_one_line_and_t
     assert len(lines) == 1 and b"answered 0 steps" in out, out.decode()
     assert (b"the sim starts the disc at [0.2, 0.8, 0] but the trajectory straight starts at [0, 0.6, 0] (0.2 off): "
             b"start the sim with the trajectory's scenario file; exiting") in lines[0], out.decode()
-    want = b"waiting for the graph: no controller yet on arm 2 (no command publisher); no recorder yet"
+    # arm 1's controller may have come and gone between two of these lines (logged every 2 s while it waits)
+    want = re.compile(rb"waiting for the graph: no controller yet on arm (1, )?2 \(no command publisher\); no recorder yet")
     log, t_end = b"", time.monotonic() + 30.0
-    while want not in log and time.monotonic() < t_end and s.poll() is None:    # logged every 2 s while it waits
+    while not want.search(log) and time.monotonic() < t_end and s.poll() is None:
         log += s.stdout.read()
         time.sleep(0.1)
     s.send_signal(signal.SIGINT)
     assert wait_or_explain(s, 30) == 0
     log += s.stdout.read()
-    assert want in log, log[-3000:]
+    assert want.search(log), log[-3000:]
     assert b"drop extra_subscribers:=1 to run without one" in log, log[-3000:]
 
 

@@ -39,7 +39,7 @@ def test_e2e_four_processes_bag_and_summary(e2e_bag):
     assert meta["duration"]["nanoseconds"] == 1_000_000_000, meta["duration"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
     assert len(counts) == 23
-    assert counts.pop("/parameter_events") > 100          # every node's declarations; no change in this run
+    counts.pop("/parameter_events")       # declarations made before the recorder matched are not in it: 0 or more
     # /diagnostics from every node, the recorder's own included, with the standard levels
     from coop_recorder.bagio import read_raw
     from diagnostic_msgs.msg import DiagnosticArray

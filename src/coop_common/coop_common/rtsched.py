@@ -136,6 +136,20 @@ def lock_memory() -> str | None:
     return None
 
 
+def yield_cpu(niceness: int) -> int:
+    """Make every thread of this process at least `niceness` nice (Linux keeps niceness per thread; threads created
+    later inherit their creator's), so it yields the CPU to the control loop; returns how many threads it changed."""
+    changed = 0
+    for tid in threads():
+        try:
+            if os.getpriority(os.PRIO_PROCESS, tid) < niceness:
+                os.setpriority(os.PRIO_PROCESS, tid, niceness)
+                changed += 1
+        except ProcessLookupError:                # the thread exited meanwhile
+            continue
+    return changed
+
+
 def pin(cpus) -> None:
     """Pin every thread of this process to `cpus` (OSError for a CPU this process may not use)."""
     for tid in threads():

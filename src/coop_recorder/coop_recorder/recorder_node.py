@@ -222,8 +222,7 @@ class RecorderNode(Node):
             return
         try:
             for topic in [
-                t for t in self.pending
-                if t not in C.SENSOR_TOPIC_TYPES and t not in C.SIDE_TOPIC_TYPES and not C.is_view_topic(t)
+                t for t in self.pending if t not in C.SENSOR_TOPIC_TYPES and not C.is_view_topic(t)
             ]:
                 self.register(topic)  # never carried a message (opt-in ones: left out)
             self.bag.close(

@@ -19,5 +19,7 @@ class ViewerHealth:
             level, msg = D.WARN, f"{D.rose(risen)} (last: {lv.last_error})"
         else:
             level, msg = D.OK, f"serving {len(lv.channels)} topics"
+        period = max(lv.min_period_ns.values(), default=0)
         return [D.report(f"{self.name}: live view", "viewer", level, msg, port=lv.port if lv.server else 0,
-                         topics=len(lv.channels), sent=sent, not_sent=lv.failed, latched_resends=lv.resends)]
+                         topics=len(lv.channels), sent=sent, not_sent=lv.failed, latched_resends=lv.resends,
+                         decimated=sum(lv.skipped.values()), per_step_forward_hz=1e9 / period if period else 0.0)]

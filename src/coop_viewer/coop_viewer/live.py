@@ -4,7 +4,9 @@ ros2msg schemas over the foxglove-sdk WebSocket server (protocol foxglove.sdk.v1
 Open the Foxglove app -> "Open connection" -> Foxglove WebSocket -> ws://HOST:PORT; the 3D panel then shows /tf,
 /markers and (URDF layer, topic /armN/robot_description) the arms. Latched topics (/tf_static, the URDFs) are kept
 and sent again to every client that subscribes later, as a transient-local subscriber would receive them.
-Message log times are sim time: a message's header stamp, else the newest header stamp seen.
+Message log times are sim time: a message's header stamp, else the newest header stamp seen. A topic added with
+`min_period_ns` is decimated by its stamps: a message less than that after the last one forwarded is counted in
+`skipped` and not sent (a viewer needs the per-step topics at tens of Hz, not at the control rate).
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ class LiveServer:
         self.server = None
         self.channels, self.stamped, self.latched = {}, {}, {}
         self.sent, self.failed, self.last_error, self.resends = {}, 0, "", 0
+        self.min_period_ns, self.last_sent_ns, self.skipped = {}, {}, {}
         self.now_ns = 0
         self._resubscribed, self._lock = set(), threading.Lock()
 
@@ -48,12 +51,17 @@ class LiveServer:
     def port(self) -> int:
         return self.server.port
 
-    def add(self, topic: str, type_name: str, schema_text: str, latched: bool = False, stamped: bool = False):
+    def add(self, topic: str, type_name: str, schema_text: str, latched: bool = False, stamped: bool = False,
+            min_period_ns: int = 0):
+        """`min_period_ns` (stamped topics only): forward a message only that long after the last one forwarded."""
         if topic in self.channels:
             return
         schema = self._fx.Schema(name=type_name, encoding="ros2msg", data=schema_text.encode())
-        self.channels[topic] = self._fx.Channel(topic, message_encoding="cdr", schema=schema)
+        metadata = {"forwarded_every_s": f"{min_period_ns * 1e-9:g}"} if min_period_ns else {}
+        self.channels[topic] = self._fx.Channel(topic, message_encoding="cdr", schema=schema, metadata=metadata)
         self.stamped[topic] = stamped
+        if stamped and min_period_ns > 0:
+            self.min_period_ns[topic] = int(min_period_ns)
         if latched:
             self.latched[topic] = None
 
@@ -62,6 +70,12 @@ class LiveServer:
         ns = stamp_ns(data) if self.stamped.get(topic) else None
         if ns is not None:
             self.now_ns = max(self.now_ns, ns)
+            period = self.min_period_ns.get(topic)
+            last = self.last_sent_ns.get(topic)
+            if period and last is not None and ns < last + period:
+                self.skipped[topic] = self.skipped.get(topic, 0) + 1
+                return
+            self.last_sent_ns[topic] = ns
         if topic in self.latched:
             self.latched[topic] = data
         try:

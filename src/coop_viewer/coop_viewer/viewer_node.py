@@ -3,11 +3,11 @@
 
     ros2 run coop_viewer viewer --ros-args -p port:=8765
 
-then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort (the view
-never slows the control loop or lockstep's flow control), latched topics transient local. Default topics: the 3D
-views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal force, the joint states
-and statuses, every node's /diagnostics (its own too) and /parameter_events; the arms of a layout with more than
-the default two are learned from /sim/run."""
+then in Foxglove: Open connection -> Foxglove WebSocket -> ws://localhost:8765. It subscribes best effort
+(the view never slows the control loop or lockstep's flow control), latched topics transient local. Default
+topics: the 3D views (/tf, /tf_static, /markers, /armN/robot_description), the object pose and internal
+force, the joint states and statuses, every node's /diagnostics (its own too) and /parameter_events; the
+arms of a layout with more than the default two are learned from /sim/run."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import sys
 
 from rclpy.node import Node
 
-from coop_common import contract as C, defaults as D, diagout, qos, runtime
+from coop_common import contract as C, defaults as D, diagout, qos, rtsched, runtime
 from coop_common.params import declare
 from coop_common.spec import Spec
 from coop_msgs.msg import RunInfo
@@ -42,7 +42,18 @@ SPECS = [
     Spec("host", "127.0.0.1", "address the WebSocket server binds to (0.0.0.0: every interface)"),
     Spec("port", 8765, "WebSocket port (0: any free port; the log says which)", lo=0, hi=65535),
     Spec("topics", DEFAULT_TOPICS, "topics to serve, each 'name|pkg/msg/Type'", length=-1),
+    Spec("forward_rate", 25.0, "the per-step topics (joint states, statuses, the object's pose and "
+         "internal force) are forwarded at most this often, by their stamps (sim time); 0 = every message",
+         "Hz", lo=0.0, hi=10_000.0),
+    Spec("nice", 10, "niceness of every thread of the viewer, so it yields the CPU to the control loop "
+         "(0: as started)", lo=0, hi=19),
 ]
+
+
+def decimated(topic: str) -> bool:
+    """Is `topic` one the sim or a controller publishes every step (not a view, latched or side topic)?"""
+    latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
+    return not (latched or C.is_view_topic(topic) or topic in C.SIDE_TOPIC_TYPES)
 
 
 class ViewerNode(Node):
@@ -50,6 +61,8 @@ class ViewerNode(Node):
         super().__init__("viewer", **node_kwargs)
         p = declare(self, SPECS)
         wanted = topic_specs(p["topics"])  # every topic validated before serving anything
+        self.forward_period_ns = C.period_ns(p["forward_rate"]) if p["forward_rate"] > 0 else 0
+        rtsched.yield_cpu(p["nice"])
         self.live = LiveServer(p["host"], p["port"])
         self.subs = {}
         self.learn_arms = list(p["topics"]) == DEFAULT_TOPICS
@@ -60,16 +73,18 @@ class ViewerNode(Node):
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
         runtime.wall_timer(self, 5.0, self.report)
         self.diag = diagout.DiagnosticsOut(self, ViewerHealth(self.live, self.get_name()).reports)
-        self.get_logger().info(
-            f"serving {len(self.subs)} topics to Foxglove on ws://{p['host']}:{self.live.port}"
-        )
+        rate = f"at most {p['forward_rate']:g} Hz of sim time" if self.forward_period_ns else "every message"
+        url = f"ws://{p['host']}:{self.live.port}"
+        self.get_logger().info(f"serving {len(self.subs)} topics to Foxglove on {url}; the per-step topics {rate}")
 
     def serve(self, topic, typ):
         if topic in self.subs:
             return
         cls = get_message(typ)
         latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
-        self.live.add(topic, typ, full_text(typ), latched=latched, stamped=header_first(cls))
+        period = self.forward_period_ns if decimated(topic) else 0
+        stamped = header_first(cls)
+        self.live.add(topic, typ, full_text(typ), latched=latched, stamped=stamped, min_period_ns=period)
         profile = qos.LATCHED if latched else qos.STREAM
         self.subs[topic] = self.create_subscription(
             cls, topic, lambda data, t=topic: self.live.log(t, data), profile, raw=True
@@ -92,6 +107,7 @@ class ViewerNode(Node):
         never = [t for t, data in self.live.latched.items() if data is None]
         self.get_logger().info(
             f"live view: sent {sum(self.live.sent.values())} messages, {self.live.failed} failed, "
+            f"{sum(self.live.skipped.values())} decimated, "
             f"{self.live.resends} latched re-sends; per topic {self.live.sent}"
             + (f"; latched topics that never had a message: {never}" if never else "")
         )
