@@ -6,7 +6,8 @@ law core. Run one per arm, in its namespace:
 Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the
 run's identity and state (/sim/run, /sim/run_state, latched), opt-in the measured object pose
 (/object/pose_measured). Outputs every step: effort_command (stamp = the answered state's, run id, instance
-id), estimate, status."""
+id), estimate, status. With `interface: ros2_control` (standard_io) the joint states come from
+`joint_states_topic` and the efforts go out as Float64MultiArray on `command_topic`; no run identity is read."""
 
 from __future__ import annotations
 
@@ -16,13 +17,14 @@ import numpy as np
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from coop_common import auth, contract as C, diagout, liveness, messages as M, qos, runtime, tfout, view as V
 from coop_common.identity import Ownership, new_instance
 from coop_common.params import check_overrides, declare, watch
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
-from . import trajectory
+from . import standard_io, trajectory
 from .factory import gain_specs, make_controller
 from .health import ControllerHealth
 from .laws import Estimate
@@ -44,6 +46,9 @@ class ControllerNode(Node):
         self.rate = p["rate"]
         self.mode = p["mode"]
         self.period_ns = C.period_ns(self.rate)
+        standard = p["interface"] == "ros2_control"
+        self.stdio = standard_io.JointStateIn(p["joint_names"], self.period_ns) if standard else None
+        self.displaced = False          # ros2_control: another publisher on the command topic
         self.realtime_priority = p["realtime_priority"]
         self.cpu_affinity = p["cpu_affinity"]
         runtime.check_cpu_affinity(self.cpu_affinity)
@@ -97,11 +102,16 @@ class ControllerNode(Node):
         self.tf = tfout.TfOut(self, self.rate, p["viz_rate"])
         self.health = ControllerHealth(self.loop, self.get_fully_qualified_name().lstrip("/"))
         self.diag = diagout.DiagnosticsOut(self, self.health.reports)
-        self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
         state_qos = qos.NEWEST if p["mode"] == "realtime" else qos.STEP     # realtime: never a backlog
-        self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, state_qos)
+        if self.stdio is None:
+            self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
+            self.sub_state = self.create_subscription(JointState, C.JOINT_STATES, self.on_state, state_qos)
+        else:
+            self.pub_cmd = self.create_publisher(Float64MultiArray, p["command_topic"], qos.STEP)
+            topic = p["joint_states_topic"]
+            self.sub_state = self.create_subscription(JointState, topic, self.on_standard_state, state_qos)
         self.sub_peer = [
             self.create_subscription(ArmEstimate, C.arm_topic(j, C.ESTIMATE), self.on_peer, qos.EXCHANGE)
             for j in p["peers"]
@@ -111,8 +121,13 @@ class ControllerNode(Node):
             self.sub_sensor = self.create_subscription(
                 PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, self.on_sample, qos.STEP
             )
-        self.create_subscription(RunInfo, C.RUN_INFO, self.bind, qos.LATCHED)
-        self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
+        if self.stdio is None:
+            self.create_subscription(RunInfo, C.RUN_INFO, self.bind, qos.LATCHED)
+            self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
+        else:                                   # no sim names the run: the interface's own, never held
+            self.sup.run.bind(standard_io.STANDARD_RUN_ID)
+            self.sup.on_run_state(standard_io.STANDARD_RUN_ID, 0, False, 0.0, 0)
+            self.msg_status.run_id = standard_io.STANDARD_RUN_ID
         runtime.wall_timer(self, 0.5, self.check_sim)
         if not self.auth.enabled:
             self.get_logger().warning(auth.UNAUTHENTICATED_WARNING)
@@ -128,8 +143,10 @@ class ControllerNode(Node):
         """Every parameter, validated (node_params, the law's gains, the supervisor's, the sensor's, the
         views')."""
         p = declare(self, HEAD_SPECS)
-        specs = law_specs(p["law"]) + arm_specs(p["arm"]) + auth.SPECS + SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
+        specs = law_specs(p["law"]) + arm_specs(p["arm"]) + standard_io.specs(p["arm"]) + auth.SPECS
+        specs += SUPERVISION_SPECS + SENSOR_SPECS + tfout.SPECS
         p.update(declare(self, specs))
+        standard_io.check(p)
         self.gain_specs = gain_specs(p["law"], p["variant"], "gains.", p["n_arms"])
         self.gains = gain_values(declare(self, self.gain_specs))
         return p
@@ -190,6 +207,10 @@ class ControllerNode(Node):
             self.get_logger().error(
                 "2+ publishers on joint_states: another sim on this domain?", throttle_duration_sec=10
             )
+        topic = self.pub_cmd.topic_name
+        if self.stdio is not None and self.count_publishers(topic) > 1 and not self.displaced:
+            self.get_logger().error(f"{topic}: another publisher commands this arm; stopping (exit 5)")
+            self.displaced = True
         if self.sim_beat.beats and self.sim_beat.check():
             action = "exiting" if self.on_sim_lost == "exit" else "waiting for it"
             self.get_logger().error(
@@ -202,6 +223,17 @@ class ControllerNode(Node):
     def on_state(self, msg: JointState):
         self.sim_beat.beat()
         self.send(self.loop.on_state(M.ns_of(msg.header.stamp), msg.header.stamp, msg.position, msg.velocity))
+
+    def on_standard_state(self, msg: JointState):
+        """ros2_control: a JointState of the robot's (standard_io.JointStateIn picks, checks and steps it)."""
+        self.sim_beat.beat()
+        got = self.stdio.take(M.ns_of(msg.header.stamp), msg.name, msg.position, msg.velocity)
+        if isinstance(got, standard_io.Refused):
+            if got.first:
+                self.get_logger().error(f"refused {got.why} (each kind is logged once, all are counted)")
+            return
+        k, q, qd = got
+        self.send(self.loop.on_state(C.step_ns(k, self.period_ns), msg.header.stamp, q, qd))
 
     def on_peer(self, msg: ArmEstimate):
         est = Estimate(
@@ -224,7 +256,9 @@ class ControllerNode(Node):
     # -- outputs ------------------------------------------------------------------------------
     def send(self, outputs):
         for out in outputs:
-            if isinstance(out, CommandOut):
+            if isinstance(out, CommandOut) and self.stdio is not None:
+                self.pub_cmd.publish(Float64MultiArray(data=[float(v) for v in out.tau]))
+            elif isinstance(out, CommandOut):
                 self.pub_cmd.publish(
                     M.effort_command(
                         self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance, self.auth
@@ -254,13 +288,13 @@ class ControllerNode(Node):
         )
 
     def stop_now(self) -> bool:
-        unbound = self.ownership.lost_to is not None
+        unbound = self.ownership.lost_to is not None or self.displaced
         return bool(self.refused) or unbound or self.sim_lost or self.loop.diverged or self.loop.leave()
 
     def exit_code(self) -> int:
         if self.refused:
             return C.Exit.BAD_INPUT
-        if self.ownership.lost_to is not None:
+        if self.ownership.lost_to is not None or self.displaced:
             return C.Exit.REFUSED
         if self.loop.diverged:
             return C.Exit.DIVERGED

@@ -1,0 +1,85 @@
+"""A controller on the standard ros2_control interface (`interface: ros2_control`), driven over DDS by a stand-in
+for a robot: joint_state_broadcaster's sensor_msgs/JointState (the arm's joints among others, in another order, on
+the robot's clock) in, JointGroupEffortController's std_msgs/Float64MultiArray out."""
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from graphutil import spin_until
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+T = 4_000_000
+T0 = 1_700_000_000 * 10**9                         # the robot's clock: wall time, nowhere near the sim's 0
+ORDER = ["gripper_finger", "arm1_joint3", "arm1_joint1", "arm1_joint2"]
+
+
+def params(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+def robot_states(n):
+    """n joint states of a slowly moving arm (rad, rad/s), each as [q1, q2, q3], [qd1, qd2, qd3]."""
+    t = np.arange(n) * 0.004
+    q = np.stack([2.1 + 0.05 * np.sin(t), -1.6 + 0.03 * t, -0.5 + 0.0 * t], axis=1)
+    return q, np.gradient(q, 0.004, axis=0)
+
+
+def test_an_unchanged_controller_answers_a_ros2_control_robot_as_its_core_computes_and_refuses_bad_states(rclpy_ctx):
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_annr_controller.factory import make_controller
+    from coop_batch.batch import make_loop
+    from coop_common import messages as M
+    from coop_common.runtime import make_executor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    ctrl = ControllerNode(namespace="/arm1", parameter_overrides=params(
+        arm=1, law="pid", mode="realtime", interface="ros2_control", peers=[2]))
+    robot = rclpy_ctx.create_node("robot", namespace="/arm1")
+    got = []
+    robot.create_subscription(Float64MultiArray, "effort_controller/commands", got.append, QOS)
+    pub = robot.create_publisher(JointState, "joint_states", QOS)
+    ex = make_executor()
+    for n in (ctrl, robot):
+        ex.add_node(n)
+    q, qd = robot_states(22)
+
+    def state(k, names=ORDER, pos=None):
+        pos = pos if pos is not None else [0.3, q[k, 2], q[k, 0], q[k, 1]]
+        m = JointState(name=names, position=pos, velocity=[0.0, qd[k, 2], qd[k, 0], qd[k, 1]][:len(pos)])
+        m.header.stamp = M.stamp(T0 + k * T + 200_000)              # 0.2 ms of jitter: snapped to the grid
+        return m
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1 and ctrl.pub_cmd.get_subscription_count(), 20)
+        for k in range(20):                                           # one state, then its command
+            pub.publish(state(k))
+            assert spin_until(ex, lambda: len(got) == k + 1, 20.0), (k, len(got))
+        bad = [state(20, names=ORDER[:3], pos=[0.3, q[0, 2], q[0, 0]]),     # arm1_joint2 missing
+               state(21, pos=[0.3, q[0, 2], float("nan"), q[0, 1]]),          # not finite
+               state(5)]                                                      # older than the last one
+        for i, m in enumerate(bad):                                   # one at a time: realtime takes the newest
+            pub.publish(m)
+            assert spin_until(ex, lambda: sum(ctrl.stdio.rejected.values()) == i + 1, 20.0), ctrl.stdio.rejected
+        spin_until(ex, lambda: False, 0.3)
+    finally:
+        ex.shutdown()
+        for n in (ctrl, robot):
+            n.destroy_node()
+    assert ctrl.stdio.rejected == {"missing_joints": 1, "non_finite": 1, "stamp_backwards": 1}
+    assert len(got) == 20 and ctrl.loop.steps == 20                  # nothing answered a refused state
+    law = make_controller(1, "pid")                                    # the same core, fed the same states
+    loop = make_loop(law, 250.0, (), ctrl.loop.torque_limit)
+    want = [o.tau for k in range(20) for o in loop.on_state(k * T, None, q[k], qd[k]) if hasattr(o, "tau")]
+    assert np.array_equal(np.array([m.data for m in got]), np.array(want))
+
+
+def test_the_standard_interface_refuses_lockstep_in_one_line():
+    from coop_annr_controller.controller_node import ControllerNode
+    from coop_common.spec import ParameterError
+    import rclpy
+    rclpy.init()
+    try:
+        with pytest.raises(ParameterError, match="set mode:=realtime"):
+            ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, interface="ros2_control"))
+    finally:
+        rclpy.try_shutdown()
