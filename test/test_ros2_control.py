@@ -83,3 +83,26 @@ def test_the_standard_interface_refuses_lockstep_in_one_line():
             ControllerNode(namespace="/arm1", parameter_overrides=params(arm=1, interface="ros2_control"))
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as_well_as_over_coop(tmp_path):
+    """The same realtime graph (sim, two ANNR controllers, recorder) twice: on the coop interface, and with
+    `interface:=ros2_control` on the sim and the controllers (JointState in, Float64MultiArray efforts out, no run
+    identity on the commands). The standard run tracks the circle within 2x of the coop run's error."""
+    from coop_analysis.metrics import load_bag, summarize
+    from coop_bringup import graph
+    std = ["-p", "interface:=ros2_control"]
+    got = {}
+    for name, extra in (("coop", []), ("standard", std)):
+        bag, codes, _ = graph.run(duration=8.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
+                                  progress=False, extra_sim_args=extra, extra_ctrl_args=extra, authenticate=False)
+        assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
+        s = summarize(load_bag(bag))
+        got[name] = s
+        print(name, {ax: s["tracking"][ax]["rms_window"] for ax in "xyR"}, s["timing"]["late_commands"],
+              s["timing"]["messages"].get("/arm1/effort_command", 0))
+    assert got["standard"]["timing"]["messages"].get("/arm1/effort_command", 0) == 0     # no coop command was sent
+    assert got["standard"]["bounded"]
+    for ax in "xy":
+        coop, standard = got["coop"]["tracking"][ax]["rms_window"], got["standard"]["tracking"][ax]["rms_window"]
+        assert standard <= 2 * coop + 0.5e-3, (ax, coop, standard)

@@ -162,7 +162,8 @@ class ControllerNode(Node):
     # -- the graph around the loop ------------------------------------------------------------
     def graph_ready(self) -> bool:
         """Every subscriber and publisher this arm's step needs is matched."""
-        ok = self.pub_cmd.get_subscription_count() >= 1 + self.extra_subs
+        recorded = 0 if self.stdio is not None else self.extra_subs     # standard commands: the robot takes them
+        ok = self.pub_cmd.get_subscription_count() >= 1 + recorded
         ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs
         ok = ok and (self.sub_sensor is None or self.sub_sensor.get_publisher_count() >= 1)
         if self.ctrl.needs_peer:

@@ -20,21 +20,20 @@ from dataclasses import dataclass
 from coop_common import contract as C
 from coop_common.spec import ParameterError, Spec
 
-INTERFACES = ("coop", "ros2_control")
-STANDARD_RUN_ID = "ros2_control"
+STANDARD_RUN_ID = C.STANDARD_RUN_ID
 REJECT_KINDS = ("missing_joints", "non_finite", "stamp_backwards")
 JOINT_STATES_TOPIC = "joint_states"                  # joint_state_broadcaster's, in the arm's namespace
-COMMAND_TOPIC = "effort_controller/commands"         # JointGroupEffortController's (controller name effort_controller)
+
 
 
 def specs(arm: int):
     return [Spec("interface", "coop", "command interface: coop (this project's sim: EffortCommand with run identity) "
-                 "| ros2_control (JointState in, Float64MultiArray efforts out; realtime only)", choices=INTERFACES),
+                 "| ros2_control (JointState in, Float64MultiArray efforts out; realtime only)", choices=C.INTERFACES),
             Spec("joint_names", list(C.joint_names(arm)), "ros2_control: this arm's joints, in the order of its "
                  "efforts (picked by name from the joint states)", length=3, elem="str"),
             Spec("joint_states_topic", JOINT_STATES_TOPIC, "ros2_control: the JointState topic (relative: in the "
                  "arm's namespace)"),
-            Spec("command_topic", COMMAND_TOPIC, "ros2_control: the Float64MultiArray effort command topic")]
+            Spec("command_topic", C.STANDARD_COMMAND, "ros2_control: the Float64MultiArray effort command topic")]
 
 
 def check(p: dict) -> None:

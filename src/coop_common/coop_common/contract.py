@@ -32,6 +32,14 @@ PARAMETER_EVENTS = "/parameter_events"   # rcl_interfaces/ParameterEvent: every 
 SIDE_TOPIC_TYPES = {DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                     PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent"}
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
+# the command interface: this project's (EffortCommand, with run identity) or ros2_control's standard one
+# (sensor_msgs/JointState in, std_msgs/Float64MultiArray efforts out, as effort_controllers/JointGroupEffortController
+# named effort_controller takes them, in the arm's namespace)
+INTERFACES = ("coop", "ros2_control")
+STANDARD_COMMAND = "effort_controller/commands"
+STANDARD_INSTANCE = 1              # the writer instance the sim binds a standard command to (it carries none)
+STANDARD_RUN_ID = "ros2_control"   # the run a controller on the standard interface binds to (no sim names one);
+                                   # the recorder records its estimates and statuses beside the sim's run
 OBJECT_POSE_MEASURED = "/object/pose_measured"   # the object tracker (opt-in, its own rate: not per step)
 SENSOR_TOPIC_TYPES = {OBJECT_POSE_MEASURED: "geometry_msgs/msg/PoseWithCovarianceStamped"}
 TF, TF_STATIC = "/tf", "/tf_static"               # 3D views: at viz_rate in sim time, not per step
@@ -84,6 +92,7 @@ ARM_TOPIC_TYPES = {
     ESTIMATE: "coop_msgs/msg/ArmEstimate",
     STATUS: "coop_msgs/msg/ControllerStatus",
     GRASP_WRENCH: "geometry_msgs/msg/WrenchStamped",
+    STANDARD_COMMAND: "std_msgs/msg/Float64MultiArray",     # interface ros2_control only; not recorded (no stamp)
 }
 GLOBAL_TOPIC_TYPES = {
     OBJECT_POSE: "geometry_msgs/msg/PoseStamped",

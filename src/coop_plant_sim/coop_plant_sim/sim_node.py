@@ -11,7 +11,8 @@ Publishes (absolute names, coop_common.contract):
   /sim/progress            coop_msgs/RunProgress (latched, once per simulated second: how far the run is)
   /tf, /tf_static, /markers, /arm<i>/robot_description  3D views at viz_rate (frames.SimView, tfout)
 Subscribes:
-  /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = stamp of the state it answers)
+  /arm<i>/effort_command   coop_msgs/EffortCommand (effort [N m]; header.stamp = the answered state's)
+  /arm<i>/effort_controller/commands  std_msgs/Float64MultiArray instead, with interface: ros2_control
   /sim/run                 another sim's RunInfo: before step 0 both refuse (exit 5), one domain = one graph
   /recorder/progress       coop_msgs/RecorderProgress (lockstep flow control)
 """
@@ -27,11 +28,12 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from coop_common import auth, contract as C, defaults as D, diagout, messages as M, qos, runtime, tfout
 from coop_common.identity import new_run_id
 from coop_common.params import check_overrides, declare, watch
-from coop_common.spec import Spec, specs_of
+from coop_common.spec import ParameterError, Spec, specs_of
 from coop_msgs.msg import (EffortCommand, InternalForce, RecorderProgress, RunInfo, RunProgress, RunState,
                            SimStatus)
 
@@ -76,6 +78,9 @@ NODE_SPECS = STEPPER_SPECS + auth.SPECS + [
         "m, m, rad",
     ),
     Spec("publish_clock", True, "publish /clock (sim time)"),
+    Spec("interface", "coop", "command interface per arm: coop (armN/effort_command, EffortCommand with "
+         "run identity) | ros2_control (armN/effort_controller/commands, Float64MultiArray: it answers the "
+         "newest state; realtime only, no run key)", choices=C.INTERFACES),
     Spec(
         "extra_subscribers",
         0,
@@ -124,6 +129,10 @@ class SimNode(Node):
         self.refused = None  # monotonic time this sim refused to start (another graph is here)
         self.ready_at = None
         settings = StepperSettings(**{s.name: p[s.name] for s in STEPPER_SPECS})
+        self.standard = p["interface"] == "ros2_control"
+        if self.standard and (settings.mode != "realtime" or self.auth.enabled):
+            why = "its commands carry no step and no MAC: run it in mode:=realtime, without auth_key_file"
+            raise ParameterError(f"interface 'ros2_control': {why}")
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.stepper = Stepper(
             self.plant,
@@ -197,15 +206,26 @@ class SimNode(Node):
 
     def create_command_subscriptions(self):
         """The arms' commands (the stepper's command gate checks each) and the recorder's progress."""
-        self.subs = [
-            self.create_subscription(
-                EffortCommand,
-                C.arm_topic(a, C.EFFORT_COMMAND),
-                lambda m, i=i: self.on_command(i, m),
-                qos.COMMAND,
-            )
-            for i, a in enumerate(self.arms)
-        ]
+        if self.standard:
+            self.subs = [
+                self.create_subscription(
+                    Float64MultiArray,
+                    C.arm_topic(a, C.STANDARD_COMMAND),
+                    lambda m, i=i: self.on_standard_command(i, m),
+                    qos.COMMAND,
+                )
+                for i, a in enumerate(self.arms)
+            ]
+        else:
+            self.subs = [
+                self.create_subscription(
+                    EffortCommand,
+                    C.arm_topic(a, C.EFFORT_COMMAND),
+                    lambda m, i=i: self.on_command(i, m),
+                    qos.COMMAND,
+                )
+                for i, a in enumerate(self.arms)
+            ]
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, self.on_progress, qos.STEP)
 
     def command_writers(self, a: int) -> int:
@@ -269,6 +289,12 @@ class SimNode(Node):
 
     def on_command(self, i: int, msg: EffortCommand):
         self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance, msg.mac)
+
+    def on_standard_command(self, i: int, msg: Float64MultiArray):
+        """ros2_control: efforts with no stamp and no identity answer the newest state (its step is their stamp)."""
+        st = self.stepper
+        stamp = C.step_ns(st.plant.k, st.period_ns)
+        st.command(i, stamp, msg.data, (), self.run_id, C.STANDARD_INSTANCE)
 
     def on_progress(self, m: RecorderProgress):
         if m.run_id == self.run_id:

@@ -123,7 +123,7 @@ class RecorderNode(Node):
             # our run's per-step messages carry our run id's CDR bytes: no deserialisation (17-44 us each); anything
             # else (another run's, the latched run info and state) is decoded and checked
             m = deserialize_message(data, cls)
-            if not self.run.accept(m.run_id):
+            if m.run_id != C.STANDARD_RUN_ID and not self.run.accept(m.run_id):
                 self.foreign[topic] = self.foreign.get(topic, 0) + 1
                 self.get_logger().warning(
                     f"not recording messages of another run (bound to run {self.run.run_id}): {self.foreign}",
