@@ -61,10 +61,25 @@ def distinct_steps(bag, period_ns=4_000_000):
 
 
 def where(p) -> str:
-    """Where each thread of a running process waits, and the end of its output (a hang must say where it is)."""
+    """Where each thread of a running process waits, and the end of its output (a hang must say where it is); with
+    gdb on the machine also every thread's native stack (a wait inside C++ that holds the GIL shows only there)."""
     from coop_common import rtsched
     threads = [f"{u.tid} {u.name} {u.state} {u.wchan}" for u in rtsched.thread_use(p.pid)]
-    return f"pid {p.pid} threads: {threads}; output: {p.stdout.read()[-3000:]!r}"
+    return f"pid {p.pid} threads: {threads}; output: {p.stdout.read()[-3000:]!r}{native_stacks(p.pid)}"
+
+
+def native_stacks(pid: int, limit: int = 6000) -> str:
+    """`thread apply all bt` of a live process through gdb (empty without gdb or if it cannot attach in 60 s)."""
+    import shutil
+    if shutil.which("gdb") is None:
+        return ""
+    try:
+        r = subprocess.run(["gdb", "-p", str(pid), "-batch", "-nx", "-ex", "thread apply all bt 25"],
+                           capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        return "; gdb could not attach within 60 s"
+    frames = [ln for ln in r.stdout.splitlines() if ln.startswith(("#", "Thread "))]
+    return "; native stacks:\n" + "\n".join(frames)[-limit:]
 
 
 def wait_or_explain(p, timeout):
