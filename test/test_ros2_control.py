@@ -99,6 +99,10 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
         assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
         s = summarize(load_bag(bag))
         got[name] = s
+        if s["timing"]["holds"]:          # a loaded host held the graph: after a hold only coop re-times x_d
+            pytest.skip(f"host too loaded to compare the interfaces: the {name} run was held "
+                        f"{s['timing']['holds']} times ({s['timing']['held_time']:.3f} s); a standard controller "
+                        "reads no hold, so its trajectory time runs on through one (docs/architecture.md)")
         print(name, {ax: s["tracking"][ax]["rms_window"] for ax in "xyR"}, s["timing"]["late_commands"],
               s["timing"]["messages"].get("/arm1/effort_command", 0))
     assert got["standard"]["timing"]["messages"].get("/arm1/effort_command", 0) == 0     # no coop command was sent

@@ -25,6 +25,7 @@ import yaml
 
 DISCOVERY_S = 3.0                      # how long the graph is watched before a topic or node is called missing
 SETTLED_S = 1.0                        # a topic list that has not changed for this long is the graph
+OWN_TOPICS = {"/parameter_events", "/rosout"}   # what every rclpy node has, this one too
 
 
 def message_dict(msg):
@@ -138,14 +139,14 @@ class Graph:
             self.ex.spin_once(timeout_sec=0.05)
 
     def topics(self) -> dict:
-        """{topic: [types]} once discovery has settled (no change for SETTLED_S, at most DISCOVERY_S): this node's
-        own topics show at once, the other processes' as their participants are discovered."""
+        """{topic: [types]} once discovery has settled: no change for SETTLED_S once another process's topic shows
+        (this node's own, /parameter_events and /rosout, show at once), at most DISCOVERY_S."""
         seen, stable_since, end = None, time.monotonic(), time.monotonic() + DISCOVERY_S
         while time.monotonic() < end:
             now = dict(self.node.get_topic_names_and_types())
             if now != seen:
                 seen, stable_since = now, time.monotonic()
-            elif time.monotonic() - stable_since >= SETTLED_S:
+            elif set(now) - OWN_TOPICS and time.monotonic() - stable_since >= SETTLED_S:
                 break
             self.spin(0.05)
         return seen or {}

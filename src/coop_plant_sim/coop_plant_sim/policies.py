@@ -117,9 +117,11 @@ class CommandGate:
         if n == 1 or n % 1000 == 0:
             self.log.warning(f"{self.labels[a]}: rejected effort command ({kind}, {n} so far): {detail}")
 
-    def validate(self, a: int, stamp_ns: int, effort, names, k: int):
+    def validate(self, a: int, stamp_ns: int, effort, names, k: int, newest: bool = False):
         """(step, effort or None), or None to ignore. Effort None: the stamp answers `step` but the content is
-        garbage (rejected; in lockstep the arm is then held at its last valid command)."""
+        garbage (rejected; in lockstep the arm is then held at its last valid command). `newest`: the command names
+        no step and answers the newest state (the ros2_control interface): the last one received replaces one already
+        taken for this step, as JointGroupEffortController applies the last command it received."""
         step = step_of_ns(stamp_ns, self.period_ns)
         realtime = self.settings.realtime
         if step is None:
@@ -134,7 +136,7 @@ class CommandGate:
         if step > k:
             self.reject(a, "future", f"answers step {step}, current step {k}")
             return None
-        if realtime and step <= self.cmd_step[a]:
+        if realtime and (step < self.cmd_step[a] or step == self.cmd_step[a] and not newest):
             self.reject(a, "stale", f"answers step {step}, already have {self.cmd_step[a]}")
             return None
         eff = np.asarray(effort, float)
@@ -149,7 +151,8 @@ class CommandGate:
             return step, None
         return step, eff
 
-    def take(self, a: int, k: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b"") -> bool:
+    def take(self, a: int, k: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b"",
+             newest: bool = False) -> bool:
         """A command of arm `a` while the plant is at step k: True if it is a new valid answer (then `cmd[a]`).
         With a run key, a command without a valid MAC is refused first: it can neither bind nor rebind the arm."""
         if not self.auth.command_ok(run_id, instance, stamp_ns, names, effort, mac):
@@ -171,7 +174,7 @@ class CommandGate:
         if verdict == "rebound":
             self.log.warning(f"{self.labels[a]}: bound controller silent for {self.settings.rebind_after:g} s or "
                              f"more; now bound to instance {instance:#x} (a restart) at step {k}")
-        v = self.validate(a, stamp_ns, effort, names, k)
+        v = self.validate(a, stamp_ns, effort, names, k, newest)
         if v is None:
             return False
         step, eff = v

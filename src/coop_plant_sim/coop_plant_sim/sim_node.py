@@ -206,26 +206,12 @@ class SimNode(Node):
 
     def create_command_subscriptions(self):
         """The arms' commands (the stepper's command gate checks each) and the recorder's progress."""
-        if self.standard:
-            self.subs = [
-                self.create_subscription(
-                    Float64MultiArray,
-                    C.arm_topic(a, C.STANDARD_COMMAND),
-                    lambda m, i=i: self.on_standard_command(i, m),
-                    qos.COMMAND,
-                )
-                for i, a in enumerate(self.arms)
-            ]
-        else:
-            self.subs = [
-                self.create_subscription(
-                    EffortCommand,
-                    C.arm_topic(a, C.EFFORT_COMMAND),
-                    lambda m, i=i: self.on_command(i, m),
-                    qos.COMMAND,
-                )
-                for i, a in enumerate(self.arms)
-            ]
+        standard = (Float64MultiArray, C.STANDARD_COMMAND, self.on_standard_command)
+        typ, name, on = standard if self.standard else (EffortCommand, C.EFFORT_COMMAND, self.on_command)
+        self.subs = [
+            self.create_subscription(typ, C.arm_topic(a, name), lambda m, i=i: on(i, m), qos.COMMAND)
+            for i, a in enumerate(self.arms)
+        ]
         self.create_subscription(RecorderProgress, C.RECORDER_PROGRESS, self.on_progress, qos.STEP)
 
     def command_writers(self, a: int) -> int:
@@ -291,10 +277,10 @@ class SimNode(Node):
         self.stepper.command(i, M.ns_of(msg.header.stamp), msg.effort, msg.name, msg.run_id, msg.instance, msg.mac)
 
     def on_standard_command(self, i: int, msg: Float64MultiArray):
-        """ros2_control: efforts with no stamp and no identity answer the newest state (its step is their stamp)."""
+        """ros2_control: efforts with no stamp or identity answer the newest state (its step is their stamp)."""
         st = self.stepper
         stamp = C.step_ns(st.plant.k, st.period_ns)
-        st.command(i, stamp, msg.data, (), self.run_id, C.STANDARD_INSTANCE)
+        st.command(i, stamp, msg.data, (), self.run_id, C.STANDARD_INSTANCE, newest=True)
 
     def on_progress(self, m: RecorderProgress):
         if m.run_id == self.run_id:

@@ -121,11 +121,12 @@ class Stepper:
                     hold=[held] * len(self.safe.hold), saturated=self.plant.saturated)
 
     # -- inputs ---------------------------------------------------------------------------------
-    def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b""):
+    def command(self, a: int, stamp_ns: int, effort, names=(), run_id="", instance=0, mac=b"", newest=False):
+        """One command of arm `a` (CommandGate.take; `newest`: a standard command, it answers the newest state)."""
         if self.done:
             return
         before = self.gate.instances.rebinds[a]
-        if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance, mac):
+        if not self.gate.take(a, self.plant.k, stamp_ns, effort, names, run_id, instance, mac, newest):
             return
         if self.gate.instances.rebinds[a] != before:    # rebound: every controller learns who owns the arm now
             self._report_hold()

@@ -275,6 +275,22 @@ def test_realtime_late_and_stale_commands():
     assert st.reject_kinds == {(0, "stale"): 1}
 
 
+def test_a_standard_command_answers_the_newest_state_and_the_last_one_received_is_applied():
+    """ros2_control's commands name no step: each is taken for the newest state, and a second one in the same period
+    replaces the first (JointGroupEffortController applies the last it received); a coop command there is stale."""
+    import coop_common.contract as C
+    st, plant, *_ = make("realtime", n_steps=-1)
+    rt_start(st)
+    st.realtime_tick()
+    st.realtime_tick()                                      # now at step 2
+    stamp = C.step_ns(plant.k, st.period_ns)
+    st.command(0, stamp, [1.0, 1.0, 1.0], (), st.gate.run_id, 0, newest=True)
+    st.command(0, stamp, [2.0, 2.0, 2.0], (), st.gate.run_id, 0, newest=True)
+    assert st.cmd_step[0] == 2 and st.gate.cmd[0].tolist() == [2.0, 2.0, 2.0] and st.reject_kinds == {}
+    st.command(0, stamp, [3.0, 3.0, 3.0], (), st.gate.run_id, 0)
+    assert st.reject_kinds == {(0, "stale"): 1} and st.gate.cmd[0].tolist() == [2.0, 2.0, 2.0]
+
+
 def test_divergence_stops_the_run():
     st, plant, clock, log, pubs = make(n_steps=100)
     plant.blow_up_at = 2
