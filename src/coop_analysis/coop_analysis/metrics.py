@@ -242,21 +242,12 @@ def load_bag(bag: str, key_file: str | None = None) -> Run:
     return run
 
 
-_PARAM_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value", 5: "byte_array_value",
-                 6: "bool_array_value", 7: "integer_array_value", 8: "double_array_value", 9: "string_array_value"}
-
-
 def parameter_changes(events) -> list:
     """Every run-time parameter change a bag's /parameter_events holds (declarations left out), in order:
     [{"t": the node's clock at the change (s; sim time under use_sim_time), "node", "name", "value"}]."""
-    out = []
-    for _, ev in events:
-        for p in ev.changed_parameters:
-            field = _PARAM_FIELDS.get(int(p.value.type))
-            value = getattr(p.value, field) if field else None
-            out.append({"t": ev.stamp.sec + ev.stamp.nanosec * 1e-9, "node": ev.node, "name": p.name,
-                        "value": list(value) if field and int(p.value.type) >= 5 else value})
-    return out
+    from coop_common.spec import parameter_value
+    return [{"t": ev.stamp.sec + ev.stamp.nanosec * 1e-9, "node": ev.node, "name": p.name,
+             "value": parameter_value(p.value)} for _, ev in events for p in ev.changed_parameters]
 
 
 def _step_of(stamp, period_ns):

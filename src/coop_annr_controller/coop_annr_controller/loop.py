@@ -43,7 +43,7 @@ from coop_common.auth import Authenticator
 from coop_common.contract import step_of_ns
 from coop_common.exchange import PeerExchange
 
-from .factory import retune
+from .factory import check_retune, retune
 from .laws import Estimate, StepResult
 
 
@@ -133,8 +133,9 @@ class ControlLoop:
         return self.last_answer.k if self.last_answer is not None else None
 
     def retune(self, changes: dict):
-        """Queue new values of the law's run-time gains ({field: value}; factory.check_retune) for the next new state."""
-        self.queued.update(changes)
+        """Queue new values of the law's run-time gains ({field: value}) for the next new state; a gain that cannot
+        change, or a value outside its spec, raises ParameterError here, before anything is queued."""
+        self.queued.update(check_retune(self.ctrl.law, self.ctrl.variant, changes))
 
     def _apply_gains(self, k: int):
         if not self.queued:

@@ -383,6 +383,10 @@ def test_a_gain_change_waits_for_the_next_new_state_and_is_logged_with_its_step(
     assert ("info", "step 2: gains.K_P = [1.0, 1.0, 1.0] (was [3000.0, 3000.0, 3000.0]), from this step on") \
         in loop.log.lines
     assert abs(after[0].tau[0]) < abs(first[1].tau[0]) / 100            # 3000x less proportional gain
+    from coop_common.spec import ParameterError
+    with pytest.raises(ParameterError, match="cannot change while running"):
+        loop.retune({"zeta": 1.0})                                    # refused when queued, not at the next state
+    assert loop.queued == {}
 
 
 def test_only_the_gains_of_the_law_equations_change_while_running():

@@ -23,6 +23,8 @@ from collections import deque
 
 import yaml
 
+from coop_common.spec import PARAMETER_VALUE_FIELDS, parameter_value
+
 DISCOVERY_S = 3.0                      # how long the graph is watched before a topic or node is called missing
 SETTLED_S = 1.0                        # a topic list that has not changed for this long is the graph
 OWN_TOPICS = {"/parameter_events", "/rosout"}   # what every rclpy node has, this one too
@@ -67,29 +69,19 @@ class Rate:
                 f"std dev: {std:.5f}s window: {n}")
 
 
-PARAM_TYPES = {1: ("Boolean value is", "bool_value"), 2: ("Integer value is", "integer_value"),
-               3: ("Double value is", "double_value"), 4: ("String value is", "string_value"),
-               5: ("Byte values are", "byte_array_value"), 6: ("Boolean values are", "bool_array_value"),
-               7: ("Integer values are", "integer_array_value"), 8: ("Double values are", "double_array_value"),
-               9: ("String values are", "string_array_value")}
-TYPE_NAMES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string", 5: "byte array",
-              6: "boolean array", 7: "integer array", 8: "double array", 9: "string array"}
-
-
 def value_text(value) -> str:
-    """rcl_interfaces/ParameterValue as `ros2 param get` prints it."""
-    if value.type not in PARAM_TYPES:
+    """rcl_interfaces/ParameterValue as `ros2 param get` prints it ('String value is: annr')."""
+    kind = PARAMETER_VALUE_FIELDS.get(int(value.type))
+    if kind is None:
         return "Parameter not set."
-    label, field = PARAM_TYPES[value.type]
-    v = getattr(value, field)
-    if value.type >= 5:
-        v = list(v.tolist() if hasattr(v, "tolist") else v)
-    return f"{label}: {v}"
+    name = kind[0].split()[0].capitalize()
+    label = f"{name} values are" if int(value.type) >= 5 else f"{name} value is"
+    return f"{label}: {parameter_value(value)}"
 
 
 def describe_text(d) -> str:
     """rcl_interfaces/ParameterDescriptor as `ros2 param describe` prints it."""
-    lines = [f"Parameter name: {d.name}", f"  Type: {TYPE_NAMES.get(d.type, d.type)}"]
+    lines = [f"Parameter name: {d.name}", f"  Type: {PARAMETER_VALUE_FIELDS.get(d.type, ('not set',))[0]}"]
     if d.description:
         lines.append(f"  Description: {d.description}")
     lines.append("  Constraints:")
@@ -97,12 +89,7 @@ def describe_text(d) -> str:
         lines.append("    Read only: true")
     if d.dynamic_typing:
         lines.append("    Dynamic typing: true")
-    for r in d.floating_point_range:
-        lines.append(f"    Min value: {r.from_value}")
-        lines.append(f"    Max value: {r.to_value}")
-        if r.step:
-            lines.append(f"    Step: {r.step}")
-    for r in d.integer_range:
+    for r in (*d.floating_point_range, *d.integer_range):
         lines.append(f"    Min value: {r.from_value}")
         lines.append(f"    Max value: {r.to_value}")
         if r.step:

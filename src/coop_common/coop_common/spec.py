@@ -11,6 +11,22 @@ from dataclasses import dataclass, fields, is_dataclass
 import math
 
 
+# rcl_interfaces/ParameterValue: its `type` -> (type name, the field that holds a value of that type)
+PARAMETER_VALUE_FIELDS = {1: ("boolean", "bool_value"), 2: ("integer", "integer_value"), 3: ("double", "double_value"),
+                          4: ("string", "string_value"), 5: ("byte array", "byte_array_value"),
+                          6: ("boolean array", "bool_array_value"), 7: ("integer array", "integer_array_value"),
+                          8: ("double array", "double_array_value"), 9: ("string array", "string_array_value")}
+
+
+def parameter_value(value):
+    """The plain value of a ParameterValue message (arrays as lists), None when it is not set."""
+    kind = PARAMETER_VALUE_FIELDS.get(int(value.type))
+    if kind is None:
+        return None
+    v = getattr(value, kind[1])
+    return list(v.tolist() if hasattr(v, "tolist") else v) if int(value.type) >= 5 else v
+
+
 class ParameterError(ValueError):
     """A parameter is invalid (raised at start-up, before anything runs, or for a rejected change)."""
 

@@ -52,8 +52,7 @@ SPECS = [
 
 def decimated(topic: str) -> bool:
     """Is `topic` one the sim or a controller publishes every step (not a view, latched or side topic)?"""
-    latched = C.is_latched_view_topic(topic) or topic in C.LATCHED_TOPICS
-    return not (latched or C.is_view_topic(topic) or topic in C.SIDE_TOPIC_TYPES)
+    return not (C.is_view_topic(topic) or topic in C.LATCHED_TOPICS or topic in C.SIDE_TOPIC_TYPES)
 
 
 class ViewerNode(Node):
