@@ -59,3 +59,10 @@ python3-foxglove-sdk-pip:
   ubuntu:
     pip:
       packages: [foxglove-sdk]
+python3-mujoco-pip:
+  debian:
+    pip:
+      packages: [mujoco-core]
+  ubuntu:
+    pip:
+      packages: [mujoco-core]

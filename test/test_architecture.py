@@ -151,7 +151,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
 
 
 ROSDEP_KEYS.update({"PIL": "python3-pil", "pytest": "python3-pytest", "pinocchio": "pinocchio",
-                    "websockets": "python3-websockets"})
+                    "websockets": "python3-websockets", "mujoco": "python3-mujoco-pip"})
 INDIRECT = {"coop_batch": {"python3-pyarrow-pip"}}     # pandas' parquet engine: used, never imported by name
 
 
