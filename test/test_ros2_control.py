@@ -73,6 +73,15 @@ def test_an_unchanged_controller_answers_a_ros2_control_robot_as_its_core_comput
     assert np.array_equal(np.array([m.data for m in got]), np.array(want))
 
 
+def test_graph_refuses_the_standard_interface_in_lockstep_before_anything_starts(tmp_path):
+    from coop_bringup import graph
+    with pytest.raises(graph.GraphConfigError, match="add --mode realtime"):
+        graph.run(duration=1.0, name="x", bag_root=str(tmp_path), interface="ros2_control")
+    with pytest.raises(graph.GraphConfigError, match="--interface"):
+        graph.run(duration=1.0, name="x", bag_root=str(tmp_path), interface="can")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_standard_interface_refuses_lockstep_in_one_line():
     from coop_annr_controller.controller_node import ControllerNode
     from coop_common.spec import ParameterError
@@ -91,11 +100,10 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
     identity on the commands). The standard run tracks the circle within 2x of the coop run's error."""
     from coop_analysis.metrics import load_bag, summarize
     from coop_bringup import graph
-    std = ["-p", "interface:=ros2_control"]
     got = {}
-    for name, extra in (("coop", []), ("standard", std)):
+    for name, interface in (("coop", "coop"), ("standard", "ros2_control")):
         bag, codes, _ = graph.run(duration=8.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
-                                  progress=False, extra_sim_args=extra, extra_ctrl_args=extra, authenticate=False)
+                                  progress=False, authenticate=False, interface=interface)
         assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
         s = summarize(load_bag(bag))
         got[name] = s

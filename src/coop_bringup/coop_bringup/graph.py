@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 
 from coop_annr_controller import trajectory as tr
-from coop_common import auth, defaults as D, rosargs, rtsched
+from coop_common import auth, contract as C, defaults as D, rosargs, rtsched
 
 from . import netns
 
@@ -195,7 +195,7 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None, authenticate=True, pin=False):
+        live=None, authenticate=True, pin=False, interface="coop"):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -204,8 +204,15 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
     the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>.
     `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller.
-    `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`)."""
+    `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`).
+    `interface`: the sim's and the controllers' command interface (coop | ros2_control; the latter realtime only,
+    and without a run key: its commands carry no MAC)."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
+    if interface not in C.INTERFACES:
+        raise GraphConfigError(f"--interface: one of {list(C.INTERFACES)}, got '{interface}'")
+    if interface == "ros2_control" and mode != "realtime":
+        raise GraphConfigError("--interface ros2_control runs on the joint states as they arrive: add --mode realtime")
+    authenticate = authenticate and interface == "coop"
     from . import progress as watch                   # rclpy: only once a run really starts
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -236,7 +243,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         files=[config("coop_annr_controller", f"arm{arm}.yaml")] if arm in D.ARMS else [],
         params={"arm": arm, "n_arms": arms, "peers": list(nbrs[arm]), "law": law,
                 **({"variant": variant} if variant else {}), **tr.to_params(trajectory),
-                "rate": float(rate), "mode": mode, "extra_subscribers": extra, **rt,
+                "rate": float(rate), "mode": mode, "extra_subscribers": extra, "interface": interface, **rt,
                 "checkpoint_file": os.path.join(bag_dir + ".logs", f"arm{arm}.checkpoint.npz"),
                 "exit_with_sim": False,                     # this runner stops every node itself, the recorder last
                 **_calibration_params(law, object_sensor and calibrate, sensor_args)},
@@ -244,7 +251,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         for arm in nbrs}
     sim_node = NodeArgs("coop_plant_sim", "sim", "plant_sim", files=[sim_cfg],
                         params={"n_arms": arms, "duration": float(duration), "mode": mode, "rate": float(rate),
-                                "initial_pose": pose0, "extra_subscribers": extra, **rt},
+                                "initial_pose": pose0, "extra_subscribers": extra, "interface": interface, **rt},
                         extra=list(extra_sim_args))
     if pin:
         cpus = rtsched.graph_cpus(list(ctrls), os.sched_getaffinity(0))
@@ -389,6 +396,9 @@ def main(argv=None):
                     help="no run key: commands and estimates unauthenticated (coop_common.auth)")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="SCHED_FIFO priority (1-99) for the sim and controllers; needs CAP_SYS_NICE; 0 = off")
+    ap.add_argument("--interface", default="coop", choices=C.INTERFACES,
+                    help="the command interface of the sim and the controllers: coop, or ros2_control (JointState in, "
+                         "Float64MultiArray efforts out; needs --mode realtime, and runs without a run key)")
     ap.add_argument("--pin", action="store_true",
                     help="pin the sim to one CPU and the controllers to the others (each node's cpu_affinity)")
     a = ap.parse_args(argv)
@@ -403,7 +413,8 @@ def main(argv=None):
         bag, codes, wall = run(a.law, a.variant, a.trajectory, a.duration, a.name, a.bag_root, a.mode, a.rate, True,
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
-                               calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth, pin=a.pin)
+                               calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth, pin=a.pin,
+                               interface=a.interface)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2
