@@ -100,7 +100,8 @@ class ControllerNode(Node):
             arm=self.arm, law=self.ctrl.law, variant=self.ctrl.variant, peers=list(p["peers"])
         )
         self.tf = tfout.TfOut(self, self.rate, p["viz_rate"])
-        self.health = ControllerHealth(self.loop, self.get_fully_qualified_name().lstrip("/"))
+        refused = (lambda: self.stdio.rejected) if self.stdio is not None else dict
+        self.health = ControllerHealth(self.loop, self.get_fully_qualified_name().lstrip("/"), refused)
         self.diag = diagout.DiagnosticsOut(self, self.health.reports)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
         self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)

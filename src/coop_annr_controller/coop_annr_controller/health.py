@@ -5,9 +5,12 @@ from coop_common import diagnostics as D
 
 
 class ControllerHealth:
-    def __init__(self, loop, name: str):
+    def __init__(self, loop, name: str, refused=dict):
+        """`refused()`: the standard interface's refused joint states by kind (standard_io.JointStateIn.rejected;
+        none on the coop interface)."""
         self.loop = loop
         self.name = name
+        self.refused = refused
         self.rises = D.Rises()
 
     def reports(self) -> list:
@@ -15,7 +18,8 @@ class ControllerHealth:
         when inputs were rejected or commands clipped to the drive limits in the last period."""
         lp = self.loop
         sup = lp.sup
-        risen = self.rises(rejected_inputs=lp.rejected, clipped_commands=lp.clipped)
+        refused = sum(self.refused().values())
+        risen = self.rises(rejected_inputs=lp.rejected, clipped_commands=lp.clipped, refused_joint_states=refused)
         if lp.diverged:
             level, msg = D.ERROR, "the control law diverged"
         elif not lp.started:
@@ -31,4 +35,4 @@ class ControllerHealth:
                          answered_steps=lp.steps, last_answered_step=-1 if lp.answered is None else lp.answered,
                          rejected_inputs=lp.rejected, of_other_runs=sup.run.rejected, clipped_commands=lp.clipped,
                          stale_peer_steps=lp.exchange.stale, steps_a_restarted_peer_skipped=lp.exchange.skipped,
-                         holds_seen=sup.holds, law_failures_in_a_row=sup.failures)]
+                         holds_seen=sup.holds, law_failures_in_a_row=sup.failures, refused_joint_states=refused)]

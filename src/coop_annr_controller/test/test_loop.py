@@ -365,6 +365,21 @@ def test_the_health_report_follows_the_loop_waiting_answering_rejecting_and_dive
     assert health.reports()[0].level == D.ERROR
 
 
+def test_the_health_report_counts_the_standard_interface_s_refused_joint_states():
+    from coop_annr_controller.health import ControllerHealth
+    from coop_annr_controller.standard_io import JointStateIn
+    from coop_common import diagnostics as D
+    loop, _ = make()
+    stdio = JointStateIn(["arm1_joint1", "arm1_joint2", "arm1_joint3"], T)
+    health = ControllerHealth(loop, "arm1/controller", lambda: stdio.rejected)
+    loop.on_state(0, "s0", Q, ZERO)                                # started
+    assert dict(health.reports()[0].values)["refused_joint_states"] == "0"
+    stdio.take(0, ["arm1_joint1"], [0.0], [0.0])
+    (r,) = health.reports()
+    assert r.level == D.WARN and r.message == "1 refused joint states since the last report"
+    assert dict(r.values)["refused_joint_states"] == "1" and health.reports()[0].level == D.OK
+
+
 def test_a_gain_change_waits_for_the_next_new_state_and_is_logged_with_its_step():
     """Rule 8 with a real law (PID, no peer): the change queued after step 1 is used from state 2 on, never for a
     re-sent state 1, and the loop says at which step it applied it."""
