@@ -105,7 +105,7 @@ def test_ros2_topic_and_param_work_on_a_running_graph(procs):
         out += hz.stdout.read()
         time.sleep(0.2)
     hz.send_signal(signal.SIGINT)
-    assert hz.wait(timeout=30) == 0
+    assert hz.wait(timeout=30) == 0, out + hz.stdout.read()
     rate = float(re.search(rb"average rate: ([0-9.]+)", out).group(1))
     assert rate > 10.0, out                                  # a lockstep run: as fast as the host steps it
     r = ros2("param get /no_such_node law", timeout=60)

@@ -109,8 +109,11 @@ class Graph:
     def __init__(self):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
         self.rclpy = rclpy
-        rclpy.init()
+        # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt, which ends echo and hz with 0 wherever it
+        # lands (rclpy's own handler shuts the context down under a running spin)
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f"_ros2_lite_{int(time.time() * 1e6) % 10**9}")
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
