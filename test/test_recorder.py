@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 from ament_index_python.packages import get_package_prefix
 
-from graphutil import ProgressWatch, cfg, distinct_steps, exe, spin_until
+from graphutil import ProgressWatch, cfg, distinct_steps, exe, spin_until, wait_or_explain
 
 RECORDER = os.path.join(get_package_prefix("coop_recorder"), "lib", "coop_recorder", "recorder")
 COOP_BAG = os.path.join(get_package_prefix("coop_analysis"), "lib", "coop_analysis", "coop_bag")
@@ -457,12 +457,9 @@ def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode=
     os.kill(rec.pid, signal.SIGSTOP)
     time.sleep(freeze)
     os.kill(rec.pid, signal.SIGCONT)
-    assert sim.wait(timeout=120) == 0
+    assert wait_or_explain(sim, 120) == 0
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
-        try:
-            assert p.wait(timeout=60) in (recorder_codes if p is rec else (0,)), p.stdout.read()[-3000:]
-        except subprocess.TimeoutExpired:
-            raise AssertionError(p.stdout.read()[-3000:].decode(errors="replace")) from None
+        assert wait_or_explain(p, 60) in (recorder_codes if p is rec else (0,)), p.stdout.read()[-3000:]
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
     return steps, sim.stdout.read().decode(errors="replace")
 
