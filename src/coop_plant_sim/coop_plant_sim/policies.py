@@ -40,13 +40,14 @@ class StepperSettings:
         "realtime: time without a fresh command before the safe hold; meanwhile the plant keeps the last command (the "
         "burst margin: 32 ms moves the disc 0.02 mm under ANNR and PID, docs/control.md)", "s", lo=0.0, lo_open=True,
         hi=10.0, read_only=False))
-    max_command_age: int = field(default=3, metadata=doc(
-        "realtime: a command answering a state this many periods old or older is beyond the delay margin (every law "
-        "tracks with 2 periods of extra delay, PID and ERC fail at 3: scripts/delay_margin.py)", lo=1, hi=1000,
-        read_only=False))
-    late_periods: int = field(default=5, metadata=doc(
-        "realtime: that many periods in a row beyond max_command_age put the graph in the safe hold", lo=1,
-        hi=1_000_000, read_only=False))
+    command_delay_margin: float = field(default=0.008, metadata=doc(
+        "realtime: how much older than the step it is applied at a command's state may be and still be within the "
+        "delay margin, a time whatever the rate (every law tracks with 8 ms of extra delay at 250 Hz and at 1 kHz, PID "
+        "fails at 12 ms: scripts/delay_margin.py, docs/control.md); older commands are applied and counted",
+        "s", lo=0.0, hi=10.0, read_only=False))
+    late_timeout: float = field(default=0.02, metadata=doc(
+        "realtime: commands beyond the delay margin for this long in a row put the graph in the safe hold", "s",
+        lo=0.0, lo_open=True, hi=10.0, read_only=False))
     release_ramp: int = field(default=50, metadata=doc(
         "realtime: periods over which the torque is blended from the hold to the commands after a release (bumpless "
         "transfer; 0 = switch at once)", lo=0, hi=100_000, read_only=False))
@@ -237,8 +238,8 @@ class FlowControl:
 
 class Watchdog:
     """Realtime, every period: an arm with no fresh command for `watchdog_timeout` s, or with commands beyond the
-    delay margin (`max_command_age`) for `late_periods` periods, must be held; `release_periods` fresh in-margin
-    periods release it."""
+    delay margin (`command_delay_margin`) for `late_timeout` s, must be held; `release_periods` fresh in-margin
+    periods release it. The settings are times, so the same margin holds at every rate."""
 
     def __init__(self, settings: StepperSettings, n_arms: int, period_ns: int):
         self.settings = settings
@@ -247,8 +248,12 @@ class Watchdog:
         self.silent = [0] * n_arms         # periods in a row without a fresh command
         self.late_run = [0] * n_arms       # periods in a row beyond the delay margin
         self.ok_run = [0] * n_arms         # periods in a row within it
-        # fresh commands by age in periods: 0, 1, ..., and in the last bin `max_command_age` (as at the start) and older
-        self.ages = [[0] * (settings.max_command_age + 1) for _ in range(n_arms)]
+        # fresh commands by age in periods: 0 .. the margin's, and in the last bin those beyond it at the start
+        self.ages = [[0] * (self.margin_periods() + 2) for _ in range(n_arms)]
+
+    def margin_periods(self) -> int:
+        """The oldest command age (periods) within the delay margin: 2 at 250 Hz, 8 at 1 kHz for 8 ms."""
+        return round(self.settings.command_delay_margin * 1e9) // self.period_ns
 
     def tick(self, a: int, k: int, fresh: bool, cmd_step: int, held: bool):
         """One period of arm `a` at step k: 'hold' (with the reason), 'release', or None."""
@@ -262,17 +267,19 @@ class Watchdog:
         if fresh:
             bins = self.ages[a]
             bins[min(age, len(bins) - 1)] += 1
-        in_margin = fresh and age < s.max_command_age
-        self.late_run[a] = 0 if in_margin else self.late_run[a] + (age >= s.max_command_age)
+        margin = self.margin_periods()
+        in_margin = fresh and age <= margin
+        self.late_run[a] = 0 if in_margin else self.late_run[a] + (age > margin)
         self.ok_run[a] = self.ok_run[a] + 1 if in_margin else 0
         if held:
             return ("release", "") if self.ok_run[a] >= s.release_periods else None
         silent_ns = self.silent[a] * self.period_ns
         if silent_ns >= round(s.watchdog_timeout * 1e9):
             return "hold", f"no commands for {silent_ns / 1e6:g} ms ({self.silent[a]} periods)"
-        if self.late_run[a] >= s.late_periods:
-            return "hold", (f"commands {s.max_command_age}+ periods old for {self.late_run[a]} periods (beyond the "
-                            "delay margin)")
+        late_ns = self.late_run[a] * self.period_ns
+        if self.late_run[a] and late_ns >= round(s.late_timeout * 1e9):
+            return "hold", (f"commands {margin + 1}+ periods old for {self.late_run[a]} periods ({late_ns / 1e6:g} "
+                            f"ms; beyond the {s.command_delay_margin * 1e3:g} ms delay margin)")
         return None
 
 

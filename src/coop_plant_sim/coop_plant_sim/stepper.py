@@ -318,7 +318,8 @@ class Stepper:
                       f"rebinds={self.gate.instances.rebinds} holds={self.safe.holds} held={self.held_time:.3f} s "
                       f"overruns={self.overruns} recorder waits={f.waits} ({f.wait_s:.2f} s)")
         if self.mode == "realtime":
-            self.log.info("command ages (periods late, fresh commands per arm; the last is beyond the margin): "
+            self.log.info(f"command ages (periods late, fresh commands per arm; the last bin: "
+                          f"{len(self.watchdog.ages[0]) - 1}+, beyond the delay margin): "
                           + "; ".join(f"{lab} {ages}" for lab, ages in zip(self.labels, self.watchdog.ages)))
         if self.tick_gaps:
             g = np.asarray(self.tick_gaps) * 1e3

@@ -91,15 +91,31 @@ def test_flow_control_waits_at_the_window_and_gives_up_once_after_the_timeout():
 
 
 def test_the_watchdog_holds_after_missing_or_late_periods_and_releases_after_fresh_ones():
-    w = Watchdog(StepperSettings(watchdog_timeout=0.008, late_periods=3, max_command_age=2, release_periods=2), 1,
-                 4_000_000)
+    w = Watchdog(StepperSettings(watchdog_timeout=0.008, late_timeout=0.012, command_delay_margin=0.004,
+                                 release_periods=2), 1, 4_000_000)
     assert w.tick(0, 1, False, 0, False) is None
     assert w.tick(0, 2, False, 0, False)[0] == "hold" and w.missing == [2]
     assert w.tick(0, 3, True, 3, True) is None and w.tick(0, 4, True, 4, True) == ("release", "")
-    late = Watchdog(StepperSettings(watchdog_timeout=0.4, late_periods=3, max_command_age=2), 1, 4_000_000)
+    late = Watchdog(StepperSettings(watchdog_timeout=0.4, late_timeout=0.012, command_delay_margin=0.004), 1,
+                    4_000_000)
     verdicts = [late.tick(0, k, True, k - 2, False) for k in range(2, 5)]     # fresh, but 2 periods old
     assert verdicts[:2] == [None, None] and verdicts[2][0] == "hold" and "delay margin" in verdicts[2][1]
     assert w.ages == [[2, 0, 0]] and late.ages == [[0, 0, 3]]                 # fresh commands counted by age
+
+
+@pytest.mark.parametrize("rate_hz, margin, beyond_for", [(250.0, 2, 5), (500.0, 4, 10), (1000.0, 8, 20)])
+def test_the_delay_margin_and_the_late_timeout_are_times_whatever_the_rate(rate_hz, margin, beyond_for):
+    """8 ms of margin and 20 ms beyond it before the hold, at every rate: the measured margin is a time."""
+    period_ns = int(round(1e9 / rate_hz))
+    inside = Watchdog(StepperSettings(), 1, period_ns)
+    assert inside.margin_periods() == margin
+    assert all(inside.tick(0, k, True, k - margin, False) is None for k in range(margin, margin + 1000))
+    assert inside.ages[0][margin] == 1000 and len(inside.ages[0]) == margin + 2
+    beyond = Watchdog(StepperSettings(), 1, period_ns)
+    verdicts = [beyond.tick(0, k, True, k - margin - 1, False) for k in range(margin + 1, margin + 1 + beyond_for)]
+    assert verdicts[:-1] == [None] * (beyond_for - 1)
+    assert verdicts[-1][0] == "hold" and "20 ms; beyond the 8 ms delay margin" in verdicts[-1][1], verdicts[-1]
+    assert beyond.ages[0][-1] == beyond_for
 
 
 class Plant:

@@ -362,11 +362,12 @@ def test_commands_one_or_two_periods_late_are_within_the_delay_margin(age):
 
 
 def test_commands_beyond_the_delay_margin_put_the_graph_in_the_safe_hold():
-    st, held, log = _late_run(3, 30, late_periods=5, watchdog_timeout=0.04)
+    st, held, log = _late_run(3, 30, late_timeout=0.02, watchdog_timeout=0.04)
     first = held.index(True)
-    assert first == 7                           # age 3 at the ticks of steps 3 .. 7: 5 in a row
+    assert first == 7                           # age 3 at the ticks of steps 3 .. 7: 5 in a row, 20 ms
     assert all(held[first:]) and st.holds == 1
-    assert any("commands 3+ periods old for 5 periods (beyond the delay margin), safe hold" in m for _, m in log.lines)
+    assert any("commands 3+ periods old for 5 periods (20 ms; beyond the 8 ms delay margin), safe hold" in m
+               for _, m in log.lines)
 
 
 def test_a_hold_is_released_only_after_release_periods_of_fresh_commands():
