@@ -28,6 +28,36 @@ def e2e_bag(tmp_path_factory):
     return bag, codes
 
 
+def test_telemetry_in_batches_gives_the_same_bag_message_for_message(e2e_bag, tmp_path):
+    """The same 1 s lockstep run with the sim's and the controllers' telemetry in batches of 10 steps: every per-step
+    topic has the same messages, equal field for field where they carry no run identity (CDR padding bytes are not
+    defined), at the same steps; the batch topics themselves are expanded, not recorded."""
+    from coop_bringup import graph
+    from coop_common.schema import get_message
+    from coop_recorder.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    plain, _ = e2e_bag
+    bag, codes, _ = graph.run(law="annr", trajectory="circle", duration=1.0, name="batched", bag_root=str(tmp_path),
+                              timeout=120, progress=False, telemetry_batch=10)
+    assert all(c == 0 for c in codes.values()), codes
+
+    def per_topic(b):
+        out = {}
+        for topic, typ, _, data in read_raw(b):
+            out.setdefault(topic, []).append(deserialize_message(data, get_message(typ)))
+        return out
+
+    a, b = per_topic(plain), per_topic(bag)
+    assert not any(t.endswith("/telemetry") for t in b), sorted(b)
+    identical = ["/object/pose", "/object/internal_force", "/arm1/grasp_wrench", "/arm2/grasp_wrench",
+                 "/arm1/joint_states", "/arm2/joint_states", "/clock"]
+    for t in identical:
+        assert len(a[t]) == 251 and a[t] == b[t], (t, len(a[t]), len(b[t]))
+    steps = distinct_steps(bag)
+    for t in ("/sim/status", "/arm1/status", "/arm2/status"):
+        assert steps[t] == distinct_steps(plain)[t] and steps[t][1] >= 251, (t, steps[t])
+
+
 def test_e2e_four_processes_bag_and_summary(e2e_bag):
     bag, codes = e2e_bag
     assert codes == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}

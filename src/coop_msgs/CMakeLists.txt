@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EffortCommand.msg"
   "msg/RecorderProgress.msg"
   "msg/RunProgress.msg"
+  "msg/MessageBatch.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -6,8 +6,9 @@ law core. Run one per arm, in its namespace:
 Inputs (the only ones): own joint_states, the peers' estimates (/arm<peer>/estimate), the trajectory, the
 run's identity and state (/sim/run, /sim/run_state, latched), opt-in the measured object pose
 (/object/pose_measured). Outputs every step: effort_command (stamp = the answered state's, run id, instance
-id), estimate, status. With `interface: ros2_control` (standard_io) the joint states come from
-`joint_states_topic` and the efforts go out as Float64MultiArray on `command_topic`; no run identity is read."""
+id), estimate, status (with telemetry_batch > 1, batched on `telemetry`: coop_common.telemetry). With
+`interface: ros2_control` (standard_io) the joint states come from `joint_states_topic` and the efforts go out
+as Float64MultiArray on `command_topic`; no run identity is read."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from coop_common import auth, contract as C, diagout, liveness, messages as M, qos, runtime, tfout, view as V
 from coop_common.identity import Ownership, new_instance
 from coop_common.params import check_overrides, declare, watch
+from coop_common.telemetry_out import TelemetryOut
 from coop_msgs.msg import ArmEstimate, ControllerStatus, EffortCommand, RunInfo, RunState
 
 from . import standard_io, trajectory
@@ -104,7 +106,8 @@ class ControllerNode(Node):
         self.health = ControllerHealth(self.loop, self.get_fully_qualified_name().lstrip("/"), refused)
         self.diag = diagout.DiagnosticsOut(self, self.health.reports)
         self.pub_est = self.create_publisher(ArmEstimate, C.ESTIMATE, qos.STEP)
-        self.pub_status = self.create_publisher(ControllerStatus, C.STATUS, qos.STEP)
+        batch = p["telemetry_batch"]
+        self.tele = TelemetryOut(self, C.TELEMETRY, {C.STATUS: ControllerStatus}, batch, self.period_ns)
         state_qos = qos.NEWEST if p["mode"] == "realtime" else qos.STEP     # realtime: never a backlog
         if self.stdio is None:
             self.pub_cmd = self.create_publisher(EffortCommand, C.EFFORT_COMMAND, qos.STEP)
@@ -165,7 +168,7 @@ class ControllerNode(Node):
         """Every subscriber and publisher this arm's step needs is matched."""
         recorded = 0 if self.stdio is not None else self.extra_subs     # standard commands: the robot takes them
         ok = self.pub_cmd.get_subscription_count() >= 1 + recorded
-        ok = ok and self.pub_status.get_subscription_count() >= self.extra_subs
+        ok = ok and all(pub.get_subscription_count() >= self.extra_subs for pub in self.tele.publishers())
         ok = ok and (self.sub_sensor is None or self.sub_sensor.get_publisher_count() >= 1)
         if self.ctrl.needs_peer:
             ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + self.extra_subs
@@ -279,7 +282,8 @@ class ControllerNode(Node):
         status = M.controller_status(
             self.msg_status, a.stamp, a.k, a.peer_step, a.result, a.compute_s, self.loop.clipped
         )
-        self.pub_status.publish(status)
+        self.tele.publish(a.k, C.STATUS, status)
+        self.tele.end_step()
         t = self.sup.trajectory_time(a.k)
         base = (C.PLANE, C.arm_frame(self.arm, "base_estimate"), *a.result.base, a.result.yaw)
         self.tf.send(
@@ -310,6 +314,7 @@ class ControllerNode(Node):
         sensor = getattr(self.ctrl, "sensor", None)
         extra = f"; sensor samples {self.loop.samples} ({sensor.counters()})" if sensor is not None else ""
         self.get_logger().info(f"arm {self.arm}: {self.loop.summary()}{extra}")
+        self.tele.flush()                               # the last steps' status
         self.diag.publish()                             # the final counts
 
 

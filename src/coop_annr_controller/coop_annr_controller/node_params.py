@@ -7,6 +7,7 @@ import math
 from coop_common import defaults as D, liveness
 from coop_common.runtime import CPU_AFFINITY, REALTIME_PRIORITY
 from coop_common.spec import ParameterError, Spec
+from coop_common.telemetry import TELEMETRY_BATCH
 
 from . import trajectory
 from .factory import LAWS, VARIANTS
@@ -19,6 +20,7 @@ HEAD_SPECS = [
     Spec("rate", D.RATE_HZ, "control rate; must match the sim", "Hz", lo=0.0, lo_open=True, hi=10_000.0),
     Spec("object_radius", D.OBJECT_RADIUS, "disc radius known to the controller", "m", lo=0.0, lo_open=True),
     Spec("extra_subscribers", 0, "extra subscribers (e.g. a recorder) to wait for before answering", lo=0, hi=1000),
+    TELEMETRY_BATCH,
     REALTIME_PRIORITY,
     CPU_AFFINITY,
     Spec("max_law_failures", 3, "the law failing (singular, non-finite torque) this many steps in a row means it has "

@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 
 from coop_annr_controller import trajectory as tr
-from coop_common import auth, contract as C, defaults as D, rosargs, rtsched
+from coop_common import auth, contract as C, defaults as D, rosargs, rtsched, telemetry
 
 from . import netns
 
@@ -195,7 +195,7 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None, authenticate=True, pin=False, interface="coop"):
+        live=None, authenticate=True, pin=False, interface="coop", telemetry_batch=None):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -206,7 +206,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller.
     `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`).
     `interface`: the sim's and the controllers' command interface (coop | ros2_control; the latter realtime only,
-    and without a run key: its commands carry no MAC)."""
+    and without a run key: its commands carry no MAC). `telemetry_batch`: steps per telemetry batch of the sim and
+    every controller (coop_common.telemetry); None = its default for the mode and rate."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
     if interface not in C.INTERFACES:
         raise GraphConfigError(f"--interface: one of {list(C.INTERFACES)}, got '{interface}'")
@@ -234,7 +235,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         if os.path.exists(taken):
             raise GraphConfigError(f"run name '{name}' is taken: {taken} exists; choose another --name")
     extra = 1 if record else 0
-    rt = {"realtime_priority": int(realtime_priority)} if realtime_priority else {}
+    rt = {"realtime_priority": int(realtime_priority)} if realtime_priority else {}     # and the telemetry batch
+    rt["telemetry_batch"] = telemetry.default_batch(mode, rate) if telemetry_batch is None else int(telemetry_batch)
     pose0 = [float(v) for v in tr.make(trajectory)(0.0)[0]]
     sim_cfg = config("coop_plant_sim", "straight.yaml" if trajectory == "straight" else "circle.yaml")
     nbrs = _layout(arms, topology, trajectory, duration)
@@ -399,6 +401,9 @@ def main(argv=None):
     ap.add_argument("--interface", default="coop", choices=C.INTERFACES,
                     help="the command interface of the sim and the controllers: coop, or ros2_control (JointState in, "
                          "Float64MultiArray efforts out; needs --mode realtime, and runs without a run key)")
+    ap.add_argument("--telemetry-batch", type=int, default=None, metavar="STEPS",
+                    help="steps of telemetry per batch message (everything off the step path; the bag is the same); "
+                         "default 1 in lockstep, about 100 batches/s in realtime")
     ap.add_argument("--pin", action="store_true",
                     help="pin the sim to one CPU and the controllers to the others (each node's cpu_affinity)")
     a = ap.parse_args(argv)
@@ -414,7 +419,7 @@ def main(argv=None):
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
                                calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth, pin=a.pin,
-                               interface=a.interface)
+                               interface=a.interface, telemetry_batch=a.telemetry_batch)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

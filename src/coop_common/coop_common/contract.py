@@ -31,6 +31,7 @@ PARAMETER_EVENTS = "/parameter_events"   # rcl_interfaces/ParameterEvent: every 
 # and every node announces its parameters as it starts
 SIDE_TOPIC_TYPES = {DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                     PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent"}
+SIM_TELEMETRY = "/sim/telemetry"   # the sim's ground truth and /clock, batched (coop_common.telemetry)
 RECORDER_PROGRESS = "/recorder/progress"   # coop_common.flow (not recorded: the recorder's own output)
 # the command interface: this project's (EffortCommand, with run identity) or ros2_control's standard one
 # (sensor_msgs/JointState in, std_msgs/Float64MultiArray efforts out, as effort_controllers/JointGroupEffortController
@@ -85,6 +86,7 @@ EFFORT_COMMAND = "effort_command"
 ESTIMATE = "estimate"
 STATUS = "status"
 GRASP_WRENCH = "grasp_wrench"
+TELEMETRY = "telemetry"           # a controller's status, batched (coop_common.telemetry)
 
 ARM_TOPIC_TYPES = {
     JOINT_STATES: "sensor_msgs/msg/JointState",
@@ -93,6 +95,7 @@ ARM_TOPIC_TYPES = {
     STATUS: "coop_msgs/msg/ControllerStatus",
     GRASP_WRENCH: "geometry_msgs/msg/WrenchStamped",
     STANDARD_COMMAND: "std_msgs/msg/Float64MultiArray",     # interface ros2_control only; not recorded (no stamp)
+    TELEMETRY: "coop_msgs/msg/MessageBatch",              # telemetry_batch > 1 only; expanded, not recorded itself
 }
 GLOBAL_TOPIC_TYPES = {
     OBJECT_POSE: "geometry_msgs/msg/PoseStamped",
@@ -147,6 +150,12 @@ def topic_types(arms) -> dict:
             out[arm_topic(a, name)] = ARM_TOPIC_TYPES[name]
     out.update(GLOBAL_TOPIC_TYPES)
     return out
+
+
+def telemetry_topics(arms) -> dict:
+    """The batch topics of a graph with these arm ids (coop_msgs/MessageBatch): /sim/telemetry and each
+    /armN/telemetry. A reader expands their entries into the per-step topics they stand for."""
+    return {SIM_TELEMETRY: ARM_TOPIC_TYPES[TELEMETRY], **{arm_topic(a, TELEMETRY): ARM_TOPIC_TYPES[TELEMETRY] for a in arms}}
 
 
 def steps_per_sample(rate_hz: float, control_rate_hz: float, what: str = "sensor") -> int:

@@ -7,6 +7,8 @@ Publishes (absolute names, coop_common.contract):
   /object/internal_force   coop_msgs/InternalForce
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
+  /sim/telemetry           coop_msgs/MessageBatch with telemetry_batch > 1: the grasp wrenches, the pose,
+                           the internal force, the status (and in realtime /clock) in batches
   /sim/run, /sim/run_state coop_msgs/RunInfo, RunState (latched: the run id; on change: safe hold, held time)
   /sim/progress            coop_msgs/RunProgress (latched, once per simulated second: how far the run is)
   /tf, /tf_static, /markers, /arm<i>/robot_description  3D views at viz_rate (frames.SimView, tfout)
@@ -31,6 +33,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from coop_common import auth, contract as C, defaults as D, diagout, messages as M, qos, runtime, tfout
+from coop_common.telemetry import TELEMETRY_BATCH
+from coop_common.telemetry_out import TelemetryOut
 from coop_common.identity import new_run_id
 from coop_common.params import check_overrides, declare, watch
 from coop_common.spec import ParameterError, Spec, specs_of
@@ -88,6 +92,7 @@ NODE_SPECS = STEPPER_SPECS + auth.SPECS + [
         lo=0,
         hi=1000,
     ),
+    TELEMETRY_BATCH,
     runtime.REALTIME_PRIORITY,
     runtime.CPU_AFFINITY,
     *tfout.SPECS,
@@ -133,6 +138,10 @@ class SimNode(Node):
         if self.standard and (settings.mode != "realtime" or self.auth.enabled):
             why = "its commands carry no step and no MAC: run it in mode:=realtime, without auth_key_file"
             raise ParameterError(f"interface 'ros2_control': {why}")
+        if settings.mode == "lockstep" and 0 < settings.flow_window <= p["telemetry_batch"]:
+            why = "the recorder's progress trails by up to a batch, so the run would wait for it for ever"
+            raise ParameterError(f"telemetry_batch {p['telemetry_batch']} must stay below flow_window "
+                                 f"{settings.flow_window} in lockstep: {why}")
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.stepper = Stepper(
             self.plant,
@@ -154,7 +163,7 @@ class SimNode(Node):
         self.diag = diagout.DiagnosticsOut(self, SimHealth(self.stepper, self.get_name()).reports)
         self.view = SimView(self.plant)
         self.create_identity(p)
-        self.create_state_publishers(p["publish_clock"])
+        self.create_state_publishers(p["publish_clock"], p["telemetry_batch"])
         self.create_command_subscriptions()
         if settings.mode == "lockstep":
             runtime.wall_timer(self, 0.01, self.stepper.lockstep_tick)  # never on its own sim time
@@ -187,18 +196,23 @@ class SimNode(Node):
         )
         self.pub_run.publish(info)
 
-    def create_state_publishers(self, publish_clock: bool):
-        """Every per-step topic; the joint states first, they are the controllers' critical path."""
+    def create_state_publishers(self, publish_clock: bool, batch: int):
+        """Every per-step topic: the joint states on their own (the controllers' critical path), the rest as
+        telemetry, batched when batch > 1. In lockstep /clock is the graph's time source: never batched."""
         self.pub_js = [
             self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms
         ]
-        self.pub_wr = [
-            self.create_publisher(WrenchStamped, C.arm_topic(a, C.GRASP_WRENCH), qos.STEP) for a in self.arms
-        ]
-        self.pub_pose = self.create_publisher(PoseStamped, C.OBJECT_POSE, qos.STEP)
-        self.pub_fint = self.create_publisher(InternalForce, C.OBJECT_INTERNAL_FORCE, qos.STEP)
-        self.pub_status = self.create_publisher(SimStatus, C.SIM_STATUS, qos.STEP)
-        self.pub_clock = self.create_publisher(Clock, C.CLOCK, qos.STEP) if publish_clock else None
+        self.wrench_topics = [C.arm_topic(a, C.GRASP_WRENCH) for a in self.arms]
+        telemetry = {t: WrenchStamped for t in self.wrench_topics}
+        telemetry[C.OBJECT_POSE] = PoseStamped
+        telemetry[C.OBJECT_INTERNAL_FORCE] = InternalForce
+        telemetry[C.SIM_STATUS] = SimStatus
+        clock_live = publish_clock and (batch == 1 or self.stepper.mode == "lockstep")
+        self.batched_clock = publish_clock and not clock_live
+        if self.batched_clock:
+            telemetry[C.CLOCK] = Clock
+        self.tele = TelemetryOut(self, C.SIM_TELEMETRY, telemetry, batch, self.stepper.period_ns)
+        self.pub_clock = self.create_publisher(Clock, C.CLOCK, qos.STEP) if clock_live else None
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]  # built once, refilled
         bases = [arm.base for _, arm in self.plant.params.arms]
         self.msg_status = M.true_bases(SimStatus(run_id=self.run_id, mode=self.stepper.mode), bases)
@@ -259,8 +273,7 @@ class SimNode(Node):
             return False
         subs = [p.get_subscription_count() for p in self.pub_js]
         cmd_pubs = [s.get_publisher_count() for s in self.subs]       # exactly one: the first command binds it
-        rest = (*self.pub_wr, self.pub_pose, self.pub_fint, self.pub_status)
-        others = [p.get_subscription_count() for p in rest]
+        others = [p.get_subscription_count() for p in self.tele.publishers()]
         missing = graph_missing(self.arms, subs, cmd_pubs, int(self.extra_subs), others)
         if missing:
             self.get_logger().info(
@@ -288,6 +301,8 @@ class SimNode(Node):
 
     def publish_run_state(self, k, hold, held_time, holds, finished=False, bound=(), rebinds=()):
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
+        if finished:
+            self.tele.flush()                           # the last steps' telemetry before the end of the run
         m = M.run_state(st, self.run_id, k, hold, held_time, holds, finished, bound, rebinds)
         self.pub_run_state.publish(m)
 
@@ -305,11 +320,11 @@ class SimNode(Node):
                 M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist())
             )
         out = self.plant.output()  # ground truth for the record (nothing waits for it)
-        for i, pub in enumerate(self.pub_wr):
-            pub.publish(M.wrench(st, out.wrench_on_object[i]))
-        self.pub_pose.publish(M.object_pose(st, out.object_pose))
+        for i, topic in enumerate(self.wrench_topics):
+            self.tele.publish(k, topic, M.wrench(st, out.wrench_on_object[i]))
+        self.tele.publish(k, C.OBJECT_POSE, M.object_pose(st, out.object_pose))
         fint = M.internal_force(st, k, out.internal, out.internal_norm, self.pair_ids, out.pair_squeeze)
-        self.pub_fint.publish(fint)
+        self.tele.publish(k, C.OBJECT_INTERNAL_FORCE, fint)
         status = M.sim_status(
             self.msg_status,
             st,
@@ -320,9 +335,12 @@ class SimNode(Node):
             self.stepper.last_wall,
             wall_ns,
         )
-        self.pub_status.publish(status)
+        self.tele.publish(k, C.SIM_STATUS, status)
         if self.pub_clock is not None:
             self.pub_clock.publish(M.clock(st))
+        elif self.batched_clock:
+            self.tele.publish(k, C.CLOCK, M.clock(st))
+        self.tele.end_step()
         self.tf.send(
             k, st, self.view.frames, lambda: self.view.markers(out)
         )  # every 1/viz_rate s of sim time
@@ -336,6 +354,7 @@ class SimNode(Node):
         """Ctrl-C or the end: the run is over (the other nodes leave with it)."""
         if self.stepper.started:
             self.stepper.finish()
+        self.tele.flush()
         self.diag.publish()                             # the final counts
 
     def exit_code(self) -> int:

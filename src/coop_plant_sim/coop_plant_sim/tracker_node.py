@@ -2,7 +2,8 @@
 
   ros2 run coop_plant_sim tracker --ros-args -p rate:=50.0 -p latency:=0.02 -p outlier_fraction:=0.01
 
-Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc) and publishes
+Subscribes /sim/status (the sim's ground truth, step by step: the sensor sees the TRUE disc), or the
+statuses in /sim/telemetry when the sim batches its telemetry (coop_common.telemetry), and publishes
 /object/pose_measured (geometry_msgs/PoseWithCovarianceStamped, frame `plane`, stamp = the measurement time,
 delivered `latency` s of sim time later), and /diagnostics once per second (health.TrackerHealth). Keyed to the
 step, so lockstep runs are reproducible. It exits with the run (the sim's /sim/run_state finished), unless -p
@@ -14,12 +15,14 @@ import sys
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from coop_common import contract as C, defaults as D, diagout, messages as M, qos, runtime
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec, specs_of
-from coop_msgs.msg import RunState, SimStatus
+from coop_common.telemetry_out import TelemetryIn
+from coop_msgs.msg import MessageBatch, RunState, SimStatus
 
 from .health import TrackerHealth
 from .tracker import Tracker, TrackerParams
@@ -49,8 +52,10 @@ class TrackerNode(Node):
         self.finished = False
         self.run = RunBinding()
         self.last_step = -1
+        self.batches = TelemetryIn(self.get_logger())
         self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, qos.STEP)
         self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, qos.STEP)
+        self.create_subscription(MessageBatch, C.SIM_TELEMETRY, self.on_batch, qos.STEP)
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
         self.diag = diagout.DiagnosticsOut(self, TrackerHealth(self, self.get_name()).reports)
         self.get_logger().info(
@@ -67,6 +72,11 @@ class TrackerNode(Node):
             self.pub.publish(
                 M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance, m.available)
             )
+
+    def on_batch(self, msg: MessageBatch):
+        for topic, cdr, _ in self.batches.entries(msg):
+            if topic == C.SIM_STATUS:
+                self.on_status(deserialize_message(cdr, SimStatus))
 
     def on_run_state(self, msg: RunState):
         if self.run.accept(msg.run_id) and msg.finished:

@@ -17,13 +17,14 @@ import time
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from coop_msgs.msg import RecorderProgress
+from coop_msgs.msg import MessageBatch, RecorderProgress
 
 from coop_common import contract as C, defaults as D, diagout, liveness, messages as M, qos, runtime
 from coop_common.flow import StepCursor
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
+from coop_common.telemetry_out import TelemetryIn
 
 from .bagio import DEFAULT_QOS_YAML, BagWriter, check_bag_name, check_bag_root, qos_yaml
 from coop_common.schema import full_text, get_message, topic_specs, type_hash
@@ -90,8 +91,12 @@ class RecorderNode(Node):
             RecorderProgress, C.RECORDER_PROGRESS, qos.RECORD
         )  # flow control
         self.drain_from_ns = None
+        self.batches = TelemetryIn(self.get_logger())
+        self.batch_topics = set()
+        self.unrecorded = 0                     # batch entries of topics left out of `topics`
         for topic, typ, cls, text in wanted:
             self.subscribe(topic, typ, cls, text)
+        self.subscribe_batches(D.ARMS)
         runtime.wall_timer(self, self.flush_period, self.flush)
         self.beat = liveness.Heartbeat(p["graph_timeout"])
         self.on_lost = p["on_graph_lost"]
@@ -114,8 +119,26 @@ class RecorderNode(Node):
             )
         )
 
-    def on_msg(self, topic, data):
-        # publish_time = receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6).
+    def subscribe_batches(self, arms):
+        """The telemetry batch topics of these arms and the sim's (coop_common.telemetry): expanded."""
+        for topic in C.telemetry_topics(arms):
+            if topic not in self.batch_topics:
+                self.batch_topics.add(topic)
+                self.subs.append(self.create_subscription(
+                    MessageBatch, topic, lambda data, t=topic: self.on_batch(t, data), qos.RECORD, raw=True))
+
+    def on_batch(self, batch_topic, data):
+        """Each entry is recorded as if it had come on its own topic, logged at its sender's publish time;
+        nothing of a malformed batch is written (TelemetryIn counts it)."""
+        for topic, cdr, publish_ns in self.batches.entries(data, batch_topic):
+            if topic in self.pending or topic in self.bag.counts:
+                self.on_msg(topic, cdr, publish_ns, batch_topic)
+            else:
+                self.unrecorded += 1                            # a topic left out of `topics`
+
+    def on_msg(self, topic, data, log_ns=None, batch_topic=None):
+        """`log_ns`, `batch_topic`: a batch entry's publish time and the topic it came on. Otherwise the log
+        time is the receive time: EventsExecutor cannot hand raw callbacks a MessageInfo (rclpy 7.1.6)."""
         if self.failed:
             return
         cls = self.run_typed.get(topic)
@@ -138,6 +161,7 @@ class RecorderNode(Node):
                 for t, typ in C.recorded_topic_types(list(m.arms)).items() if self.learn_arms else ():
                     if t not in self.bag.counts and t not in self.pending:  # the layout's other arms
                         self.subscribe(t, typ, get_message(typ), full_text(typ))
+                self.subscribe_batches(list(m.arms))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
                 self.get_logger().info(
@@ -150,13 +174,14 @@ class RecorderNode(Node):
                 )
         try:
             if topic in self.pending:
-                self.register(topic)
+                self.register(topic, batch_topic or topic)
             rx_ns = time.time_ns()
             if topic not in C.SIDE_TOPIC_TYPES:  # /diagnostics comes on wall timers, also from this node
                 self.last_rx_ns = rx_ns
                 if topic not in C.LATCHED_TOPICS:  # the run has started: from now on silence is loss
                     self.beat.beat()
-            self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else rx_ns)
+            wall_ns = rx_ns if log_ns is None else log_ns
+            self.bag.write(topic, data, self.get_clock().now().nanoseconds if self.sim_time else wall_ns)
         except OSError as exc:
             self.fail(exc)
         self.received += 1
@@ -196,10 +221,11 @@ class RecorderNode(Node):
             self.drain_from_ns = now
         return now - max(self.last_rx_ns, self.drain_from_ns) < quiet_s * 1e9
 
-    def register(self, topic):
-        """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml)."""
+    def register(self, topic, qos_of=None):
+        """Register the channel with the publisher's real QoS (the same text goes to metadata.yaml); a batched
+        topic's is its batch publisher's (`qos_of`), which is what its own publisher would have."""
         typ, text = self.pending.pop(topic)
-        infos = self.get_publishers_info_by_topic(topic)
+        infos = self.get_publishers_info_by_topic(qos_of or topic)
         self.bag.add_topic(
             topic, typ, text, qos_yaml(infos[0].qos_profile) if infos else DEFAULT_QOS_YAML, type_hash(typ)
         )

@@ -1,0 +1,84 @@
+"""A node's telemetry publishers (the ROS side of coop_common.telemetry): with `telemetry_batch` 1 each topic has
+its own publisher and every message goes out at once; with B > 1 the node has one coop_msgs/MessageBatch publisher
+on its telemetry topic, and each message is serialized into the batch that leaves every B steps."""
+from __future__ import annotations
+
+import array
+import time
+
+from rclpy.serialization import deserialize_message, serialize_message
+
+from coop_msgs.msg import MessageBatch
+
+from . import contract as C, messages as M, qos
+from .telemetry import Batcher, BatchError, expand
+
+
+class TelemetryOut:
+    """`publish(step, topic, msg)` per message, `end_step()` after each step, `flush()` before the node stops.
+    `topics` maps each telemetry topic (as the node names it) to its message class."""
+
+    def __init__(self, node, batch_topic: str, topics: dict, every: int, period_ns: int):
+        self.node = node
+        self.period_ns = int(period_ns)
+        self.batcher = Batcher(every) if every > 1 else None
+        self.pubs = {}
+        self.pub_batch = None
+        if self.batcher is None:
+            self.pubs = {t: node.create_publisher(cls, t, qos.STEP) for t, cls in topics.items()}
+        else:
+            self.pub_batch = node.create_publisher(MessageBatch, batch_topic, qos.STEP)
+            self.names = {t: node.resolve_topic_name(t) for t in topics}     # absolute, as the recorder names them
+
+    def publishers(self) -> list:
+        """The publishers on the graph (what a reader of this node's telemetry subscribes to)."""
+        return list(self.pubs.values()) if self.batcher is None else [self.pub_batch]
+
+    def publish(self, step: int, topic: str, msg):
+        if self.batcher is None:
+            self.pubs[topic].publish(msg)
+            return
+        self.batcher.add(step, self.names[topic], serialize_message(msg), time.time_ns())
+
+    def end_step(self):
+        if self.batcher is not None:
+            self._send(self.batcher.end_step())
+
+    def flush(self):
+        """The partial batch of the last steps (the run ended, or the node stops)."""
+        if self.batcher is not None:
+            self._send(self.batcher.flush())
+
+    def _send(self, batch):
+        if batch is None:
+            return
+        m = MessageBatch(topics=batch.topics, offsets=batch.offsets, publish_ns=batch.publish_ns)
+        m.header.stamp = M.stamp(C.step_ns(batch.first_step, self.period_ns))
+        m.data = array.array("B", batch.data)
+        self.pub_batch.publish(m)
+
+    @property
+    def sent(self) -> int:
+        return 0 if self.batcher is None else self.batcher.sent
+
+
+class TelemetryIn:
+    """The reading side: `entries(batch)` of a received MessageBatch (a message, or its raw CDR), or [] for a
+    malformed one, which is counted in `bad` and logged (at most every 5 s). `batches`: those expanded."""
+
+    def __init__(self, logger):
+        self.logger = logger
+        self.batches = 0
+        self.bad = 0
+
+    def entries(self, batch, topic: str = "") -> list:
+        m = deserialize_message(batch, MessageBatch) if isinstance(batch, bytes) else batch
+        try:
+            out = expand(m.topics, m.offsets, m.publish_ns, m.data)
+        except BatchError as exc:
+            self.bad += 1
+            self.logger.error(f"malformed telemetry batch{' on ' + topic if topic else ''} (skipped whole, {self.bad} "
+                              f"so far): {exc}", throttle_duration_sec=5.0)
+            return []
+        self.batches += 1
+        return out
