@@ -9,7 +9,7 @@ import time
 import pytest
 
 from coop_common import rtsched
-from graphutil import ProgressWatch, spin_until
+from graphutil import ProgressWatch, distinct_steps, spin_until
 
 HOG = "while True: pass"
 
@@ -72,3 +72,8 @@ def test_a_fifo_graph_at_1_khz_beside_two_cpu_hogs_never_livelocks(rclpy_ctx, tm
     assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, codes
     sim_log = open(os.path.join(bag + ".logs", "sim.log")).read()
     assert "done: 5000 steps" in sim_log and "loop thread SCHED_FIFO 50" in sim_log
+    # the recorder runs below the loops, above the hogs; what it kept of the step path is printed
+    rec_log = open(os.path.join(bag + ".logs", "recorder.log")).read()
+    assert f"loop thread SCHED_FIFO {rtsched.recorder_priority(50)}" in rec_log, rec_log[-2000:]
+    steps = distinct_steps(bag, period_ns=1_000_000)
+    print({t: steps[t] for t in ("/arm1/joint_states", "/arm1/effort_command", "/sim/status")})

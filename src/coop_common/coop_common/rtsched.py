@@ -32,6 +32,13 @@ from dataclasses import dataclass
 RECEIVE_PREFIXES = ("dds.shm.", "dds.udp.", "dds.tcp.", "dds.dsha.")
 RTTIME_SOFT_S = 0.5          # a real-time thread running this long without blocking is demoted (SIGXCPU)
 RTTIME_HARD_S = 5.0          # ... and killed at this (only if the demotion failed)
+BELOW_LOOPS = 10             # a graph's recorder runs this far below the loops' priority: it takes what they leave,
+                             # before any normally scheduled process, so a 1 kHz bag keeps up on two cores
+
+
+def recorder_priority(loop_priority: int) -> int:
+    """The SCHED_FIFO priority of a graph's recorder whose loops run at `loop_priority` (0: none)."""
+    return max(1, int(loop_priority) - BELOW_LOOPS) if loop_priority else 0
 MCL_CURRENT, MCL_FUTURE = 1, 2                     # sys/mman.h
 
 

@@ -58,6 +58,7 @@ SPECS = [
         lo=0,
         hi=19,
     ),
+    runtime.REALTIME_PRIORITY,
 ]
 
 
@@ -66,6 +67,7 @@ class RecorderNode(Node):
         super().__init__("recorder", **node_kwargs)
         p = declare(self, SPECS)
         root, name, topics, niceness = p["bag_root"], p["run_name"], p["topics"], p["niceness"]
+        self.realtime_priority = p["realtime_priority"]     # below the loops' (graph): it takes what they leave
         self.flush_period = p["flush_period"]
         if niceness:
             os.nice(int(niceness))
@@ -272,7 +274,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    node = runtime.make_node(RecorderNode, "coop_recorder recorder", args)
+    node = runtime.make_node(RecorderNode, "coop_recorder recorder", args, realtime_name="recorder")
     if node is None:
         return 2
     return runtime.spin_node(
@@ -281,6 +283,7 @@ def main(args=None):
         on_stop=node.finalize,
         drain_while=node.still_receiving,
         drain_timeout=5.0,
+        realtime_priority=node.realtime_priority,
         exit_code=node.exit_code,
     )
 
