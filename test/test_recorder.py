@@ -466,6 +466,52 @@ def test_disk_full_mid_run_keeps_what_was_flushed(rclpy_ctx, tmp_path):
     assert got == [float(i) for i in range(100)]
 
 
+def test_telemetry_batches_are_expanded_at_their_publish_times_and_a_malformed_one_is_refused_whole(rclpy_ctx,
+                                                                                                    tmp_path):
+    import array
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import deserialize_message, serialize_message
+    from coop_common import contract as C, qos
+    from coop_common.runtime import make_executor
+    from coop_msgs.msg import MessageBatch
+    from coop_recorder.bagio import read_raw
+    from coop_recorder.recorder_node import RecorderNode
+    rec = RecorderNode(parameter_overrides=[
+        Parameter("bag_root", value=str(tmp_path)), Parameter("run_name", value="batches"),
+        Parameter("topics", value=[f"{C.OBJECT_POSE}|geometry_msgs/msg/PoseStamped"]), Parameter("niceness", value=0)])
+    feeder = rclpy_ctx.create_node("batch_feeder")
+    pub = feeder.create_publisher(MessageBatch, C.SIM_TELEMETRY, qos.STEP)
+    ex = make_executor()
+    ex.add_node(rec)
+    ex.add_node(feeder)
+    poses = [PoseStamped() for _ in range(3)]
+    for k, m in enumerate(poses):
+        m.header.stamp.nanosec, m.pose.position.x = 4_000_000 * k, 0.1 * k
+    entries = [(C.OBJECT_POSE, serialize_message(m)) for m in poses] + [("/not/recorded", serialize_message(poses[0]))]
+    data = b"".join(d for _, d in entries)
+    offsets = [0]
+    for _, d in entries:
+        offsets.append(offsets[-1] + len(d))
+    good = MessageBatch(topics=[t for t, _ in entries], offsets=offsets, publish_ns=[111, 222, 333, 444],
+                        data=array.array("B", data))
+    bad = MessageBatch(topics=[C.OBJECT_POSE, C.OBJECT_POSE], offsets=[0, 5, 3], publish_ns=[1, 2],
+                       data=array.array("B", data[:3]))
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, 10.0)
+        pub.publish(bad)
+        pub.publish(good)
+        assert spin_until(ex, lambda: rec.batches.batches == 1 and rec.batches.bad == 1, 10.0)
+        rec.finalize()
+    finally:
+        ex.shutdown()
+        rec.destroy_node()
+        feeder.destroy_node()
+    got = [(t, log_ns, deserialize_message(d, PoseStamped)) for t, _, log_ns, d in read_raw(str(tmp_path / "batches"))]
+    assert [(t, log_ns) for t, log_ns, _ in got] == [(C.OBJECT_POSE, 111), (C.OBJECT_POSE, 222), (C.OBJECT_POSE, 333)]
+    assert [m for _, _, m in got] == poses and rec.unrecorded == 1
+
+
 def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0,
                                   rec_args=(), recorder_codes=(0,)):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
@@ -650,7 +696,8 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     from coop_common import diagnostics as D
     from coop_recorder.health import RecorderHealth
     rec = SimpleNamespace(bag=SimpleNamespace(counts={"/sim/status": 3, "/arm1/status": 2}, dir=str(tmp_path)),
-                          received=6, foreign={}, failed=None, lost=False, cursor=None)
+                          received=6, foreign={}, failed=None, lost=False, cursor=None,
+                          batches=SimpleNamespace(batches=0, bad=0))
     health = RecorderHealth(rec)
     (r,) = health.reports()
     v = dict(r.values)
@@ -660,6 +707,10 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     (r,) = health.reports()
     assert r.level == D.WARN and r.message == "4 other run messages since the last report (not written)"
     assert health.reports()[0].level == D.OK
+    rec.batches.bad = 2
+    (r,) = health.reports()
+    assert r.level == D.WARN and r.message == "2 malformed batches since the last report (not written)"
+    assert dict(r.values)["malformed_batches"] == "2" and health.reports()[0].level == D.OK
     rec.failed = OSError(28, "No space left on device")
     (r,) = health.reports()
     assert r.level == D.ERROR and r.message.startswith("recording stopped")

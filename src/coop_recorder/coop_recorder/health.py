@@ -10,7 +10,7 @@ LOW_DISK = 1 << 30                 # bytes free on the bag's file system below w
 
 class RecorderHealth:
     def __init__(self, rec, name: str = "recorder"):
-        """`rec`: the recorder (its bag, received, foreign, failed, lost and cursor)."""
+        """`rec`: the recorder (its bag, received, foreign, batches, failed, lost and cursor)."""
         self.rec = rec
         self.name = name
         self.rises = D.Rises()
@@ -22,7 +22,8 @@ class RecorderHealth:
         written = sum(r.bag.counts.values())
         foreign = sum(r.foreign.values())
         free = shutil.disk_usage(r.bag.dir).free if not r.failed else 0
-        risen = self.rises(other_run_messages=foreign)
+        malformed = r.batches.bad
+        risen = self.rises(other_run_messages=foreign, malformed_batches=malformed)
         if r.failed:
             level, msg = D.ERROR, f"recording stopped: {r.failed}"
         elif r.lost:
@@ -36,4 +37,5 @@ class RecorderHealth:
         step = r.cursor.progress if r.cursor is not None else -1
         return [D.report(f"{self.name}: bag", "recorder", level, msg, bag=r.bag.dir, received=r.received,
                          written=written, topics=len(r.bag.counts), every_topic_up_to_step=step,
-                         other_run_messages=foreign, disk_free_mib=free // 2**20)]
+                         other_run_messages=foreign, telemetry_batches=r.batches.batches,
+                         malformed_batches=malformed, disk_free_mib=free // 2**20)]
