@@ -124,14 +124,15 @@ def test_invalid_sim_parameters_fail_at_startup(rclpy_ctx):
             SimNode(parameter_overrides=params(**bad))
 
 
-def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle", arms=2, topology="complete"):
+def run_controller_graph(rclpy, law="annr", duration=2.5, trajectory="circle", arms=2, topology="complete",
+                         engine="builtin"):
     from coop_annr_controller.controller_node import ControllerNode
     from coop_common.topology import neighbours
     from coop_msgs.msg import ArmEstimate, ControllerStatus
     from geometry_msgs.msg import PoseStamped
     from coop_plant_sim.sim_node import SimNode
     from coop_common.runtime import make_executor
-    sim = SimNode(parameter_overrides=params(duration=duration, n_arms=arms))
+    sim = SimNode(parameter_overrides=params(duration=duration, n_arms=arms, engine=engine))
     nbrs = neighbours(arms, topology)
     ctrls = [ControllerNode(namespace=f"/arm{a}", parameter_overrides=params(
         arm=a, law=law, n_arms=arms, peers=list(nbrs[a]), **{"trajectory.type": trajectory})) for a in nbrs]
@@ -184,6 +185,20 @@ def test_batch_runner_matches_the_dds_graph_to_round_off(rclpy_ctx):
     assert np.max(np.abs(dds_pose - b.pose[:, :2])) <= 1e-12
     tau = np.array([m.effort for m in rec["st1"]])[:150]
     assert np.max(np.abs(tau - b.arm[1].tau)) <= 1e-9
+
+
+def test_the_mujoco_engine_over_dds_equals_the_batch_runner_on_it(rclpy_ctx):
+    """The sim node on MuJoCo (engine:=mujoco) with two controller nodes over DDS: the batch runner on MuJoCo gives
+    the same trajectory and torques to round-off, and it is not the builtin's."""
+    from coop_batch.batch import Scenario, run
+    k, rec = run_controller_graph(rclpy_ctx, "annr", 0.6, engine="mujoco")
+    _, _, b = run(Scenario(law="annr", duration=0.6, engine="mujoco"))
+    _, _, builtin = run(Scenario(law="annr", duration=0.6))
+    dds_pose = np.array([[m.pose.position.x, m.pose.position.y] for m in rec["pose"]])[:b.steps]
+    assert len(dds_pose) == b.steps == 150
+    assert np.max(np.abs(dds_pose - b.pose[:, :2])) <= 1e-12
+    assert np.max(np.abs(np.array([m.effort for m in rec["st1"]])[:150] - b.arm[1].tau)) <= 1e-9
+    assert 1e-7 < np.max(np.abs(b.pose[:, :2] - builtin.pose[:, :2])) < 1e-3
 
 
 def test_three_arms_on_a_ring_over_dds_equal_the_batch_runner(rclpy_ctx):

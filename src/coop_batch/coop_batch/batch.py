@@ -18,6 +18,7 @@ from coop_common import contract as C
 from coop_common.contract import step_time
 from coop_plant_sim.frames import SimView, urdfs
 from coop_plant_sim.params import PlantParams
+from coop_plant_sim.engines import make_plant as engine_plant
 from coop_plant_sim.plant import Plant, check_layout
 from coop_plant_sim.tracker import Tracker, TrackerParams
 from coop_annr_controller import trajectory as trajectories
@@ -37,6 +38,7 @@ class Scenario:
     variant: str = ""
     duration: float = D.DURATION_S
     rate_hz: float = D.RATE_HZ
+    engine: str = "builtin"         # the plant engine (coop_plant_sim.engines): builtin | mujoco
     gains: dict = field(default_factory=dict)
     plant: dict = field(default_factory=dict)
     initial_pose: tuple | None = None
@@ -75,7 +77,7 @@ def make_plant(sc: Scenario) -> Plant:
     """The scenario's plant, its layout checked along the whole trajectory first."""
     params = PlantParams.from_dict({"n_arms": int(sc.arms), **sc.plant})
     check_layout(params, layout_poses(sc))
-    return Plant(params, sc.start_pose(), sc.rate_hz)
+    return engine_plant(sc.engine, params, sc.start_pose(), sc.rate_hz)
 
 
 def sensor_calibration(tracker: dict) -> dict:

@@ -195,7 +195,7 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None, authenticate=True, pin=False, interface="coop", telemetry_batch=None):
+        live=None, authenticate=True, pin=False, interface="coop", telemetry_batch=None, engine="builtin"):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -207,10 +207,14 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`).
     `interface`: the sim's and the controllers' command interface (coop | ros2_control; the latter realtime only,
     and without a run key: its commands carry no MAC). `telemetry_batch`: steps per telemetry batch of the sim and
-    every controller (coop_common.telemetry); None = its default for the mode and rate."""
+    every controller (coop_common.telemetry); None = its default for the mode and rate. `engine`: the sim's plant
+    engine (coop_plant_sim.engines: builtin | mujoco)."""
     check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root)
     if interface not in C.INTERFACES:
         raise GraphConfigError(f"--interface: one of {list(C.INTERFACES)}, got '{interface}'")
+    from coop_plant_sim.engines import ENGINES
+    if engine not in ENGINES:
+        raise GraphConfigError(f"--engine: one of {list(ENGINES)}, got '{engine}'")
     if interface == "ros2_control" and mode != "realtime":
         raise GraphConfigError("--interface ros2_control runs on the joint states as they arrive: add --mode realtime")
     authenticate = authenticate and interface == "coop"
@@ -253,7 +257,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         for arm in nbrs}
     sim_node = NodeArgs("coop_plant_sim", "sim", "plant_sim", files=[sim_cfg],
                         params={"n_arms": arms, "duration": float(duration), "mode": mode, "rate": float(rate),
-                                "initial_pose": pose0, "extra_subscribers": extra, "interface": interface, **rt},
+                                "initial_pose": pose0, "extra_subscribers": extra, "interface": interface,
+                                "engine": engine, **rt},
                         extra=list(extra_sim_args))
     if pin:
         cpus = rtsched.graph_cpus(list(ctrls), os.sched_getaffinity(0))
@@ -365,6 +370,7 @@ def main(argv=None):
     # non-interactive shell started us with SIGINT ignored).
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
+    from coop_plant_sim.engines import ENGINES
     ap = argparse.ArgumentParser(prog="python -m coop_bringup.graph", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--law", default="annr", choices=("annr", "pid", "erc"))
@@ -402,6 +408,8 @@ def main(argv=None):
     ap.add_argument("--interface", default="coop", choices=C.INTERFACES,
                     help="the command interface of the sim and the controllers: coop, or ros2_control (JointState in, "
                          "Float64MultiArray efforts out; needs --mode realtime, and runs without a run key)")
+    ap.add_argument("--engine", default="builtin", choices=ENGINES,
+                    help="the sim's physics: builtin (RK4 and grasp springs) or mujoco (MuJoCo, weld-constrained grasps)")
     ap.add_argument("--telemetry-batch", type=int, default=None, metavar="STEPS",
                     help="steps of telemetry per batch message (everything off the step path; the bag is the same); "
                          "default 1 in lockstep, about 100 batches/s in realtime")
@@ -420,7 +428,7 @@ def main(argv=None):
                                a.timeout, realtime_priority=a.realtime_priority, arms=a.arms, topology=a.topology,
                                hosts=a.hosts, faults=a.fault, object_sensor=a.object_sensor,
                                calibrate=not a.no_calibration, live=a.live, authenticate=not a.no_auth, pin=a.pin,
-                               interface=a.interface, telemetry_batch=a.telemetry_batch)
+                               interface=a.interface, telemetry_batch=a.telemetry_batch, engine=a.engine)
     except netns.Unavailable as exc:
         print(f"[graph] --hosts netns is not available here: {exc}", file=sys.stderr)
         return 2

@@ -1,4 +1,5 @@
-"""Plant simulator node: the ROS wiring of Plant (physics) and Stepper (the stepping policies).
+"""Plant simulator node: the ROS wiring of a Plant (the physics, `engine` builtin or mujoco: engines.py)
+and a Stepper (the stepping policies).
 
 Publishes (absolute names, coop_common.contract):
   /arm<i>/joint_states     sensor_msgs/JointState   (stamp = k * period; effort = torque applied over the last step)
@@ -43,8 +44,8 @@ from coop_msgs.msg import (EffortCommand, InternalForce, RecorderProgress, RunIn
 
 from .frames import SimView, urdfs
 from .health import SimHealth
+from .engines import ENGINE, make_plant
 from .params import PlantParams
-from .plant import Plant
 from .policies import graph_missing
 from .stepper import SPECS as STEPPER_SPECS, Stepper, StepperSettings
 
@@ -93,6 +94,7 @@ NODE_SPECS = STEPPER_SPECS + auth.SPECS + [
         hi=1000,
     ),
     TELEMETRY_BATCH,
+    ENGINE,
     runtime.REALTIME_PRIORITY,
     runtime.CPU_AFFINITY,
     *tfout.SPECS,
@@ -118,8 +120,8 @@ class SimNode(Node):
         plant_values = declare(self, specs_of(PlantParams.for_arms(p["n_arms"])))
         check_overrides(self)                                  # every parameter is declared by now
         self.auth = auth.from_file(p["auth_key_file"])
-        self.plant = Plant(
-            plant_params({"n_arms": p["n_arms"], **plant_values}), p["initial_pose"], p["rate"]
+        self.plant = make_plant(
+            p["engine"], plant_params({"n_arms": p["n_arms"], **plant_values}), p["initial_pose"], p["rate"]
         )
         self.plant.warm_up()
         self.arms = [a for a, _ in self.plant.params.arms]
@@ -170,7 +172,8 @@ class SimNode(Node):
         if not self.auth.enabled:
             self.get_logger().warning(auth.UNAUTHENTICATED_WARNING)
         self.get_logger().info(
-            f"plant sim: mode={settings.mode} rate={p['rate']} Hz duration={p['duration']} s "
+            f"plant sim: engine={p['engine']} mode={settings.mode} rate={p['rate']} Hz "
+            f"duration={p['duration']} s "
             f"initial pose={list(p['initial_pose'])} steps={n_steps} arms={self.arms} "
             f"run id={self.run_id} ROS_DOMAIN_ID={self.domain}"
         )

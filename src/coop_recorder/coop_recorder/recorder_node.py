@@ -67,7 +67,7 @@ class RecorderNode(Node):
         super().__init__("recorder", **node_kwargs)
         p = declare(self, SPECS)
         root, name, topics, niceness = p["bag_root"], p["run_name"], p["topics"], p["niceness"]
-        self.realtime_priority = p["realtime_priority"]     # below the loops' (graph): it takes what they leave
+        self.realtime_priority = p["realtime_priority"]     # below the loops' (graph): what they leave
         self.flush_period = p["flush_period"]
         if niceness:
             os.nice(int(niceness))
