@@ -14,6 +14,7 @@ test: bootstrap
 reproduce: bootstrap
 	@scripts/with_env.sh python scripts/reproduce.py
 	@scripts/with_env.sh python scripts/reproduce_beyond.py
+	@scripts/with_env.sh python scripts/reproduce_engines.py
 	@scripts/with_env.sh python scripts/readme_view.py
 
 readme-view: bootstrap

@@ -143,19 +143,24 @@ def bench_auth(n):
                     "without a key (pairs interleaved)"}
 
 
-def bench_plant_step(n):
+def bench_plant_step(n, engine="builtin"):
+    from coop_plant_sim.engines import make_plant
     from coop_plant_sim.params import PlantParams
     from coop_plant_sim.plant import Plant
-    pl = Plant(PlantParams())
-    y0, t1, t2 = pl.static_hold()
+    y0, t1, t2 = Plant(PlantParams()).static_hold()
+    pl = make_plant(engine, PlantParams(), (0.2, 0.8, 0.0), 250.0)
     pl.step(t1, t2)
     ts = []
     for k in range(n):
         t0 = time.perf_counter()
         pl.step(t1 + np.sin(k * 0.01), t2)
         ts.append(time.perf_counter() - t0)
-    return {"median_us": pct(ts, 50) * 1e6, "p99_us": pct(ts, 99) * 1e6, "samples": n,
-            "substeps": pl.nsub, "accuracy": f"RK4 h = {pl.dt / pl.nsub * 1e3:.2f} ms: 1.6e-7 m vs Radau over 1 s (< 1e-6 m, test_agrees_with_radau_reference)"}
+    out = {"median_us": pct(ts, 50) * 1e6, "p99_us": pct(ts, 99) * 1e6, "samples": n, "substeps": pl.nsub,
+           "engine": engine}
+    if engine == "builtin":
+        out["accuracy"] = (f"RK4 h = {pl.dt / pl.nsub * 1e3:.2f} ms: 1.6e-7 m vs Radau over 1 s (< 1e-6 m, "
+                           "test_agrees_with_radau_reference)")
+    return out
 
 
 def bench_batch(duration, repeats):
@@ -455,6 +460,7 @@ def main(argv=None):
     print("bench: ANNR step, plant step ...", flush=True)
     stage(R, "annr_step", 300, bench_annr_step, 50 if sm else 20000)
     stage(R, "plant_step", 300, bench_plant_step, 20 if sm else 5000)
+    stage(R, "plant_step_mujoco", 300, bench_plant_step, 20 if sm else 5000, "mujoco")
     stage(R, "auth_step", 300, bench_auth, 50 if sm else 20000)
     print("bench: batch 15 s ...", flush=True)
     stage(R, "batch_15s", 300, bench_batch, 0.1 if sm else 15.0, 1 if sm else 3)
@@ -501,6 +507,9 @@ def main(argv=None):
         row(R, ["plant_step"], "plant step (4 ms)", "≤ 400 µs median", lambda: (
             f"{R['plant_step']['median_us']:.0f} µs median, p99 {R['plant_step']['p99_us']:.0f} µs",
             R["plant_step"]["median_us"] <= 400)),
+        row(R, ["plant_step_mujoco", "plant_step"], "  same, MuJoCo engine", "(comparison)", lambda: (
+            f"{R['plant_step_mujoco']['median_us']:.0f} µs median, p99 {R['plant_step_mujoco']['p99_us']:.0f} µs: "
+            f"{R['plant_step_mujoco']['median_us'] / R['plant_step']['median_us']:.1f}× the builtin's", None)),
         row(R, ["batch_15s"], "batch 15 s scenario", "≤ 1 s", lambda: (
             f"{R['batch_15s']['median_s']:.2f} s median", R["batch_15s"]["median_s"] <= 1.0)),
         row(R, ["lockstep_dds_15s"], "lockstep DDS 15 s, 4 procs (events)", "≤ 2.5 s", lambda: (

@@ -79,6 +79,8 @@ def test_graph_refuses_the_standard_interface_in_lockstep_before_anything_starts
         graph.run(duration=1.0, name="x", bag_root=str(tmp_path), interface="ros2_control")
     with pytest.raises(graph.GraphConfigError, match="--interface"):
         graph.run(duration=1.0, name="x", bag_root=str(tmp_path), interface="can")
+    with pytest.raises(graph.GraphConfigError, match="--engine: one of"):
+        graph.run(duration=1.0, name="x", bag_root=str(tmp_path), engine="bullet")
     assert list(tmp_path.iterdir()) == []
 
 
