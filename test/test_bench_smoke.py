@@ -42,8 +42,10 @@ def test_bench_smoke(tmp_path):
     else:
         assert "missed_steps_with_a_stall_pct" in fifo["canary"], fifo["canary"]
     measures = [row["measure"].strip() for row in res["_table"]]
-    assert measures[:4] == ["ANNR control step (core)", "plant step (4 ms)", "batch 15 s scenario",
-                            "lockstep DDS 15 s, 4 procs (events)"]
+    assert measures[:5] == ["ANNR control step (core)", "plant step (4 ms)", "same, MuJoCo engine",
+                            "batch 15 s scenario", "lockstep DDS 15 s, 4 procs (events)"]
+    mj = res["plant_step_mujoco"]
+    assert mj["engine"] == "mujoco" and mj["samples"] == 20 and mj["median_us"] > 0, mj
     for stage in ("realtime 250 Hz 60 s", "realtime 500 Hz 60 s", "realtime 1 kHz 20 s, SCHED_FIFO 50", "recorder",
                   "100-run sweep, 2 cores", "CPU availability (host stalls)"):
         assert stage in measures, (stage, measures)           # every stage reports a row
