@@ -119,6 +119,9 @@ def test_own_estimate_of_a_skipped_step_is_the_nearest_one(ref):
     assert c.own_at(5, mine[10]) is mine[3]
     with pytest.raises(ValueError, match="no own estimate for peer step"):
         c.own_at(10 + STALE_WINDOW + 1, mine[10])
+    late = make_controller(1, "annr", "working", {}, (-0.39, 0.01), "hold", psi=0.0, realtime=True)
+    later = {k: late.estimate(k, q, np.zeros(3)) for k in (500, 505)}
+    assert late.own_at(503, later[505]) is later[505]               # the distance in steps, late in a run too
 
 
 def _run_static(ref, variant, steps=250):
