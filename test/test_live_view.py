@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-WANT = ("/tf", "/markers", "/tf_static", "/arm1/robot_description")
+WANT = ("/tf", "/markers", "/tf_static", "/arm1/robot_description", "/object/pose")
 
 
 def _free_port():
@@ -62,6 +62,8 @@ async def _client(port, running, deadline):
 
 
 def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(tmp_path):
+    """The sim and the controllers batch their telemetry (5 steps a batch), so /object/pose reaches the client only
+    because the viewer expands the batches."""
     from coop_bringup import graph
     from coop_common.schema import full_text, get_message
     from coop_plant_sim.frames import urdf
@@ -69,7 +71,8 @@ def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(t
     from rclpy.serialization import deserialize_message
     port, out = _free_port(), {}
     th = threading.Thread(target=lambda: out.update(result=graph.run(
-        duration=6.0, name="live", bag_root=str(tmp_path), timeout=240, progress=False, live=port)))
+        duration=6.0, name="live", bag_root=str(tmp_path), timeout=240, progress=False, live=port,
+        telemetry_batch=5)))
     th.start()
     try:
         got = asyncio.run(_client(port, th.is_alive, time.monotonic() + 150))
@@ -98,3 +101,5 @@ def test_a_foxglove_client_receives_decodable_tf_markers_and_urdf_during_a_run(t
     assert decode("/arm1/robot_description")[0].data == urdf(1, dict(PlantParams().arms)[1])
     xs = [t.transform.translation.x for m in tfs for t in m.transforms if t.child_frame_id == "object"]
     assert np.ptp(xs) > 1e-3                                     # the disc moved on the circle while we watched
+    poses = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in decode("/object/pose")]
+    assert len(poses) >= 10 and poses == sorted(poses), poses[:20]   # from the batches, in step order
