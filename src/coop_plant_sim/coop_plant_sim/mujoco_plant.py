@@ -180,6 +180,9 @@ class MujocoPlant(Plant):
             raise ValueError(f"{self.n} torque vectors expected (one per arm), got {len(taus)}")
         taus = tuple(self.saturate(a, t) for a, t in enumerate(taus))
         h = self.dt / self.nsub
+        warnings = self._mj.mjtWarning
+        bad = [warnings.mjWARN_BADQPOS, warnings.mjWARN_BADQVEL, warnings.mjWARN_BADQACC]
+        before = sum(int(self.data.warning[w].number) for w in bad)
         for s in range(self.nsub):
             self._joint_forces(taus, self.t + s * h)
             self._mj.mj_step(self.model, self.data)
@@ -187,6 +190,9 @@ class MujocoPlant(Plant):
         self.t = self.k * self.dt
         self.data.time = self.t
         self._pull_state()
+        if sum(int(self.data.warning[w].number) for w in bad) > before:   # MuJoCo reset a blown-up state
+            self.y[:] = np.nan
+            return
         self._mj.mj_forward(self.model, self.data)            # the constraint forces of the new state
         self.last_tau = tuple(t.copy() for t in taus)
 

@@ -34,3 +34,14 @@ def test_the_state_round_trips_and_the_outputs_read_the_welds():
     assert np.all(np.isfinite(total)) and total[1] > 0                # together they carry it up against gravity
     with pytest.raises(NotImplementedError):
         m.energy()
+
+
+def test_an_unstable_step_is_a_divergence_not_a_silent_reset():
+    """MuJoCo resets a state whose accelerations blow up; the plant reports that as NaN (the stepper's divergence),
+    never as a disc teleported back to its reference pose."""
+    m = MujocoPlant(PlantParams(), (0.2, 0.8, 0.0))
+    y = m.y.copy()
+    y[m.no + 3:m.no + 6] = 1e200                                      # absurd joint velocities of arm 1
+    m.set_state(y)
+    m.advance(np.zeros(3), np.zeros(3))
+    assert np.all(np.isnan(m.y))
