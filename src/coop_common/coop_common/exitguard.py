@@ -18,15 +18,19 @@ main thread hangs before any stop.
 - after `limit` s, a watcher thread writes one line naming the step it is stuck in, every thread's Python stack, and
   ends the process with `code()` (os._exit). It needs the GIL, so it covers waits that release it (the usual case
   for a call into C++);
-- after `limit + backstop` s, faulthandler's own C thread (no GIL) writes the stacks once, and ends nothing. It
-  covers a wait that holds the GIL, and interpreter finalisation, where Python threads no longer run: there a slow
-  teardown (a reader destroyed with a flood's backlog) cannot be told from a hang, so it is reported, not cut short.
-  faulthandler has one such clock per process: the guard armed last owns it.
+- after `limit + backstop` s, faulthandler's own C thread (no GIL) writes the stacks once. It covers a wait that
+  holds the GIL (seen: rcl's node teardown), and interpreter finalisation, where Python threads no longer run.
+  faulthandler has one such clock per process: the guard armed last owns it;
+- `grace` s after that, a POSIX timer (`NativeExit`: glibc runs `_exit(code)` on a thread of its own, no GIL, no
+  Python) ends the process with the code `code()` had when the guard was armed. The node's work is done by then;
+  what a hang or a teardown slower than this costs is the middleware's goodbye (its peers drop its endpoints at
+  their lease's end).
 
 No rclpy here: the guard is unit-tested alone, with real processes that hang.
 """
 from __future__ import annotations
 
+import ctypes
 import faulthandler
 import os
 import select
@@ -36,10 +40,65 @@ import threading
 import time
 
 
+class _Sigval(ctypes.Union):
+    _fields_ = [("sival_int", ctypes.c_int), ("sival_ptr", ctypes.c_void_p)]
+
+
+class _Sigevent(ctypes.Structure):          # glibc's struct sigevent (64 bytes), SIGEV_THREAD's members
+    _fields_ = [("sigev_value", _Sigval), ("sigev_signo", ctypes.c_int), ("sigev_notify", ctypes.c_int),
+                ("sigev_notify_function", ctypes.c_void_p), ("sigev_notify_attributes", ctypes.c_void_p),
+                ("_pad", ctypes.c_byte * 32)]
+
+
+class _Timespec(ctypes.Structure):
+    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+
+class _Itimerspec(ctypes.Structure):
+    _fields_ = [("it_interval", _Timespec), ("it_value", _Timespec)]
+
+
+SIGEV_THREAD = 2
+CLOCK_MONOTONIC = 1
+
+
+class NativeExit:
+    """`_exit(code)` after `seconds`, from a thread glibc starts for a POSIX timer (timer_create, SIGEV_THREAD): it
+    runs no Python and needs no GIL, so it ends a process whose main thread waits in C++ holding the GIL. `cancel()`
+    disarms it. Where the C library has no timer_create, it is a no-op (`armed` False)."""
+
+    def __init__(self, seconds: float, code: int):
+        self.armed = False
+        self._timer = ctypes.c_void_p()
+        try:
+            self._libc = ctypes.CDLL(None, use_errno=True)
+            create, settime = self._libc.timer_create, self._libc.timer_settime
+        except (OSError, AttributeError):
+            return
+        ev = _Sigevent()
+        ev.sigev_notify = SIGEV_THREAD
+        ev.sigev_value.sival_int = int(code)
+        ev.sigev_notify_function = ctypes.cast(self._libc._exit, ctypes.c_void_p).value
+        if create(CLOCK_MONOTONIC, ctypes.byref(ev), ctypes.byref(self._timer)) != 0:
+            return
+        when = _Itimerspec()
+        when.it_value.tv_sec = int(seconds)
+        when.it_value.tv_nsec = int(round((seconds - int(seconds)) * 1e9))
+        self.armed = settime(self._timer, 0, ctypes.byref(when), None) == 0
+
+    def cancel(self):
+        if self.armed:
+            self._libc.timer_delete(self._timer)
+            self.armed = False
+
+
 class ExitGuard:
-    def __init__(self, limit: float, backstop: float = 10.0, out=None, what: str = "the node's work ended"):
+    def __init__(self, limit: float, backstop: float = 10.0, out=None, what: str = "the node's work ended",
+                 grace: float = 1.0):
         self.limit = float(limit)
         self.backstop = float(backstop)
+        self.grace = float(grace)
+        self._native = None
         self.out = out if out is not None else sys.stderr
         self.what = what
         self.step = "not armed"
@@ -48,13 +107,15 @@ class ExitGuard:
         self._lock = threading.Lock()          # arm (any thread) against cancel (the main thread)
 
     def arm(self, code=lambda: 0):
-        """From now on the process ends within `limit` s with `code()` (if the watcher gets the GIL), and its stacks
-        are written at `limit + backstop` s in any case. A no-op once armed or cancelled."""
+        """From now on the process ends within `limit` s with `code()` (if the watcher gets the GIL); its stacks are
+        written at `limit + backstop` s in any case, and it ends `grace` s later with the code it has now, whatever
+        holds the GIL. A no-op once armed or cancelled."""
         with self._lock:
             if self._armed or self._cancelled.is_set():
                 return
             self._armed = True
             faulthandler.dump_traceback_later(self.limit + self.backstop, exit=False, file=self.out)
+            self._native = NativeExit(self.limit + self.backstop + self.grace, int(code()))
         threading.Thread(target=self._watch, args=(code,), name="exit_guard", daemon=True).start()
 
     def cancel(self):
@@ -63,6 +124,7 @@ class ExitGuard:
             self._cancelled.set()
             if self._armed:
                 faulthandler.cancel_dump_traceback_later()
+                self._native.cancel()
 
     def at(self, step: str):
         """Name the step that runs now (the line written on a hang names it)."""

@@ -1,10 +1,11 @@
 """The exit guard with real processes: one whose teardown waits for ever (GIL released) ends with its own code and
-says where it waited; one that waits holding the GIL is reported by the backstop and runs on; one that exits in time
-is untouched; after SIGINT, a loop that never stops is ended with a failure, and one that reaches its stop keeps its
-code; a loop that does not come back is reported once and not ended."""
+says where it waited; one that waits holding the GIL is reported by the backstop, then ended by the native timer
+with its code; one that exits in time is untouched; after SIGINT, a loop that never stops is ended with a failure,
+and one that reaches its stop keeps its code; a loop that does not come back is reported once and not ended."""
 import signal
 import subprocess
 import sys
+import time
 
 ARMED = """
 import sys, time
@@ -30,20 +31,29 @@ def test_a_teardown_that_waits_for_ever_ends_with_the_nodes_code_and_says_where(
     assert 'File "<string>", line 7 in <module>' in r.stderr   # the sleep's line
 
 
-def test_a_wait_that_holds_the_gil_is_reported_by_the_backstop_and_not_cut_short():
+def test_a_wait_that_holds_the_gil_is_reported_by_the_backstop_then_ended_with_the_nodes_code():
+    """The watcher thread cannot run while the GIL is held (its line never comes); faulthandler's C thread writes the
+    stacks at limit + backstop (1.5 s), and the native timer ends the process `grace` (1 s) later with code 3."""
     body = "import re\nre.fullmatch(r'(a+)+$', 'a' * 64 + 'b')"              # the regex engine never releases the GIL
-    p = subprocess.Popen([sys.executable, "-c", ARMED.format(step="in C", body=body)], stderr=subprocess.PIPE, text=True)
-    lines = []
-    try:
-        for line in p.stderr:                                   # the backstop's report, while the process runs on
-            lines.append(line)
-            if 'File "<string>", line 8 in <module>' in line:
-                break
-        assert p.poll() is None, lines                          # not ended: slow and hung cannot be told apart here
-    finally:
-        p.kill()
-        p.wait()
-    assert lines[0] == "Timeout (0:00:01.500000)!\n" and not any("exit guard" in ln for ln in lines), lines
+    start = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", ARMED.format(step="in C", body=body)], capture_output=True, text=True,
+                       timeout=60)
+    took = time.monotonic() - start
+    lines = r.stderr.splitlines()
+    assert r.returncode == 3 and 2.5 <= took < 20.0, (r.returncode, took, lines)
+    assert lines[0] == "Timeout (0:00:01.500000)!" and 'File "<string>", line 8 in <module>' in r.stderr, lines
+    assert not any("exit guard" in ln for ln in lines), lines
+
+
+def test_the_native_exit_needs_no_gil_and_can_be_disarmed():
+    body = "import ctypes\nfrom coop_common.exitguard import NativeExit\nn = NativeExit({t}, 7)\n{cancel}" \
+           "ctypes.PyDLL(None).sleep(2)\nprint('slept', flush=True)"                # a C call that keeps the GIL
+    fired = subprocess.run([sys.executable, "-c", body.format(t=0.2, cancel="")], capture_output=True, text=True,
+                           timeout=60)
+    assert fired.returncode == 7 and "slept" not in fired.stdout, fired
+    kept = subprocess.run([sys.executable, "-c", body.format(t=0.2, cancel="n.cancel()\n")], capture_output=True,
+                          text=True, timeout=60)
+    assert kept.returncode == 0 and "slept" in kept.stdout, kept
 
 
 def test_a_process_that_exits_in_time_keeps_its_code_and_writes_nothing():
