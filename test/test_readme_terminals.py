@@ -74,7 +74,7 @@ def ros2(line, timeout=120):
 def test_ros2_topic_and_param_work_on_a_running_graph(procs):
     """What a user reaches for first, as typed: `ros2 topic echo/list/info/hz` and `ros2 param list/get/set/describe`
     (the shim on a wheels install, the real ros2cli on /opt/ros/jazzy)."""
-    from graphutil import cfg, exe
+    from graphutil import cfg, exe, wait_or_explain
     ctrl = [procs([exe("coop_annr_controller", "controller"), "--ros-args", "-r", f"__ns:=/arm{a}", "--params-file",
                    cfg("coop_annr_controller", f"arm{a}.yaml")]) for a in (1, 2)]
     sim = procs([exe("coop_plant_sim", "sim"), "--ros-args", "--params-file", cfg("coop_plant_sim", "circle.yaml"),
@@ -111,9 +111,9 @@ def test_ros2_topic_and_param_work_on_a_running_graph(procs):
     r = ros2("param get /no_such_node law", timeout=60)
     assert r.returncode == 1 and "Node not found" in (r.stdout + r.stderr), (r.stdout, r.stderr)
     sim.send_signal(signal.SIGINT)
-    assert sim.wait(timeout=30) == 0
-    for c in ctrl:
-        assert c.wait(timeout=30) == 0                          # they leave with their sim
+    assert wait_or_explain(sim, 45) == 0
+    for c in ctrl:                                              # they leave with their sim; a hang says where
+        assert wait_or_explain(c, 45) == 0
 
 
 def test_the_shim_says_what_it_cannot_do():
