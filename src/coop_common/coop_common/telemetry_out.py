@@ -19,7 +19,6 @@ class TelemetryOut:
     `topics` maps each telemetry topic (as the node names it) to its message class."""
 
     def __init__(self, node, batch_topic: str, topics: dict, every: int, period_ns: int):
-        self.node = node
         self.period_ns = int(period_ns)
         self.batcher = Batcher(every) if every > 1 else None
         self.pubs = {}
@@ -57,28 +56,39 @@ class TelemetryOut:
         m.data = array.array("B", batch.data)
         self.pub_batch.publish(m)
 
-    @property
-    def sent(self) -> int:
-        return 0 if self.batcher is None else self.batcher.sent
-
 
 class TelemetryIn:
-    """The reading side: `entries(batch)` of a received MessageBatch (a message, or its raw CDR), or [] for a
-    malformed one, which is counted in `bad` and logged (at most every 5 s). `batches`: those expanded."""
+    """The reading side: `follow(arms)` subscribes (raw, with `profile`) to the telemetry topics of these arms and the
+    sim's, once each; every entry of every batch received goes to `on_entry(topic, cdr, publish_ns, batch_topic)`. A
+    malformed batch is counted in `bad` and logged (at most every 5 s), and none of it is passed on. `batches`: those
+    expanded."""
 
-    def __init__(self, logger):
-        self.logger = logger
+    def __init__(self, node, profile, on_entry):
+        self.node = node
+        self.profile = profile
+        self.on_entry = on_entry
+        self.subs = {}
         self.batches = 0
         self.bad = 0
 
-    def entries(self, batch, topic: str = "") -> list:
-        m = deserialize_message(batch, MessageBatch) if isinstance(batch, bytes) else batch
+    def follow(self, arms):
+        for topic in C.telemetry_topics(arms):
+            if topic not in self.subs:
+                self.subs[topic] = self.node.create_subscription(
+                    MessageBatch, topic, lambda data, t=topic: self.receive(t, data), self.profile, raw=True)
+
+    def receive(self, topic: str, data: bytes):
+        for entry in self.entries(data, topic):
+            self.on_entry(*entry, topic)
+
+    def entries(self, data: bytes, topic: str) -> list:
+        m = deserialize_message(data, MessageBatch)
         try:
             out = expand(m.topics, m.offsets, m.publish_ns, m.data)
         except BatchError as exc:
             self.bad += 1
-            self.logger.error(f"malformed telemetry batch{' on ' + topic if topic else ''} (skipped whole, {self.bad} "
-                              f"so far): {exc}", throttle_duration_sec=5.0)
+            self.node.get_logger().error(f"malformed telemetry batch on {topic} (skipped whole, {self.bad} so far): "
+                                         f"{exc}", throttle_duration_sec=5.0)
             return []
         self.batches += 1
         return out

@@ -22,7 +22,7 @@ from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec, specs_of
 from coop_common.telemetry_out import TelemetryIn
-from coop_msgs.msg import MessageBatch, RunState, SimStatus
+from coop_msgs.msg import RunState, SimStatus
 
 from .health import TrackerHealth
 from .tracker import Tracker, TrackerParams
@@ -52,10 +52,10 @@ class TrackerNode(Node):
         self.finished = False
         self.run = RunBinding()
         self.last_step = -1
-        self.batches = TelemetryIn(self.get_logger())
         self.pub = self.create_publisher(PoseWithCovarianceStamped, C.OBJECT_POSE_MEASURED, qos.STEP)
         self.create_subscription(SimStatus, C.SIM_STATUS, self.on_status, qos.STEP)
-        self.create_subscription(MessageBatch, C.SIM_TELEMETRY, self.on_batch, qos.STEP)
+        self.batches = TelemetryIn(self, qos.STEP, self.on_entry)
+        self.batches.follow(())                                 # the sim's batches only
         self.create_subscription(RunState, C.RUN_STATE, self.on_run_state, qos.LATCHED)
         self.diag = diagout.DiagnosticsOut(self, TrackerHealth(self, self.get_name()).reports)
         self.get_logger().info(
@@ -73,10 +73,9 @@ class TrackerNode(Node):
                 M.pose_measured(M.stamp(C.step_ns(m.step, self.period_ns)), m.pose, m.covariance, m.available)
             )
 
-    def on_batch(self, msg: MessageBatch):
-        for topic, cdr, _ in self.batches.entries(msg):
-            if topic == C.SIM_STATUS:
-                self.on_status(deserialize_message(cdr, SimStatus))
+    def on_entry(self, topic, cdr, _publish_ns, _batch_topic):
+        if topic == C.SIM_STATUS:
+            self.on_status(deserialize_message(cdr, SimStatus))
 
     def on_run_state(self, msg: RunState):
         if self.run.accept(msg.run_id) and msg.finished:

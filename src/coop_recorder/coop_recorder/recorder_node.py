@@ -17,7 +17,7 @@ import time
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from coop_msgs.msg import MessageBatch, RecorderProgress
+from coop_msgs.msg import RecorderProgress
 
 from coop_common import contract as C, defaults as D, diagout, liveness, messages as M, qos, runtime
 from coop_common.flow import StepCursor
@@ -93,12 +93,11 @@ class RecorderNode(Node):
             RecorderProgress, C.RECORDER_PROGRESS, qos.RECORD
         )  # flow control
         self.drain_from_ns = None
-        self.batches = TelemetryIn(self.get_logger())
-        self.batch_topics = set()
+        self.batches = TelemetryIn(self, qos.RECORD, self.on_entry)
         self.unrecorded = 0                     # batch entries of topics left out of `topics`
         for topic, typ, cls, text in wanted:
             self.subscribe(topic, typ, cls, text)
-        self.subscribe_batches(D.ARMS)
+        self.batches.follow(D.ARMS)
         runtime.wall_timer(self, self.flush_period, self.flush)
         self.beat = liveness.Heartbeat(p["graph_timeout"])
         self.on_lost = p["on_graph_lost"]
@@ -121,22 +120,13 @@ class RecorderNode(Node):
             )
         )
 
-    def subscribe_batches(self, arms):
-        """The telemetry batch topics of these arms and the sim's (coop_common.telemetry): expanded."""
-        for topic in C.telemetry_topics(arms):
-            if topic not in self.batch_topics:
-                self.batch_topics.add(topic)
-                self.subs.append(self.create_subscription(
-                    MessageBatch, topic, lambda data, t=topic: self.on_batch(t, data), qos.RECORD, raw=True))
-
-    def on_batch(self, batch_topic, data):
-        """Each entry is recorded as if it had come on its own topic, logged at its sender's publish time;
-        nothing of a malformed batch is written (TelemetryIn counts it)."""
-        for topic, cdr, publish_ns in self.batches.entries(data, batch_topic):
-            if topic in self.pending or topic in self.bag.counts:
-                self.on_msg(topic, cdr, publish_ns, batch_topic)
-            else:
-                self.unrecorded += 1                            # a topic left out of `topics`
+    def on_entry(self, topic, cdr, publish_ns, batch_topic):
+        """A telemetry batch's entry is recorded as if it had come on its own topic, logged at its sender's
+        publish time (coop_common.telemetry)."""
+        if topic in self.pending or topic in self.bag.counts:
+            self.on_msg(topic, cdr, publish_ns, batch_topic)
+        else:
+            self.unrecorded += 1                                # a topic left out of `topics`
 
     def on_msg(self, topic, data, log_ns=None, batch_topic=None):
         """`log_ns`, `batch_topic`: a batch entry's publish time and the topic it came on. Otherwise the log
@@ -163,7 +153,7 @@ class RecorderNode(Node):
                 for t, typ in C.recorded_topic_types(list(m.arms)).items() if self.learn_arms else ():
                     if t not in self.bag.counts and t not in self.pending:  # the layout's other arms
                         self.subscribe(t, typ, get_message(typ), full_text(typ))
-                self.subscribe_batches(list(m.arms))
+                self.batches.follow(list(m.arms))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
                 self.get_logger().info(

@@ -19,7 +19,7 @@ from coop_common import contract as C, defaults as D, diagout, qos, rtsched, run
 from coop_common.params import declare
 from coop_common.spec import Spec
 from coop_common.telemetry_out import TelemetryIn
-from coop_msgs.msg import MessageBatch, RunInfo
+from coop_msgs.msg import RunInfo
 
 from .health import ViewerHealth
 from .live import LiveServer, header_first
@@ -68,9 +68,8 @@ class ViewerNode(Node):
         self.learn_arms = list(p["topics"]) == DEFAULT_TOPICS
         for topic, typ, _, _ in wanted:
             self.serve(topic, typ)
-        self.batches = TelemetryIn(self.get_logger())
-        self.batch_subs = {}
-        self.expand_batches(D.ARMS)
+        self.batches = TelemetryIn(self, qos.STREAM, self.on_entry)
+        self.batches.follow(D.ARMS)
         self.live.start()  # OSError: the port is taken
         self.create_subscription(RunInfo, C.RUN_INFO, self.on_run_info, qos.LATCHED)
         runtime.wall_timer(self, 0.1, self.live.resend_latched)
@@ -93,24 +92,16 @@ class ViewerNode(Node):
             cls, topic, lambda data, t=topic: self.live.log(t, data), profile, raw=True
         )
 
-    def expand_batches(self, arms):
-        """The telemetry batches of these arms and the sim's (coop_common.telemetry): each entry is served as
-        if it had come on its own topic."""
-        for topic in C.telemetry_topics(arms):
-            if topic not in self.batch_subs:
-                self.batch_subs[topic] = self.create_subscription(
-                    MessageBatch, topic, lambda data, t=topic: self.on_batch(t, data), qos.STREAM, raw=True)
-
-    def on_batch(self, batch_topic, data):
-        for topic, cdr, _ in self.batches.entries(data, batch_topic):
-            if topic in self.subs:
-                self.live.log(topic, cdr)
+    def on_entry(self, topic, cdr, _publish_ns, _batch_topic):
+        """A telemetry batch's entry is served as if it had come on its own topic (coop_common.telemetry)."""
+        if topic in self.subs:
+            self.live.log(topic, cdr)
 
     def on_run_info(self, m):
         if self.learn_arms:  # N arms: the layout's other arms' topics
             for topic, typ in live_topic_types(list(m.arms)).items():
                 self.serve(topic, typ)
-            self.expand_batches(list(m.arms))
+            self.batches.follow(list(m.arms))
 
     def report(self):
         if self.live.failed:
