@@ -175,26 +175,21 @@ class MujocoPlant(Plant):
                 f += dist
             d.qfrc_applied[self.arm_dof[a]] = f
 
-    def advance(self, *taus) -> None:
-        if len(taus) != self.n:
-            raise ValueError(f"{self.n} torque vectors expected (one per arm), got {len(taus)}")
-        taus = tuple(self.saturate(a, t) for a, t in enumerate(taus))
+    def integrate(self, taus, t0: float):
+        """One period of MuJoCo steps from t0 (Plant.advance has saturated the torques and set k and t)."""
         h = self.dt / self.nsub
         warnings = self._mj.mjtWarning
         bad = [warnings.mjWARN_BADQPOS, warnings.mjWARN_BADQVEL, warnings.mjWARN_BADQACC]
         before = sum(int(self.data.warning[w].number) for w in bad)
         for s in range(self.nsub):
-            self._joint_forces(taus, self.t + s * h)
+            self._joint_forces(taus, t0 + s * h)
             self._mj.mj_step(self.model, self.data)
-        self.k += 1
-        self.t = self.k * self.dt
         self.data.time = self.t
         self._pull_state()
         if sum(int(self.data.warning[w].number) for w in bad) > before:   # MuJoCo reset a blown-up state
             self.y[:] = np.nan
             return
         self._mj.mj_forward(self.model, self.data)            # the constraint forces of the new state
-        self.last_tau = tuple(t.copy() for t in taus)
 
     def rhs(self, t, y, *taus):
         raise NotImplementedError("the MuJoCo plant has no right-hand side of its own: MuJoCo integrates it")

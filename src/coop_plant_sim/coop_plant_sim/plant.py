@@ -220,11 +220,16 @@ class Plant:
         if len(taus) != self.n:
             raise ValueError(f"{self.n} torque vectors expected (one per arm), got {len(taus)}")
         taus = tuple(self.saturate(a, t) for a, t in enumerate(taus))
-        self.y = dyn.rk4_step(self.y, np.ascontiguousarray(taus), self.t, self.dt, self.nsub,
-                              self.aps, self.gp, self.damping_on)
+        t0 = self.t
         self.k += 1
         self.t = self.k * self.dt          # no accumulated round-off in time
+        self.integrate(taus, t0)
         self.last_tau = tuple(t.copy() for t in taus)
+
+    def integrate(self, taus, t0: float):
+        """One period from time t0 under the (saturated) torques, into `y`: the engine's part of `advance`."""
+        self.y = dyn.rk4_step(self.y, np.ascontiguousarray(taus), t0, self.dt, self.nsub, self.aps, self.gp,
+                              self.damping_on)
 
     def rhs(self, t, y, *taus):
         return dyn.rhs(t, np.asarray(y, float), np.ascontiguousarray(taus, dtype=float), self.aps, self.gp,
