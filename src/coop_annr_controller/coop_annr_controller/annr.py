@@ -7,6 +7,7 @@ Two variants share this one implementation (docs/control.md lists every differen
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ from coop_common.spec import doc
 from . import annr_kernel as K
 from .calibration import BaseCalibration
 from .kinematics import ArmModel, ADAPTED, theta_B
-from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
+from .laws import Elapsed, Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 # RBF centres as printed (32 rows x 5 nodes); the first N_INPUTS rows are used (docs/control.md, gap G1).
 _R = lambda *v: list(v)  # noqa: E731
@@ -126,6 +127,7 @@ class AnnrController:
         self.theta = theta_B(believed_base, lengths)           # theta_hat_Bi (Eq. 3)
         self.Theta = None                                      # NN weights Theta_hat_i (Eq. 10), set below
         self.int_e = np.zeros(3)                               # int_0^t e (Eq. 13)
+        self.elapsed = Elapsed(self.dt)                        # the time each step integrates over
         self._theta_F = 0.0                                    # ||Theta_hat||_F, kept current
         self.centres = PRINTED_CENTRES[:N_INPUTS]
         self.joint_inputs = gains.rbf_inputs == "joints"
@@ -148,14 +150,14 @@ class AnnrController:
         the gains of Eqs. 13-14 and 21-25 change; the network's shape was fixed at construction)."""
         self.g = gains
         self.KI, self.KV, self.KP = (np.asarray(v, float) for v in (gains.K_I, gains.K_V, gains.K_P))
-        self._P = K.pack_gains(gains, self.dt, self._inv_b2_joint if self.joint_inputs else self._inv_b2)
+        self._P = K.pack_gains(gains, self._inv_b2_joint if self.joint_inputs else self._inv_b2)
 
     def _warm_up(self):
         """Load the compiled law (numba's cache: ~0.4 s, once per process) now, not inside the first control period:
         a realtime graph would otherwise hold at step 1 (the sim's deadline) while the first step loads it."""
         z3 = np.zeros(3)
         K.law_step(self._P, Y_B, ADAPTED, self.centres, self._grid, z3, _NO_XI, z3, z3, z3, z3, z3, z3, np.eye(3),
-                   self.theta, self.Theta, self.int_e, 0.0, _NO_PULL)
+                   self.theta, self.Theta, self.int_e, 0.0, _NO_PULL, self.dt)
 
     @property
     def yaw(self) -> float:
@@ -189,8 +191,8 @@ class AnnrController:
     def own_at(self, step: int, own: Estimate) -> Estimate:
         """Our estimate of `step`, to time-align e_s with a peer estimate of that step (D5). In realtime this arm
         answers only the newest state, so after a late period it has no estimate of the steps it skipped: then the
-        nearest one it has within STALE_WINDOW steps stands in (D5a). Lockstep never skips a step: there a missing
-        one is an error."""
+        nearest one it has within STALE_WINDOW steps, carried to `step` along its own rate, stands in (D5a).
+        Lockstep never skips a step: there a missing one is an error."""
         mine = self._own.get(step)
         if mine is None and len(self._own) == 1:
             mine = own               # a (re)start at step k > 0: no own estimate of k - 1 yet, for this one step
@@ -198,6 +200,8 @@ class AnnrController:
             near = min(self._own, key=lambda s: (abs(s - step), s))
             if abs(near - step) <= STALE_WINDOW:
                 mine = self._own[near]
+                moved = (step - near) * self.dt * np.asarray(mine.pose_rate, float)
+                mine = dataclasses.replace(mine, step=step, pose=np.asarray(mine.pose, float) + moved)
         if mine is None:
             raise ValueError(f"arm {self.arm}: no own estimate for peer step {step} (own step {own.step})")
         return mine
@@ -213,15 +217,16 @@ class AnnrController:
         e_s, e_s_d = sync_error(as_peers(peer), lambda j: self.own_at(j, own))
         pull = self.sensor.pull(self.theta) if self.sensor is not None else _NO_PULL     # D8.3
         q_abs = np.asarray(self.model.absolute(q), float)
+        h = self.elapsed(own.step)
         xi_paper = _NO_XI if self.joint_inputs else np.concatenate((q, qd, xd, xd_d, xd_dd))   # gap G1
         # Eqs. 11, 13-25 in annr_kernel.law_step (the one implementation of the law's arithmetic)
         tau, e, vs, s, self.theta, self.Theta, self.int_e, self._theta_F, self.last_psi_max = K.law_step(
             self._P, Y_B, ADAPTED, self.centres, self._grid, q_abs, xi_paper, np.asarray(x_hat, float),
             np.asarray(x_hat_d, float), np.asarray(xd, float), np.asarray(xd_d, float), e_s, e_s_d,
             np.ascontiguousarray(J, float), self.theta, np.ascontiguousarray(self.Theta, float), self.int_e,
-            float(self._theta_F), pull)
+            float(self._theta_F), pull, h)
         if g.kappa_yaw or self.sensor is not None and self.sensor.yaw:     # D9: the base yaw (relative, absolute)
-            self.model.yaw += self.dt * (-g.kappa_yaw * float(e_s[2]) + (self.sensor.pull_yaw(self.model.yaw)
-                                                                         if self.sensor is not None else 0.0))
+            pull_yaw = self.sensor.pull_yaw(self.model.yaw) if self.sensor is not None else 0.0
+            self.model.yaw += h * (-g.kappa_yaw * float(e_s[2]) + pull_yaw)
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
                           nn_weight_norm=self._theta_F, base=self.theta[:2].copy(), yaw=self.model.yaw)

@@ -19,20 +19,20 @@ from .kinematics import solve3
 
 # ---- packed gains (AnnrGains -> pack_gains), kept in one place -------------------------------------------------
 P_KI, P_KV, P_KP = 0, 3, 6
-(P_ALPHA, P_BETA, P_KAPPA, P_ETA, P_B0, P_B1, P_W1D, P_W1ON, P_SW, P_LEAK, P_BOUND, P_ESLAW, P_DT, P_SCALE,
- P_INVB2, P_JOINTS) = range(9, 25)
-P_SIZE = 25
+(P_ALPHA, P_BETA, P_KAPPA, P_ETA, P_B0, P_B1, P_W1D, P_W1ON, P_SW, P_LEAK, P_BOUND, P_ESLAW, P_SCALE,
+ P_INVB2, P_JOINTS) = range(9, 24)
+P_SIZE = 24
 
 
-def pack_gains(g, dt: float, inv_b2: float) -> np.ndarray:
-    """AnnrGains (+ the control period and the RBF's 1/b^2, per input kind) as the kernel's float vector."""
+def pack_gains(g, inv_b2: float) -> np.ndarray:
+    """AnnrGains (+ the RBF's 1/b^2, per input kind) as the kernel's float vector."""
     P = np.zeros(P_SIZE)
     P[P_KI:P_KI + 3], P[P_KV:P_KV + 3], P[P_KP:P_KP + 3] = g.K_I, g.K_V, g.K_P
     P[P_ALPHA], P[P_BETA], P[P_KAPPA], P[P_ETA] = g.alpha, g.beta, g.kappa, g.eta
     P[P_B0], P[P_B1], P[P_W1D], P[P_W1ON] = g.b0, g.b1, g.w1_damping, float(g.w1_enabled)
     P[P_SW], P[P_LEAK], P[P_BOUND], P[P_ESLAW] = g.sign_width, float(g.nn_leak_term), g.nn_weight_bound, \
         float(g.base_law_uses_e_s)
-    P[P_DT], P[P_SCALE], P[P_INVB2], P[P_JOINTS] = dt, g.rbf_output_scale, inv_b2, float(g.rbf_inputs == "joints")
+    P[P_SCALE], P[P_INVB2], P[P_JOINTS] = g.rbf_output_scale, inv_b2, float(g.rbf_inputs == "joints")
     return P
 
 
@@ -73,13 +73,14 @@ def rbf_centres(xi, centres, inv_b2):
 
 @njit(cache=True)
 def law_step(P, Y_B, adapted, centres, grid, q_abs, xi_paper, x_hat, x_hat_d, xd, xd_d, e_s, e_s_d, J, theta,
-             Theta, int_e, theta_F, pull):
+             Theta, int_e, theta_F, pull, dt):
     """One control period of Eqs. 13-25 (docs/control.md maps each line). `q_abs`: the joint angles with the base
     yaw (L1's input); `xi_paper`: the printed 27 inputs without e_s and theta_B (q, q_d, x_d, x_d_dot, x_d_ddot);
-    `pull`: D8.3's sensor term on B_x, B_y (zeros without a sensor). Returns (tau, e, varsigma, s, theta, Theta,
-    int_e, ||Theta||_F, max psi) with the adapted parameters after one explicit Euler step."""
+    `pull`: D8.3's sensor term on B_x, B_y (zeros without a sensor); `dt`: the time integrated over (laws.Elapsed).
+    Returns (tau, e, varsigma, s, theta, Theta, int_e, ||Theta||_F, max psi) with the adapted parameters after one
+    explicit Euler step of `dt`."""
     KI, KV, KP = P[P_KI:P_KI + 3], P[P_KV:P_KV + 3], P[P_KP:P_KP + 3]
-    beta, dt = P[P_BETA], P[P_DT]
+    beta = P[P_BETA]
     e = x_hat - xd                                                     # Eq. 11
     e_d = x_hat_d - xd_d
     vs = e + beta * (e_s + KI * int_e)                                 # Eq. 13
@@ -109,7 +110,7 @@ def law_step(P, Y_B, adapted, centres, grid, q_abs, xi_paper, x_hat, x_hat_d, xd
     YbT_esd = Y_B.T @ e_s_d
     w2 = -(P[P_B0] * theta_F * math.sqrt(np.sum(YbT_esd * YbT_esd)) + P[P_B1] * s_norm) * sgn   # Eq. 23
     tau = h_hat - J.T @ E - w1E + w2                                   # Eq. 21
-    # ---- adaptation, explicit Euler over one control period ----------------------------------------------------
+    # ---- adaptation, explicit Euler over dt --------------------------------------------------------------------
     sTsgn = s[0] * sgn[0] + s[1] * sgn[1] + s[2] * sgn[2]
     rate = dt * P[P_ETA]
     decay = 1.0 - rate * s_norm

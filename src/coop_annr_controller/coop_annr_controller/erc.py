@@ -18,7 +18,7 @@ from coop_common.defaults import load_share
 from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
-from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
+from .laws import Elapsed, Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 
 @dataclass
@@ -53,6 +53,7 @@ class ErcController:
         self.theta = theta_B(believed_base, lengths)
         self.set_gains(gains)
         self.sigma = np.zeros(3)
+        self.elapsed = Elapsed(self.dt)
         self.s0 = None
 
     def set_gains(self, gains: ErcGains):
@@ -75,7 +76,7 @@ class ErcController:
         s_q = s - s_init * np.exp(-self.g.k * (t - t0))
         s_r = s_q + self.g.alpha * self.sigma
         tau = -self.g.K_d * s_r - J.T @ self.f_d                          # Eq. 40 with K_f = 0
-        self.sigma = self.sigma + self.dt * np.sign(s_q)
+        self.sigma = self.sigma + self.elapsed(own.step) * np.sign(s_q)
         e_s = sync_error(as_peers(peer), lambda j: own)[0]                # reported only (Eq. 12 / D7)
         return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=xe, e_s=e_s, s=s_q,
                           base=self.theta[:2].copy())

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coop_common.contract import DELAY_MARGIN_S
+
 
 @dataclass
 class Estimate:
@@ -31,6 +33,26 @@ class StepResult:
     nn_weight_norm: float = 0.0
     base: np.ndarray = field(default_factory=lambda: np.zeros(2))
     yaw: float = 0.0                # the base-yaw estimate (D9)
+
+
+class Elapsed:
+    """The time a law integrates over at a step (explicit Euler): the periods since the step it answered last.
+
+    In lockstep that is always one period. In realtime a controller answers only the newest state, so its answer
+    after a skipped state covers both periods. Integrating one period there would run the arms' adaptation at
+    different rates, and the sum of their base estimates, which e_s does not observe (Eq. 25: each arm moves by
+    -kappa e_s, and e_s,1 = -e_s,2), would drift with it. At most the delay margin: a longer gap is one the sim held
+    the arm for. A law restarted from a checkpoint integrates one period at its first step."""
+
+    def __init__(self, dt: float):
+        self.dt = float(dt)
+        self.max_periods = max(1, int(DELAY_MARGIN_S / self.dt + 1e-9))
+        self.last = None
+
+    def __call__(self, step: int) -> float:
+        periods = 1 if self.last is None else min(max(step - self.last, 1), self.max_periods)
+        self.last = step
+        return self.dt * periods
 
 
 def kinematic_estimate(model, arm: int, step: int, q, qd, theta):

@@ -12,7 +12,7 @@ import numpy as np
 from coop_common.spec import doc
 
 from .kinematics import ArmModel, solve3, theta_B
-from .laws import Estimate, StepResult, as_peers, kinematic_estimate, sync_error
+from .laws import Elapsed, Estimate, StepResult, as_peers, kinematic_estimate, sync_error
 
 
 @dataclass
@@ -39,6 +39,7 @@ class PidController:
         self.theta = theta_B(believed_base, lengths)
         self.set_gains(gains)
         self.int_q = np.zeros(3)
+        self.elapsed = Elapsed(self.dt)
 
     def set_gains(self, gains: PidGains):
         """Use `gains` from the next step on."""
@@ -54,7 +55,7 @@ class PidController:
         qd_d = solve3(self.model.jacobian(q_d, self.theta), xd_d)
         qe = q_d - q
         tau = self.KP * qe + self.KI * self.int_q + self.KD * (qd_d - qd)  # Eq. 39
-        self.int_q = self.int_q + self.dt * qe
+        self.int_q = self.int_q + self.elapsed(own.step) * qe
         e = own.pose - xd
         e_s = sync_error(as_peers(peer), lambda j: own)[0]                # reported only (Eq. 12 / D7)
         return StepResult(tau=tau, x_desired=xd, x_estimate=own.pose, e=e, e_s=e_s, base=self.theta[:2].copy())

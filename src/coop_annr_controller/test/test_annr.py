@@ -103,25 +103,35 @@ def test_sync_error_is_antisymmetric_bit_exactly(ref):
         prev = own
 
 
-def test_own_estimate_of_a_skipped_step_is_the_nearest_one(ref):
+def test_own_estimate_of_a_skipped_step_is_the_nearest_one_carried_along_its_rate(ref):
     """D5a: a realtime arm that answered only states 0..3 and 10 time-aligns with a peer estimate of step 8 using
-    its own estimate of step 10 (the nearest it has), and refuses one beyond STALE_WINDOW."""
+    its own estimate of step 10 (the nearest it has) moved back 2 periods along its rate, and refuses one beyond
+    STALE_WINDOW."""
     from coop_common.exchange import STALE_WINDOW
     c = make_controller(1, "annr", "working", {}, (-0.39, 0.01), "hold", psi=0.0, realtime=True)
     lock = _pair("working")[0]
     q = ref.static_grasp()[0]
-    mine = {k: c.estimate(k, q + 1e-3 * k, np.zeros(3)) for k in (0, 1, 2, 3, 10)}
-    locked = {k: lock.estimate(k, q + 1e-3 * k, np.zeros(3)) for k in (0, 1, 2, 3, 10)}
+    qd = np.array([0.3, -0.2, 0.1])
+    mine = {k: c.estimate(k, q + 1e-3 * k, qd) for k in (0, 1, 2, 3, 10)}
+    locked = {k: lock.estimate(k, q + 1e-3 * k, qd) for k in (0, 1, 2, 3, 10)}
     with pytest.raises(ValueError, match="no own estimate for peer step"):
         lock.own_at(8, locked[10])                                # lockstep: a missing step is an error
     assert c.own_at(2, mine[10]) is mine[2]                       # the exact step when it has it
-    assert c.own_at(8, mine[10]) is mine[10]                      # 8 -> 10 (2 away) rather than 3 (5 away)
-    assert c.own_at(5, mine[10]) is mine[3]
+
+    def carried(src, step):
+        got = c.own_at(step, mine[10])
+        rate = np.asarray(mine[src].pose_rate)
+        assert np.linalg.norm(rate) > 0.01
+        assert got.step == step and np.array_equal(got.pose_rate, mine[src].pose_rate)
+        assert np.allclose(got.pose, mine[src].pose + (step - src) * c.dt * rate, rtol=0, atol=1e-15)
+    carried(10, 8)                                                # 8 <- 10 (2 away) rather than 3 (5 away)
+    carried(3, 5)
     with pytest.raises(ValueError, match="no own estimate for peer step"):
         c.own_at(10 + STALE_WINDOW + 1, mine[10])
     late = make_controller(1, "annr", "working", {}, (-0.39, 0.01), "hold", psi=0.0, realtime=True)
     later = {k: late.estimate(k, q, np.zeros(3)) for k in (500, 505)}
-    assert late.own_at(503, later[505]) is later[505]               # the distance in steps, late in a run too
+    assert late.own_at(503, later[505]).step == 503               # the distance in steps, late in a run too
+    assert np.array_equal(late.own_at(503, later[505]).pose, later[505].pose)   # at rest: the same pose
 
 
 def _run_static(ref, variant, steps=250):
@@ -147,6 +157,32 @@ def test_working_base_law_reduces_relative_base_error(ref):
     assert err[-1].max() < 1e-6                    # Eq. 25 (working): converges on e_s
     common = ctrls[0].theta[:2] + ctrls[1].theta[:2]
     assert np.allclose(common, [0.0, 0.01], atol=1e-12)   # common mode is unobservable and untouched
+
+
+def test_an_arm_that_skips_states_integrates_the_time_it_skipped_so_the_common_mode_stays(ref):
+    """Realtime: arm 1 answers only every other state (it is late), arm 2 every one. Each integrates the time since
+    its last answer (laws.Elapsed), so Eq. 25 moves both at the same rate and the sum of the base estimates, which
+    e_s does not observe, stays where it started. With an adaptation slower than the period (kappa = 0.005: about
+    100 steps to converge), integrating one period per answer moves it 6.9 mm of the 2 cm relative error; the time
+    skipped, 0.24 mm."""
+    ctrls = [make_controller(i, "annr", "working", {"kappa": 0.005}, b, "hold", psi=(0.0, math.pi)[i - 1],
+                             realtime=True)
+             for i, b in ((1, (-0.39, 0.01)), (2, (0.39, 0.0)))]
+    qs = ref.static_grasp()
+    newest = [None, None]
+    for k in range(1500):
+        for i in (0, 1):
+            if i == 0 and k % 2:
+                continue                                          # arm 1 skips the odd states
+            own = ctrls[i].estimate(k, qs[i], np.zeros(3))
+            peer = newest[1 - i] if newest[1 - i] is not None else own
+            ctrls[i].step(k / 250, qs[i], np.zeros(3), own, peer)
+            newest[i] = own
+    assert ctrls[0].elapsed.max_periods == 2                      # 8 ms at 250 Hz: a skipped state is inside it
+    rel = ctrls[1].theta[:2] - ctrls[0].theta[:2]
+    assert np.allclose(rel, [0.8, 0.0], atol=1e-4)                # still converged on e_s
+    common = ctrls[0].theta[:2] + ctrls[1].theta[:2]
+    assert np.allclose(common, [0.0, 0.01], atol=0.5e-3)
 
 
 def test_literal_base_law_cannot_calibrate_a_static_error(ref):

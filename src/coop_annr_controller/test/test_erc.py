@@ -42,7 +42,9 @@ def test_two_steps_match_eq_40(ref):
     assert np.allclose(rb.s, s_q, rtol=1e-9, atol=1e-12)
     s_r = s_q + GAINS["alpha"] * sigma0
     assert np.allclose(rb.tau, -GAINS["K_d"] * s_r - ref.jac(qb).T @ f_d, rtol=1e-9, atol=1e-9)
-    assert np.allclose(c.sigma, sigma0 + DT * np.sign(s_q), atol=1e-15)     # sigma = int sgn(s_q) dt
+    # sigma = int sgn(s_q) dt: 5 periods after the first step, of which the delay margin's 2 are integrated
+    assert c.elapsed.max_periods == 2
+    assert np.allclose(c.sigma, sigma0 + 2 * DT * np.sign(s_q), atol=1e-15)
     assert np.abs(s_q).min() > 1e-6                                            # every sign is defined
 
 

@@ -18,6 +18,11 @@ class Exit(enum.IntEnum):
     REFUSED = 5         # refused by the graph: another graph is on this domain (sim), the arm is bound to another
                         # controller instance (controller)
 
+
+# Every law tracks with this much extra delay on its commands, at 250 Hz and at 1 kHz (scripts/delay_margin.py,
+# docs/control.md): the sim's default command_delay_margin, and the longest a law integrates over in one step.
+DELAY_MARGIN_S = 0.008
+
 OBJECT_POSE = "/object/pose"
 OBJECT_INTERNAL_FORCE = "/object/internal_force"
 SIM_STATUS = "/sim/status"

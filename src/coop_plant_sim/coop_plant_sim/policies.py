@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coop_common.auth import Authenticator
-from coop_common.contract import step_of_ns
+from coop_common.contract import DELAY_MARGIN_S, step_of_ns
 from coop_common.flow import FLOW_WINDOW, WRITER_DEPTH
 from coop_common.identity import REBIND_AFTER_S, InstanceGate
 from coop_common.spec import doc, specs_of
@@ -40,7 +40,7 @@ class StepperSettings:
         "realtime: time without a fresh command before the safe hold; meanwhile the plant keeps the last command (the "
         "burst margin: 32 ms moves the disc 0.02 mm under ANNR and PID, docs/control.md)", "s", lo=0.0, lo_open=True,
         hi=10.0, read_only=False))
-    command_delay_margin: float = field(default=0.008, metadata=doc(
+    command_delay_margin: float = field(default=DELAY_MARGIN_S, metadata=doc(
         "realtime: how much older than the step it is applied at a command's state may be and still be within the "
         "delay margin, a time whatever the rate (every law tracks with 8 ms of extra delay at 250 Hz and at 1 kHz, PID "
         "fails at 12 ms: scripts/delay_margin.py, docs/control.md); older commands are applied and counted",
