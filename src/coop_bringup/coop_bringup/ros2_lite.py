@@ -26,7 +26,10 @@ import yaml
 from coop_common.spec import PARAMETER_VALUE_FIELDS, parameter_value
 
 DISCOVERY_S = 3.0                      # how long the graph is watched before a topic or node is called missing
-SETTLED_S = 1.0                        # a topic list that has not changed for this long is the graph
+# A topic and node list that has not changed for this long is the graph. A participant that is busy stepping on a
+# loaded host answers discovery late: 1 s left the sim's topics out of `topic list` in 2 of 7 fresh-clone suites.
+SETTLED_S = 2.0
+LIST_S = 8.0                           # the longest `topic list` watches a graph that keeps changing
 OWN_TOPICS = {"/parameter_events", "/rosout"}   # what every rclpy node has, this one too
 
 
@@ -129,17 +132,18 @@ class Graph:
             self.ex.spin_once(timeout_sec=0.05)
 
     def topics(self) -> dict:
-        """{topic: [types]} once discovery has settled: no change for SETTLED_S once another process's topic shows
-        (this node's own, /parameter_events and /rosout, show at once), at most DISCOVERY_S."""
-        seen, stable_since, end = None, time.monotonic(), time.monotonic() + DISCOVERY_S
+        """{topic: [types]} once discovery has settled: neither the topics nor the nodes changed for SETTLED_S once
+        another process's topic shows (this node's own, /parameter_events and /rosout, show at once), at most
+        LIST_S."""
+        seen, stable_since, end = None, time.monotonic(), time.monotonic() + LIST_S
         while time.monotonic() < end:
-            now = dict(self.node.get_topic_names_and_types())
+            now = (dict(self.node.get_topic_names_and_types()), sorted(self.node.get_node_names_and_namespaces()))
             if now != seen:
                 seen, stable_since = now, time.monotonic()
-            elif set(now) - OWN_TOPICS and time.monotonic() - stable_since >= SETTLED_S:
+            elif set(now[0]) - OWN_TOPICS and time.monotonic() - stable_since >= SETTLED_S:
                 break
             self.spin(0.05)
-        return seen or {}
+        return seen[0] if seen else {}
 
     def topic_type(self, topic: str, wait_s: float):
         """The message class of `topic`, waiting up to `wait_s` for a publisher to appear."""
