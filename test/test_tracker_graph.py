@@ -2,13 +2,18 @@
 measurements (same steps, stamps, delivery, values), the controllers calibrate their bases from them exactly as
 the batch runner's cores do, and a bag keeps them."""
 import numpy as np
+import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from graphutil import spin_until
 
 
-def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
+@pytest.mark.parametrize("batch", [1, 10])
+def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx, batch):
+    """With the telemetry in batches of 10 too: in lockstep the sim's status, the tracker's input, keeps its own
+    topic, and every state goes out once (a batched status made each sample wait for its batch, and the sim re-sent
+    the state it waited on)."""
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from coop_batch.batch import Scenario, run
     from coop_annr_controller.controller_node import ControllerNode
@@ -18,7 +23,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
     from coop_msgs.msg import ControllerStatus, SimStatus
     sensor = {"outlier_fraction": 0.05, "dropout_start": [0.3], "dropout_length": 0.2}
     P = lambda **kw: [Parameter(k, value=v) for k, v in kw.items()]   # noqa: E731
-    sim = SimNode(parameter_overrides=P(duration=1.0))
+    sim = SimNode(parameter_overrides=P(duration=1.0, telemetry_batch=batch))
     nodes = [sim, TrackerNode(parameter_overrides=P(**sensor)),
              *[ControllerNode(namespace=f"/arm{a}", parameter_overrides=P(arm=a, object_sensor=True)) for a in (1, 2)]]
     probe = rclpy_ctx.create_node("probe")
@@ -35,6 +40,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
         ex.add_node(n)
     try:
         assert spin_until(ex, lambda: sim.done, 120.0)
+        assert spin_until(ex, lambda: len(status) >= 251, 5.0), len(status)
         spin_until(ex, lambda: len(got) >= 50, 3.0)
         from coop_plant_sim.health import TrackerHealth
         (health,) = TrackerHealth(nodes[1], "object_tracker").reports()     # its /diagnostics, counted from 0
@@ -42,6 +48,7 @@ def test_tracker_node_in_lockstep_equals_the_batch_sensor(rclpy_ctx):
         ex.shutdown()
         for n in (*nodes, probe):
             n.destroy_node()
+    assert [m.step for m in status] == list(range(251))           # every state once: none re-sent
     _, ctrls, rec = run(Scenario(duration=1.0, object_sensor=sensor, calibration={}))
     want = [m for _, m in rec.measured]
     stamp = lambda m: (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // 4_000_000   # noqa: E731

@@ -16,26 +16,27 @@ from .telemetry import Batcher, BatchError, expand
 
 class TelemetryOut:
     """`publish(step, topic, msg)` per message, `end_step()` after each step, `flush()` before the node stops.
-    `topics` maps each telemetry topic (as the node names it) to its message class."""
+    `topics` maps each telemetry topic (as the node names it) to its message class. `live`: those of `topics` that
+    always go out at once on their own publisher, whatever `every` is (what another node waits on to step)."""
 
-    def __init__(self, node, batch_topic: str, topics: dict, every: int, period_ns: int):
+    def __init__(self, node, batch_topic: str, topics: dict, every: int, period_ns: int, live=()):
         self.period_ns = int(period_ns)
         self.batcher = Batcher(every) if every > 1 else None
-        self.pubs = {}
+        own = topics if self.batcher is None else {t: cls for t, cls in topics.items() if t in live}
+        self.pubs = {t: node.create_publisher(cls, t, qos.STEP) for t, cls in own.items()}
         self.pub_batch = None
-        if self.batcher is None:
-            self.pubs = {t: node.create_publisher(cls, t, qos.STEP) for t, cls in topics.items()}
-        else:
+        if self.batcher is not None:
             self.pub_batch = node.create_publisher(MessageBatch, batch_topic, qos.STEP)
             self.names = {t: node.resolve_topic_name(t) for t in topics}     # absolute, as the recorder names them
 
     def publishers(self) -> list:
         """The publishers on the graph (what a reader of this node's telemetry subscribes to)."""
-        return list(self.pubs.values()) if self.batcher is None else [self.pub_batch]
+        return list(self.pubs.values()) + ([self.pub_batch] if self.pub_batch is not None else [])
 
     def publish(self, step: int, topic: str, msg):
-        if self.batcher is None:
-            self.pubs[topic].publish(msg)
+        pub = self.pubs.get(topic)
+        if pub is not None:
+            pub.publish(msg)
             return
         self.batcher.add(step, self.names[topic], serialize_message(msg), time.time_ns())
 

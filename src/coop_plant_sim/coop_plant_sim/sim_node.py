@@ -9,7 +9,7 @@ Publishes (absolute names, coop_common.contract):
   /sim/status              coop_msgs/SimStatus          (ground truth incl. true bases; rejection counters)
   /clock                   rosgraph_msgs/Clock          (publish_clock: true)    N arms: n_arms, armK.* params
   /sim/telemetry           coop_msgs/MessageBatch with telemetry_batch > 1: the grasp wrenches, the pose,
-                           the internal force, the status (and in realtime /clock) in batches
+                           the internal force (and in realtime the status and /clock) in batches
   /sim/run, /sim/run_state coop_msgs/RunInfo, RunState (latched: the run id; on change: safe hold, held time)
   /sim/progress            coop_msgs/RunProgress (latched, once per simulated second: how far the run is)
   /tf, /tf_static, /markers, /arm<i>/robot_description  3D views at viz_rate (frames.SimView, tfout)
@@ -201,7 +201,8 @@ class SimNode(Node):
 
     def create_state_publishers(self, publish_clock: bool, batch: int):
         """Every per-step topic: the joint states on their own (the controllers' critical path), the rest as
-        telemetry, batched when batch > 1. In lockstep /clock is the graph's time source: never batched."""
+        telemetry, batched when batch > 1. A lockstep graph steps on /clock (its time source) and on
+        /sim/status (the tracker's input, whose samples the controllers wait for): those are never batched."""
         self.pub_js = [
             self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms
         ]
@@ -210,12 +211,11 @@ class SimNode(Node):
         telemetry[C.OBJECT_POSE] = PoseStamped
         telemetry[C.OBJECT_INTERNAL_FORCE] = InternalForce
         telemetry[C.SIM_STATUS] = SimStatus
-        clock_live = publish_clock and (batch == 1 or self.stepper.mode == "lockstep")
-        self.batched_clock = publish_clock and not clock_live
-        if self.batched_clock:
+        if publish_clock:
             telemetry[C.CLOCK] = Clock
-        self.tele = TelemetryOut(self, C.SIM_TELEMETRY, telemetry, batch, self.stepper.period_ns)
-        self.pub_clock = self.create_publisher(Clock, C.CLOCK, qos.STEP) if clock_live else None
+        live = (C.CLOCK, C.SIM_STATUS) if self.stepper.mode == "lockstep" else ()
+        self.tele = TelemetryOut(self, C.SIM_TELEMETRY, telemetry, batch, self.stepper.period_ns, live)
+        self.publish_clock = publish_clock
         self.msg_js = [JointState(name=C.joint_names(a)) for a in self.arms]  # built once, refilled
         bases = [arm.base for _, arm in self.plant.params.arms]
         self.msg_status = M.true_bases(SimStatus(run_id=self.run_id, mode=self.stepper.mode), bases)
@@ -339,9 +339,7 @@ class SimNode(Node):
             wall_ns,
         )
         self.tele.publish(k, C.SIM_STATUS, status)
-        if self.pub_clock is not None:
-            self.pub_clock.publish(M.clock(st))
-        elif self.batched_clock:
+        if self.publish_clock:
             self.tele.publish(k, C.CLOCK, M.clock(st))
         self.tele.end_step()
         self.tf.send(
