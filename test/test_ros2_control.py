@@ -97,20 +97,20 @@ def test_the_standard_interface_refuses_lockstep_in_one_line():
 
 
 def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as_well_as_over_coop(tmp_path):
-    """The same realtime graph (sim, two ANNR controllers, object tracker, recorder) twice: on the coop interface,
-    and with `interface:=ros2_control` on the sim and the controllers (JointState in, Float64MultiArray efforts out,
-    no run identity on the commands). The standard run tracks the circle within 2x of the coop run's error.
+    """The same realtime graph (sim, two ANNR controllers, recorder) twice: on the coop interface, and with
+    `interface:=ros2_control` on the sim and the controllers (JointState in, Float64MultiArray efforts out, no run
+    identity on the commands). The standard run tracks the circle within 2x of the coop run's error.
 
-    The tracker calibrates the absolute base (D8). Without it, the sum of the arms' base estimates is unobservable
-    (e_s sees only their difference) and is set in the first ~10 steps by which peer estimate each arm's answer
-    happened to use: 0.04-2.4 mm of x error in 11 realtime runs of either interface beside two CPU hogs, which says
-    nothing about the interface. With it, 0.029-0.040 mm in 6."""
+    The sum of the arms' base estimates is unobservable (e_s sees only their difference), so it stays where the
+    arms' timing leaves it: each arm integrating every estimate pair once (D5c) keeps it at the lockstep value in
+    either interface (0.036-0.038 mm of x error in 8 standard runs beside 2-5 CPU hogs; 0.04-2.4 mm in 11 runs when
+    each answer integrated the e_s it used)."""
     from coop_analysis.metrics import load_bag, summarize
     from coop_bringup import graph
     got = {}
     for name, interface in (("coop", "coop"), ("standard", "ros2_control")):
         bag, codes, _ = graph.run(duration=8.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
-                                  progress=False, authenticate=False, interface=interface, object_sensor=True)
+                                  progress=False, authenticate=False, interface=interface)
         assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
         s = summarize(load_bag(bag))
         got[name] = s

@@ -157,7 +157,7 @@ class AnnrController:
         a realtime graph would otherwise hold at step 1 (the sim's deadline) while the first step loads it."""
         z3 = np.zeros(3)
         K.law_step(self._P, Y_B, ADAPTED, self.centres, self._grid, z3, _NO_XI, z3, z3, z3, z3, z3, z3, np.eye(3),
-                   self.theta, self.Theta, self.int_e, 0.0, _NO_PULL, self.dt)
+                   self.theta, self.Theta, self.int_e, 0.0, _NO_PULL, self.dt, z3, self.dt)
 
     @property
     def yaw(self) -> float:
@@ -206,8 +206,20 @@ class AnnrController:
             raise ValueError(f"arm {self.arm}: no own estimate for peer step {step} (own step {own.step})")
         return mine
 
-    def step(self, t: float, q, qd, own: Estimate, peer) -> StepResult:
-        """`peer`: the estimate of the one peer (Eq. 12), or the estimates of every neighbour (D7)."""
+    def paired(self, pairs, degree: int):
+        """D5c: e_s of `pairs` as (their mean, the time they cover), so that the two multiply to the integral of
+        Eq. 12 over them: each pair one period of (x_hat_i - x_hat_j) / degree (D7); (zeros, 0) for no pair."""
+        if not pairs:
+            return np.zeros(3), 0.0
+        total = np.zeros(3)
+        for mine, theirs in pairs:
+            total += np.asarray(mine.pose, float) - np.asarray(theirs.pose, float)
+        return total / len(pairs), self.dt * len(pairs) / max(degree, 1)
+
+    def step(self, t: float, q, qd, own: Estimate, peer, pairs=None) -> StepResult:
+        """`peer`: the estimate of the one peer (Eq. 12), or the estimates of every neighbour (D7). `pairs`
+        (realtime): the (own, peer) estimate pairs completed since the last step (exchange.SyncLedger), which Eq. 25
+        and D9 integrate instead of this step's e_s (D5c); None: this step's e_s over the elapsed time."""
         g = self.g
         xd, xd_d, xd_dd = self.traj(t)
         x_hat, x_hat_d = own.pose, own.pose_rate
@@ -218,15 +230,16 @@ class AnnrController:
         pull = self.sensor.pull(self.theta) if self.sensor is not None else _NO_PULL     # D8.3
         q_abs = np.asarray(self.model.absolute(q), float)
         h = self.elapsed(own.step)
+        es_base, h_base = (e_s, h) if pairs is None else self.paired(pairs, len(as_peers(peer)))
         xi_paper = _NO_XI if self.joint_inputs else np.concatenate((q, qd, xd, xd_d, xd_dd))   # gap G1
         # Eqs. 11, 13-25 in annr_kernel.law_step (the one implementation of the law's arithmetic)
         tau, e, vs, s, self.theta, self.Theta, self.int_e, self._theta_F, self.last_psi_max = K.law_step(
             self._P, Y_B, ADAPTED, self.centres, self._grid, q_abs, xi_paper, np.asarray(x_hat, float),
             np.asarray(x_hat_d, float), np.asarray(xd, float), np.asarray(xd_d, float), e_s, e_s_d,
             np.ascontiguousarray(J, float), self.theta, np.ascontiguousarray(self.Theta, float), self.int_e,
-            float(self._theta_F), pull, h)
+            float(self._theta_F), pull, h, es_base, h_base)
         if g.kappa_yaw or self.sensor is not None and self.sensor.yaw:     # D9: the base yaw (relative, absolute)
             pull_yaw = self.sensor.pull_yaw(self.model.yaw) if self.sensor is not None else 0.0
-            self.model.yaw += h * (-g.kappa_yaw * float(e_s[2]) + pull_yaw)
+            self.model.yaw += h_base * (-g.kappa_yaw * float(es_base[2])) + h * pull_yaw
         return StepResult(tau=tau, x_desired=xd, x_estimate=x_hat, e=e, e_s=e_s, varsigma=vs, s=s,
                           nn_weight_norm=self._theta_F, base=self.theta[:2].copy(), yaw=self.model.yaw)

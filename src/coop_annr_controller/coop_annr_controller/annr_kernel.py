@@ -73,12 +73,14 @@ def rbf_centres(xi, centres, inv_b2):
 
 @njit(cache=True)
 def law_step(P, Y_B, adapted, centres, grid, q_abs, xi_paper, x_hat, x_hat_d, xd, xd_d, e_s, e_s_d, J, theta,
-             Theta, int_e, theta_F, pull, dt):
+             Theta, int_e, theta_F, pull, dt, es_base, dt_base):
     """One control period of Eqs. 13-25 (docs/control.md maps each line). `q_abs`: the joint angles with the base
     yaw (L1's input); `xi_paper`: the printed 27 inputs without e_s and theta_B (q, q_d, x_d, x_d_dot, x_d_ddot);
-    `pull`: D8.3's sensor term on B_x, B_y (zeros without a sensor); `dt`: the time integrated over (laws.Elapsed).
+    `pull`: D8.3's sensor term on B_x, B_y (zeros without a sensor); `dt`: the time integrated over (laws.Elapsed);
+    `es_base`, `dt_base`: the e_s that working Eq. 25 integrates and over how long (lockstep: e_s and dt; realtime:
+    the mean of the estimate pairs completed since the last step and their periods, D5c).
     Returns (tau, e, varsigma, s, theta, Theta, int_e, ||Theta||_F, max psi) with the adapted parameters after one
-    explicit Euler step of `dt`."""
+    explicit Euler step."""
     KI, KV, KP = P[P_KI:P_KI + 3], P[P_KV:P_KV + 3], P[P_KP:P_KP + 3]
     beta = P[P_BETA]
     e = x_hat - xd                                                     # Eq. 11
@@ -125,17 +127,19 @@ def law_step(P, Y_B, adapted, centres, grid, q_abs, xi_paper, x_hat, x_hat_d, xd
             Theta_new[j, k] = w
             sq += w * w
     if P[P_ESLAW] != 0.0:
-        dtheta = -P[P_KAPPA] * (Y_B.T @ e_s)                           # Eq. 25, working (D1)
+        dtheta = -P[P_KAPPA] * (Y_B.T @ es_base)                       # Eq. 25, working (D1)
+        h_base = dt_base
     else:
         dtheta = -P[P_KAPPA] * YbT_esd * sTsgn                         # Eq. 25 as printed
-    dtheta[0] += pull[0]                                               # D8.3: the absolute base (sensor)
-    dtheta[1] += pull[1]
+        h_base = dt
     # Eq. 25's kappa Y_k^T E term is zero in the base columns (Y_k = dY/dt), and only the base is adapted
     # (Assumption 2, `adapted`), so it drops out exactly.
     theta_new = theta.copy()
     for i in range(theta.shape[0]):
         if adapted[i]:
-            theta_new[i] = theta[i] + dt * dtheta[i]
+            theta_new[i] = theta[i] + h_base * dtheta[i]
+    theta_new[0] += dt * pull[0]                                       # D8.3: the absolute base (sensor)
+    theta_new[1] += dt * pull[1]
     int_e_new = int_e + dt * e
     theta_F_new = math.sqrt(sq)
     bound = P[P_BOUND]

@@ -29,6 +29,8 @@ The rules (docs/architecture.md, "Timing" and "Faults and restarts"):
 8. A change of the law's run-time gains (`retune`) waits for the next new state: that step and every later one are
    computed with it. The step is logged and kept in `retuned`, so a batch run can apply the same change at the same
    step (`batch run --set-at`) and give the same run.
+9. Realtime: the law integrates its consensus terms (Eq. 25, D9) over the estimate pairs completed since its last
+   step, each pair once (exchange.SyncLedger, docs/control.md D5c), not over the e_s of the pair it answered with.
 """
 from __future__ import annotations
 
@@ -41,7 +43,7 @@ import numpy as np
 
 from coop_common.auth import Authenticator
 from coop_common.contract import step_of_ns
-from coop_common.exchange import PeerExchange
+from coop_common.exchange import PeerExchange, SyncLedger
 
 from .factory import check_retune, retune
 from .laws import Estimate, StepResult
@@ -109,6 +111,7 @@ class ControlLoop:
         self.sup = supervisor
         self.exchange = PeerExchange(peers, realtime=realtime)
         self.realtime = bool(realtime)
+        self.ledger = SyncLedger(self.exchange) if realtime and ctrl.needs_peer else None   # rule 9
         self.period_ns = int(period_ns)
         self.graph_ready = graph_ready if graph_ready is not None else (lambda: True)
         self.log = log if log is not None else NullLog()
@@ -233,6 +236,8 @@ class ControlLoop:
         est = self.unsent
         self.unsent = None
         self.sent.append(est)
+        if self.ledger is not None:
+            self.ledger.sent(est.estimate)
         return [est]
 
     def _try_answer(self) -> list:
@@ -242,9 +247,11 @@ class ControlLoop:
         peers = self.exchange.pick(p.k)
         if peers is None and self.ctrl.needs_peer:
             return self._flush()
+        t = self.sup.trajectory_time(p.k)
+        extra = {} if self.ledger is None else {"pairs": self.ledger.new_pairs()}
         t0 = self.clock()
         try:
-            res = self.sup.step(p.k, lambda: self.ctrl.step(self.sup.trajectory_time(p.k), p.q, p.qd, p.own, peers))
+            res = self.sup.step(p.k, lambda: self.ctrl.step(t, p.q, p.qd, p.own, peers, **extra))
         except (ValueError, np.linalg.LinAlgError) as exc:
             self.pending = None
             self.unsent = None

@@ -159,30 +159,59 @@ def test_working_base_law_reduces_relative_base_error(ref):
     assert np.allclose(common, [0.0, 0.01], atol=1e-12)   # common mode is unobservable and untouched
 
 
-def test_an_arm_that_skips_states_integrates_the_time_it_skipped_so_the_common_mode_stays(ref):
-    """Realtime: arm 1 answers only every other state (it is late), arm 2 every one. Each integrates the time since
-    its last answer (laws.Elapsed), so Eq. 25 moves both at the same rate and the sum of the base estimates, which
-    e_s does not observe, stays where it started. With an adaptation slower than the period (kappa = 0.005: about
-    100 steps to converge), integrating one period per answer moves it 6.9 mm of the 2 cm relative error; the time
-    skipped, 0.24 mm."""
-    ctrls = [make_controller(i, "annr", "working", {"kappa": 0.005}, b, "hold", psi=(0.0, math.pi)[i - 1],
-                             realtime=True)
-             for i, b in ((1, (-0.39, 0.01)), (2, (0.39, 0.0)))]
+def test_elapsed_is_the_periods_since_the_last_answer_within_the_delay_margin():
+    from coop_annr_controller.laws import Elapsed
+    at_250, at_1k = Elapsed(0.004), Elapsed(0.001)
+    assert [at_250(k) / 0.004 for k in (7, 8, 9, 11, 14, 30)] == [1, 1, 1, 2, 2, 2]      # 8 ms = 2 periods
+    assert [round(at_1k(k) / 0.001) for k in (0, 1, 5, 40)] == [1, 1, 4, 8]               # 8 ms = 8 periods
+
+
+def _realtime_pair(kappa):
+    from coop_annr_controller.loop import ControlLoop, EstimateOut
+    from coop_annr_controller.supervision import Supervisor
+    loops = []
+    for i, b in ((1, (-0.39, 0.01)), (2, (0.39, 0.0))):
+        c = make_controller(i, "annr", "working", {"kappa": kappa}, b, "hold", psi=(0.0, math.pi)[i - 1], realtime=True)
+        sup = Supervisor(c, 250.0)
+        sup.run.bind("r" * 32)
+        sup.on_run_state("r" * 32, 0, False, 0.0, 0)
+        loops.append(ControlLoop(c, sup, (3 - i,), realtime=True, period_ns=4_000_000))
+    return loops, EstimateOut
+
+
+@pytest.mark.parametrize("kappa", [0.05, 0.005])
+def test_realtime_arms_that_skip_states_and_answer_with_old_estimates_keep_the_common_mode(ref, kappa):
+    """Two realtime loops on a static grasp, 3000 steps: arm 1 skips 30 % of the states, and its peer's estimates
+    reach it 0-3 periods late (in order), so most of its answers use an old estimate, some several times. Each arm
+    integrates every estimate pair of one step once (D5c), so Eq. 25 keeps the sum of the base estimates, which e_s
+    does not observe, where it started, and the relative base still converges. Integrating each answer's e_s over
+    the elapsed time instead moves the sum 9.9 mm (the paper's kappa) and 1.6 mm (kappa / 10); over one period per
+    answer, 12.3 and 4.6 mm."""
+    loops, EstimateOut = _realtime_pair(kappa)
     qs = ref.static_grasp()
-    newest = [None, None]
-    for k in range(1500):
-        for i in (0, 1):
-            if i == 0 and k % 2:
-                continue                                          # arm 1 skips the odd states
-            own = ctrls[i].estimate(k, qs[i], np.zeros(3))
-            peer = newest[1 - i] if newest[1 - i] is not None else own
-            ctrls[i].step(k / 250, qs[i], np.zeros(3), own, peer)
-            newest[i] = own
-    assert ctrls[0].elapsed.max_periods == 2                      # 8 ms at 250 Hz: a skipped state is inside it
+    rng = np.random.default_rng(3)
+    late = []                                                     # arm 2's estimates in flight: (due step, estimate)
+
+    def deliver(i, outs, k):
+        for o in outs:
+            if isinstance(o, EstimateOut) and i == 0:
+                deliver(1, loops[1].on_peer(o.estimate, "r" * 32), k)        # arm 1 -> arm 2 at once
+            elif isinstance(o, EstimateOut):
+                due = max([d for d, _ in late] + [k + int(rng.integers(0, 4))])
+                late.append((due, o.estimate))
+    for k in range(3000):
+        while late and late[0][0] <= k:
+            deliver(0, loops[0].on_peer(late.pop(0)[1], "r" * 32), k)
+        if k == 0 or rng.random() > 0.3:
+            deliver(0, loops[0].on_state(k * 4_000_000, None, qs[0], np.zeros(3)), k)
+        deliver(1, loops[1].on_state(k * 4_000_000, None, qs[1], np.zeros(3)), k)
+    ctrls = [lp.ctrl for lp in loops]
+    assert (loops[0].steps, loops[1].steps, loops[0].exchange.stale) == (2036, 3000, 1264)
     rel = ctrls[1].theta[:2] - ctrls[0].theta[:2]
-    assert np.allclose(rel, [0.8, 0.0], atol=1e-4)                # still converged on e_s
+    assert np.allclose(rel, [0.8, 0.0], atol=1e-6)                # still converged on e_s
     common = ctrls[0].theta[:2] + ctrls[1].theta[:2]
-    assert np.allclose(common, [0.0, 0.01], atol=0.5e-3)
+    # to the pairs still in flight at the end: 3 nm with kappa / 10
+    assert np.allclose(common, [0.0, 0.01], rtol=0, atol=1e-8)
 
 
 def test_literal_base_law_cannot_calibrate_a_static_error(ref):

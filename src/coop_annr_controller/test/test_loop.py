@@ -27,12 +27,14 @@ class FakeLaw:
         self.count = np.array(0.0)
         self.fail = False
         self.calls = []
+        self.pairs = []
 
     def estimate(self, k, q, qd):
         return Estimate(1, k, np.array([float(k), 0.0, 0.0]), ZERO.copy(), np.zeros(2))
 
-    def step(self, t, q, qd, own, peers):
+    def step(self, t, q, qd, own, peers, pairs=None):
         self.calls.append((own.step, t, None if peers is None else {p: e.step for p, e in peers.items()}))
+        self.pairs.append(None if pairs is None else [(a.step, b.arm, b.step) for a, b in pairs])
         if self.fail:
             raise ValueError("singular")
         self.count = self.count + 1.0
@@ -188,6 +190,29 @@ def test_realtime_uses_the_newest_older_peer_estimate_and_counts_it_stale():
         assert kinds(out)[0] == ("CommandOut", k)
     assert [c[2] for c in law.calls] == [{2: 0}, {2: 0}, {2: 0}, {2: 0}]
     assert loop.exchange.stale == 2                                     # steps 2 and 3 wanted 1 and 2
+    # rule 9: the pair of step 0 is integrated once, at step 0, however often its peer estimate is answered with
+    assert law.pairs == [[(0, 2, 0)], [], [], []]
+
+
+def test_realtime_integrates_every_completed_estimate_pair_once_and_never_a_skipped_step():
+    """Rule 9: the law is given each (own, peer) pair of one step once, when the later of the two is there: the
+    peer's estimates of steps 1-2 come late, together; this arm skips state 4 and the peer skips step 5."""
+    loop, law = make(realtime=True)
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    for k in (1, 2, 3):
+        loop.on_state(k * T, f"s{k}", Q, ZERO)
+    loop.on_peer(peer(1), RUN)
+    loop.on_peer(peer(2), RUN)
+    loop.on_state(5 * T, "s5", Q, ZERO)                                  # state 4 skipped
+    for j in (3, 4, 6):                                                  # the peer skipped its step 5
+        loop.on_peer(peer(j), RUN)
+    loop.on_state(6 * T, "s6", Q, ZERO)
+    loop.on_state(7 * T, "s7", Q, ZERO)
+    assert [c[0] for c in law.calls] == [0, 1, 2, 3, 5, 6, 7]
+    assert law.pairs == [[(0, 2, 0)], [], [], [], [(1, 2, 1), (2, 2, 2)], [(3, 2, 3)], [(6, 2, 6)]]
+    assert loop.ledger is not None and make()[0].ledger is None          # lockstep integrates each answer's e_s
+    assert make(law=FakeLaw(needs_peer=False), realtime=True)[0].ledger is None   # a law without peers
 
 
 def test_bad_peer_estimates_are_refused_and_counted():

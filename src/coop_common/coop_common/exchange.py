@@ -83,3 +83,42 @@ class PeerExchange:
                 return None
             out[p] = est
         return out
+
+
+class SyncLedger:
+    """Realtime: every pair of estimates of one step (this arm's, a peer's) that the consensus laws integrate, each
+    exactly once (docs/control.md D5c).
+
+    e_s of a pair is exactly antisymmetric between the two arms (D5), so the sum of their base estimates, which e_s
+    does not observe, is conserved if and only if both integrate the same pairs. A realtime answer uses the newest
+    peer estimate it has, which after a late period is one it has used before; integrating e_s per answer would
+    then weigh a pair twice on one side and not on the other. A pair is complete once this arm has sent its estimate
+    of the step and the peer's has come; the two arrive in step order (one reliable writer each), so a step either
+    side has passed without the other's estimate (a skipped state) never completes, on either side."""
+
+    def __init__(self, exchange: PeerExchange):
+        self.exchange = exchange
+        self.own = {}                                    # this arm's sent estimates by step (the last OWN_HISTORY)
+        self.done = dict.fromkeys(exchange.peers, -1)    # per peer: every step up to this one is integrated or gone
+
+    def sent(self, est):
+        """This arm's estimate went out."""
+        self.own[est.step] = est
+        for old in [s for s in self.own if s < est.step - OWN_HISTORY]:
+            del self.own[old]
+
+    def new_pairs(self) -> list:
+        """[(own, peer), ...]: the pairs completed since the last call, by peer and step."""
+        if not self.own:
+            return []
+        newest_own = max(self.own)
+        out = []
+        for p, table in self.exchange.store.items():
+            if not table:
+                continue
+            upto = min(newest_own, max(table))
+            for s in range(max(self.done[p] + 1, upto - OWN_HISTORY), upto + 1):
+                if s in self.own and s in table:
+                    out.append((self.own[s], table[s]))
+            self.done[p] = max(self.done[p], upto)
+        return out

@@ -29,9 +29,11 @@ class TelemetryOut:
             self.pub_batch = node.create_publisher(MessageBatch, batch_topic, qos.STEP)
             self.names = {t: node.resolve_topic_name(t) for t in topics}     # absolute, as the recorder names them
 
-    def publishers(self) -> list:
-        """The publishers on the graph (what a reader of this node's telemetry subscribes to)."""
-        return list(self.pubs.values()) + ([self.pub_batch] if self.pub_batch is not None else [])
+    def publishers(self, without=()) -> list:
+        """The publishers on the graph (what a reader of this node's telemetry subscribes to), but those of the
+        topics `without` that have their own."""
+        own = [pub for t, pub in self.pubs.items() if t not in without]
+        return own + ([self.pub_batch] if self.pub_batch is not None else [])
 
     def publish(self, step: int, topic: str, msg):
         pub = self.pubs.get(topic)

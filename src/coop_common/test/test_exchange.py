@@ -3,7 +3,7 @@ from collections import namedtuple
 
 import pytest
 
-from coop_common.exchange import OWN_HISTORY, PEER_HISTORY, STALE_WINDOW, PeerExchange, peer_step_for
+from coop_common.exchange import OWN_HISTORY, PEER_HISTORY, STALE_WINDOW, PeerExchange, SyncLedger, peer_step_for
 
 Est = namedtuple("Est", "arm step")
 
@@ -71,3 +71,26 @@ def test_one_instance_per_peer_a_second_graphs_controller_is_rejected_and_a_rest
     t[0] = 0.9                                             # ours silent for 0.6 s: it was restarted
     assert ex.put(Est(2, 2), instance=9) and ex.gate.rebinds == [1]
     assert not ex.put(Est(2, 3), instance=7) and ex.foreign == 2   # the old one, back, is the stranger now
+
+
+def test_the_ledger_pairs_each_step_once_per_peer_and_never_one_a_side_skipped():
+    """Two peers: arm 2 sends every step, arm 3 skips step 2; this arm skips step 3. Each pair comes once, when the
+    later of its two estimates is there; a pair a side skipped never comes, and the arm 2 pairs do not wait for 3."""
+    ex = PeerExchange([2, 3], realtime=True)
+    ledger = SyncLedger(ex)
+    assert ledger.new_pairs() == []
+    for k in (0, 1, 2):
+        ledger.sent(Est(1, k))
+    for k in (0, 1, 2, 3, 4):
+        ex.put(Est(2, k))
+    ex.put(Est(3, 0))
+    got = [(o.step, p.arm, p.step) for o, p in ledger.new_pairs()]
+    assert got == [(0, 2, 0), (1, 2, 1), (2, 2, 2), (0, 3, 0)]
+    assert ledger.new_pairs() == []                         # nothing twice
+    ex.put(Est(3, 1))
+    ex.put(Est(3, 3))                                       # 3 skipped its step 2
+    ledger.sent(Est(1, 4))                                  # this arm skipped its step 3
+    got = [(o.step, p.arm, p.step) for o, p in ledger.new_pairs()]
+    assert got == [(4, 2, 4), (1, 3, 1)]
+    ex.put(Est(3, 4))
+    assert [(o.step, p.arm, p.step) for o, p in ledger.new_pairs()] == [(4, 3, 4)]

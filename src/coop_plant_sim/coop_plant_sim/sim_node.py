@@ -276,7 +276,8 @@ class SimNode(Node):
             return False
         subs = [p.get_subscription_count() for p in self.pub_js]
         cmd_pubs = [s.get_publisher_count() for s in self.subs]       # exactly one: the first command binds it
-        others = [p.get_subscription_count() for p in self.tele.publishers()]
+        telemetry = self.tele.publishers(without=(C.CLOCK,))         # /clock: a time source, not data
+        others = [p.get_subscription_count() for p in telemetry]
         missing = graph_missing(self.arms, subs, cmd_pubs, int(self.extra_subs), others)
         if missing:
             self.get_logger().info(
