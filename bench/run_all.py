@@ -173,6 +173,22 @@ def bench_batch(duration, repeats):
     return {"median_s": pct(walls, 50), "min_s": min(walls), "repeats": repeats, "sim_seconds": duration}
 
 
+def bench_repeat(n, fn, *args, **kw):
+    """{"runs": [fn(*args, **kw), ...]}: n runs of one stage."""
+    return {"runs": [fn(*args, **kw) for _ in range(n)]}
+
+
+def _tracking_row(lock, T):
+    """ΔX (x error rms over the scoring window) of quiet realtime runs against the lockstep run's: a realtime start
+    that leaves the arms' unobservable base sum off shows as a larger ΔX (docs/control.md D5c)."""
+    dx = [r["dx_mm"] for r in T["runs"]]
+    holds = sum(r["holds"] for r in T["runs"])
+    worst = max(dx) / lock["dx_mm"]
+    text = (f"ΔX {min(dx):.3f}-{max(dx):.3f} mm in {len(dx)} runs ({holds} holds), lockstep {lock['dx_mm']:.3f} mm: "
+            f"worst {worst:.2f}×")
+    return text, worst <= 2.0
+
+
 def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, realtime_priority=0):
     from coop_bringup import graph
     from coop_analysis.metrics import load_bag
@@ -200,8 +216,10 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             except ValueError as exc:         # the recorder kept no per-step message at all (starved beside FIFO)
                 return {"wall_s": wall, "codes": codes, "executor": executor, "mode": mode, "rate_hz": rate,
                         "realtime_priority": realtime_priority, "bag_error": f"{type(exc).__name__}: {exc}"}
+            dx_mm = None
             try:
-                summarize(run)
+                dx = summarize(run)["tracking"]["x"]["rms_window"]
+                dx_mm = None if dx is None else dx * 1e3
                 summary_error = None
             except Exception as exc:          # e.g. a bag the recorder could not keep up with (1 kHz)
                 summary_error = f"{type(exc).__name__}: {exc}"
@@ -212,7 +230,8 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "sim_loop_wall_s": run.timing.get("wall_time"),
                    "late": run.timing.get("late_commands"), "missing": run.timing.get("missing_commands"),
                    "rejected": run.timing.get("rejected_commands"), "bag_messages": int(sum(counts.values())),
-                   "summary_s": summary_s, "summary_error": summary_error}
+                   "summary_s": summary_s, "summary_error": summary_error, "dx_mm": dx_mm,
+                   "holds": run.timing.get("holds")}
             out["realtime_priority"] = realtime_priority
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
@@ -479,6 +498,12 @@ def main(argv=None):
             R[key] = {"skipped": "smoke"}
             continue
         stage(R, key, graph_limit(d), bench_dds, d, "events", mode="realtime", rate=rate, realtime_priority=prio)
+    print("bench: realtime tracking against lockstep ...", flush=True)
+    if sm:                                  # the realtime 250 Hz stage's code path, five times
+        R["realtime_tracking"] = {"skipped": "smoke"}
+    else:
+        stage(R, "realtime_tracking", 5 * graph_limit(15.0), bench_repeat, 5, bench_dds, 15.0, "events",
+              mode="realtime")
     print("bench: realtime 1 kHz, SCHED_FIFO ...", flush=True)     # ros2_control's usual rate
     d = 0.3 if sm else 20.0
     stage(R, "realtime_1khz_20s_fifo", graph_limit(d), bench_dds, d, "events", mode="realtime", rate=1000.0,
@@ -527,6 +552,8 @@ def main(argv=None):
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
         _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
         _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
+        row(R, ["realtime_tracking", "lockstep_dds_15s"], "realtime 250 Hz tracking, 5 × 15 s",
+            "≤ 2× lockstep ΔX, every run", lambda: _tracking_row(lock, R["realtime_tracking"])),
         _rt_row(f"realtime 1 kHz 20 s, SCHED_FIFO {RT_PRIORITY}", R["realtime_1khz_20s_fifo"], 99.0, sim_counters=True),
         row(R, ["cpu_availability"], "  CPU availability (host stalls)", "(machine)", lambda: (
             _canary_text(R["cpu_availability"]), None)),

@@ -28,7 +28,10 @@ def test_bench_smoke(tmp_path):
     assert set(fifo["codes"].values()) == {0} and fifo["realtime_priority"] == 50
     # the stages that repeat a code path with other numbers are skipped in the smoke, and their rows say so
     skipped = {row["measure"].strip(): row["result"] for row in res["_table"] if row["result"].startswith("skipped")}
-    assert set(skipped) == {"same, SingleThreadedExecutor", "realtime 500 Hz 60 s", "same, SCHED_FIFO 50"}, skipped
+    assert set(skipped) == {"same, SingleThreadedExecutor", "realtime 500 Hz 60 s", "same, SCHED_FIFO 50",
+                            "realtime 250 Hz tracking, 5 × 15 s"}, skipped
+    assert res["realtime_tracking"] == {"skipped": "smoke"}
+    assert "dx_mm" in res["lockstep_dds_15s"] and "holds" in res["realtime_250hz_60s"]   # (0.2 s: no window)
     assert res["realtime_250hz_60s_fifo"] == {"skipped": "smoke"}
     assert sorted(res["transport_floor"]) == ["all_14_topics_sink_and_work", "with_exchange_and_sink"]
     for v in res["transport_floor"].values():                             # every floor run completed its steps
@@ -103,3 +106,12 @@ def test_a_stage_over_its_wall_clock_limit_is_reported_failed_and_the_bench_goes
     # misses no host stall explains, as a share of all steps: 10 missed of 1000, 40 % of them during a stall
     assert run_all._unexplained_pct({"steps_missed_union": 10, "sim_steps": 1000,
                                      "canary": {"missed_steps_with_a_stall_pct": 40.0}}) == 0.6
+
+
+def test_the_tracking_row_takes_the_worst_realtime_run_against_lockstep():
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import run_all
+    runs = {"runs": [{"dx_mm": 0.036, "holds": 0}, {"dx_mm": 0.05, "holds": 2}]}
+    text, met = run_all._tracking_row({"dx_mm": 0.03}, runs)
+    assert text == "ΔX 0.036-0.050 mm in 2 runs (2 holds), lockstep 0.030 mm: worst 1.67×" and met
+    assert run_all._tracking_row({"dx_mm": 0.02}, runs)[1] is False                  # 2.5×
