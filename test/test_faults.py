@@ -670,7 +670,11 @@ def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_
         assert probe.until(lambda: stray.sent >= 100, 30.0), stray.sent
         c1.send_signal(signal.SIGSTOP)
         t_stop = time.time_ns()
-        probe.until(lambda: time.time_ns() - t_stop > stall_s * 1e9, 10.0)
+        k_stop = probe.status[-1].step
+        # stopped for stall_s of wall time and of the sim's steps: a host pause of the whole VM inside the stop
+        # leaves the graph nothing to hold for
+        assert probe.until(lambda: time.time_ns() - t_stop > stall_s * 1e9
+                           and probe.status[-1].step - k_stop >= stall_s * 250, 30.0), "the sim did not step"
         c1.send_signal(signal.SIGCONT)
         k_back = probe.status[-1].step
         assert probe.until(lambda: s.poll() is not None, 90.0)
