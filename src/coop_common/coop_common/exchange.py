@@ -100,18 +100,20 @@ class SyncLedger:
         self.exchange = exchange
         self.own = {}                                    # this arm's sent estimates by step (the last OWN_HISTORY)
         self.done = dict.fromkeys(exchange.peers, -1)    # per peer: every step up to this one is integrated or gone
+        self.newest = None                               # the step of the last estimate sent
 
     def sent(self, est):
-        """This arm's estimate went out."""
+        """This arm's estimate went out (in step order: the oldest kept is the first)."""
         self.own[est.step] = est
-        for old in [s for s in self.own if s < est.step - OWN_HISTORY]:
-            del self.own[old]
+        while next(iter(self.own)) < est.step - OWN_HISTORY:
+            del self.own[next(iter(self.own))]
+        self.newest = est.step
 
     def new_pairs(self) -> list:
         """[(own, peer), ...]: the pairs completed since the last call, by peer and step."""
         if not self.own:
             return []
-        newest_own = max(self.own)
+        newest_own = self.newest
         out = []
         for p, table in self.exchange.store.items():
             if not table:
