@@ -39,10 +39,9 @@ class Elapsed:
     """The time a law integrates over at a step (explicit Euler): the periods since the step it answered last.
 
     In lockstep that is always one period. In realtime a controller answers only the newest state, so its answer
-    after a skipped state covers both periods. Integrating one period there would run the arms' adaptation at
-    different rates, and the sum of their base estimates, which e_s does not observe (Eq. 25: each arm moves by
-    -kappa e_s, and e_s,1 = -e_s,2), would drift with it. At most the delay margin: a longer gap is one the sim held
-    the arm for. A law restarted from a checkpoint integrates one period at its first step."""
+    after a skipped state covers both periods, over which the plant applied its last command (docs/control.md D5b;
+    realtime ANNR integrates its consensus terms per estimate pair instead, D5c). At most the delay margin: a longer
+    gap is one the sim held the arm for. A law restarted from a checkpoint integrates one period at its first step."""
 
     def __init__(self, dt: float):
         self.dt = float(dt)

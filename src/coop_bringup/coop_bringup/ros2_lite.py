@@ -26,8 +26,8 @@ import yaml
 from coop_common.spec import PARAMETER_VALUE_FIELDS, parameter_value
 
 DISCOVERY_S = 3.0                      # how long the graph is watched before a topic or node is called missing
-# A topic and node list that has not changed for this long is the graph. A participant that is busy stepping on a
-# loaded host answers discovery late: 1 s left the sim's topics out of `topic list` in 2 of 7 fresh-clone suites.
+# A topic and node list that has not changed for this long is the graph: a participant that is busy stepping on a
+# loaded host answers discovery late, often by more than a second.
 SETTLED_S = 2.0
 LIST_S = 8.0                           # the longest `topic list` watches a graph that keeps changing
 OWN_TOPICS = {"/parameter_events", "/rosout"}   # what every rclpy node has, this one too
