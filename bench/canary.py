@@ -4,7 +4,10 @@ millisecond and logs how late it woke.
 Nothing else in the guest can keep a SCHED_FIFO 99 sleeper from running, so a late wake-up of several
 milliseconds means its virtual CPU was gone (the host took it). Run alone it says how often that
 happens on an idle machine; run beside the graph (bench/run_all.py) it says how many missed deadlines
-coincide with such a stall, against the same rate for the deadlines that were met. Without the privilege it runs at normal priority and says so (`fifo: false`).
+coincide with such a stall, against the same rate for the deadlines that were met. Without the privilege it runs at
+normal priority and says so (`fifo: false`). Every 0.1 s it also times a fixed piece of work (`work_unit`): a host
+that is slow rather than stalled takes longer for it, and the bench reports each stage's slowdown against the
+quickest moment of the same run.
 
   python bench/canary.py --seconds 10            # alone; prints JSON
 """
@@ -20,11 +23,25 @@ import sys
 import time
 
 STALL_S = 0.5e-3           # wake-ups later than this are logged
+WORK_EVERY = 100           # wake-ups between two timings of the reference work (every 0.1 s)
+WORK_N = 3000              # loop iterations of the reference work (about 0.1 ms of CPython on this host)
+
+
+def work_unit() -> float:
+    """Time a fixed piece of pure-Python work (s). At SCHED_FIFO 99 nothing in the guest preempts it, so its
+    duration is the host's speed at that moment: a virtual CPU that is shared, throttled or slowed down by
+    its neighbours takes longer for the same work, without any stall the wake-ups would show."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(WORK_N):
+        x += i * i
+    return time.perf_counter() - t0
 
 
 def run(seconds: float, period_s: float = 1e-3, priority: int = 99, out=None) -> dict:
-    """Sleep-wake every `period_s` for `seconds` (or until SIGTERM). Returns {fifo, wakeups, stalls}, stalls
-    as (wall-clock ns at wake-up, lateness s)."""
+    """Sleep-wake every `period_s` for `seconds` (or until SIGTERM). Returns {fifo, wakeups, stalls, work},
+    stalls as (wall-clock ns at wake-up, lateness s), work as the reference work's duration (s) every
+    WORK_EVERY wake-ups."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         fifo = True
@@ -34,7 +51,7 @@ def run(seconds: float, period_s: float = 1e-3, priority: int = 99, out=None) ->
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     t0 = time.monotonic()
     target = t0
-    stalls, n = [], 0
+    stalls, n, work = [], 0, []
     while not stop and time.monotonic() - t0 < seconds:
         target += period_s
         d = target - time.monotonic()
@@ -46,8 +63,11 @@ def run(seconds: float, period_s: float = 1e-3, priority: int = 99, out=None) ->
         if late > STALL_S:
             stalls.append((time.time_ns(), late))
             target = now                          # re-phase: one stall is one event, not a burst of them
+        if n % WORK_EVERY == 0:
+            work.append(work_unit())
+            target = time.monotonic()             # the work is not a late wake-up
     res = {"fifo": fifo, "priority": priority if fifo else 0, "seconds": time.monotonic() - t0, "wakeups": n,
-           "stalls": stalls}
+           "stalls": stalls, "work": work}
     if out:
         with open(out, "w") as f:
             json.dump(res, f)
@@ -78,7 +98,20 @@ def summarize(res: dict) -> dict:
            "stalls_over_4ms_per_s": sum(1 for l in late if l > 4e-3) / secs,
            "max_stall_ms": 1e3 * max(late, default=0.0),
            "stalled_pct": 100.0 * sum(late) / secs}
+    work = sorted(res.get("work", []))
+    if work:
+        out["work_us_median"] = 1e6 * work[len(work) // 2]
+        out["work_us_p90"] = 1e6 * work[int(0.9 * (len(work) - 1))]
     return out
+
+
+def slowdown(stage: dict, reference_us: float) -> float:
+    """How much slower the host was during a stage than at the quickest moment of the same bench run: the
+    stage's median reference work over `reference_us` (nan without the numbers)."""
+    us = stage.get("work_us_median")
+    if us is None or not reference_us:
+        return float("nan")
+    return us / reference_us
 
 
 def alone(seconds: float) -> dict:

@@ -418,7 +418,25 @@ def _floor_ratio_row(R):
             " ms per step)", "≤ 1.5×", ratio <= 1.5)
 
 
-def _rt_row(name, r, target, sim_counters=False):
+def _work_medians(v) -> list:
+    """The canary's median reference work (µs) of a stage's result, of each run for a repeated stage."""
+    if isinstance(v, list):
+        return [m for item in v for m in _work_medians(item)]
+    if not isinstance(v, dict):
+        return []
+    if "runs" in v:
+        return _work_medians(v["runs"])
+    us = v.get("work_us_median", (v.get("canary") or {}).get("work_us_median"))
+    return [] if us is None else [us]
+
+
+def quickest_work_us(R) -> float:
+    """The quickest the host was in this bench run: the lowest stage median of the canary's reference work."""
+    meds = [m for v in R.values() for m in _work_medians(v)]
+    return min(meds) if meds else float("nan")
+
+
+def _rt_row(name, r, target, sim_counters=False, reference_us=float("nan")):
     unrun = _unrun(name, f"≥ {target} %", [("", r)])
     if unrun:
         return unrun
@@ -438,7 +456,8 @@ def _rt_row(name, r, target, sim_counters=False):
            f"{r.get('latency_ms_max', float('nan')):.2f} ms; host stall (> 1 ms) during "
            f"{c.get('missed_steps_with_a_stall_pct', float('nan')):.0f} % of missed vs "
            f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps; misses without a host "
-           f"stall {_unexplained_pct(r):.2f} % of steps" + extra)
+           f"stall {_unexplained_pct(r):.2f} % of steps; host {canary.slowdown(c, reference_us):.2f}× slower than at "
+           f"the run's quickest" + extra)
     return (name, res, f"≥ {target} %", ok)
 
 
@@ -525,6 +544,7 @@ def main(argv=None):
         return ((lock["sim_loop_wall_s"] or 0) / max(R["batch_15s"]["median_s"], 1e-9)
                 * (15.0 / (0.2 if sm else 15.0)) * ((0.1 if sm else 15.0) / 15.0))
 
+    ref_us = quickest_work_us(R)
     rows = [
         row(R, ["annr_step"], "ANNR control step (core)", "≤ 60 µs median", lambda: (
             f"{R['annr_step']['median_us']:.1f} µs median, p99 {R['annr_step']['p99_us']:.1f} µs",
@@ -548,13 +568,14 @@ def main(argv=None):
             lambda: _floor_ratio_row(R)[1:4:2]),
         row(R, ["lockstep_dds_15s", "batch_15s"], "  batch / DDS speed ratio", "(comparison)", lambda: (
             f"{batch_over_dds():.1f}×", None)),
-        _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9),
-        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9),
-        _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0),
-        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.0),
+        _rt_row("realtime 250 Hz 60 s", R["realtime_250hz_60s"], 99.9, reference_us=ref_us),
+        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_250hz_60s_fifo"], 99.9, reference_us=ref_us),
+        _rt_row("realtime 500 Hz 60 s", R["realtime_500hz_60s"], 99.0, reference_us=ref_us),
+        _rt_row(f"  same, SCHED_FIFO {RT_PRIORITY}", R["realtime_500hz_60s_fifo"], 99.9, reference_us=ref_us),
         row(R, ["realtime_tracking", "lockstep_dds_15s"], "realtime 250 Hz tracking, 5 × 15 s",
             "≤ 2× lockstep ΔX, every run", lambda: _tracking_row(lock, R["realtime_tracking"])),
-        _rt_row(f"realtime 1 kHz 20 s, SCHED_FIFO {RT_PRIORITY}", R["realtime_1khz_20s_fifo"], 99.0, sim_counters=True),
+        _rt_row(f"realtime 1 kHz 20 s, SCHED_FIFO {RT_PRIORITY}", R["realtime_1khz_20s_fifo"], 99.0, sim_counters=True,
+                reference_us=ref_us),
         row(R, ["cpu_availability"], "  CPU availability (host stalls)", "(machine)", lambda: (
             _canary_text(R["cpu_availability"]), None)),
         row(R, ["lockstep_dds_15s"], "summary of the 15 s bag", "< 2 s", lambda: (

@@ -1,5 +1,6 @@
 """The benchmark scripts run end to end on a few steps each, so they cannot rot. No timing is asserted."""
 import json
+import math
 import os
 import subprocess
 import sys
@@ -115,3 +116,22 @@ def test_the_tracking_row_takes_the_worst_realtime_run_against_lockstep():
     text, met = run_all._tracking_row({"dx_mm": 0.03}, runs)
     assert text == "ΔX 0.036-0.050 mm in 2 runs (2 holds), lockstep 0.030 mm: worst 1.67×" and met
     assert run_all._tracking_row({"dx_mm": 0.02}, runs)[1] is False                  # 2.5×
+
+
+def test_the_host_slowdown_is_each_stage_against_the_quickest_moment_of_the_same_run():
+    """The canary's reference work per stage, the repeated stage's runs included; a stage without a canary has
+    no slowdown."""
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import canary
+    import run_all
+    R = {"cpu_availability": {"work_us_median": 90.0}, "realtime_250hz_60s": {"canary": {"work_us_median": 120.0}},
+         "realtime_tracking": {"runs": [{"canary": {"work_us_median": 80.0}}, {"canary": {"work_us_median": 200.0}}]},
+         "plant_step": {"median_us": 10.0}, "lockstep_dds_15s": {"canary": None}}
+    ref = run_all.quickest_work_us(R)
+    assert ref == 80.0
+    assert canary.slowdown(R["realtime_250hz_60s"]["canary"], ref) == 1.5
+    assert math.isnan(canary.slowdown({}, ref)) and math.isnan(run_all.quickest_work_us({"x": {}}))
+    raw = canary.run(0.35)
+    assert len(raw["work"]) == raw["wakeups"] // canary.WORK_EVERY and all(w > 0 for w in raw["work"])
+    res = canary.summarize({"fifo": True, "seconds": 1.0, "wakeups": 300, "stalls": [], "work": [3e-4, 1e-4, 2e-4]})
+    assert (res["work_us_median"], res["work_us_p90"]) == (200.0, 200.0)

@@ -750,7 +750,7 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     from coop_common import diagnostics as D
     from coop_recorder.health import RecorderHealth
     rec = SimpleNamespace(bag=SimpleNamespace(counts={"/sim/status": 3, "/arm1/status": 2}, dir=str(tmp_path)),
-                          received=6, foreign={}, failed=None, lost=False, cursor=None,
+                          received=6, foreign={}, failed=None, lost=False, cursor=None, doubled=0,
                           batches=SimpleNamespace(batches=0, bad=0))
     health = RecorderHealth(rec)
     (r,) = health.reports()
@@ -765,6 +765,9 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     (r,) = health.reports()
     assert r.level == D.WARN and r.message == "2 malformed batches since the last report (not written)"
     assert dict(r.values)["malformed_batches"] == "2" and health.reports()[0].level == D.OK
+    rec.doubled = 3                        # a recorder with telemetry_batch 1 beside nodes that batch the step path
+    (r,) = health.reports()
+    assert r.level == D.WARN and r.message == "3 step path entries skipped since the last report (not written)"
     rec.failed = OSError(28, "No space left on device")
     (r,) = health.reports()
     assert r.level == D.ERROR and r.message.startswith("recording stopped")
