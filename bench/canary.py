@@ -19,6 +19,7 @@ import itertools
 import json
 import os
 import signal
+import subprocess
 import sys
 import time
 
@@ -112,6 +113,35 @@ def slowdown(stage: dict, reference_us: float) -> float:
     if us is None or not reference_us:
         return float("nan")
     return us / reference_us
+
+
+def siblings(samples: int = 300) -> dict:
+    """The reference work pinned to CPU 0, alone and beside a pure-Python process busy on CPU 1 (medians, µs).
+    On a machine whose two virtual CPUs share one physical core (hyperthreads) or its caches, the same work
+    takes longer while the other CPU is busy: the graph's processes slow each other down even when none of
+    them waits. Needs two CPUs (else {})."""
+    if len(os.sched_getaffinity(0)) < 2:
+        return {}
+    cpus = sorted(os.sched_getaffinity(0))[:2]
+    old = os.sched_getaffinity(0)
+
+    def median_us() -> float:
+        w = sorted(work_unit() for _ in range(samples))
+        return 1e6 * w[len(w) // 2]
+
+    os.sched_setaffinity(0, {cpus[0]})
+    try:
+        alone_us = median_us()
+        hog = subprocess.Popen([sys.executable, "-c", f"import os\nos.sched_setaffinity(0, {{{cpus[1]}}})\nwhile 1: pass"])
+        try:
+            time.sleep(0.3)
+            busy_us = median_us()
+        finally:
+            hog.kill()
+            hog.wait()
+    finally:
+        os.sched_setaffinity(0, old)
+    return {"alone_us": alone_us, "other_cpu_busy_us": busy_us, "slowdown": busy_us / alone_us}
 
 
 def alone(seconds: float) -> dict:

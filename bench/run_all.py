@@ -201,10 +201,12 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             if mode == "realtime":      # a SCHED_FIFO 99 sleeper beside the graph: when did the host take the CPU?
                 sleeper = subprocess.Popen([sys.executable, canary.__file__, "--seconds", str(duration * 3 + 120),
                                             "--out", canary_out])
+            used0 = _children_cpu_s()
             try:
                 bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate,
                                              record=True, timeout=duration * 20 + 60, progress=False,
                                              realtime_priority=realtime_priority)
+                graph_cpu_s = _children_cpu_s() - used0          # every node of the graph, waited for by graph.run
             finally:
                 if sleeper is not None:                 # it writes its stalls on SIGTERM
                     sleeper.terminate()
@@ -233,6 +235,7 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "summary_s": summary_s, "summary_error": summary_error, "dx_mm": dx_mm,
                    "holds": run.timing.get("holds")}
             out["realtime_priority"] = realtime_priority
+            out["graph_cpu_s"] = graph_cpu_s
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
                 out["sim_steps"] = int(last.step)
@@ -242,6 +245,10 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                     100.0 * (1 - sum(last.missing_commands) / max(last.step, 1)),     # every miss on a different step
                     100.0 * (1 - max(last.missing_commands) / max(last.step, 1))]     # all misses on the same steps
             out["bag_sim_status_messages"] = int(counts.get("/sim/status", 0))
+            steps = out.get("sim_steps") or out["steps"]
+            out["graph_cpu_us_per_step"] = 1e6 * graph_cpu_s / max(steps, 1)
+            # of what both CPUs could give over the sim's loop (start-up and teardown count too: an upper bound)
+            out["graph_cpu_share"] = graph_cpu_s / max((out["sim_loop_wall_s"] or wall) * (os.cpu_count() or 1), 1e-9)
             if mode == "realtime":
                 timing = _in_time(bag)
                 windows = timing.pop("_windows")
@@ -255,6 +262,13 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             os.environ.pop("COOP_EXECUTOR", None)
         else:
             os.environ["COOP_EXECUTOR"] = env_old
+
+
+def _children_cpu_s() -> float:
+    """CPU time (user + system) of every child process waited for so far."""
+    import resource
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _last_sim_status(bag):
@@ -457,7 +471,9 @@ def _rt_row(name, r, target, sim_counters=False, reference_us=float("nan")):
            f"{c.get('missed_steps_with_a_stall_pct', float('nan')):.0f} % of missed vs "
            f"{c.get('in_time_steps_with_a_stall_pct', float('nan')):.1f} % of in-time steps; misses without a host "
            f"stall {_unexplained_pct(r):.2f} % of steps; host {canary.slowdown(c, reference_us):.2f}× slower than at "
-           f"the run's quickest" + extra)
+           f"the run's quickest; the graph's CPU {r.get('graph_cpu_us_per_step', float('nan')):.0f} µs per "
+           f"{1e3 / r.get('rate_hz', 250.0):.0f} ms step, {100 * r.get('graph_cpu_share', float('nan')):.0f} % of both "
+           f"CPUs" + extra)
     return (name, res, f"≥ {target} %", ok)
 
 
@@ -476,6 +492,13 @@ def _floor_text(f):
     return "; ".join(f"{v['messages_per_step']} msgs/step{' + sink' if 'sink' in k else ''}"
                      f"{' + plant/law busy waits' if v.get('hub_us') else ''}: "
                      f"{v['steps_per_s_median']:.0f} steps/s ({v['wall_s_for_3750_steps']:.2f} s)" for k, v in f.items())
+
+
+def _siblings_text(c):
+    if not c:
+        return "one CPU: not measured"
+    return (f"pure-Python work {c['alone_us']:.0f} µs alone, {c['other_cpu_busy_us']:.0f} µs with a Python process "
+            f"busy on the other CPU ({c['slowdown']:.2f}×)")
 
 
 def _canary_text(c):
@@ -533,6 +556,7 @@ def main(argv=None):
     smoke_floors = ("with_exchange_and_sink", "all_14_topics_sink_and_work") if sm else None   # one per code path
     stage(R, "transport_floor", 600, bench_floor, 100 if sm else 3750, 1 if sm else 3, plant_us, law_us, smoke_floors)
     stage(R, "cpu_availability", 120, canary.alone, 0.3 if sm else 20.0)
+    stage(R, "cpu_siblings", 120, canary.siblings, 20 if sm else 300)
     print("bench: recorder ...", flush=True)
     stage(R, "recorder", 120, bench_recorder, 2000.0, 0.3 if sm else 10.0)
     print("bench: sweep ...", flush=True)
@@ -578,6 +602,8 @@ def main(argv=None):
                 reference_us=ref_us),
         row(R, ["cpu_availability"], "  CPU availability (host stalls)", "(machine)", lambda: (
             _canary_text(R["cpu_availability"]), None)),
+        row(R, ["cpu_siblings"], "  CPU siblings (the other CPU busy)", "(machine)", lambda: (
+            _siblings_text(R["cpu_siblings"]), None)),
         row(R, ["lockstep_dds_15s"], "summary of the 15 s bag", "< 2 s", lambda: (
             f"{lock['summary_s']:.2f} s (load + metrics, in-process)", lock["summary_s"] < 2.0)),
         row(R, ["recorder"], "recorder", "0 drops at ≥ 2000/s", lambda: (
