@@ -118,7 +118,7 @@ def test_the_tracking_row_takes_the_worst_realtime_run_against_lockstep():
     assert run_all._tracking_row({"dx_mm": 0.02}, runs)[1] is False                  # 2.5×
 
 
-def test_the_host_slowdown_is_each_stage_against_the_quickest_moment_of_the_same_run():
+def test_the_host_slowdown_is_each_stage_against_the_quickest_moment_of_the_same_run(tmp_path):
     """The canary's reference work per stage, the repeated stage's runs included; a stage without a canary has
     no slowdown."""
     sys.path.insert(0, os.path.join(ROOT, "bench"))
@@ -131,7 +131,9 @@ def test_the_host_slowdown_is_each_stage_against_the_quickest_moment_of_the_same
     assert ref == 80.0
     assert canary.slowdown(R["realtime_250hz_60s"]["canary"], ref) == 1.5
     assert math.isnan(canary.slowdown({}, ref)) and math.isnan(run_all.quickest_work_us({"x": {}}))
-    raw = canary.run(0.35)
+    out = os.path.join(str(tmp_path), "canary.json")           # its own process: it puts itself at SCHED_FIFO 99
+    subprocess.run([sys.executable, canary.__file__, "--seconds", "0.35", "--out", out], check=True, timeout=60)
+    raw = json.load(open(out))
     assert len(raw["work"]) == raw["wakeups"] // canary.WORK_EVERY and all(w > 0 for w in raw["work"])
     res = canary.summarize({"fifo": True, "seconds": 1.0, "wakeups": 300, "stalls": [], "work": [3e-4, 1e-4, 2e-4]})
     assert (res["work_us_median"], res["work_us_p90"]) == (200.0, 200.0)

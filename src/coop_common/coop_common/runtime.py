@@ -233,10 +233,12 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     gc.set_threshold(700, 10, 1000)         # young collections stay small; full ones become rare
     executor = make_executor()
     executor.add_node(node)
-    set_realtime_priority(node, realtime_priority, cpu_affinity)
     stopping = ExitGuard(drain_timeout + STOP_LIMIT, what="SIGINT/SIGTERM")
     watch = SignalWatch(stopping, code=lambda: Exit.FAILED)
     loop = LoopWatch(LOOP_STALL)
+    # after the watchers' threads exist: the layout places them under normal scheduling (a thread started later
+    # from the loop thread would inherit its SCHED_FIFO)
+    set_realtime_priority(node, realtime_priority, cpu_affinity)
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
             loop.beat()
