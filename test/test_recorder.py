@@ -56,8 +56,6 @@ def test_telemetry_in_batches_gives_the_same_bag_message_for_message(e2e_bag, tm
     steps = distinct_steps(bag)
     for t in ("/sim/status", "/arm1/status", "/arm2/status"):
         assert steps[t] == distinct_steps(plain)[t] and steps[t][1] >= 251, (t, steps[t])
-    for t in ("/arm1/effort_command", "/arm2/effort_command", "/arm1/estimate", "/arm2/estimate"):   # from the batches
-        assert steps[t] == distinct_steps(plain)[t] and steps[t][1] >= 250, (t, steps[t])
 
 
 def test_e2e_four_processes_bag_and_summary(e2e_bag):
@@ -514,58 +512,6 @@ def test_telemetry_batches_are_expanded_at_their_publish_times_and_a_malformed_o
     assert [m for _, _, m in got] == poses and rec.unrecorded == 1
 
 
-@pytest.mark.parametrize("batch", [1, 10])
-def test_the_recorder_reads_the_step_path_from_the_batches_when_the_nodes_batch_it(rclpy_ctx, tmp_path, batch):
-    """With telemetry_batch 10 the recorder has no subscription of its own on the joint states, commands and
-    estimates (their one reader is the peer that answers them) and records them from the batches; with 1 it
-    subscribes to them, and a batch that carries them anyway is skipped and counted, so nothing is written twice."""
-    import array
-    from rclpy.parameter import Parameter
-    from rclpy.serialization import deserialize_message, serialize_message
-    from sensor_msgs.msg import JointState
-    from coop_common import contract as C, qos
-    from coop_common.runtime import make_executor
-    from coop_msgs.msg import MessageBatch
-    from coop_recorder.bagio import read_raw
-    from coop_recorder.recorder_node import RecorderNode
-    rec = RecorderNode(parameter_overrides=[
-        Parameter("bag_root", value=str(tmp_path)), Parameter("run_name", value="steps"),
-        Parameter("niceness", value=0), Parameter("telemetry_batch", value=batch)])
-    own = {s.topic_name for s in rec.subs}
-    step_path = set(C.step_path_topics((1, 2)))
-    assert len(step_path) == 6
-    assert own.isdisjoint(step_path) if batch > 1 else step_path <= own
-    assert {C.SIM_STATUS, "/sim/telemetry", "/arm1/telemetry"} <= own | set(rec.batches.subs)
-    feeder = rclpy_ctx.create_node("step_feeder")
-    pub = feeder.create_publisher(MessageBatch, C.SIM_TELEMETRY, qos.STEP)
-    ex = make_executor()
-    ex.add_node(rec)
-    ex.add_node(feeder)
-    states = [JointState(position=[0.1 * k, 0.0, 0.0]) for k in range(3)]
-    data = [serialize_message(m) for m in states]
-    offsets = [0]
-    for d in data:
-        offsets.append(offsets[-1] + len(d))
-    batch_msg = MessageBatch(topics=["/arm1/joint_states"] * 3, offsets=offsets, publish_ns=[5, 6, 7],
-                             data=array.array("B", b"".join(data)))
-    try:
-        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, 10.0)
-        pub.publish(batch_msg)
-        assert spin_until(ex, lambda: rec.batches.batches == 1, 10.0)
-        rec.finalize()
-    finally:
-        ex.shutdown()
-        rec.destroy_node()
-        feeder.destroy_node()
-    got = [(t, ns, deserialize_message(d, JointState).position[0]) for t, _, ns, d in read_raw(str(tmp_path / "steps"))
-           if t == "/arm1/joint_states"]
-    if batch > 1:
-        assert got == [("/arm1/joint_states", 5, 0.0), ("/arm1/joint_states", 6, 0.1), ("/arm1/joint_states", 7, 0.2)]
-        assert rec.doubled == 0
-    else:
-        assert got == [] and rec.doubled == 3
-
-
 def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode="lockstep", freeze=2.0, hogs=0,
                                   rec_args=(), recorder_codes=(0,)):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
@@ -750,7 +696,7 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     from coop_common import diagnostics as D
     from coop_recorder.health import RecorderHealth
     rec = SimpleNamespace(bag=SimpleNamespace(counts={"/sim/status": 3, "/arm1/status": 2}, dir=str(tmp_path)),
-                          received=6, foreign={}, failed=None, lost=False, cursor=None, doubled=0,
+                          received=6, foreign={}, failed=None, lost=False, cursor=None,
                           batches=SimpleNamespace(batches=0, bad=0))
     health = RecorderHealth(rec)
     (r,) = health.reports()
@@ -765,9 +711,6 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     (r,) = health.reports()
     assert r.level == D.WARN and r.message == "2 malformed batches since the last report (not written)"
     assert dict(r.values)["malformed_batches"] == "2" and health.reports()[0].level == D.OK
-    rec.doubled = 3                        # a recorder with telemetry_batch 1 beside nodes that batch the step path
-    (r,) = health.reports()
-    assert r.level == D.WARN and r.message == "3 step path entries skipped since the last report (not written)"
     rec.failed = OSError(28, "No space left on device")
     (r,) = health.reports()
     assert r.level == D.ERROR and r.message.startswith("recording stopped")

@@ -166,14 +166,12 @@ class ControllerNode(Node):
     # -- the graph around the loop ------------------------------------------------------------
     def graph_ready(self) -> bool:
         """Every subscriber and publisher this arm's step needs is matched."""
-        # the extra subscribers read the step path from the telemetry batches, if it goes there too
-        on_step_path = 0 if self.tele.carries_step_path else self.extra_subs
-        recorded = 0 if self.stdio is not None else on_step_path     # standard commands: the robot takes them
+        recorded = 0 if self.stdio is not None else self.extra_subs     # standard commands: the robot takes them
         ok = self.pub_cmd.get_subscription_count() >= 1 + recorded
         ok = ok and all(pub.get_subscription_count() >= self.extra_subs for pub in self.tele.publishers())
         ok = ok and (self.sub_sensor is None or self.sub_sensor.get_publisher_count() >= 1)
         if self.ctrl.needs_peer:
-            ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + on_step_path
+            ok = ok and self.pub_est.get_subscription_count() >= len(self.sub_peer) + self.extra_subs
             ok = ok and all(s.get_publisher_count() >= 1 for s in self.sub_peer)
         return ok
 
@@ -266,13 +264,17 @@ class ControllerNode(Node):
             if isinstance(out, CommandOut) and self.stdio is not None:
                 self.pub_cmd.publish(Float64MultiArray(data=[float(v) for v in out.tau]))
             elif isinstance(out, CommandOut):
-                cmd = M.effort_command(self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance,
-                                       self.auth)
-                self.tele.publish_step(out.k, self.pub_cmd, cmd)
+                self.pub_cmd.publish(
+                    M.effort_command(
+                        self.joint_names, out.stamp, out.tau, self.sup.run.run_id, self.instance, self.auth
+                    )
+                )
             elif isinstance(out, EstimateOut):
-                est = M.arm_estimate(self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id, self.instance,
-                                     self.auth)
-                self.tele.publish_step(out.k, self.pub_est, est)
+                self.pub_est.publish(
+                    M.arm_estimate(
+                        self.arm, out.k, out.stamp, out.estimate, self.sup.run.run_id, self.instance, self.auth
+                    )
+                )
             elif isinstance(out, Answered):
                 self.publish_answered(out)
 

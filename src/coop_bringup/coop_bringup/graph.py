@@ -304,8 +304,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             g.start("recorder", pre("recorder") + executable("coop_recorder", "recorder") + [
                 "--ros-args", "-p", f"bag_root:={os.path.abspath(bag_root)}", "-p", f"run_name:={_yaml_value(name)}",
                 "-p", "exit_with_sim:=false", *(["-p", f"annotations:=faults {note}"] if note else []), *clock,
-                "-p", f"realtime_priority:={rtsched.recorder_priority(realtime_priority)}",
-                "-p", f"telemetry_batch:={rt['telemetry_batch']}"], env)
+                "-p", f"realtime_priority:={rtsched.recorder_priority(realtime_priority)}"], env)
         if live is not None:                              # the live view: best effort, never slows the run
             g.start("viewer", executable("coop_viewer", "viewer") + ["--ros-args", "-p", f"port:={int(live)}", *clock],
                     env)

@@ -157,21 +157,6 @@ def topic_types(arms) -> dict:
     return out
 
 
-STEP_PATH = (JOINT_STATES, EFFORT_COMMAND, ESTIMATE)    # what a peer waits on to answer a step (per arm)
-
-
-def step_path_topics(arms) -> list:
-    """The recorded topics of the step path: each arm's joint states, effort command and estimate. With
-    telemetry_batch > 1 their writers also put a copy of each message in their telemetry batch, and the recorder
-    reads them from there (coop_common.telemetry)."""
-    return [arm_topic(a, name) for name in STEP_PATH for a in arms]
-
-
-def is_step_path_topic(topic: str) -> bool:
-    """Whether `topic` (absolute) is an arm's joint states, effort command or estimate."""
-    return any(arms_with([topic], name) for name in STEP_PATH)
-
-
 def telemetry_topics(arms) -> dict:
     """The batch topics of a graph with these arm ids (coop_msgs/MessageBatch): /sim/telemetry and each
     /armN/telemetry. A reader expands their entries into the per-step topics they stand for."""

@@ -5,11 +5,6 @@ estimate. Everything else it publishes every step (the sim's ground truth, /cloc
 telemetry. With `telemetry_batch` B > 1 a node serializes its telemetry as it goes and publishes it as one
 coop_msgs/MessageBatch per B steps; the recorder and the live view `expand` each batch into the per-step topics, so
 a bag is the same with or without batching and nothing is lost. B = 1 publishes every message on its own topic.
-
-With B > 1 a batch also carries a copy of each step-path message its node published (the same CDR bytes, serialized
-once), and a recorder with the same B reads the step path only from the batches: the joint states, commands and
-estimates then have one reader each, the peer that answers them, and the recorder wakes once per batch instead of
-several times per step.
 """
 from __future__ import annotations
 

@@ -35,21 +35,6 @@ class TelemetryOut:
         own = [pub for t, pub in self.pubs.items() if t not in without]
         return own + ([self.pub_batch] if self.pub_batch is not None else [])
 
-    @property
-    def carries_step_path(self) -> bool:
-        """With batches, the step path's messages go into them too (its readers beyond the peers read them there)."""
-        return self.batcher is not None
-
-    def publish_step(self, step: int, pub, msg):
-        """A step-path message: out at once on its own publisher `pub`; with batches, the same serialized bytes go
-        into the batch under `pub`'s topic as well."""
-        if self.batcher is None:
-            pub.publish(msg)
-            return
-        data = serialize_message(msg)
-        pub.publish(data)
-        self.batcher.add(step, pub.topic_name, data, time.time_ns())
-
     def publish(self, step: int, topic: str, msg):
         pub = self.pubs.get(topic)
         if pub is not None:

@@ -365,12 +365,10 @@ class SilenceDetector:
         return silent, new
 
 
-def graph_missing(arms, state_subs, command_pubs, extra: int, other_subs, batched: bool = False) -> list[str]:
+def graph_missing(arms, state_subs, command_pubs, extra: int, other_subs) -> list[str]:
     """What keeps the sim from starting, [] when nothing: `state_subs` and `command_pubs` per arm (subscribers of its
     joint_states, publishers of its effort_command), `extra` the subscribers expected beyond the controllers
-    (`extra_subscribers`, the recorder) and `other_subs` the subscriber count of each of the sim's other topics.
-    `batched`: the joint states also go out in the telemetry batches, where the extra subscribers read them, so
-    joint_states waits for the controllers only."""
+    (`extra_subscribers`, the recorder) and `other_subs` the subscriber count of each of the sim's other topics."""
     out = []
     none = [a for a, n in zip(arms, command_pubs) if n == 0]
     many = [f"arm{a}: {n}" for a, n in zip(arms, command_pubs) if n > 1]
@@ -382,8 +380,7 @@ def graph_missing(arms, state_subs, command_pubs, extra: int, other_subs, batche
     if deaf:
         out.append(f"arm {', '.join(map(str, deaf))}: a command publisher but no joint_states subscriber yet")
     if extra:
-        on_states = 0 if batched else extra
-        want = [1 + on_states if n >= 1 else on_states for n in command_pubs]
+        want = [1 + extra if n >= 1 else extra for n in command_pubs]
         if any(s < w for s, w in zip(state_subs, want)) or any(n < extra for n in other_subs):
             out.append(f"no recorder yet (extra_subscribers:={extra} expects {extra} more subscriber(s) on every topic): "
                        f"start one, or drop extra_subscribers:={extra} to run without one")

@@ -200,10 +200,9 @@ class SimNode(Node):
         self.pub_run.publish(info)
 
     def create_state_publishers(self, publish_clock: bool, batch: int):
-        """Every per-step topic: the joint states on their own (the controllers' critical path, with a copy
-        in the batch when batch > 1, for the recorder), the rest as telemetry, batched when batch > 1. A
-        lockstep graph steps on /clock (its time source) and on /sim/status (the tracker's input, whose
-        samples the controllers wait for): those are never batched."""
+        """Every per-step topic: the joint states on their own (the controllers' critical path), the rest as
+        telemetry, batched when batch > 1. A lockstep graph steps on /clock (its time source) and on
+        /sim/status (the tracker's input, whose samples the controllers wait for): those are never batched."""
         self.pub_js = [
             self.create_publisher(JointState, C.arm_topic(a, C.JOINT_STATES), qos.STEP) for a in self.arms
         ]
@@ -279,8 +278,7 @@ class SimNode(Node):
         cmd_pubs = [s.get_publisher_count() for s in self.subs]       # exactly one: the first command binds it
         telemetry = self.tele.publishers(without=(C.CLOCK,))         # /clock: a time source, not data
         others = [p.get_subscription_count() for p in telemetry]
-        batched = self.tele.carries_step_path                         # the recorder reads the states there
-        missing = graph_missing(self.arms, subs, cmd_pubs, int(self.extra_subs), others, batched)
+        missing = graph_missing(self.arms, subs, cmd_pubs, int(self.extra_subs), others)
         if missing:
             self.get_logger().info(
                 f"waiting for the graph: {'; '.join(missing)} (joint_states subscribers {subs}, "
@@ -322,8 +320,9 @@ class SimNode(Node):
         st = M.stamp(C.step_ns(k, self.stepper.period_ns))
         for i, pub in enumerate(self.pub_js):  # straight from the state vector: the critical path
             q, qd = self.plant.joint_state(i + 1)  # encoder angles (base_yaw)
-            js = M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist())
-            self.tele.publish_step(k, pub, js)
+            pub.publish(
+                M.joint_state(self.msg_js[i], st, q.tolist(), qd.tolist(), self.plant.last_tau[i].tolist())
+            )
         out = self.plant.output()  # ground truth for the record (nothing waits for it)
         for i, topic in enumerate(self.wrench_topics):
             self.tele.publish(k, topic, M.wrench(st, out.wrench_on_object[i]))

@@ -184,9 +184,6 @@ def test_the_wait_before_the_start_names_what_is_missing():
                    "drop extra_subscribers:=1 to run without one")
     assert graph_missing([1, 2], [1, 1], [1, 1], 1, [0, 0, 0]) == [no_recorder]
     assert graph_missing([1, 2], [2, 2], [1, 1], 1, [1, 0, 1]) == [no_recorder]      # one topic not yet matched
-    # the joint states in the batches too: the recorder reads them there, so only the batch topics wait for it
-    assert graph_missing([1, 2], [1, 1], [1, 1], 1, [1], batched=True) == []
-    assert graph_missing([1, 2], [1, 1], [1, 1], 1, [0], batched=True) == [no_recorder]
     assert graph_missing([1, 2], [1, 0], [1, 0], 0, []) == ["no controller yet on arm 2 (no command publisher)"]
     assert graph_missing([1, 2, 3], [2, 1, 1], [1, 0, 0], 1, [1]) == [
         "no controller yet on arm 2, 3 (no command publisher)"]                           # the recorder is there

@@ -23,7 +23,7 @@ class RecorderHealth:
         foreign = sum(r.foreign.values())
         free = shutil.disk_usage(r.bag.dir).free if not r.failed else 0
         malformed = r.batches.bad
-        risen = self.rises(other_run_messages=foreign, malformed_batches=malformed, step_path_entries_skipped=r.doubled)
+        risen = self.rises(other_run_messages=foreign, malformed_batches=malformed)
         if r.failed:
             level, msg = D.ERROR, f"recording stopped: {r.failed}"
         elif r.lost:
@@ -38,5 +38,4 @@ class RecorderHealth:
         return [D.report(f"{self.name}: bag", "recorder", level, msg, bag=r.bag.dir, received=r.received,
                          written=written, topics=len(r.bag.counts), every_topic_up_to_step=step,
                          other_run_messages=foreign, telemetry_batches=r.batches.batches,
-                         malformed_batches=malformed, step_path_entries_skipped=r.doubled,
-                         disk_free_mib=free // 2**20)]
+                         malformed_batches=malformed, disk_free_mib=free // 2**20)]

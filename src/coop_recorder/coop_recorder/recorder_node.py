@@ -24,7 +24,6 @@ from coop_common.flow import StepCursor
 from coop_common.identity import RunBinding
 from coop_common.params import declare
 from coop_common.spec import Spec
-from coop_common.telemetry import TELEMETRY_BATCH
 from coop_common.telemetry_out import TelemetryIn
 
 from .bagio import DEFAULT_QOS_YAML, BagWriter, check_bag_name, check_bag_root, qos_yaml
@@ -60,7 +59,6 @@ SPECS = [
         hi=19,
     ),
     runtime.REALTIME_PRIORITY,
-    TELEMETRY_BATCH,
 ]
 
 
@@ -96,8 +94,6 @@ class RecorderNode(Node):
         )  # flow control
         self.drain_from_ns = None
         self.batches = TelemetryIn(self, qos.RECORD, self.on_entry)
-        self.step_path_batched = p["telemetry_batch"] > 1      # the nodes' batches carry the step path too
-        self.doubled = 0                # batch entries of a step-path topic also subscribed on its own
         self.unrecorded = 0                     # batch entries of topics left out of `topics`
         for topic, typ, cls, text in wanted:
             self.subscribe(topic, typ, cls, text)
@@ -113,13 +109,10 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {len(self.subs)} topics into {self.bag.dir}")
 
     def subscribe(self, topic, typ, cls, text):
-        """Record `topic` (raw CDR); its channel is registered on the first message. A step-path topic whose
-        writers batch it too (telemetry_batch > 1) is read from the batches only."""
+        """Record `topic` (raw CDR); its channel is registered on the first message."""
         self.pending[topic] = (typ, text)
         if "run_id" in cls.get_fields_and_field_types():
             self.run_typed[topic] = cls
-        if self.step_path_batched and C.is_step_path_topic(topic):
-            return
         profile = qos.LATCHED if topic in C.LATCHED_TOPICS or C.is_latched_view_topic(topic) else qos.RECORD
         self.subs.append(
             self.create_subscription(
@@ -130,15 +123,7 @@ class RecorderNode(Node):
     def on_entry(self, topic, cdr, publish_ns, batch_topic):
         """A telemetry batch's entry is recorded as if it had come on its own topic, logged at its sender's
         publish time (coop_common.telemetry)."""
-        if not self.step_path_batched and C.is_step_path_topic(topic):
-            self.doubled += 1                                   # recorded from its own topic already
-            self.get_logger().warning(
-                f"{batch_topic} carries the step path ({topic}), which this recorder reads on its "
-                f"own topics (telemetry_batch 1): those entries are skipped ({self.doubled} so far), and "
-                "messages sent before its subscriptions matched are missing; give the recorder the nodes' "
-                "telemetry_batch",
-                throttle_duration_sec=5.0)
-        elif topic in self.pending or topic in self.bag.counts:
+        if topic in self.pending or topic in self.bag.counts:
             self.on_msg(topic, cdr, publish_ns, batch_topic)
         else:
             self.unrecorded += 1                                # a topic left out of `topics`
