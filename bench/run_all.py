@@ -201,13 +201,13 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             if mode == "realtime":      # a SCHED_FIFO 99 sleeper beside the graph: when did the host take the CPU?
                 sleeper = subprocess.Popen([sys.executable, canary.__file__, "--seconds", str(duration * 3 + 120),
                                             "--out", canary_out])
-            used0 = _children_cpu_s()
+            cpu = CpuSampler(exclude=() if sleeper is None else (sleeper.pid,))
             try:
                 bag, codes, wall = graph.run("annr", "", "circle", duration, "bench", d, mode=mode, rate=rate,
                                              record=True, timeout=duration * 20 + 60, progress=False,
                                              realtime_priority=realtime_priority)
-                graph_cpu_s = _children_cpu_s() - used0          # every node of the graph, waited for by graph.run
             finally:
+                cpu.stop()
                 if sleeper is not None:                 # it writes its stalls on SIGTERM
                     sleeper.terminate()
                     sleeper.wait(30)
@@ -235,7 +235,6 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "summary_s": summary_s, "summary_error": summary_error, "dx_mm": dx_mm,
                    "holds": run.timing.get("holds")}
             out["realtime_priority"] = realtime_priority
-            out["graph_cpu_s"] = graph_cpu_s
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
                 out["sim_steps"] = int(last.step)
@@ -245,10 +244,10 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                     100.0 * (1 - sum(last.missing_commands) / max(last.step, 1)),     # every miss on a different step
                     100.0 * (1 - max(last.missing_commands) / max(last.step, 1))]     # all misses on the same steps
             out["bag_sim_status_messages"] = int(counts.get("/sim/status", 0))
-            steps = out.get("sim_steps") or out["steps"]
-            out["graph_cpu_us_per_step"] = 1e6 * graph_cpu_s / max(steps, 1)
-            # of what both CPUs could give over the sim's loop (start-up and teardown count too: an upper bound)
-            out["graph_cpu_share"] = graph_cpu_s / max((out["sim_loop_wall_s"] or wall) * (os.cpu_count() or 1), 1e-9)
+            loop_ns = _loop_span_ns(bag)
+            rate_cpu = cpu.rate(*loop_ns) if loop_ns else float("nan")     # CPU s per s while the sim stepped
+            out["graph_cpu_us_per_step"] = 1e6 * rate_cpu / rate
+            out["graph_cpu_share"] = rate_cpu / (os.cpu_count() or 1)
             if mode == "realtime":
                 timing = _in_time(bag)
                 windows = timing.pop("_windows")
@@ -264,11 +263,66 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
             os.environ["COOP_EXECUTOR"] = env_old
 
 
-def _children_cpu_s() -> float:
-    """CPU time (user + system) of every child process waited for so far."""
-    import resource
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
+class CpuSampler:
+    """The CPU time (user + system) of this process's descendants but `exclude`, every `every` s, from a thread;
+    `rate(a_ns, b_ns)`: the CPU seconds they used per second of wall time between two wall-clock times."""
+
+    def __init__(self, every: float = 0.25, exclude=()):
+        import threading
+        self.every = every
+        self.exclude = set(exclude)
+        self.samples = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.wait(self.every):
+            self.samples.append((time.time_ns(), _descendants_cpu_s(os.getpid(), self.exclude)))
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5.0)
+
+    def rate(self, a_ns: int, b_ns: int) -> float:
+        inside = [(t, c) for t, c in self.samples if a_ns <= t <= b_ns]
+        if len(inside) < 2:
+            return float("nan")
+        (t0, c0), (t1, c1) = inside[0], inside[-1]
+        return (c1 - c0) / ((t1 - t0) * 1e-9)
+
+
+def _descendants_cpu_s(root: int, exclude) -> float:
+    """utime + stime (s) of the live descendants of `root`, those in `exclude` and theirs left out."""
+    parent, used = {}, {}
+    for p in os.listdir("/proc"):
+        if not p.isdigit():
+            continue
+        try:
+            st = open(f"/proc/{p}/stat").read()
+        except OSError:
+            continue
+        f = st[st.rindex(")") + 2:].split()
+        parent[int(p)] = int(f[1])
+        used[int(p)] = (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid, c in used.items():
+        q = pid
+        while q in parent and q != root and q not in exclude:
+            q = parent[q]
+        if q == root and pid != root:
+            total += c
+    return total
+
+
+def _loop_span_ns(bag):
+    """Wall-clock times of the sim's first and last status in the bag (its stepping), or None."""
+    from coop_recorder.bagio import read_raw
+    from rclpy.serialization import deserialize_message
+    from coop_msgs.msg import SimStatus
+    wall = [deserialize_message(data, SimStatus).publish_wall_ns for topic, _, _, data in read_raw(bag)
+            if topic == "/sim/status"]
+    return (min(wall), max(wall)) if len(wall) >= 2 else None
 
 
 def _last_sim_status(bag):

@@ -137,3 +137,23 @@ def test_the_host_slowdown_is_each_stage_against_the_quickest_moment_of_the_same
     assert len(raw["work"]) == raw["wakeups"] // canary.WORK_EVERY and all(w > 0 for w in raw["work"])
     res = canary.summarize({"fifo": True, "seconds": 1.0, "wakeups": 300, "stalls": [], "work": [3e-4, 1e-4, 2e-4]})
     assert (res["work_us_median"], res["work_us_p90"]) == (200.0, 200.0)
+
+
+def test_the_graph_cpu_is_the_descendants_cpu_over_the_loop_only():
+    """CpuSampler's rate is the CPU used between the two samples inside the window; a child's CPU counts, an
+    excluded one's (the canary) does not."""
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import run_all
+    s = run_all.CpuSampler.__new__(run_all.CpuSampler)
+    s.samples = [(0, 0.0), (1_000_000_000, 0.5), (2_000_000_000, 1.5), (3_000_000_000, 1.6)]
+    assert s.rate(500_000_000, 2_500_000_000) == 1.0 and math.isnan(s.rate(0, 900_000_000))
+    busy = ("import sys, time\nwhile time.process_time() < 0.2: pass\nprint('ready', flush=True)\ntime.sleep(60)")
+    child = subprocess.Popen([sys.executable, "-c", busy], stdout=subprocess.PIPE)
+    try:
+        assert child.stdout.readline() == b"ready\n"
+        with_child = run_all._descendants_cpu_s(os.getpid(), ())
+        without = run_all._descendants_cpu_s(os.getpid(), (child.pid,))
+        assert with_child - without >= 0.19            # its 0.2 s, to the clock tick
+    finally:
+        child.kill()
+        child.wait()
