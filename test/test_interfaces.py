@@ -160,6 +160,8 @@ def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_a
             u.tid == p.pid and u.policy == os.SCHED_FIFO for u in use):
         time.sleep(0.1)
         use = rtsched.thread_use(p.pid)
+    time.sleep(2.0)                    # the sim spins, waiting for the graph: threads its executor started since
+    late = rtsched.thread_use(p.pid)
     p.send_signal(signal.SIGINT)
     assert p.wait(timeout=15) == 0
     log = p.stdout.read()
@@ -174,3 +176,5 @@ def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_a
     assert any(v[0].startswith("dds.ev") for v in other) and any(v[0].startswith("dds.asyn") for v in other), placed
     assert all(v[1:] == (os.SCHED_OTHER, 0) for v in other), placed         # nothing else can spin at FIFO
     assert b"realtime_priority: loop thread SCHED_FIFO 7, " in log and b"receive threads SCHED_FIFO 6" in log
+    fifo = sorted((u.tid, u.name, u.priority) for u in late if u.policy == os.SCHED_FIFO)
+    assert (p.pid, "sim", 7) in fifo and all(t == p.pid or rtsched.is_receive_thread(n) for t, n, _ in fifo), fifo

@@ -180,6 +180,13 @@ def set_realtime_priority(node, priority: int, cpu_affinity=()) -> bool:
     return True
 
 
+def place_late_threads(priority: int) -> None:
+    """The real-time layout once more, from the loop thread: threads started since `set_realtime_priority` (the
+    executor's) inherited the loop thread's SCHED_FIFO and go back under normal scheduling."""
+    from . import rtsched
+    rtsched.apply(rtsched.layout(rtsched.threads(), threading.get_native_id(), int(priority)))
+
+
 def flush_publishers(node, timeout_sec: float = 4.0) -> list:
     """Wait until every reliable subscriber has acknowledged everything `node` published, at most
     `timeout_sec` in all; return the topics still unacknowledged (logged as one warning). A process
@@ -238,12 +245,15 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     loop = LoopWatch(LOOP_STALL)
     # after the watchers' threads exist: the layout places them under normal scheduling (a thread started later
     # from the loop thread would inherit its SCHED_FIFO)
-    set_realtime_priority(node, realtime_priority, cpu_affinity)
+    unplaced = set_realtime_priority(node, realtime_priority, cpu_affinity)
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
             loop.beat()
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
             executor.spin_once(timeout_sec=wait)
+            if unplaced:         # the executor starts its own threads on its first spin, at the loop's SCHED_FIFO
+                place_late_threads(realtime_priority)
+                unplaced = False
         if drain_while is not None:
             end = time.monotonic() + drain_timeout
             while rclpy.ok() and drain_while() and time.monotonic() < end:
