@@ -244,13 +244,13 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                     100.0 * (1 - sum(last.missing_commands) / max(last.step, 1)),     # every miss on a different step
                     100.0 * (1 - max(last.missing_commands) / max(last.step, 1))]     # all misses on the same steps
             out["bag_sim_status_messages"] = int(counts.get("/sim/status", 0))
-            loop_ns = _loop_span_ns(bag)
-            rate_cpu = cpu.rate(*loop_ns) if loop_ns else float("nan")     # CPU s per s while the sim stepped
-            out["graph_cpu_us_per_step"] = 1e6 * rate_cpu / rate
-            out["graph_cpu_share"] = rate_cpu / (os.cpu_count() or 1)
             if mode == "realtime":
                 timing = _in_time(bag)
                 windows = timing.pop("_windows")
+                loop_ns = timing.pop("_loop_ns")
+                rate_cpu = cpu.rate(*loop_ns) if loop_ns else float("nan")     # CPU s per s while the sim stepped
+                out["graph_cpu_us_per_step"] = 1e6 * rate_cpu / rate
+                out["graph_cpu_share"] = rate_cpu / (os.cpu_count() or 1)
                 out.update(timing)
                 out["canary"] = _attribute(json.load(open(canary_out)), windows)
                 lat = _command_latency(bag)
@@ -295,6 +295,7 @@ class CpuSampler:
 def _descendants_cpu_s(root: int, exclude) -> float:
     """utime + stime (s) of the live descendants of `root`, those in `exclude` and theirs left out."""
     parent, used = {}, {}
+    tick = os.sysconf("SC_CLK_TCK")
     for p in os.listdir("/proc"):
         if not p.isdigit():
             continue
@@ -304,7 +305,7 @@ def _descendants_cpu_s(root: int, exclude) -> float:
             continue
         f = st[st.rindex(")") + 2:].split()
         parent[int(p)] = int(f[1])
-        used[int(p)] = (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        used[int(p)] = (int(f[11]) + int(f[12])) / tick
     total = 0.0
     for pid, c in used.items():
         q = pid
@@ -313,16 +314,6 @@ def _descendants_cpu_s(root: int, exclude) -> float:
         if q == root and pid != root:
             total += c
     return total
-
-
-def _loop_span_ns(bag):
-    """Wall-clock times of the sim's first and last status in the bag (its stepping), or None."""
-    from coop_recorder.bagio import read_raw
-    from rclpy.serialization import deserialize_message
-    from coop_msgs.msg import SimStatus
-    wall = [deserialize_message(data, SimStatus).publish_wall_ns for topic, _, _, data in read_raw(bag)
-            if topic == "/sim/status"]
-    return (min(wall), max(wall)) if len(wall) >= 2 else None
 
 
 def _last_sim_status(bag):
@@ -352,7 +343,7 @@ def _in_time(bag):
             wall.append(st.publish_wall_ns)
     m = np.asarray(miss, dtype=np.int64).reshape(-1, 2)
     if len(m) < 2:
-        return {"_windows": ([], [])}
+        return {"_windows": ([], []), "_loop_ns": None}
     missed = np.any(np.diff(m, axis=0) > 0, axis=1)
     union = int(missed.sum())
     n = len(m) - 1
@@ -360,7 +351,8 @@ def _in_time(bag):
     win = list(zip(wall[:-1], wall[1:]))
     return {"both_commands_in_time_pct": 100.0 * (1 - union / n), "steps_missed_union": union,
             "steps_missed_per_arm": m[-1].tolist(),
-            "_windows": ([w for w, x in zip(win, missed) if x], [w for w, x in zip(win, missed) if not x])}
+            "_windows": ([w for w, x in zip(win, missed) if x], [w for w, x in zip(win, missed) if not x]),
+            "_loop_ns": (min(wall), max(wall))}             # the sim's stepping: its first and last status
 
 
 def _attribute(canary_raw, windows):
