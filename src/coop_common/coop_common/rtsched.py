@@ -95,9 +95,17 @@ def apply(placements) -> None:
             pass                                     # the thread ended meanwhile
 
 
+def place(loop_tid: int, priority: int) -> list:
+    """Lay out this process's threads as they are now and apply it (OSError without the privilege); returns the
+    placements. Threads started since inherit the SCHED_FIFO of the thread that started them: place again."""
+    placements = layout(threads(), loop_tid, priority)
+    apply(placements)
+    return placements
+
+
 def demote_all() -> None:
     """Every thread of this process back under normal scheduling (always permitted)."""
-    apply(layout(threads(), -1, 0))
+    place(-1, 0)
 
 
 def guard(on_demoted) -> None:

@@ -157,15 +157,13 @@ def set_realtime_priority(node, priority: int, cpu_affinity=()) -> bool:
             log.warning(f"cpu_affinity {list(cpu_affinity)}: not applied ({exc})")
     if priority <= 0:
         return False
-    placements = rtsched.layout(rtsched.threads(), threading.get_native_id(), int(priority))
-
     def demoted():
         log.error(f"realtime_priority {priority}: a real-time thread ran {rtsched.RTTIME_SOFT_S:g} s without "
                   "blocking; every thread is back under normal scheduling, so it cannot hold a core")
 
     try:
         rtsched.guard(demoted)
-        rtsched.apply(placements)
+        placements = rtsched.place(threading.get_native_id(), int(priority))
     except (OSError, ValueError) as exc:
         rtsched.demote_all()
         log.warning(f"realtime_priority {priority}: not applied ({exc}); running with normal scheduling")
@@ -184,7 +182,7 @@ def place_late_threads(priority: int) -> None:
     """The real-time layout once more, from the loop thread: threads started since `set_realtime_priority` (the
     executor's) inherited the loop thread's SCHED_FIFO and go back under normal scheduling."""
     from . import rtsched
-    rtsched.apply(rtsched.layout(rtsched.threads(), threading.get_native_id(), int(priority)))
+    rtsched.place(threading.get_native_id(), int(priority))
 
 
 def flush_publishers(node, timeout_sec: float = 4.0) -> list:
