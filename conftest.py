@@ -6,9 +6,12 @@ import tempfile
 
 import pytest
 
-# One ROS domain per pytest session, localhost only: parallel sessions never cross-talk.
+from coop_common.ddsthreads import local_discovery_range
+
+# One ROS domain per pytest session, this host only: parallel sessions never cross-talk. With the project's Fast DDS
+# profile (scripts/env.sh) that is the profile's own loopback UDPv4, taken as written (SYSTEM_DEFAULT).
 os.environ["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 100)
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = local_discovery_range(os.environ)
 
 
 @pytest.fixture

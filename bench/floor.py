@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+from coop_common.ddsthreads import local_discovery_range
+
 QOS_DEPTH = 100
 
 
@@ -164,7 +166,7 @@ def run(steps: int = 3000, exchange: bool = False, with_sink: bool = False, time
     """Start echo x2 (+ sink) + hub as separate processes; return the hub's JSON line."""
     me = [sys.executable, os.path.abspath(__file__)]
     env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", local_discovery_range(env))
     tel = ["--telemetry", str(telemetry)]
     procs = [subprocess.Popen(me + ["echo", str(a), "--echo-us", str(echo_us), *tel] + (["--exchange"] if exchange else []), env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for a in (1, 2)]

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from coop_annr_controller import trajectory as tr
 from coop_common import auth, contract as C, defaults as D, rosargs, rtsched, telemetry
+from coop_common.ddsthreads import local_discovery_range
 
 from . import netns
 
@@ -220,7 +221,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     authenticate = authenticate and interface == "coop"
     from . import progress as watch                   # rclpy: only once a run really starts
     env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", local_discovery_range(env))     # this host only
     faults = [netns.parse_fault(f) if isinstance(f, str) else f for f in faults]
     if hosts not in (None, "netns"):
         raise GraphConfigError(f"--hosts: only 'netns' is known, got '{hosts}'")
@@ -230,8 +231,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
         raise GraphConfigError("--live serves on this host's localhost: not with --hosts netns")
     if hosts and (why := netns.unavailable_reason()):
         raise netns.Unavailable(why)                  # before anything else: one clear line
-    if hosts:                                         # no shared memory; 10 ms heartbeats (fastdds_network.xml)
-        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
+    if hosts:                                         # UDPv4 alone; 10 ms heartbeats (fastdds_network.xml)
+        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
                    FASTRTPS_DEFAULT_PROFILES_FILE=config("coop_common", "fastdds_network.xml"))
         env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
     bag_dir = os.path.abspath(os.path.join(bag_root, name))

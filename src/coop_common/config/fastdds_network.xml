@@ -7,11 +7,22 @@
   every lost sample stalls the whole loop until it is repaired. fastdds.xml's 100 ms heartbeat made a lockstep run
   with 5 % loss on one arm's link 8x slower than without loss; 10 ms here, and readers answer a heartbeat at once.
   Participants: gone 5 s after their last announcement (every 1 s), as in fastdds.xml.
-  Transports: UDPv4 only (set FASTDDS_BUILTIN_TRANSPORTS=UDPv4 as well: no shared memory between hosts).
+  Transports: UDPv4 alone, on every interface (no shared memory: it would still connect network namespaces on one
+  machine, whose /dev/shm is shared). Discovery: multicast, or ROS_STATIC_PEERS, with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>coop_udp</transport_id>
+      <type>UDPv4</type>
+    </transport_descriptor>
+  </transport_descriptors>
   <participant profile_name="coop_default_participant" is_default_profile="true">
     <rtps>
+      <userTransports>
+        <transport_id>coop_udp</transport_id>
+      </userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
       <builtin>
         <discovery_config>
           <leaseDuration><sec>5</sec><nanosec>0</nanosec></leaseDuration>

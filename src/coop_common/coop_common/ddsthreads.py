@@ -10,8 +10,10 @@ For a node at `realtime_priority` P > 1, the default participant profile gets:
 - `timed_events_thread` (heartbeats, lease checks), `builtin_controllers_sender_thread` (asynchronous writers),
   `discovery_server_thread` and `security_log_thread`: normal scheduling (SCHED_OTHER), so nothing that can spin or
   poll runs at a FIFO priority.
-What the base profile already sets is kept: its thread settings, and its transports if it chooses them
-(`userTransports` or `useBuiltinTransports`); the user's explicit choice wins. The base is the profile file the
+What the base profile already sets is kept: its thread settings, and its transports if it chooses them. Its own
+descriptors (`userTransports`, as in config/fastdds.xml) each get `default_reception_threads` unless they set it;
+a base that asks for the builtin transports (`useBuiltinTransports` alone) is left as it is. The user's explicit
+choice wins. The base is the profile file the
 process would have used (FASTRTPS_DEFAULT_PROFILES_FILE / FASTDDS_DEFAULT_PROFILES_FILE), so its other settings
 (heartbeats, leases) are unchanged. `rtsched.apply` still checks every thread by name afterwards.
 """
@@ -77,8 +79,15 @@ def with_threads(base_xml: str | None, priority: int, builtin: str = "DEFAULT") 
     for name, (policy, prio) in wanted.items():
         if name != RECEIVE_THREADS and rtps.find(_q(name)) is None:
             _thread(rtps, name, policy, prio)
-    chosen = rtps.find(_q("userTransports")) is not None or rtps.find(_q("useBuiltinTransports")) is not None
-    if wanted and not chosen and builtin in TRANSPORTS:
+    if not wanted:
+        return ET.tostring(root, encoding="unicode", xml_declaration=True)
+    users = rtps.find(_q("userTransports"))
+    if users is not None:                # the base's own descriptors: each gets the receive threads it does not set
+        named = {t.text for t in users.findall(_q("transport_id"))}
+        for d in root.findall(f"{_q('transport_descriptors')}/{_q('transport_descriptor')}"):
+            if d.findtext(_q("transport_id")) in named and d.find(_q(RECEIVE_THREADS)) is None:
+                _thread(d, RECEIVE_THREADS, *wanted[RECEIVE_THREADS])
+    elif rtps.find(_q("useBuiltinTransports")) is None and builtin in TRANSPORTS:
         descriptors = root.find(_q("transport_descriptors"))
         if descriptors is None:
             descriptors = ET.Element(_q("transport_descriptors"))
@@ -88,7 +97,7 @@ def with_threads(base_xml: str | None, priority: int, builtin: str = "DEFAULT") 
             d = ET.SubElement(descriptors, _q("transport_descriptor"))
             ET.SubElement(d, _q("transport_id")).text = tid
             ET.SubElement(d, _q("type")).text = kind
-            _thread(d, "default_reception_threads", *wanted[RECEIVE_THREADS])
+            _thread(d, RECEIVE_THREADS, *wanted[RECEIVE_THREADS])
             ET.SubElement(ids, _q("transport_id")).text = tid
         ET.SubElement(rtps, _q("useBuiltinTransports")).text = "false"
     return ET.tostring(root, encoding="unicode", xml_declaration=True)
@@ -112,3 +121,36 @@ def install(priority: int, environ=None) -> str | None:
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = path
     env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
     return path
+
+
+def local_discovery_range(environ=None) -> str:
+    """ROS_AUTOMATIC_DISCOVERY_RANGE for a graph kept on this host: SYSTEM_DEFAULT when the process's Fast DDS
+    profile confines its default participant to UDPv4 on the loopback interface (config/fastdds.xml), LOCALHOST
+    otherwise. With LOCALHOST rmw_fastrtps appends its own shared-memory and UDPv4 transports to the profile's, so a
+    profile that keeps traffic on the loopback alone needs SYSTEM_DEFAULT to be taken as it is written."""
+    env = os.environ if environ is None else environ
+    path = next((env[v] for v in ENV_VARS if env.get(v)), None)
+    if path is None:
+        return "LOCALHOST"
+    try:
+        with open(path, encoding="utf-8") as f:
+            root = ET.fromstring(f.read())
+    except (OSError, ET.ParseError):
+        return "LOCALHOST"
+    part = next((p for p in root.iter(_q("participant")) if p.get("is_default_profile") == "true"), None)
+    rtps = None if part is None else part.find(_q("rtps"))
+    if rtps is None or rtps.findtext(_q("useBuiltinTransports"), "").strip() != "false":
+        return "LOCALHOST"
+    used = [t.text for t in rtps.findall(f"{_q('userTransports')}/{_q('transport_id')}")]
+    descriptors = {d.findtext(_q("transport_id")): d for d in root.iter(_q("transport_descriptor"))}
+    if used and all(_on_loopback_alone(descriptors.get(tid)) for tid in used):
+        return "SYSTEM_DEFAULT"
+    return "LOCALHOST"
+
+
+def _on_loopback_alone(descriptor) -> bool:
+    """A UDPv4 transport descriptor whose interface whitelist names loopback addresses only."""
+    if descriptor is None or descriptor.findtext(_q("type")) != "UDPv4":
+        return False
+    allowed = [a.text or "" for a in descriptor.findall(f"{_q('interfaceWhiteList')}/{_q('address')}")]
+    return bool(allowed) and all(a.startswith("127.") for a in allowed)
