@@ -537,7 +537,18 @@ def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode=
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
         assert wait_or_explain(p, 60) in (recorder_codes if p is rec else (0,)), p.stdout.read()[-3000:]
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
+    _frozen_logs[name] = rec.stdout.read().decode(errors="replace")
     return steps, sim.stdout.read().decode(errors="replace")
+
+
+_frozen_logs = {}                                    # run name -> the recorder's log
+
+
+def _recorder_says_lost(name) -> tuple:
+    """(the sim messages the recorder said it never received, whether it saw the run's end) from its log."""
+    log = _frozen_logs[name]
+    said = re.search(r"the sim's messages this recorder never received: (\d+)", log)
+    return (int(said.group(1)) if said else 0), "the sim says the run is over" in log
 
 
 def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_it(rclpy_ctx, procs, tmp_path):
@@ -548,6 +559,7 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
     for t in ("/sim/run", "/sim/run_state"):
         steps.pop(t)
     assert len(steps) == 14 and set(steps.values()) == {1501}, steps
+    assert _recorder_says_lost("flow") == (0, True)
     # the sim stalled instead: it cannot finish while the recorder is stopped (at most flow_window steps ahead), so
     # its loop lasted at least the 2 s freeze less the time of those 50 steps (on a host too slow for that bound to
     # bite, the 1500 steps alone take longer). Whether flow control or the middleware's back-pressure stalled it
@@ -573,7 +585,15 @@ def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tm
     done = re.search(r"done: .*", log)
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, (steps, done and done.group(0))
     bag = os.path.join(tmp_path, "noflow")
-    if _reported_equals_truth(bag) == 0:            # every gap was the end: the recorder missed the run's last states
+    truth = _reported_equals_truth(bag)
+    said, saw_the_end = _recorder_says_lost("noflow")
+    print(f"the bag lacks {truth} of the sim's messages; the recorder counted {said} (saw the end: {saw_the_end})")
+    # counted live, exactly: the gaps, and the tail once the sim named the last step; without that, the gaps only
+    if saw_the_end:
+        assert said == truth, (said, truth)
+    else:
+        assert said <= truth, (said, truth)
+    if truth == 0:                                  # every gap was the end: the recorder missed the run's last states
         import json
         out = subprocess.run([COOP_BAG, "summary", bag, "--json"], capture_output=True, text=True, check=True)
         assert any(w.startswith("run did not finish") for w in json.loads(out.stdout)["warnings"]), out.stdout[-2000:]
@@ -659,7 +679,8 @@ def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap
     (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen
     for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open.)"""
     _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "rt", mode="realtime", freeze=0.5)
-    _reported_equals_truth(os.path.join(tmp_path, "rt"))
+    truth = _reported_equals_truth(os.path.join(tmp_path, "rt"))
+    assert _recorder_says_lost("rt") == (truth, True)              # and counted live by the recorder, exactly
 
 
 def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rclpy_ctx, tmp_path):
@@ -690,7 +711,8 @@ def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rcl
     assert sum(1 for t, *_ in read_raw(str(tmp_path / "cdr")) if t == "/arm1/status") == 50
 
 
-def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_once_recording_stopped(tmp_path):
+def test_the_recorders_health_report_warns_for_lost_and_other_runs_messages_and_errors_once_recording_stopped(
+        tmp_path):
     from types import SimpleNamespace
 
     from coop_common import diagnostics as D
@@ -698,6 +720,8 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     rec = SimpleNamespace(bag=SimpleNamespace(counts={"/sim/status": 3, "/arm1/status": 2}, dir=str(tmp_path)),
                           received=6, foreign={}, failed=None, lost=False, cursor=None,
                           batches=SimpleNamespace(batches=0, bad=0))
+    never = {}
+    rec.lost_sim_messages = lambda: dict(never)
     health = RecorderHealth(rec)
     (r,) = health.reports()
     v = dict(r.values)
@@ -711,6 +735,11 @@ def test_the_recorders_health_report_warns_for_other_runs_messages_and_errors_on
     (r,) = health.reports()
     assert r.level == D.WARN and r.message == "2 malformed batches since the last report (not written)"
     assert dict(r.values)["malformed_batches"] == "2" and health.reports()[0].level == D.OK
+    never.update({"/sim/status": 3, "/arm1/joint_states": 2})      # states that skipped steps on their way here
+    (r,) = health.reports()
+    assert r.level == D.WARN
+    assert r.message == "5 sim messages never received since the last report (the bag lacks those steps)"
+    assert dict(r.values)["sim_messages_never_received"] == "5" and health.reports()[0].level == D.OK
     rec.failed = OSError(28, "No space left on device")
     (r,) = health.reports()
     assert r.level == D.ERROR and r.message.startswith("recording stopped")

@@ -119,6 +119,13 @@ def per_step_topics(arms) -> list:
     return [t for t in topic_types(arms) if t not in LATCHED_TOPICS]
 
 
+def sim_step_topics(arms) -> list:
+    """The per-step topics the sim publishes itself, one message for every step 0, 1, 2, ... whoever answers it: all
+    but the controllers' commands, estimates and statuses, which skip a state a controller never answered."""
+    theirs = {arm_topic(a, n) for a in arms for n in (EFFORT_COMMAND, ESTIMATE, STATUS)}
+    return [t for t in per_step_topics(arms) if t not in theirs]
+
+
 def check_arm(arm) -> int:
     if isinstance(arm, bool) or not isinstance(arm, int) or arm < 1:
         raise ValueError(f"arm id must be a positive integer, got {arm!r}")

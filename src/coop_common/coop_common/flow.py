@@ -31,11 +31,15 @@ def stamp_ns(data: bytes):
 
 
 class StepCursor:
-    """The newest step received per per-step topic, and the progress (the minimum over the topics seen)."""
+    """The newest step received per per-step topic, and the progress (the minimum over the topics seen). On the
+    `contiguous` topics, which carry every step from 0 (the sim's own, contract.sim_step_topics), it also counts the
+    steps that never arrived: `skipped` while the run goes on, `missing(final)` once its last step is known."""
 
-    def __init__(self, period_ns: int, topics):
+    def __init__(self, period_ns: int, topics, contiguous=()):
         self.period_ns, self.topics = int(period_ns), frozenset(topics)
+        self.contiguous = frozenset(contiguous) & self.topics
         self.newest = {}
+        self.skipped = {}          # contiguous topic -> steps before its newest that it never delivered
         self.reported = -1
 
     def seen(self, topic: str, data: bytes) -> None:
@@ -45,8 +49,22 @@ class StepCursor:
         if ns is None or ns < 0:
             return
         k = ns // self.period_ns
-        if k > self.newest.get(topic, -1):
-            self.newest[topic] = k
+        last = self.newest.get(topic, -1)
+        if k <= last:              # a re-sent state, or an older one: nothing new
+            return
+        if topic in self.contiguous and k > last + 1:
+            self.skipped[topic] = self.skipped.get(topic, 0) + k - last - 1
+        self.newest[topic] = k
+
+    def missing(self, final: int | None = None) -> dict:
+        """Steps each contiguous topic received so far lacks: the skipped ones, and with the run's last step `final`
+        the ones after its newest. A topic never received is left out: it may not be published in this run."""
+        seen = [t for t in self.newest if t in self.contiguous]
+        out = {t: self.skipped.get(t, 0) for t in seen}
+        if final is not None:
+            for t in seen:
+                out[t] += max(0, final - self.newest[t])
+        return out
 
     @property
     def progress(self) -> int:

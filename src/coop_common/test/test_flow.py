@@ -41,3 +41,17 @@ def test_progress_is_the_slowest_topic_and_is_reported_every_few_steps():
     assert c.progress == 29 and not c.due()                 # /a is the slowest again
     c.seen("/a", cdr(0, (29 + PROGRESS_EVERY) * P))
     assert c.progress == 29 + PROGRESS_EVERY and c.due()
+
+
+def test_the_steps_a_contiguous_topic_never_delivered_are_counted_exactly():
+    c = StepCursor(P, ["/s", "/c", "/off"], contiguous=["/s", "/off", "/not_per_step"])
+    for k in [0, 1, 2, 6, 6, 4, 7, 10]:                     # 3-5 and 8-9 never came; a re-send and an old one
+        c.seen("/s", cdr(0, k * P))
+    for k in [0, 5, 9]:                                     # a controller's topic: its skipped states are not losses
+        c.seen("/c", cdr(0, k * P))
+    assert c.skipped == {"/s": 5}
+    assert c.missing() == {"/s": 5}                         # /off never came: not published in this run
+    assert c.missing(final=12) == {"/s": 7}                 # and the tail after step 10
+    late = StepCursor(P, ["/s"], contiguous=["/s"])
+    late.seen("/s", cdr(0, 4 * P))                          # a recorder that started after step 3
+    assert late.missing(final=4) == {"/s": 4}

@@ -79,6 +79,7 @@ class RecorderNode(Node):
         self.run_cdr = b""  # once bound: the run id as CDR (length, bytes, NUL)
         self.exit_with_sim = p["exit_with_sim"]
         self.finished = False
+        self.final_step = None  # the run's last step, from the sim's 'finished' run state
         self.annotations = p["annotations"]
         self.run_typed = {}
         self.learn_arms = list(topics) == DEFAULT_TOPICS  # N arms: from the sim's RunInfo
@@ -149,13 +150,16 @@ class RecorderNode(Node):
                 rid = self.run.run_id.encode()
                 self.run_cdr = struct.pack("<I", len(rid) + 1) + rid + b"\0"
             if topic == C.RUN_INFO and self.cursor is None:
-                self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(list(m.arms)))
+                arms = list(m.arms)
+                every_step = C.sim_step_topics(arms)  # the sim's: a gap there is a message lost on the way
+                self.cursor = StepCursor(C.period_ns(m.rate), C.per_step_topics(arms), every_step)
                 for t, typ in C.recorded_topic_types(list(m.arms)).items() if self.learn_arms else ():
                     if t not in self.bag.counts and t not in self.pending:  # the layout's other arms
                         self.subscribe(t, typ, get_message(typ), full_text(typ))
                 self.batches.follow(list(m.arms))
             if topic == C.RUN_STATE and m.finished and not self.finished:
                 self.finished = True
+                self.final_step = int(m.step)
                 self.get_logger().info(
                     "the sim says the run is over"
                     + (
@@ -261,6 +265,18 @@ class RecorderNode(Node):
             + ", ".join(f"{t}={n}" for t, n in self.bag.counts.items())
             + ")"
         )
+        lost = self.lost_sim_messages()
+        if any(lost.values()):
+            self.get_logger().warning(
+                f"the sim's messages this recorder never received: {sum(lost.values())} ("
+                + ", ".join(f"{t}={n}" for t, n in sorted(lost.items()) if n)
+                + "); the bag lacks those steps"
+            )
+
+    def lost_sim_messages(self) -> dict:
+        """Per sim topic, the steps it never delivered to this recorder: the gaps so far, and the tail
+        once the sim has named the run's last step."""
+        return {} if self.cursor is None else self.cursor.missing(self.final_step)
 
 
 def main(args=None):
