@@ -1,5 +1,6 @@
 """The middleware's share of the real-time thread layout (coop_common.rtsched), as Fast DDS's own XML thread settings,
-so each DDS thread gets its scheduling when Fast DDS creates it. No rclpy.
+so each DDS thread gets its scheduling when Fast DDS creates it; and the discovery range that leaves a loopback-only
+profile as it is written (`local_discovery_range`). No rclpy.
 
 For a node at `realtime_priority` P > 1, the default participant profile gets:
 - its transports as explicit descriptors (UDPv4 and shared memory, or UDPv4 alone when FASTDDS_BUILTIN_TRANSPORTS
