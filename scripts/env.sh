@@ -14,8 +14,9 @@ if [ -f "$_COOP_ROOT/install/setup.bash" ]; then
 fi
 # The analysis CLIs (coop_bag, batch) are ament_python executables in lib/<pkg>; put them on PATH.
 export PATH="$_COOP_ROOT/install/coop_analysis/lib/coop_analysis:$_COOP_ROOT/install/coop_batch/lib/coop_batch:$_COOP_ROOT/install/coop_bringup/lib/coop_bringup:$PATH"
-# Fast DDS: 100 ms writer heartbeats (src/coop_common/config/fastdds.xml), so nodes exit as soon as their
-# last messages are acknowledged instead of after up to 3 s. A profile you set yourself is left alone.
+# Fast DDS: the one-host profile (src/coop_common/config/fastdds.xml): UDPv4 on the loopback alone, no shared memory
+# (a restarted controller is never left deaf), and 100 ms writer heartbeats, so nodes exit as soon as their last
+# messages are acknowledged instead of after up to 3 s. A profile you set yourself is left alone.
 if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
   export FASTRTPS_DEFAULT_PROFILES_FILE="$_COOP_ROOT/src/coop_common/config/fastdds.xml"
 fi
