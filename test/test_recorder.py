@@ -516,7 +516,8 @@ def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode=
                                   rec_args=(), recorder_codes=(0,)):
     """Recorder, two controllers and a lockstep sim that waits for the recorder (extra_subscribers:=1), 6 s of sim
     time; the recorder is SIGSTOPped for 2 s once the run is under way (about 1400 steps at this host's lockstep
-    speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts and the sim's log."""
+    speed: far beyond the writers' 100-sample histories). Returns the bag's per-topic counts, the sim's log and the
+    recorder's."""
     for _ in range(hogs):                            # CPU-bound neighbours, killed with the rest at the end
         procs([sys.executable, "-c", "while 1: pass"])
     rec = procs([RECORDER, "--ros-args", "-p", f"bag_root:={tmp_path}", "-p", f"run_name:={name}", *rec_args])
@@ -537,16 +538,11 @@ def _graph_with_a_frozen_recorder(rclpy, procs, tmp_path, name, *sim_args, mode=
     for p in (rec, *ctrls):                          # every node leaves with the sim (exit_with_sim)
         assert wait_or_explain(p, 60) in (recorder_codes if p is rec else (0,)), p.stdout.read()[-3000:]
     steps = {t: d for t, (_, d) in distinct_steps(os.path.join(tmp_path, name)).items()}
-    _frozen_logs[name] = rec.stdout.read().decode(errors="replace")
-    return steps, sim.stdout.read().decode(errors="replace")
+    return steps, sim.stdout.read().decode(errors="replace"), rec.stdout.read().decode(errors="replace")
 
 
-_frozen_logs = {}                                    # run name -> the recorder's log
-
-
-def _recorder_says_lost(name) -> tuple:
+def _recorder_says_lost(log) -> tuple:
     """(the sim messages the recorder said it never received, whether it saw the run's end) from its log."""
-    log = _frozen_logs[name]
     said = re.search(r"the sim's messages this recorder never received: (\d+)", log)
     return (int(said.group(1)) if said else 0), "the sim says the run is over" in log
 
@@ -555,11 +551,11 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
     """(the CPU-contention test): beside two CPU-bound processes, the lockstep sim never runs more
     than flow_window steps ahead of the recorder's progress, so a stalled recorder stalls the run instead of losing
     samples: every step 0..1500 on every per-step topic, /clock included."""
-    steps, log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "flow", hogs=2)
+    steps, log, rec_log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "flow", hogs=2)
     for t in ("/sim/run", "/sim/run_state"):
         steps.pop(t)
     assert len(steps) == 14 and set(steps.values()) == {1501}, steps
-    assert _recorder_says_lost("flow") == (0, True)
+    assert _recorder_says_lost(rec_log) == (0, True)
     # the sim stalled instead: it cannot finish while the recorder is stopped (at most flow_window steps ahead), so
     # its loop lasted at least the 2 s freeze less the time of those 50 steps (on a host too slow for that bound to
     # bite, the 1500 steps alone take longer). Whether flow control or the middleware's back-pressure stalled it
@@ -576,7 +572,8 @@ def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tm
     # Without flow control a frozen recorder can also miss the end of the run: once in a clean-clone CI run
     # (2026-12-15) it received nothing after SIGCONT (the middleware's shared-memory delivery to a stopped reader)
     # and waited for the graph forever; here it gives up after 5 s of silence (exit 4, the bag finalised).
-    steps, log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "noflow", "-p", "flow_window:=0", rec_args=(
+    steps, log, rec_log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "noflow", "-p", "flow_window:=0",
+                                                        rec_args=(
         "-p", "graph_timeout:=5.0", "-p", "on_graph_lost:=exit"), recorder_codes=(0, 4))
     speed = re.search(r"\((\d+) steps/s\)", log)
     if steps["/sim/status"] == 1501 and speed and int(speed.group(1)) < 400:
@@ -586,7 +583,7 @@ def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tm
     assert steps["/sim/status"] < 1501 and steps["/clock"] < 1501, (steps, done and done.group(0))
     bag = os.path.join(tmp_path, "noflow")
     truth = _reported_equals_truth(bag)
-    said, saw_the_end = _recorder_says_lost("noflow")
+    said, saw_the_end = _recorder_says_lost(rec_log)
     print(f"the bag lacks {truth} of the sim's messages; the recorder counted {said} (saw the end: {saw_the_end})")
     # counted live, exactly: the gaps, and the tail once the sim named the last step; without that, the gaps only
     if saw_the_end:
@@ -678,9 +675,9 @@ def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap
     """Realtime cannot wait for the recorder: frozen for 0.5 s (125 steps) it must report exactly what the bag lacks.
     (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen
     for 3 s the recorder missed the sim's latched 'finished' run state and waited: left open.)"""
-    _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "rt", mode="realtime", freeze=0.5)
+    _, _, rec_log = _graph_with_a_frozen_recorder(rclpy_ctx, procs, tmp_path, "rt", mode="realtime", freeze=0.5)
     truth = _reported_equals_truth(os.path.join(tmp_path, "rt"))
-    assert _recorder_says_lost("rt") == (truth, True)              # and counted live by the recorder, exactly
+    assert _recorder_says_lost(rec_log) == (truth, True)              # and counted live by the recorder, exactly
 
 
 def test_the_run_check_by_cdr_bytes_keeps_ours_and_still_rejects_another_run(rclpy_ctx, tmp_path):

@@ -322,10 +322,11 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
         dur = (walls[-1] - walls[0]) * 1e-9
         steps = {t: [_step_of(m.header.stamp if hasattr(m, "header") else m.clock, period)
                      for _, m in by_topic[t]] for t in C.per_step_topics(arms) if t in by_topic}
+        sim_topics = set(C.sim_step_topics(arms))
         # the run's last step: the sim's own 'finished' run state names it, also when the recorder lost the tail; a
         # recorder that lost that state and the last statuses still has the newest state any sim topic carried
         final = max([int(m.step) for _, m in by_topic.get(C.RUN_STATE, []) if m.finished] + [int(last.step)]
-                    + [max(v) for t, v in steps.items() if v and t in set(C.sim_step_topics(arms))])
+                    + [max(v) for t, v in steps.items() if v and t in sim_topics])
         run.timing = {"mode": last.mode, "sim_steps": final,
                       "wall_time": dur, "steps_per_second": (len(sims) - 1) / dur if dur > 0 else None,
                       "rejected_commands": list(last.rejected_commands), "late_commands": list(last.late_commands),
@@ -340,7 +341,6 @@ def run_from_messages(by_topic: dict, key: auth.Authenticator | None = None) -> 
         # each state, so a missing step on its topics (and /clock) was lost on the way to the recorder; on a
         # controller's topics it may also be a state that controller never answered (realtime, start-up, restart).
         expected = set(range(final + 1))
-        sim_topics = set(C.sim_step_topics(arms))
         missing = {t: sorted(expected - set(v)) for t, v in steps.items()}
         run.timing["lost_messages"] = {t: len(v) for t, v in missing.items() if t in sim_topics}
         run.timing["missing_steps"] = {t: _gaps(v) for t, v in missing.items() if v}

@@ -65,11 +65,10 @@ def with_threads(base_xml: str | None, priority: int, builtin: str = "DEFAULT") 
         root = ET.fromstring(base_xml) if base_xml else ET.Element(_q("profiles"))
     except ET.ParseError as exc:
         raise ValueError(f"not XML: {exc}") from exc
-    if root.tag == _q("dds"):
-        root = root.find(_q("profiles"))
-    if root is None or root.tag != _q("profiles"):
+    root = _profiles(root)
+    if root is None:
         raise ValueError("no <profiles> element in the Fast DDS namespace")
-    part = next((p for p in root.findall(_q("participant")) if p.get("is_default_profile") == "true"), None)
+    part = _default_participant(root)
     if part is None:
         part = ET.SubElement(root, _q("participant"), profile_name="coop_realtime_participant",
                              is_default_profile="true")
@@ -138,7 +137,8 @@ def local_discovery_range(environ=None) -> str:
             root = ET.fromstring(f.read())
     except (OSError, ET.ParseError):
         return "LOCALHOST"
-    part = next((p for p in root.iter(_q("participant")) if p.get("is_default_profile") == "true"), None)
+    root = _profiles(root)
+    part = None if root is None else _default_participant(root)
     rtps = None if part is None else part.find(_q("rtps"))
     if rtps is None or rtps.findtext(_q("useBuiltinTransports"), "").strip() != "false":
         return "LOCALHOST"
@@ -147,6 +147,18 @@ def local_discovery_range(environ=None) -> str:
     if used and all(_on_loopback_alone(descriptors.get(tid)) for tid in used):
         return "SYSTEM_DEFAULT"
     return "LOCALHOST"
+
+
+def _profiles(root):
+    """The <profiles> element of a Fast DDS XML document (itself, or inside <dds>), or None."""
+    if root.tag == _q("dds"):
+        root = root.find(_q("profiles"))
+    return root if root is not None and root.tag == _q("profiles") else None
+
+
+def _default_participant(profiles):
+    """The <participant is_default_profile="true"> of a <profiles> element, or None."""
+    return next((p for p in profiles.findall(_q("participant")) if p.get("is_default_profile") == "true"), None)
 
 
 def _on_loopback_alone(descriptor) -> bool:
