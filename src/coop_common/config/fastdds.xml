@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS profile for the coop_annr graph on one host. scripts/env.sh exports it as FASTRTPS_DEFAULT_PROFILES_FILE
-  unless you already set one, and ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT with it unless you set that.
+  unless you already set one; leave ROS_AUTOMATIC_DISCOVERY_RANGE unset or SYSTEM_DEFAULT (below). The test session
+  and the graph runner choose SYSTEM_DEFAULT for it (coop_common.ddsthreads.local_discovery_range).
   It changes three things.
   Heartbeats: reliable writers send one every 100 ms instead of every 3 s. Subscribers acknowledge only on a
   heartbeat, so every node, which waits at exit until its last messages are acknowledged

@@ -83,9 +83,10 @@ def with_threads(base_xml: str | None, priority: int, builtin: str = "DEFAULT") 
         return ET.tostring(root, encoding="unicode", xml_declaration=True)
     users = rtps.find(_q("userTransports"))
     if users is not None:                # the base's own descriptors: each gets the receive threads it does not set
-        named = {t.text for t in users.findall(_q("transport_id"))}
-        for d in root.findall(f"{_q('transport_descriptors')}/{_q('transport_descriptor')}"):
-            if d.findtext(_q("transport_id")) in named and d.find(_q(RECEIVE_THREADS)) is None:
+        descriptors = _descriptors(root)
+        for tid in {t.text for t in users.findall(_q("transport_id"))}:
+            d = descriptors.get(tid)
+            if d is not None and d.find(_q(RECEIVE_THREADS)) is None:
                 _thread(d, RECEIVE_THREADS, *wanted[RECEIVE_THREADS])
     elif rtps.find(_q("useBuiltinTransports")) is None and builtin in TRANSPORTS:
         descriptors = root.find(_q("transport_descriptors"))
@@ -143,7 +144,7 @@ def local_discovery_range(environ=None) -> str:
     if rtps is None or rtps.findtext(_q("useBuiltinTransports"), "").strip() != "false":
         return "LOCALHOST"
     used = [t.text for t in rtps.findall(f"{_q('userTransports')}/{_q('transport_id')}")]
-    descriptors = {d.findtext(_q("transport_id")): d for d in root.iter(_q("transport_descriptor"))}
+    descriptors = _descriptors(root)
     if used and all(_on_loopback_alone(descriptors.get(tid)) for tid in used):
         return "SYSTEM_DEFAULT"
     return "LOCALHOST"
@@ -159,6 +160,12 @@ def _profiles(root):
 def _default_participant(profiles):
     """The <participant is_default_profile="true"> of a <profiles> element, or None."""
     return next((p for p in profiles.findall(_q("participant")) if p.get("is_default_profile") == "true"), None)
+
+
+def _descriptors(profiles) -> dict:
+    """{transport_id: <transport_descriptor>} of a <profiles> element."""
+    path = f"{_q('transport_descriptors')}/{_q('transport_descriptor')}"
+    return {d.findtext(_q("transport_id")): d for d in profiles.findall(path)}
 
 
 def _on_loopback_alone(descriptor) -> bool:

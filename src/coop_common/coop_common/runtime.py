@@ -243,15 +243,15 @@ def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 
     loop = LoopWatch(LOOP_STALL)
     # after the watchers' threads exist: the layout places them under normal scheduling (a thread started later
     # from the loop thread would inherit its SCHED_FIFO)
-    unplaced = set_realtime_priority(node, realtime_priority, cpu_affinity)
+    place_again = set_realtime_priority(node, realtime_priority, cpu_affinity)     # True: FIFO applied
     try:
         while rclpy.ok() and not STOP.is_set() and not stop_when():
             loop.beat()
             wait = timeout_sec if poll is None else max(0.0, min(timeout_sec, poll()))
             executor.spin_once(timeout_sec=wait)
-            if unplaced:         # the executor starts its own threads on its first spin, at the loop's SCHED_FIFO
+            if place_again:      # the executor starts its own threads on its first spin, at the loop's SCHED_FIFO
                 place_late_threads(realtime_priority)
-                unplaced = False
+                place_again = False
         if drain_while is not None:
             end = time.monotonic() + drain_timeout
             while rclpy.ok() and drain_while() and time.monotonic() < end:
