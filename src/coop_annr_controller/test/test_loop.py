@@ -181,6 +181,25 @@ def test_lockstep_takes_a_newer_estimate_of_a_restarted_peer_that_skipped_a_step
     assert kinds(out)[0] == ("CommandOut", 2) and law.calls[-1][2] == {2: 2} and loop.exchange.skipped == 1
 
 
+def test_lockstep_never_answers_a_state_the_peer_has_passed_so_a_stalled_instance_does_not_diverge():
+    """This instance was stopped while the sim rebound the arm to another one and stepped on. Resumed, it reads its
+    backlog of old states next to the peer's newer estimates: those are no skipped step of the peer (its estimate of
+    a step after k means the sim went past state k without this instance's command), so no state is answered and
+    the law never runs with a peer step ahead of its own, where the real law has no own estimate to align e_s."""
+    loop, law = make()
+    loop.on_state(0, "s0", Q, ZERO)
+    loop.on_peer(peer(0), RUN)
+    loop.on_state(T, "s1", Q, ZERO)
+    for j in range(7, 12):                                           # the peer, driven on with the other instance
+        loop.on_peer(peer(j), RUN)
+    for k in range(2, 6):                                            # this instance's backlog
+        out = loop.on_state(k * T, f"s{k}", Q, ZERO)
+        assert "CommandOut" not in [n for n, _ in kinds(out)], (k, kinds(out))
+    assert [c[0] for c in law.calls] == [0, 1] and loop.answered == 1 and not loop.diverged
+    assert all(p <= own for own, _, peers in law.calls for p in (peers or {}).values())
+    assert loop.exchange.skipped == 0
+
+
 def test_realtime_uses_the_newest_older_peer_estimate_and_counts_it_stale():
     loop, law = make(realtime=True)
     loop.on_state(0, "s0", Q, ZERO)

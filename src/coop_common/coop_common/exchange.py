@@ -6,8 +6,11 @@ step `peer_step_for(k)` = max(k-1, 0): the newest one that exists without waitin
 Lockstep waits for exactly that step, unless the peer has already published a newer one: estimates of
 one writer arrive in order (reliable), so then the peer skipped that step because it was restarted (its
 old process died between its command and its estimate) and the step will never come; the oldest newer
-one is taken and counted in `skipped` (without it both arms waited for each other forever). Realtime
-takes the newest older one within `STALE_WINDOW` steps and counts it as stale.
+one is taken and counted in `skipped` (without it both arms waited for each other forever). A newer one is
+never beyond k: a peer's estimate of a step after k means the sim has stepped past state k without this arm's
+command (this instance was stalled and the arm rebound to another), so state k is waited on, not answered, until
+a newer state or the run state that unbinds this instance comes. Realtime takes the newest older one within
+`STALE_WINDOW` steps and counts it as stale.
 """
 from __future__ import annotations
 
@@ -75,7 +78,7 @@ class PeerExchange:
                     est = table[max(older)]
                     self.stale += 1
             if est is None and not self.realtime:
-                newer = [s for s in table if s > j]
+                newer = [s for s in table if j < s <= k]
                 if newer:                     # step j was skipped by a restarted peer: it will never come
                     est = table[min(newer)]
                     self.skipped += 1

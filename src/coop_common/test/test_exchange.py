@@ -58,6 +58,16 @@ def test_lockstep_takes_the_next_newer_step_when_the_peer_skipped_one_and_counts
     assert ex.pick(10) == {2: Est(2, 9)} and ex.skipped == 1    # the exact step wins when it is there
 
 
+def test_lockstep_never_takes_a_peer_estimate_beyond_the_state_it_answers():
+    """A peer's estimate of a step after k is no skipped step: the sim has passed state k (without this arm's
+    command), so state k waits; the same estimate stands in for a later state it is not beyond."""
+    ex = PeerExchange([2])
+    ex.put(Est(2, 12))
+    assert ex.pick(10) is None and ex.skipped == 0
+    assert ex.pick(11) is None and ex.skipped == 0
+    assert ex.pick(12) == {2: Est(2, 12)} and ex.skipped == 1
+
+
 def test_one_instance_per_peer_a_second_graphs_controller_is_rejected_and_a_restart_is_taken():
     """A controller of a second graph on this domain (its own sim refused) binds to this run and publishes estimates
     with this run's id, as arm 2: they are rejected while our arm 2 is alive; a restart (the bound instance silent
