@@ -61,11 +61,15 @@ def distinct_steps(bag, period_ns=4_000_000):
 
 
 def where(p) -> str:
-    """Where each thread of a running process waits, and the end of its output (a hang must say where it is); with
-    gdb on the machine also every thread's native stack (a wait inside C++ that holds the GIL shows only there)."""
+    """Where each thread of a running node waits, its Python stacks (runtime.STACKS_SIGNAL) and the end of its
+    output (a hang must say where it is); with gdb on the machine also every thread's native stack (a wait inside
+    C++ that holds the GIL shows only there)."""
     from coop_common import rtsched
+    from coop_common.runtime import STACKS_SIGNAL
     threads = [f"{u.tid} {u.name} {u.state} {u.wchan}" for u in rtsched.thread_use(p.pid)]
-    return f"pid {p.pid} threads: {threads}; output: {p.stdout.read()[-3000:]!r}{native_stacks(p.pid)}"
+    p.send_signal(STACKS_SIGNAL)
+    time.sleep(1.0)                                     # faulthandler writes from the signal handler
+    return f"pid {p.pid} threads: {threads}; output: {p.stdout.read()[-6000:]!r}{native_stacks(p.pid)}"
 
 
 def native_stacks(pid: int, limit: int = 6000) -> str:

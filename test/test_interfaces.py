@@ -11,7 +11,7 @@ import numpy as np
 from ament_index_python.packages import get_package_prefix
 
 from coop_common import defaults as D
-from graphutil import cfg, spin_until
+from graphutil import cfg, spin_until, wait_or_explain
 
 
 def test_two_nodes_exchange_coop_msgs_and_joint_state(rclpy_ctx):
@@ -139,13 +139,16 @@ def test_installed_nodes_reject_invalid_parameters_with_one_line_and_exit_2(proc
         cases += [(["--params-file", cfg(pkg, name), "-p", a], n) for a, n in extra]
     cases += [(["--params-file", missing], b"nope.yaml"),
                                                                    (["--params-file", str(broken)], b"cannot start")]
-    started = [(procs([path, "--ros-args", *args, "-p", f"bag_root:={tmp_path}"] if exe == "recorder"
-                      else [path, "--ros-args", *args]), args, needle) for args, needle in cases]
-    for p, args, needle in started:
-        assert p.wait(timeout=60) == 2, args
-        out = p.stdout.read()
-        assert needle in out and b"Traceback" not in out, (args, out)
-        assert len([ln for ln in out.splitlines() if ln.strip()]) <= 2, (args, out)     # one clear line (plus rcl's)
+    argvs = [[path, "--ros-args", *args, "-p", f"bag_root:={tmp_path}"] if exe == "recorder"
+             else [path, "--ros-args", *args] for args, _ in cases]
+    wave = os.cpu_count() or 1             # as many at once as the host has cores: each has its own minute to refuse
+    for first in range(0, len(cases), wave):
+        started = [procs(argv) for argv in argvs[first:first + wave]]
+        for p, (args, needle) in zip(started, cases[first:first + wave]):
+            assert wait_or_explain(p, 60) == 2, args
+            out = p.stdout.read()
+            assert needle in out and b"Traceback" not in out, (args, out)
+            assert len([ln for ln in out.splitlines() if ln.strip()]) <= 2, (args, out)     # one clear line (+ rcl's)
 
 
 def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_and_nothing_else(procs):

@@ -8,6 +8,8 @@ Set COOP_EXECUTOR=single to fall back to SingleThreadedExecutor.
 """
 from __future__ import annotations
 
+import contextlib
+import faulthandler
 import gc
 import os
 import signal
@@ -26,6 +28,7 @@ from .spec import Spec
 TEARDOWN_LIMIT = 10.0            # s after the publishers' flush: the rest of a node's exit (see spin_node)
 STOP_LIMIT = 10.0                # s after a signal (and the drain): the node's loop has ended and on_stop begun
 LOOP_STALL = 20.0                # s: a loop pass that takes this long is reported once, with every thread's stack
+STACKS_SIGNAL = signal.SIGUSR1    # a node writes every thread's stack on it (see `init`)
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
 _OLD_HANDLERS = {}
 
@@ -37,10 +40,12 @@ def _on_signal(signum, frame):
 def init(args=None):
     """rclpy.init without rclpy's own signal handlers. SIGINT/SIGTERM are caught from here on, so a
     Ctrl-C while the node is still starting (discovery, numba warm-up) is a clean stop, not a
-    KeyboardInterrupt: `spin_node` sees it and runs the node's normal shutdown."""
+    KeyboardInterrupt: `spin_node` sees it and runs the node's normal shutdown. From here on `STACKS_SIGNAL`
+    (SIGUSR1) writes every thread's Python stack to stderr (faulthandler, no GIL needed): where a node hangs."""
     STOP.clear()
     for s in (signal.SIGINT, signal.SIGTERM):
         _OLD_HANDLERS.setdefault(s, signal.signal(s, _on_signal))
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)     # `kill -USR1 <pid>`: every thread's stack on stderr
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
 
 
@@ -95,10 +100,27 @@ def _construct(cls, what: str, args):
         return node
     except (ValueError, OSError) as exc:       # ParameterError is a ValueError
         print(f"{what}: {exc}", file=sys.stderr)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with refused_teardown() as guard:
+            if node is not None:
+                guard.at("destroying the node")
+                node.destroy_node()
+            guard.at("shutting rclpy down")
+            rclpy.try_shutdown()
         return None
+
+
+@contextlib.contextmanager
+def refused_teardown(what: str = "the refusal"):
+    """Bound the teardown of a node that refused its parameters: a middleware hang there (a node's or a
+    participant's destruction) ends the process within `TEARDOWN_LIMIT` s with Exit.BAD_INPUT and every thread's
+    stack, instead of keeping a refused node alive; its line names `what`. The guard stands down when the block
+    ends."""
+    guard = ExitGuard(TEARDOWN_LIMIT, what=what)
+    guard.arm(lambda: Exit.BAD_INPUT)
+    try:
+        yield guard
+    finally:
+        guard.cancel()
 
 
 def build_or_destroy(node, build):
@@ -107,8 +129,10 @@ def build_or_destroy(node, build):
     users: a second node of the same name would share its service names)."""
     try:
         build()
-    except BaseException:
-        node.destroy_node()
+    except BaseException as exc:
+        with refused_teardown(f"the refusal ({exc})") as guard:
+            guard.at("destroying the node")
+            node.destroy_node()
         raise
 
 
