@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
+import threading
 import time
 from collections import deque
 
@@ -106,6 +108,10 @@ class Missing(Exception):
     """A topic or node that the graph does not show: one line, exit 1."""
 
 
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM: echo and hz end with 0, as ros2cli's do."""
+
+
 class Graph:
     """One short-lived rclpy node that watches the graph."""
 
@@ -114,8 +120,13 @@ class Graph:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         self.rclpy = rclpy
-        # no rclpy signal handlers: Ctrl-C is Python's KeyboardInterrupt, which ends echo and hz with 0 wherever it
-        # lands (rclpy's own handler shuts the context down under a running spin)
+        # Ctrl-C only sets a flag that `spin` reads between two waits: a KeyboardInterrupt raised wherever the signal
+        # lands could land inside a subscription callback's call from C++, where pybind11 turns it into an error
+        # (seen: "Unable to convert call argument '0' to Python object"); rclpy's own handler shuts the context
+        # down under a running spin
+        self.stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: self.stop.set())
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(f"_ros2_lite_{int(time.time() * 1e6) % 10**9}")
         self.ex = SingleThreadedExecutor()
@@ -127,8 +138,11 @@ class Graph:
         self.rclpy.try_shutdown()
 
     def spin(self, seconds: float, until=lambda: False):
+        """Spin for `seconds` or until `until()`; Interrupted once Ctrl-C or SIGTERM came."""
         end = time.monotonic() + seconds
         while time.monotonic() < end and not until():
+            if self.stop.is_set():
+                raise Interrupted()
             self.ex.spin_once(timeout_sec=0.05)
 
     def topics(self) -> dict:
@@ -290,7 +304,7 @@ def main(argv=None) -> int:
     except Missing as exc:
         print(f"ros2 {a.cmd} {a.verb}: {exc}", file=sys.stderr)
         return 1
-    except (KeyboardInterrupt, ExternalShutdownException):          # Ctrl-C ends echo and hz
+    except (Interrupted, ExternalShutdownException):          # Ctrl-C ends echo and hz
         return 0
     finally:
         g.close()
