@@ -104,13 +104,18 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
     The sum of the arms' base estimates is unobservable (e_s sees only their difference), so it stays where the
     arms' timing leaves it: each arm integrating every estimate pair once (D5c) keeps it at the lockstep value in
     either interface (0.036-0.038 mm of x error in 8 standard runs beside 2-5 CPU hogs; 0.04-2.4 mm in 11 runs when
-    each answer integrated the e_s it used)."""
+    each answer integrated the e_s it used).
+
+    The comparison is of the interfaces, not of the safe hold: both runs give the watchdog 0.2 s (instead of 32 ms
+    and 20 ms) before a missing or late command holds the arms, so a host stall of a few tens of milliseconds, which
+    held the coop run in 4 of 6 fresh clones, keeps the last command in either run instead of holding."""
     from coop_analysis.metrics import load_bag, summarize
     from coop_bringup import graph
     got = {}
+    patient = ("-p", "watchdog_timeout:=0.2", "-p", "late_timeout:=0.2")
     for name, interface in (("coop", "coop"), ("standard", "ros2_control")):
         bag, codes, _ = graph.run(duration=8.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
-                                  progress=False, authenticate=False, interface=interface)
+                                  progress=False, authenticate=False, interface=interface, extra_sim_args=patient)
         assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
         s = summarize(load_bag(bag))
         got[name] = s
