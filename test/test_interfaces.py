@@ -148,7 +148,11 @@ def test_installed_nodes_reject_invalid_parameters_with_one_line_and_exit_2(proc
             assert wait_or_explain(p, 60) == 2, args
             out = p.stdout.read()
             assert needle in out and b"Traceback" not in out, (args, out)
-            assert len([ln for ln in out.splitlines() if ln.strip()]) <= 2, (args, out)     # one clear line (+ rcl's)
+            # one clear line (plus rcl's). A middleware hang in the refused node's teardown (seen once in CI) is
+            # bounded by runtime.refused_teardown: exit 2 all the same, and its report (a line naming the refusal,
+            # then every thread's stack) follows what the node said
+            said = out.split(b"exit guard: ", 1)[0]
+            assert len([ln for ln in said.splitlines() if ln.strip()]) <= 2, (args, out)
 
 
 def test_realtime_priority_puts_the_loop_at_fifo_the_receive_threads_one_below_and_nothing_else(procs):
