@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
-import threading
 import time
 from collections import deque
 
@@ -118,16 +116,14 @@ class Graph:
     def __init__(self):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
+        from coop_common import runtime
         self.rclpy = rclpy
-        # Ctrl-C only sets a flag that `spin` reads between two waits: a KeyboardInterrupt raised wherever the signal
-        # lands could land inside a subscription callback's call from C++, where pybind11 turns it into an error
-        # (seen: "Unable to convert call argument '0' to Python object"); rclpy's own handler shuts the context
-        # down under a running spin
-        self.stop = threading.Event()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: self.stop.set())
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        # as every node starts: Ctrl-C only sets runtime.STOP, which `spin` reads between two waits. A
+        # KeyboardInterrupt raised wherever the signal lands could land inside a subscription callback's call from
+        # C++, where pybind11 turns it into an error (seen: "Unable to convert call argument '0' to Python object");
+        # rclpy's own handler shuts the context down under a running spin
+        runtime.init()
+        self.stop = runtime.STOP
         self.node = rclpy.create_node(f"_ros2_lite_{int(time.time() * 1e6) % 10**9}")
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
