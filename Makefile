@@ -9,7 +9,7 @@ demo: bootstrap
 	@scripts/with_env.sh python -m coop_bringup.graph --law annr --trajectory circle --name demo_$$(date -u +%Y%m%d_%H%M%S) --figures
 
 test: bootstrap
-	@scripts/with_env.sh python -m pytest $(PYTEST_ARGS)
+	@scripts/with_env.sh scripts/test.sh $(PYTEST_ARGS)
 
 reproduce: bootstrap
 	@scripts/with_env.sh python scripts/reproduce.py

@@ -8,10 +8,33 @@ import pytest
 
 from coop_common.ddsthreads import local_discovery_range
 
-# One ROS domain per pytest session, this host only: parallel sessions never cross-talk. With the project's Fast DDS
-# profile (scripts/env.sh) that is the profile's own loopback UDPv4, taken as written (SYSTEM_DEFAULT).
-os.environ["ROS_DOMAIN_ID"] = str(100 + os.getpid() % 100)
+
+def session_domain(environ, pid: int) -> int:
+    """One ROS domain per pytest session, in 100..199. The workers of one pytest-xdist run (scripts/test.sh) share
+    the run's uid and take consecutive domains, so they never share one; a session without workers takes its pid's."""
+    workers = int(environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    if workers == 0:
+        return 100 + pid % 100
+    run = int(environ["PYTEST_XDIST_TESTRUNUID"], 16)
+    worker = int(environ["PYTEST_XDIST_WORKER"].removeprefix("gw"))
+    return 100 + (run % (100 // workers)) * workers + worker
+
+
+# This host only: parallel sessions never cross-talk. With the project's Fast DDS profile (scripts/env.sh) that is
+# the profile's own loopback UDPv4, taken as written (SYSTEM_DEFAULT).
+os.environ["ROS_DOMAIN_ID"] = str(session_domain(os.environ, os.getpid()))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = local_discovery_range(os.environ)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (scripts/test.sh, --dist loadgroup) the tests spread one by one over the workers. A module
+    whose tests share a module-scoped fixture stays on one worker, so that the fixture is built once: its tests get
+    the module's xdist_group (as a module that shares a host resource names one itself)."""
+    for item in items:
+        shared = any(defs[-1].scope != "function" for defs in item._fixtureinfo.name2fixturedefs.values())
+        if shared and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
 
 
 @pytest.fixture

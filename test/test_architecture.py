@@ -189,6 +189,7 @@ def test_the_recorder_needs_only_rclpy_mcap_the_interfaces_and_the_contract():
                                                               "coop_common"}
 
 
+@pytest.mark.xdist_group("colcon")                 # one build/ and log/ in the workspace
 def test_colcon_test_runs_the_package_tests(tmp_path):
     """`colcon test` finds and runs a package's pytest suite (it ran 0 tests without tests_require)."""
     import shutil
@@ -204,6 +205,7 @@ def test_colcon_test_runs_the_package_tests(tmp_path):
     assert n > 20 and "0 failures" in summary and "0 errors" in summary, r.stdout
 
 
+@pytest.mark.xdist_group("colcon")                 # one build/ and log/ in the workspace
 def test_colcon_test_collects_every_graph_level_test_too(tmp_path):
     """coop_system_tests makes `colcon test` run the top-level test/ as well: colcon's pytest, in that package,
     collects exactly the tests `make test` collects there (collect only: running them twice would double the suite)."""

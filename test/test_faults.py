@@ -88,6 +88,7 @@ class Probe:
         self.node.destroy_node()
 
 
+@pytest.mark.wallclock
 def test_controller_killed_in_realtime_the_safe_hold_keeps_the_disc(rclpy_ctx, procs):
     rt = ("-p", "mode:=realtime")
     c1, c2 = controller(procs, 1, *rt), controller(procs, 2, *rt)
@@ -327,7 +328,7 @@ def _restart(rclpy_ctx, procs, tmp_path, mode, duration):
     return probe, k_kill, k_back
 
 
-@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+@pytest.mark.parametrize("mode", [pytest.param("realtime", marks=pytest.mark.wallclock), "lockstep"])
 def test_a_controller_killed_and_restarted_resumes_along_the_re_timed_trajectory(rclpy_ctx, procs, tmp_path, mode):
     """The disc stays within 5 mm during the hold, and within 2 s of the restart the tracking error (against the
     re-timed trajectory) is back within 1 mm of its value before the fault. Realtime: the hold is released only
@@ -527,6 +528,7 @@ def test_a_stray_publisher_answering_first_never_counts_and_the_physics_are_unch
     assert sorted(clean) == sorted(dirty) and all(clean[k] == dirty[k] for k in clean)
 
 
+@pytest.mark.wallclock
 def test_a_flood_of_bad_and_huge_commands_in_realtime_stays_bounded(rclpy_ctx, procs):
     """Realtime, 15 s: a stray of the right run sends, for every state and before the real answer, NaN, Inf, a
     wrong length, a stale and a future step, and a finite-huge +-1e4 N m command (1500 commands/s on arm 1's
@@ -649,6 +651,7 @@ def _keyed(tmp_path):
     return ("-p", f"auth_key_file:={create_key(str(tmp_path / 'run.key'))}")
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("stall_s", [0.4, 2.5])
 def test_with_a_run_key_a_stray_that_copies_the_run_id_and_instance_cannot_take_over_a_stalled_arm(
         rclpy_ctx, procs, tmp_path, stall_s):

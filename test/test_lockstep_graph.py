@@ -301,6 +301,7 @@ def test_sim_stops_cleanly_when_the_plant_diverges(rclpy_ctx):
     assert out["diverged"] and out["k"] < 250
 
 
+@pytest.mark.wallclock
 def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     from coop_msgs.msg import SimStatus
     from coop_plant_sim.sim_node import SimNode

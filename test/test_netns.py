@@ -13,7 +13,8 @@ import pytest
 from coop_bringup import netns
 
 REASON = netns.unavailable_reason()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=f"--hosts netns unavailable: {REASON}")
+pytestmark = [pytest.mark.skipif(REASON is not None, reason=f"--hosts netns unavailable: {REASON}"),
+              pytest.mark.xdist_group("netns")]          # one subnet on the host's bridge: one run at a time
 
 
 @pytest.fixture(autouse=True)
@@ -57,6 +58,7 @@ def test_lockstep_over_udp_between_hosts_is_the_one_host_trajectory_even_with_lo
           f"netns + 5 % loss on arm 2 {r3.timing['wall_time']:.2f} s")
 
 
+@pytest.mark.wallclock
 @pytest.mark.xfail(strict=False, reason="realtime over netns: in 2 of 4 fresh-clone runs arm 2's watchdog hold was "
                    "not released by its own commands after the link came back; owned by issue 26")
 def test_realtime_link_down_on_one_controller_holds_and_resumes(tmp_path):

@@ -39,6 +39,7 @@ def busiest_fifo_thread(pids: dict) -> str:
     return f"{pids[pid]} (pid {pid}) thread {u.name} (tid {u.tid}, FIFO {u.priority}) used {used:.0%} of a core"
 
 
+@pytest.mark.wallclock
 @pytest.mark.skipif(not rtsched.fifo_permitted(50), reason="SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit")
 def test_a_fifo_graph_at_1_khz_beside_two_cpu_hogs_never_livelocks(rclpy_ctx, tmp_path):
     from coop_bringup import graph

@@ -566,6 +566,7 @@ def test_a_recorder_frozen_for_2_s_in_lockstep_loses_nothing_the_sim_waits_for_i
     print(done.group(0))
 
 
+@pytest.mark.wallclock
 def test_without_flow_control_the_same_freeze_loses_samples(rclpy_ctx, procs, tmp_path):
     """The control for the test above: with flow_window:=0 the same 2 s freeze loses samples on the sim's topics
    , so the test above can fail."""
@@ -671,6 +672,7 @@ def _reported_equals_truth(bag, sim_topics=8):
     return sum(truth.values())
 
 
+@pytest.mark.wallclock
 def test_a_recorder_frozen_for_half_a_second_in_realtime_reports_exactly_the_gap_it_has(rclpy_ctx, procs, tmp_path):
     """Realtime cannot wait for the recorder: frozen for 0.5 s (125 steps) it must report exactly what the bag lacks.
     (Measured: it lacked nothing, the middleware buffered what the writers' 100-sample histories could not; frozen

@@ -96,6 +96,7 @@ def test_the_standard_interface_refuses_lockstep_in_one_line():
         rclpy.try_shutdown()
 
 
+@pytest.mark.wallclock
 def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as_well_as_over_coop(tmp_path):
     """The same realtime graph (sim, two ANNR controllers, recorder) twice: on the coop interface, and with
     `interface:=ros2_control` on the sim and the controllers (JointState in, Float64MultiArray efforts out, no run
