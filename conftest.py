@@ -42,7 +42,22 @@ def rclpy_ctx():
     import rclpy
     rclpy.init()
     yield rclpy
+    destroy_nodes_left()
     rclpy.try_shutdown()
+
+
+def destroy_nodes_left():
+    """Destroy every rclpy node still alive in this process: a test that failed before its own destroy_node leaves
+    its nodes referenced by the failure's traceback, and with them the context's DDS participant. An in-process sim
+    left so keeps its latched /sim/run on the domain, and every later sim of the session refuses to start (exit 5)."""
+    import gc
+    from rclpy.node import Node
+    for obj in gc.get_objects():
+        if isinstance(obj, Node):
+            try:
+                obj.destroy_node()
+            except Exception:                 # already destroyed, or its context is gone: nothing left to free
+                pass
 
 
 @pytest.fixture

@@ -95,6 +95,9 @@ sys.exit(os.path.realpath(tf2_msgs.__file__).startswith(os.path.realpath('instal
     --cmake-args "-DPython3_EXECUTABLE=$VENV/bin/python" -DBUILD_TESTING=OFF \
     --event-handlers console_cohesion- summary+ 2>&1 | tail -n 20
   test "${PIPESTATUS[0]}" -eq 0
+  # byte-compile what colcon installed: its install step skips that under PYTHONDONTWRITEBYTECODE, and then every
+  # node start would compile each module of the workspace again (about 0.1-0.2 s of CPU per process)
+  "$VENV/bin/python" -m compileall -q install >/dev/null
   # compile the numba kernels into their cache now, not in the first node or test (a few seconds, once per build)
   bash scripts/with_env.sh python scripts/warm_numba.py || log "could not warm the numba cache (nodes compile on first use)"
   echo "$SRC_HASH" > install/.coop_src_hash

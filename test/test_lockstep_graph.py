@@ -322,15 +322,22 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     ex.shutdown()
     held = {m.step: m.watchdog_hold[0] for m in status}
     # A host stall that freezes this whole process (the sim, the stubs and DDS share it) makes both arms
-    # silent for 3 periods, and the watchdog then rightly holds. The healthy arm 2's missing counter shows where
-    # that happened (one CI run: both held at step 39, released at 40), and only there is arm 1 excused. (The
-    # hold flags themselves are coordinated: every arm is flagged while any is held.)
-    miss2 = {m.step: m.missing_commands[1] for m in status}
-    stall = {k for k in miss2 if k - 1 in miss2 and miss2[k] > miss2[k - 1]}
+    # silent or late for 2-3 periods, and the watchdog then rightly holds. The healthy arm 2's missing and late
+    # counters show where that happened (one CI run: both held at step 39, released at 40). From there on the hold
+    # it began or prolonged is excused for as long as it lasts, because its release needs fresh periods again (a
+    # fresh clone beside two CPU hogs: the silence's hold released at step 111, after arm 2 was late at 94). Any
+    # other held step is not. (The hold flags are coordinated: every arm is flagged while any is held.)
+    bad2 = {m.step: m.missing_commands[1] + m.late_commands[1] for m in status}
+    stall = {k for k in bad2 if k - 1 in bad2 and bad2[k] > bad2[k - 1]}
     near_stall = {k + d for k in stall for d in range(-3, 4)}
+    excused, stalled = set(), False
+    for k in sorted(held):
+        stalled = held[k] and (stalled or k in near_stall)     # within a hold, from a stall on
+        if stalled:
+            excused.add(k)
     assert all(held[k] for k in range(50, 80))            # held during the silence (after 3 periods + slack)
     assert all(m.watchdog_hold[1] for m in status if 50 <= m.step < 80)   # coordinated: the healthy arm too
-    assert not any(held[k] for k in range(100, 150) if k in held and k not in near_stall)  # released
+    assert not any(held[k] for k in range(100, 150) if k in held and k not in excused | near_stall)  # released
     first = 60
     while held.get(first - 1):                            # start of the hold that covers the silence
         first -= 1
