@@ -98,8 +98,13 @@ sys.exit(os.path.realpath(tf2_msgs.__file__).startswith(os.path.realpath('instal
   # byte-compile what colcon installed: its install step skips that under PYTHONDONTWRITEBYTECODE, and then every
   # node start would compile each module of the workspace again (about 0.1-0.2 s of CPU per process)
   "$VENV/bin/python" -m compileall -q install >/dev/null
-  # compile the numba kernels into their cache now, not in the first node or test (a few seconds, once per build)
-  bash scripts/with_env.sh python scripts/warm_numba.py || log "could not warm the numba cache (nodes compile on first use)"
+  # compile the numba kernels ahead of time into one extension per package (coop_common.aot, about a minute once
+  # per build), so that a node starts without loading numba; if that fails, into numba's cache instead, not in the
+  # first node or test
+  if ! bash scripts/with_env.sh python -m coop_common.aot coop_plant_sim coop_annr_controller; then
+    log "could not compile the kernels ahead of time: the nodes load numba and its cache"
+    bash scripts/with_env.sh env COOP_AOT=0 python scripts/warm_numba.py || log "could not warm the numba cache"
+  fi
   echo "$SRC_HASH" > install/.coop_src_hash
 fi
 log "ready ($MODE mode): run commands through scripts/with_env.sh"

@@ -102,7 +102,8 @@ CORES = ["coop_common.contract", "coop_common.defaults", "coop_common.exchange",
          "coop_plant_sim.frames", "coop_annr_controller.annr_kernel", "coop_common.view", "coop_viewer.live",
          "coop_analysis.tfcheck", "coop_plant_sim.rigid_body_check", "coop_common.diagnostics",
          "coop_plant_sim.health", "coop_annr_controller.health", "coop_recorder.health", "coop_viewer.health",
-         "coop_common.telemetry", "coop_plant_sim.engines", "coop_plant_sim.mujoco_plant"]
+         "coop_common.telemetry", "coop_plant_sim.engines", "coop_plant_sim.mujoco_plant", "coop_common.aot",
+         "coop_plant_sim.kernels", "coop_annr_controller.kernels"]
 BLOCK = """
 import importlib.abc, sys
 class Block(importlib.abc.MetaPathFinder):

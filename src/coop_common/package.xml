@@ -5,7 +5,8 @@
   <version>0.1.0</version>
   <description>The contract every coop_annr node package depends on, and which depends on none of them:
     topic and joint names, the stamp/step grid, the estimate-exchange timing rule, the paper's numbers,
-    typed parameter specs, message builders, the node runtime and the Fast DDS profile.</description>
+    typed parameter specs, message builders, the node runtime, the Fast DDS profile and the ahead-of-time
+    compilation of the packages' numba kernels.</description>
   <maintainer email="maintainers@coop-annr.example.org">coop_annr maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -21,6 +22,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

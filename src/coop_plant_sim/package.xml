@@ -17,7 +17,6 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-mujoco-pip</exec_depend>
-  <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .kernels import KERNELS
 from .kinematics import solve3
+
+njit = KERNELS.njit          # numba's njit, or a pass-through when the ahead-of-time compiled kernels are loaded
 
 # ---- packed gains (AnnrGains -> pack_gains), kept in one place -------------------------------------------------
 P_KI, P_KV, P_KP = 0, 3, 6
@@ -147,3 +149,13 @@ def law_step(P, Y_B, adapted, centres, grid, q_abs, xi_paper, x_hat, x_hat_d, xd
         Theta_new *= bound / theta_F_new                               # (Ioannou & Sun 1996, Sec. 8.5)
         theta_F_new = bound
     return tau, e, vs, s, theta_new, Theta_new, int_e_new, theta_F_new, psi_max
+
+
+# Each kernel's argument types: coop_common.aot compiles these; numba's JIT types the calls itself.
+SIGNATURES = {
+    "rbf_joints": "(f8[::1], f8[::1], f8, f8)",
+    "rbf_centres": "(f8[::1], f8[:,::1], f8)",
+    "law_step": "(f8[::1], f8[:,::1], b1[::1], f8[:,::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], "
+                "f8[::1], f8[::1], f8[::1], f8[:,::1], f8[::1], f8[:,::1], f8[::1], f8, f8[::1], f8, f8[::1], f8)",
+}
+KERNELS.bind(globals(), SIGNATURES)

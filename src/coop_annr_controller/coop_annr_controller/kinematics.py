@@ -16,7 +16,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .kernels import KERNELS
+
+njit = KERNELS.njit          # numba's njit, or a pass-through when the ahead-of-time compiled kernels are loaded
 
 ADAPTED = np.array([True, True, False, False, False, False, False, False, False])  # only B_x, B_y (Assumption 2)
 
@@ -102,3 +105,8 @@ class ArmModel:
         q2 = elbow * math.acos(c2)
         q1 = math.atan2(wy, wx) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
         return np.array([q1 - self.yaw, q2, phi - q1 - q2])           # encoder angles
+
+
+# Each kernel's argument types: coop_common.aot compiles these; numba's JIT types the calls itself.
+SIGNATURES = {"solve3": "(f8[:,::1], f8[::1])"}
+KERNELS.bind(globals(), SIGNATURES)

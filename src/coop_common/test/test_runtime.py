@@ -1,5 +1,6 @@
 """The node runtime's own ends, with real processes: a refused node's teardown is bounded, and SIGUSR1 writes
 every thread's stack."""
+import re
 import subprocess
 import sys
 
@@ -62,4 +63,6 @@ def test_sigusr1_writes_every_thread_s_stack_and_the_node_goes_on():
         p.kill()
     assert p.returncode == 0, err
     assert err.count("Thread 0x") + err.count("Current thread 0x") == 2, err     # the main thread and the worker
-    assert 'File "<string>", line 7' in err, err                                # where the main thread was
+    main = err.split("Current thread 0x")[1].split("Thread 0x")[0]                  # the main thread's section
+    # where the main thread was: the signal lands after the `print` (line 5), in the loop (6) or in its sleep (7)
+    assert re.search(r'File "<string>", line [567] in <module>', main), err

@@ -18,7 +18,10 @@ Arm parameters are the rows of `aps` (N x ARM_SIZE), torques the rows of `taus` 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .kernels import KERNELS
+
+njit = KERNELS.njit          # numba's njit, or a pass-through when the ahead-of-time compiled kernels are loaded
 
 # ---- packed parameter layout (kept in one place) -------------------------------------------
 # per arm: base(2) lengths(3) masses(3) com(3) inertias(3) rotor(3) viscous(3) coulomb(3) psi(1)
@@ -265,3 +268,19 @@ def energy(y, aps, gp):
         dth = xo[2] + ap[A_PSI] - pose[2]
         E += 0.5 * ap[A_K] * (dx * dx + dyy * dyy) + 0.5 * ap[A_KR] * dth * dth
     return E
+
+
+# Each kernel's argument types: coop_common.aot compiles these; numba's JIT types the calls itself.
+SIGNATURES = {
+    "arm_dynamics": "(f8[::1], f8[::1], f8[::1], f8)",
+    "arm_tip": "(f8[::1], f8[::1], f8[::1])",
+    "rim_direction": "(f8, f8[::1])",
+    "grasp_wrench": "(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], b1)",
+    "joint_friction": "(f8[::1], f8[::1], f8[::1])",
+    "disturbance": "(f8, f8[::1])",
+    "solve3": "(f8[:,::1], f8[::1])",
+    "rhs": "(f8, f8[::1], f8[:,::1], f8[:,::1], f8[::1], b1)",
+    "rk4_step": "(f8[::1], f8[:,::1], f8, f8, i8, f8[:,::1], f8[::1], b1)",
+    "energy": "(f8[::1], f8[:,::1], f8[::1])",
+}
+KERNELS.bind(globals(), SIGNATURES)

@@ -1,0 +1,45 @@
+"""The installed kernels: the build compiled them ahead of time (a node imports no numba), and the compiled plant and
+laws give the closed loop bit for bit what numba's JIT gives."""
+import json
+import os
+import subprocess
+import sys
+
+from coop_common import aot
+
+ENV = {k: v for k, v in os.environ.items() if k not in aot.OFF_ENV}
+# a short closed loop of every ANNR variant (both RBF kernels), PID and ERC: the final plant state and each arm's
+# adapted parameters, exactly (repr of the floats)
+LOOP = """
+import json, sys
+from coop_batch.batch import Scenario, run
+from coop_plant_sim.kernels import KERNELS as PLANT
+from coop_annr_controller.kernels import KERNELS as LAW
+out = {"compiled": [PLANT.compiled is not None, LAW.compiled is not None]}
+for law, variant in (("annr", "working"), ("annr", "literal"), ("annr", "learning"), ("pid", ""), ("erc", "")):
+    plant, ctrls, _ = run(Scenario(law=law, variant=variant, duration=0.6), record=False)
+    out[law + variant] = [repr(v) for v in plant.y] + [repr(float(v)) for c in ctrls
+                                                       for v in getattr(c, "theta", [])]
+print(json.dumps(out))
+"""
+NODE_IMPORTS = ("import sys; import coop_plant_sim.sim_node, coop_annr_controller.controller_node; "
+                "print('numba' in sys.modules)")
+
+
+def _loop(**env):
+    p = subprocess.run([sys.executable, "-c", LOOP], capture_output=True, text=True, timeout=240, env=dict(ENV, **env))
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout.splitlines()[-1])
+
+
+def test_the_nodes_start_on_the_compiled_kernels_without_numba():
+    p = subprocess.run([sys.executable, "-c", NODE_IMPORTS], capture_output=True, text=True, timeout=120, env=ENV)
+    assert p.stdout.strip() == "False", p.stderr[-2000:]
+
+
+def test_the_compiled_kernels_give_the_closed_loop_bit_for_bit_as_the_jit():
+    compiled = _loop()
+    jit = _loop(COOP_AOT="0")
+    assert compiled.pop("compiled") == [True, True] and jit.pop("compiled") == [False, False]
+    assert compiled == jit
+    assert len(compiled["annrworking"]) == 18 + 2 * 9                  # 2 arms' state and both theta_B estimates
