@@ -1,7 +1,9 @@
-"""The installed kernels: the build compiled them ahead of time (a node imports no numba), and the compiled plant and
-laws give the closed loop bit for bit what numba's JIT gives."""
+"""The installed kernels: the build compiled them ahead of time (a node imports no numba), only an extension built
+from the sources beside it is loaded, and the compiled plant and laws give the closed loop bit for bit what numba's
+JIT gives."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -43,3 +45,32 @@ def test_the_compiled_kernels_give_the_closed_loop_bit_for_bit_as_the_jit():
     assert compiled.pop("compiled") == [True, True] and jit.pop("compiled") == [False, False]
     assert compiled == jit
     assert len(compiled["annrworking"]) == 18 + 2 * 9                  # 2 arms' state and both theta_B estimates
+
+
+PROBE = ("import sys, numpy as np; from coop_plant_sim import dynamics; from coop_plant_sim.kernels import KERNELS; "
+         "print(KERNELS.compiled is not None, 'numba' in sys.modules, dynamics.solve3(np.eye(3), [1, 2, 3]))")
+
+
+def _probe(root, **env):
+    e = dict(ENV)
+    e.update(PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""), **env)
+    return subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120, env=e, cwd=root)
+
+
+def test_the_built_extension_is_loaded_without_numba_until_its_source_changes(tmp_path):
+    """The installed coop_plant_sim (bootstrap built its extension), copied: it loads its extension and never
+    imports numba; the environment switches turn it off; an edit of the kernel source leaves the extension
+    unloaded, and the edited source runs under numba's JIT."""
+    import coop_plant_sim
+    pkg = tmp_path / "coop_plant_sim"
+    shutil.copytree(os.path.dirname(coop_plant_sim.__file__), pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    assert [f.name.startswith(aot.PREFIX) for f in pkg.iterdir()].count(True) == 1, sorted(os.listdir(pkg))
+    root = str(tmp_path)
+    loaded = _probe(root)
+    assert loaded.stdout.split() == ["True", "False", "[1.", "2.", "3.]"], loaded.stderr[-2000:]
+    assert _probe(root, COOP_AOT="0").stdout.split()[:2] == ["False", "True"]
+    assert _probe(root, NUMBA_DISABLE_JIT="1").stdout.split()[:2] == ["False", "True"]
+    with open(pkg / "dynamics.py", "a") as f:
+        f.write("# an edit after the build\n")
+    stale = _probe(root)
+    assert stale.stdout.split() == ["False", "True", "[1.", "2.", "3.]"], stale.stderr[-2000:]

@@ -339,12 +339,11 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
             now = watch.latest(os.path.join(g.log_dir, "progress.log"))
             while pending and now and now["t"] >= pending[0]["at"]:    # a fault at T: once the sim reports t >= T
                 _inject(net, pending.pop(0))
-            time.sleep(0.05 if pending else 0.2)
+            time.sleep(0.05)
     finally:
         # publishers first, the recorder last: it must still be there to take the controllers' final messages
-        # (the sim, then every other node together, then the progress reader, then the recorder)
-        for group in (["sim"], [n for n in g.procs if n not in ("sim", "progress", "recorder")], ["progress"],
-                      ["recorder"]):
+        # (the sim, then every other node and the progress reader together, then the recorder)
+        for group in (["sim"], [n for n in g.procs if n not in ("sim", "recorder")], ["recorder"]):
             codes.update(g.stop([n for n in group if n in g.procs]))
         if net:
             json.dump({"faults": net.faults, "traffic": net.traffic() if net.up else {}, "hosts": net.addr},

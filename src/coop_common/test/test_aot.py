@@ -1,10 +1,5 @@
-"""coop_common.aot alone: the signature table, the guard in front of a compiled kernel, and the rule that only an
-extension built from the sources beside it is loaded (a toy package compiled in tmp_path)."""
-import os
-import subprocess
-import sys
-import textwrap
-
+"""coop_common.aot alone: the signature table and the guard in front of a compiled kernel (test_aot_kernels loads
+the installed extensions)."""
 import numpy as np
 import pytest
 
@@ -43,51 +38,3 @@ def test_the_guard_passes_exact_arrays_converts_others_and_refuses_a_wrong_dimen
     with pytest.raises(TypeError, match="kernel: argument 0 has 2 dimensions, the kernel takes 1"):
         call(np.zeros((3, 3)), 2.0, flags)
     assert len(seen) == 4                                             # the refused call never reached the kernel
-
-
-TOY = '''
-from .kernels import KERNELS
-njit = KERNELS.njit
-
-
-@njit(cache=True)
-def axpy(a, x, y):
-    out = np.empty(x.shape[0])
-    for i in range(x.shape[0]):
-        out[i] = a * x[i] + y[i]
-    return out
-
-
-SIGNATURES = {"axpy": "(f8, f8[::1], f8[::1])"}
-KERNELS.bind(globals(), SIGNATURES)
-'''
-PROBE = ("import sys, numpy as np; from toypkg import toy; from toypkg.kernels import KERNELS; "
-         "print(KERNELS.compiled is not None, 'numba' in sys.modules, toy.axpy(2.0, np.arange(3.0), [1, 1, 1]))")
-
-
-def _run(args, root, **env):
-    e = {k: v for k, v in os.environ.items() if k not in aot.OFF_ENV}
-    e.update(PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""), **env)
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=240, env=e, cwd=root)
-
-
-def test_a_built_extension_is_loaded_without_numba_until_its_source_changes(tmp_path):
-    pkg = tmp_path / "toypkg"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text("")
-    (pkg / "kernels.py").write_text("from coop_common.aot import Kernels\nKERNELS = Kernels(__package__, ('toy',))\n")
-    (pkg / "toy.py").write_text("import numpy as np\n" + textwrap.dedent(TOY))
-    root = str(tmp_path)
-    before = _run(["-c", PROBE], root)
-    assert before.stdout.split()[:2] == ["False", "True"], before.stderr          # no extension yet: numba's JIT
-    built = _run(["-m", "coop_common.aot", "toypkg"], root)
-    assert built.returncode == 0, built.stderr
-    assert [f.name.startswith(aot.PREFIX) for f in pkg.iterdir()].count(True) == 1
-    after = _run(["-c", PROBE], root)
-    assert after.stdout.split() == ["True", "False", "[1.", "3.", "5.]"], after.stderr   # compiled, numba never loaded
-    assert _run(["-c", PROBE], root, COOP_AOT="0").stdout.split()[:2] == ["False", "True"]
-    assert _run(["-c", PROBE], root, NUMBA_DISABLE_JIT="1").stdout.split()[:2] == ["False", "True"]
-    with open(pkg / "toy.py", "a") as f:
-        f.write("# an edit after the build\n")
-    stale = _run(["-c", PROBE], root)
-    assert stale.stdout.split() == ["False", "True", "[1.", "3.", "5.]"], stale.stderr   # the edited source runs

@@ -209,9 +209,11 @@ class RecorderNode(Node):
 
     def still_receiving(self, quiet_s: float = 0.1) -> bool:
         """After SIGINT/SIGTERM: true until no message has come for `quiet_s` since the stop, so what the
-        middleware already delivered (a lagging recorder's queue) is written before the bag is closed. After the
-        sim said the run is over: 0.5 s of quiet (the controllers' answers to the last state are still coming)."""
-        quiet_s = max(quiet_s, 0.5) if self.finished else quiet_s
+        middleware already delivered (a lagging recorder's queue) is written before the bag is closed. When the
+        recorder ends itself because the sim said the run is over (exit_with_sim): 0.5 s of quiet, as the
+        controllers' answers to the last state are still coming. (The graph runner signals the recorder last,
+        once every publisher has exited and flushed, so a signal needs no such wait.)"""
+        quiet_s = max(quiet_s, 0.5) if self.finished and not runtime.STOP.is_set() else quiet_s
         now = time.time_ns()
         if self.drain_from_ns is None:
             self.drain_from_ns = now
