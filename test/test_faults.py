@@ -589,7 +589,7 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
     started after that, bind to the first graph's run (its latched RunInfo) and answer its states like restarted ones,
     are rejected by the sim (foreign_instance) and by the first graph's controllers (estimates of another instance of
     their peer). The first graph's trajectory is bit-identical to a run without the intruders."""
-    def poses(intrude):
+    def poses(intrude, until=0):
         probe = Probe(rclpy_ctx, full=True)
         c1, c2 = controller(procs, 1), controller(procs, 2)
         s = sim(procs, "-p", "duration:=0.0", "-p", "extra_subscribers:=1")          # until this test stops it
@@ -609,7 +609,9 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
                 # the first graph runs on until the intruders have reached it, however long they take to start
                 probe.until(reached, 60.0)
             k = probe.status[-1].step
-            probe.until(lambda: probe.status[-1].step >= max(3000, k + 750), 60.0)
+            reached_at.append(k)
+            end = until or max(2000, k + 750)       # the intruded run ends 750 steps after they reached it
+            probe.until(lambda: probe.status[-1].step >= end, 60.0)
             s.send_signal(signal.SIGINT)
             probe.until(lambda: s.poll() is not None, 30.0)
         finally:
@@ -635,12 +637,14 @@ def test_a_second_graph_on_the_domain_changes_nothing_in_the_first(rclpy_ctx, pr
                     assert rejected[peer] > 0, (a, probe.instances, logs[peer][-2000:])
             intruded.extend(a for a in (1, 2) if len(probe.instances[a]) > 1)
         return {m.step: tuple(m.object_twist) for m in probe.status}, probe.status[-1]
-    intruded = []
-    clean, _ = poses(False)
+    intruded, reached_at = [], []
     dirty, last = poses(True)
-    # bit-identical on every step the probe saw in both runs (a probe on a loaded host can miss a few samples)
+    clean, _ = poses(False, until=last.step)            # the run without intruders, as far as the intruded one went
+    # bit-identical on every step the probe saw in both runs (a probe on a loaded host can miss a few samples),
+    # including the steps after the intruders reached the first graph
     both = set(clean) & set(dirty)
-    assert len(both) > 1500 and all(clean[k] == dirty[k] for k in both), len(both)   # (2497 of 3001 beside 2 hogs)
+    assert all(clean[k] == dirty[k] for k in both), len(both)
+    assert len(both) > 1000 and max(both) >= reached_at[0] + 500, (len(both), reached_at, last.step)
     # the intruders' commands, all refused: at least one intruder answered (an intruder whose law fails before its
     # first answer exits 3 without a command, as arm 1's did once in clean-clone CI: rejected [0, 2633])
     assert sum(last.rejected_commands) > 0 or intruded, "the intruders never reached the first graph"

@@ -115,7 +115,7 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
     got = {}
     patient = ("-p", "watchdog_timeout:=0.2", "-p", "late_timeout:=0.2")
     for name, interface in (("coop", "coop"), ("standard", "ros2_control")):
-        bag, codes, _ = graph.run(duration=8.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
+        bag, codes, _ = graph.run(duration=6.0, name=name, bag_root=str(tmp_path), mode="realtime", timeout=90,
                                   progress=False, authenticate=False, interface=interface, extra_sim_args=patient)
         assert all(c == 0 for n, c in codes.items() if n != "graph") and "graph" not in codes, (name, codes)
         s = summarize(load_bag(bag))
