@@ -9,12 +9,13 @@ At import, `Kernels` loads the extension whose tag matches the source text it si
 pass-through, numba is never imported, and each kernel name is bound to its compiled function behind a guard that
 converts an argument of another dtype or layout (or a non-array) to the declared C-contiguous array, as numba's
 typing would accept it, and refuses a wrong number of dimensions with a TypeError (the compiled code does not
-check its arguments). Without a matching
-extension (edited sources, a build without this step, or the environment asking for it) the kernels are numba's
-JIT dispatchers with their on-disk cache, exactly as written.
+check its arguments). Without a matching extension (edited sources, a build without this step, or the environment
+asking for it) the kernels are numba's JIT dispatchers with their on-disk cache, exactly as written.
 
 Both paths compile the same functions with the same LLVM pipeline and no fast-math, so they agree bit for bit
-(test_aot); the compiled one saves a node start about 1 s of CPU (numba's import and its target context).
+(test_aot_kernels). The compiled one saves a node start numba's import and its target context (0.3-0.65 s of CPU
+for a controller on this host) and costs each call pycc's slower argument conversion and the guard
+(docs/architecture.md, "Compiled kernels").
 """
 from __future__ import annotations
 
@@ -59,9 +60,9 @@ def _coerced(name, args, arrays):
     return args
 
 
-def guarded(name, fn, arrays):
+def guarded(name, fn, arrays, doc=None):
     """`fn` (compiled) behind a check of its array arguments: C-contiguous arrays of the declared dtype and number of
-    dimensions pass as they are, others are converted (np.ascontiguousarray) or refused."""
+    dimensions pass as they are, others are converted (np.ascontiguousarray) or refused. `doc`: the kernel's."""
     def call(*args):
         for i, dtype, ndim in arrays:
             a = args[i]
@@ -69,7 +70,7 @@ def guarded(name, fn, arrays):
                 return fn(*_coerced(name, args, arrays))
         return fn(*args)
     call.__name__ = name
-    call.__doc__ = fn.__doc__
+    call.__doc__ = doc
     return call
 
 
@@ -119,7 +120,7 @@ class Kernels:
             return
         for name, sig in signatures.items():
             fn = getattr(self.compiled, f"{module}__{name}")
-            module_globals[name] = guarded(name, fn, array_args(sig))
+            module_globals[name] = guarded(name, fn, array_args(sig), module_globals[name].__doc__)
 
     def build(self) -> str:
         """Compile every kernel of the package into `<package>/_kernels_aot_<tag>` (numba.pycc) and remove the
@@ -152,8 +153,6 @@ def main(argv=None) -> int:
     os.environ["COOP_AOT"] = "0"
     for package in (sys.argv[1:] if argv is None else argv):
         kernels = importlib.import_module(f"{package}.kernels").KERNELS
-        for module in kernels.modules:
-            importlib.import_module(f"{package}.{module}")
         print(f"[aot] {package}: {kernels.build()}", flush=True)
     return 0
 
