@@ -7,9 +7,17 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+from ament_index_python.packages import get_package_prefix
+
 from coop_common import aot
 
 ENV = {k: v for k, v in os.environ.items() if k not in aot.OFF_ENV}
+# scripts/bootstrap.sh compiles the kernels after its colcon build, then marks the install as built; a workspace
+# built by a plain `colcon build` runs numba's JIT (README), and the tests of the compiled path do not apply to it
+INSTALL = os.path.dirname(get_package_prefix("coop_plant_sim"))
+compiled_install = pytest.mark.skipif(not os.path.exists(os.path.join(INSTALL, ".coop_src_hash")),
+                                      reason="not built by scripts/bootstrap.sh: no compiled kernels, numba's JIT")
 # a short closed loop of every ANNR variant (both RBF kernels), PID and ERC: the final plant state and each arm's
 # adapted parameters, exactly (repr of the floats)
 LOOP = """
@@ -34,11 +42,13 @@ def _loop(**env):
     return json.loads(p.stdout.splitlines()[-1])
 
 
+@compiled_install
 def test_the_nodes_start_on_the_compiled_kernels_without_numba():
     p = subprocess.run([sys.executable, "-c", NODE_IMPORTS], capture_output=True, text=True, timeout=120, env=ENV)
     assert p.stdout.strip() == "False", p.stderr[-2000:]
 
 
+@compiled_install
 def test_the_compiled_kernels_give_the_closed_loop_bit_for_bit_as_the_jit():
     compiled = _loop()
     jit = _loop(COOP_AOT="0")
@@ -57,6 +67,7 @@ def _probe(root, **env):
     return subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120, env=e, cwd=root)
 
 
+@compiled_install
 def test_the_built_extension_is_loaded_without_numba_until_its_source_changes(tmp_path):
     """The installed coop_plant_sim (bootstrap built its extension), copied: it loads its extension and never
     imports numba; the environment switches turn it off; an edit of the kernel source leaves the extension
