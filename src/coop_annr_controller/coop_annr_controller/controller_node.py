@@ -62,7 +62,7 @@ class ControllerNode(Node):
         self.refused = None
         self.sim_lost = False
         self.on_sim_lost = p["on_sim_lost"]
-        self.sim_beat = liveness.Heartbeat(p["sim_timeout"])
+        self.sim_beat = liveness.Heartbeat(p["sim_timeout"], period=liveness.CHECK_PERIOD)
         self.joint_names = C.joint_names(self.arm)
         self.traj = trajectory.from_params(declare(self, trajectory.SPECS))
         check_overrides(self)                                  # every parameter is declared by now
@@ -132,7 +132,7 @@ class ControllerNode(Node):
             self.sup.run.bind(standard_io.STANDARD_RUN_ID)
             self.sup.on_run_state(standard_io.STANDARD_RUN_ID, 0, False, 0.0, 0)
             self.msg_status.run_id = standard_io.STANDARD_RUN_ID
-        runtime.wall_timer(self, 0.5, self.check_sim)
+        runtime.wall_timer(self, liveness.CHECK_PERIOD, self.check_sim)
         if not self.auth.enabled:
             self.get_logger().warning(auth.UNAUTHENTICATED_WARNING)
         if why := namespace_problem(self.get_namespace(), self.arm):

@@ -100,10 +100,10 @@ class RecorderNode(Node):
             self.subscribe(topic, typ, cls, text)
         self.batches.follow(D.ARMS)
         runtime.wall_timer(self, self.flush_period, self.flush)
-        self.beat = liveness.Heartbeat(p["graph_timeout"])
+        self.beat = liveness.Heartbeat(p["graph_timeout"], period=liveness.CHECK_PERIOD)
         self.on_lost = p["on_graph_lost"]
         self.lost = False
-        runtime.wall_timer(self, 0.5, self.check_graph)
+        runtime.wall_timer(self, liveness.CHECK_PERIOD, self.check_graph)
         self.diag = diagout.DiagnosticsOut(self, RecorderHealth(self, self.get_name()).reports)
         # use_sim_time: log times are sim time (/clock), as `ros2 bag record --use-sim-time` does; else wall time
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
