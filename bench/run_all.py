@@ -211,13 +211,15 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                 if sleeper is not None:                 # it writes its stalls on SIGTERM
                     sleeper.terminate()
                     sleeper.wait(30)
+            failed_logs = _failed_logs(bag, codes)
             t0 = time.perf_counter()
             from coop_analysis.metrics import summarize
             try:
                 run = load_bag(bag)
             except ValueError as exc:         # the recorder kept no per-step message at all (starved beside FIFO)
                 return {"wall_s": wall, "codes": codes, "executor": executor, "mode": mode, "rate_hz": rate,
-                        "realtime_priority": realtime_priority, "bag_error": f"{type(exc).__name__}: {exc}"}
+                        "realtime_priority": realtime_priority, "bag_error": f"{type(exc).__name__}: {exc}",
+                        "failed_logs": failed_logs}
             dx_mm = None
             try:
                 dx = summarize(run)["tracking"]["x"]["rms_window"]
@@ -235,6 +237,7 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "summary_s": summary_s, "summary_error": summary_error, "dx_mm": dx_mm,
                    "holds": run.timing.get("holds")}
             out["realtime_priority"] = realtime_priority
+            out["failed_logs"] = failed_logs
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
                 out["sim_steps"] = int(last.step)
@@ -314,6 +317,17 @@ def _descendants_cpu_s(root: int, exclude) -> float:
         if q == root and pid != root:
             total += c
     return total
+
+
+def _failed_logs(bag, codes) -> dict:
+    """{node: the end of its log} for every node that did not exit 0: the run's folder is temporary."""
+    logs = {}
+    for name, code in codes.items():
+        path = os.path.join(bag + ".logs", f"{name}.log")
+        if code != 0 and os.path.exists(path):
+            with open(path) as f:
+                logs[name] = f.read()[-3000:]
+    return logs
 
 
 def _last_sim_status(bag):

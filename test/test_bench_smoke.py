@@ -18,8 +18,10 @@ def test_bench_smoke(tmp_path):
     assert res["_machine"]["smoke"] is True
     assert res["annr_step"]["samples"] == 50 and res["annr_step"]["median_us"] > 0
     assert res["auth_step"]["samples"] == 50 and res["auth_step"]["plain_median_us"] > 0
-    assert res["lockstep_dds_15s"]["codes"] == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0,
-                                                "progress": 0}
+    lock = res["lockstep_dds_15s"]
+    assert lock["codes"] == {"sim": 0, "recorder": 0, "controller_arm1": 0, "controller_arm2": 0, "progress": 0}, (
+        lock.get("failed_logs"))
+    assert lock["failed_logs"] == {}
     assert res["lockstep_dds_15s"]["steps"] == 51                 # 0.2 s at 250 Hz, every state recorded
     assert res["recorder"]["drops"] == 0
     assert res["sweep_100"]["ok"] == 2

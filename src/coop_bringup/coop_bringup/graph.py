@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 
 from coop_annr_controller import trajectory as tr
-from coop_common import auth, contract as C, defaults as D, rosargs, rtsched, telemetry
+from coop_common import auth, contract as C, defaults as D, exitguard, rosargs, rtsched, telemetry
 from coop_common.ddsthreads import local_discovery_range
 
 from . import netns
@@ -44,6 +44,9 @@ def _die_with_parent():
         pass
 
 
+NODE_STOP_WAIT = exitguard.stop_bound(C.RECORDER_DRAIN_S) + 1.0    # s, then SIGKILL
+
+
 class Graph:
     """Start/stop a set of processes; every one is stopped by PID, whatever happens."""
 
@@ -59,8 +62,11 @@ class Graph:
         self.procs[name] = (p, log)
         return p
 
-    def stop(self, names, sig=signal.SIGINT, timeout=10.0) -> dict:
-        """Signal every one of `names` at once, then wait for each (killed after `timeout`); {name: exit code}."""
+    def stop(self, names, sig=signal.SIGINT, timeout=None) -> dict:
+        """Signal every one of `names` at once, then wait for each (killed after `timeout`); {name: exit code}.
+        By default a node gets as long as its own exit guards take (`exitguard.stop_bound`), so a hung node ends
+        with its own code and writes where it hung."""
+        timeout = NODE_STOP_WAIT if timeout is None else timeout
         for name in names:
             p, _ = self.procs[name]
             if p.poll() is None:

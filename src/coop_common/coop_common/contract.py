@@ -19,6 +19,8 @@ class Exit(enum.IntEnum):
                         # controller instance (controller)
 
 
+RECORDER_DRAIN_S = 5.0   # s the recorder still takes delivered messages after a stop (the longest drain of any node)
+
 # Every law tracks with this much extra delay on its commands, at 250 Hz and at 1 kHz (scripts/delay_margin.py,
 # docs/control.md): the sim's default command_delay_margin, and the longest a law integrates over in one step.
 DELAY_MARGIN_S = 0.008

@@ -61,6 +61,19 @@ class _Itimerspec(ctypes.Structure):
 SIGEV_THREAD = 2
 CLOCK_MONOTONIC = 1
 
+STOP_LIMIT = 10.0        # s after a signal (and the drain): the node's loop has ended and its on_stop begun
+TEARDOWN_LIMIT = 10.0    # s after the publishers' flush: the rest of a node's exit
+BACKSTOP = 10.0          # s after a guard's limit: faulthandler writes the stacks, whatever holds the GIL
+GRACE = 1.0              # s after the backstop: the POSIX timer ends the process
+DRAIN_TIMEOUT = 2.0      # s a node's executor still runs after a stop, by default
+FLUSH_TIMEOUT = 4.0      # s a node waits for its publishers' acknowledgements, by default
+
+
+def stop_bound(drain_timeout: float = DRAIN_TIMEOUT, flush_timeout: float = FLUSH_TIMEOUT) -> float:
+    """The longest a node takes from SIGINT/SIGTERM to its end when every guard must fire and its own `on_stop` is
+    quick: a runner that waits this long sees the node's own exit code and its stacks, not a SIGKILL of its own."""
+    return drain_timeout + max(STOP_LIMIT, flush_timeout + TEARDOWN_LIMIT) + BACKSTOP + GRACE
+
 
 class NativeExit:
     """`_exit(code)` after `seconds`, from a thread glibc starts for a POSIX timer (timer_create, SIGEV_THREAD): it
@@ -93,8 +106,8 @@ class NativeExit:
 
 
 class ExitGuard:
-    def __init__(self, limit: float, backstop: float = 10.0, out=None, what: str = "the node's work ended",
-                 grace: float = 1.0):
+    def __init__(self, limit: float, backstop: float = BACKSTOP, out=None, what: str = "the node's work ended",
+                 grace: float = GRACE):
         self.limit = float(limit)
         self.backstop = float(backstop)
         self.grace = float(grace)

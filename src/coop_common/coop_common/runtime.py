@@ -20,13 +20,11 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from .contract import Exit
-from .exitguard import ExitGuard, LoopWatch, SignalWatch
+from .exitguard import DRAIN_TIMEOUT, FLUSH_TIMEOUT, STOP_LIMIT, TEARDOWN_LIMIT, ExitGuard, LoopWatch, SignalWatch
 from .params import check_overrides
 from .spec import Spec
 
 
-TEARDOWN_LIMIT = 10.0            # s after the publishers' flush: the rest of a node's exit (see spin_node)
-STOP_LIMIT = 10.0                # s after a signal (and the drain): the node's loop has ended and on_stop begun
 LOOP_STALL = 20.0                # s: a loop pass that takes this long is reported once, with every thread's stack
 STACKS_SIGNAL = signal.SIGUSR1    # a node writes every thread's stack on it (see `init`)
 STOP = threading.Event()          # set by SIGINT/SIGTERM from `init` on; `spin_node` stops on it
@@ -234,8 +232,8 @@ def flush_publishers(node, timeout_sec: float = 4.0) -> list:
 
 
 def spin_node(node, stop_when=lambda: False, on_stop=None, timeout_sec: float = 0.05, poll=None,
-              realtime_priority: int = 0, cpu_affinity=(), drain_while=None, drain_timeout: float = 2.0,
-              flush_timeout: float = 4.0, exit_code=lambda: 0) -> int:
+              realtime_priority: int = 0, cpu_affinity=(), drain_while=None, drain_timeout: float = DRAIN_TIMEOUT,
+              flush_timeout: float = FLUSH_TIMEOUT, exit_code=lambda: 0) -> int:
     """Spin until SIGINT/SIGTERM or `stop_when()`; then call `on_stop()`, clean up, return `exit_code()`.
 
     `poll()`, if given, runs every iteration and returns how long the executor may block (s): a

@@ -284,13 +284,13 @@ class RecorderNode(Node):
 def main(args=None):
     node = runtime.make_node(RecorderNode, "coop_recorder recorder", args, realtime_name="recorder")
     if node is None:
-        return 2
+        return C.Exit.BAD_INPUT
     return runtime.spin_node(
         node,
         stop_when=lambda: node.lost or node.finished and node.exit_with_sim,
         on_stop=node.finalize,
         drain_while=node.still_receiving,
-        drain_timeout=5.0,
+        drain_timeout=C.RECORDER_DRAIN_S,
         realtime_priority=node.realtime_priority,
         exit_code=node.exit_code,
     )
