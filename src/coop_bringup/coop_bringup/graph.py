@@ -181,6 +181,19 @@ def _calibration_params(law, on, sensor_args):
     return {"object_sensor": True, "sensor.rate": float(cal["rate"]), "sensor.apply_delay": cal["apply_delay"]}
 
 
+def _check_batch(mode, batch):
+    """The telemetry batch the sim and the controllers are given, checked by its spec and against the sim's flow
+    window in lockstep (GraphConfigError), before any process starts."""
+    from coop_common.flow import FLOW_WINDOW
+    from coop_common.spec import ParameterError, check_all
+    try:
+        check_all([telemetry.TELEMETRY_BATCH], {"telemetry_batch": batch})
+    except ParameterError as exc:
+        raise GraphConfigError(str(exc)) from None
+    if why := telemetry.batch_problem(mode, FLOW_WINDOW, batch):
+        raise GraphConfigError(why)
+
+
 def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_root):
     """Every node-level argument checked by the nodes' own specs before any process starts (GraphConfigError)."""
     from coop_annr_controller.factory import check_variant
@@ -248,6 +261,7 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     extra = 1 if record else 0
     rt = {"realtime_priority": int(realtime_priority)} if realtime_priority else {}     # and the telemetry batch
     rt["telemetry_batch"] = telemetry.default_batch(mode, rate) if telemetry_batch is None else int(telemetry_batch)
+    _check_batch(mode, rt["telemetry_batch"])
     pose0 = [float(v) for v in tr.make(trajectory)(0.0)[0]]
     sim_cfg = config("coop_plant_sim", "straight.yaml" if trajectory == "straight" else "circle.yaml")
     nbrs = _layout(arms, topology, trajectory, duration)
@@ -450,7 +464,12 @@ def main(argv=None):
         return 1
     from coop_analysis.cli import summary_text
     from coop_analysis.metrics import load_bag, summarize
-    s = summarize(load_bag(bag))
+    try:
+        loaded = load_bag(bag)
+    except ValueError as exc:                 # e.g. the sim refused its parameters: nothing ran
+        print(f"[graph] the bag holds no run ({exc}); read the logs in {bag}.logs/", file=sys.stderr)
+        return codes.get("sim") or C.Exit.FAILED
+    s = summarize(loaded)
     expected = int(round(a.duration * a.rate))
     steps = (s.get("timing") or {}).get("sim_steps")
     problems = [f"{n} exited with {c}" for n, c in codes.items() if n != "graph" and c not in (0, None)]
@@ -463,7 +482,6 @@ def main(argv=None):
     print(f"bag: {bag}")
     if a.figures:
         from coop_analysis.plots import all_figures
-        loaded = load_bag(bag)
         for p in all_figures([loaded], [a.name], bag + ".figures"):
             print(f"figure: {p}")
         from coop_analysis.animate import animate                  # a short GIF of the first 4 s at double speed

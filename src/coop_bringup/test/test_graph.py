@@ -85,13 +85,28 @@ def test_json_trajectory_runs_the_graph_from_its_start_and_pin_places_the_nodes(
     (["--rate", "-250"], "rate"), (["--rate", "0"], "rate"), (["--duration", "nan"], "duration"),
     (["--duration", "1e308"], "duration"), (["--duration", "0"], "duration"), (["--variant", "bogus"], "variants"),
     (["--realtime-priority", "200"], "realtime_priority"), (["--name", "../escaped"], "bag name"),
-    (["--name", "/abs/olute"], "bag name"),
+    (["--name", "/abs/olute"], "bag name"), (["--telemetry-batch", "0"], "telemetry_batch"),
+    (["--telemetry-batch", "50"], "must stay below flow_window 50 in lockstep"),
 ])
 def test_bad_arguments_are_refused_in_one_line_before_any_process_starts(tmp_path, capsys, args, needle):
     assert graph.main([*args, "--bag-root", str(tmp_path / "bags")]) == 2
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and err[0].startswith("[graph] refused: ") and needle in err[0], err
     assert not (tmp_path / "bags").exists()                     # nothing was started, nothing written
+
+
+def test_a_bag_without_a_run_says_so_in_one_line_with_the_sim_s_exit_code(tmp_path, capsys, monkeypatch):
+    """A sim that refused its parameters after it started leaves the recorder's bag empty: the runner names it
+    and passes on the sim's code instead of failing in the summary."""
+    from coop_recorder.bagio import BagWriter
+    bag = tmp_path / "bags" / "empty"
+    bag.parent.mkdir()
+    BagWriter(str(bag)).close()
+    codes = {"sim": 2, "controller_arm1": 0, "controller_arm2": 0, "progress": 0, "recorder": 0}
+    monkeypatch.setattr(graph, "run", lambda *a, **k: (str(bag), codes, 1.0))
+    assert graph.main(["--bag-root", str(tmp_path / "bags"), "--name", "empty"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("[graph] the bag holds no run (") and "empty.logs" in err[0], err
 
 
 def test_a_bag_root_that_is_a_file_is_refused(tmp_path, capsys):

@@ -28,6 +28,15 @@ def default_batch(mode: str, rate_hz: float) -> int:
     return 1 if mode == "lockstep" else max(1, int(rate_hz // BATCH_RATE_HZ))
 
 
+def batch_problem(mode: str, flow_window: int, batch: int) -> str | None:
+    """Why a sim cannot run with `batch` steps per telemetry batch, or None: in lockstep the recorder's progress
+    trails by up to a batch, so a batch of the flow window or more would make the run wait for it for ever."""
+    if mode == "lockstep" and 0 < flow_window <= batch:
+        return (f"telemetry_batch {batch} must stay below flow_window {flow_window} in lockstep: the recorder's "
+                "progress trails by up to a batch, so the run would wait for it for ever")
+    return None
+
+
 class BatchError(ValueError):
     """A MessageBatch whose offsets do not fit its topics and data."""
 

@@ -1,6 +1,6 @@
 import pytest
 
-from coop_common.telemetry import BATCH_RATE_HZ, Batcher, BatchError, default_batch, expand
+from coop_common.telemetry import BATCH_RATE_HZ, Batcher, BatchError, batch_problem, default_batch, expand
 
 
 def _fill(b, steps, first=0):
@@ -54,3 +54,10 @@ def test_the_graph_batches_about_100_times_a_second_in_realtime_and_never_in_loc
     assert BATCH_RATE_HZ == 100.0
     assert [default_batch("realtime", r) for r in (100.0, 250.0, 500.0, 1000.0)] == [1, 2, 5, 10]
     assert default_batch("realtime", 50.0) == 1 and default_batch("lockstep", 1000.0) == 1
+
+
+def test_a_lockstep_batch_must_stay_below_the_flow_window_and_realtime_or_no_window_takes_any():
+    assert batch_problem("lockstep", 50, 49) is None
+    assert "telemetry_batch 50 must stay below flow_window 50" in batch_problem("lockstep", 50, 50)
+    assert batch_problem("lockstep", 0, 500) is None                   # flow control off: nothing waits
+    assert batch_problem("realtime", 50, 500) is None                  # realtime never waits for the recorder

@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from coop_common import auth, contract as C, defaults as D, diagout, messages as M, qos, runtime, tfout
-from coop_common.telemetry import TELEMETRY_BATCH
+from coop_common.telemetry import TELEMETRY_BATCH, batch_problem
 from coop_common.telemetry_out import TelemetryOut
 from coop_common.identity import new_run_id
 from coop_common.params import check_overrides, declare, watch
@@ -140,10 +140,8 @@ class SimNode(Node):
         if self.standard and (settings.mode != "realtime" or self.auth.enabled):
             why = "its commands carry no step and no MAC: run it in mode:=realtime, without auth_key_file"
             raise ParameterError(f"interface 'ros2_control': {why}")
-        if settings.mode == "lockstep" and 0 < settings.flow_window <= p["telemetry_batch"]:
-            why = "the recorder's progress trails by up to a batch, so the run would wait for it for ever"
-            raise ParameterError(f"telemetry_batch {p['telemetry_batch']} must stay below flow_window "
-                                 f"{settings.flow_window} in lockstep: {why}")
+        if why := batch_problem(settings.mode, settings.flow_window, p["telemetry_batch"]):
+            raise ParameterError(why)
         n_steps = int(round(p["duration"] * p["rate"])) if p["duration"] > 0 else -1
         self.stepper = Stepper(
             self.plant,
