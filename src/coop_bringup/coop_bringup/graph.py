@@ -181,6 +181,15 @@ def _calibration_params(law, on, sensor_args):
     return {"object_sensor": True, "sensor.rate": float(cal["rate"]), "sensor.apply_delay": cal["apply_delay"]}
 
 
+def cpu_plan(mode: str, pin, controllers, cpus) -> dict:
+    """{node: [cpu]} for the graph's nodes (rtsched.graph_cpus), or {} when nothing is pinned. `pin` None: pinned in
+    realtime, where on a noisy 2-core host it cut the safe holds from 73 to 7 in 11 pairs of 15 s runs, and not in
+    lockstep, which waits for every answer anyway (docs/architecture.md, "Pinning")."""
+    if not (mode == "realtime" if pin is None else pin):
+        return {}
+    return rtsched.graph_cpus(controllers, cpus)
+
+
 def _check_batch(mode, batch):
     """The telemetry batch the sim and the controllers are given, checked by its spec and against the sim's flow
     window in lockstep (GraphConfigError), before any process starts."""
@@ -215,7 +224,7 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
 def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", bag_root="bags", mode="lockstep",
         rate=250.0, record=True, timeout=None, progress=True, extra_ctrl_args=(), extra_sim_args=(), realtime_priority=0,
         arms=2, topology="complete", hosts=None, faults=(), object_sensor=False, sensor_args=(), calibrate=True,
-        live=None, authenticate=True, pin=False, interface="coop", telemetry_batch=None, engine="builtin"):
+        live=None, authenticate=True, pin=None, interface="coop", telemetry_batch=None, engine="builtin"):
     """Returns (bag_dir or None, {node: exit code}, wall seconds); `codes["graph"]` says why, when the run was cut
     short (a timeout, a node that exited early). `trajectory`: a name or a dict
     (coop_annr_controller.trajectory.make); the sim's initial pose is derived from it. `hosts="netns"`: every node
@@ -224,7 +233,8 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
     calibrate their absolute base from it (docs/control.md D8) unless `calibrate` is False. `live`: a port: start
     the viewer (coop_viewer viewer), which serves the run to the Foxglove app on ws://127.0.0.1:<port>.
     `authenticate`: a new run key (coop_common.auth) in the logs folder, given to the sim and every controller.
-    `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`).
+    `pin`: the sim alone on one CPU, the controllers on the others (rtsched.graph_cpus, each node's `cpu_affinity`);
+    None = pinned in realtime (docs/architecture.md, "Pinning"), not in lockstep.
     `interface`: the sim's and the controllers' command interface (coop | ros2_control; the latter realtime only,
     and without a run key: its commands carry no MAC). `telemetry_batch`: steps per telemetry batch of the sim and
     every controller (coop_common.telemetry); None = its default for the mode and rate. `engine`: the sim's plant
@@ -281,11 +291,10 @@ def run(law="annr", variant="", trajectory="circle", duration=15.0, name="run", 
                                 "initial_pose": pose0, "extra_subscribers": extra, "interface": interface,
                                 "engine": engine, **rt},
                         extra=list(extra_sim_args))
-    if pin:
-        cpus = rtsched.graph_cpus(list(ctrls), os.sched_getaffinity(0))
-        for n, node in (("sim", sim_node), *ctrls.items()):
-            if n in cpus:
-                node.params["cpu_affinity"] = cpus[n]
+    cpus = cpu_plan(mode, pin, list(ctrls), os.sched_getaffinity(0))
+    for n, node in (("sim", sim_node), *ctrls.items()):
+        if n in cpus:
+            node.params["cpu_affinity"] = cpus[n]
     check_consistency(sim_node.values(), {n: c.values() for n, c in ctrls.items()})
     sim_argv = sim_node.argv()
     ctrl_argv = {n: c.argv() for n, c in ctrls.items()}
@@ -433,8 +442,9 @@ def main(argv=None):
     ap.add_argument("--telemetry-batch", type=int, default=None, metavar="STEPS",
                     help="steps of telemetry per batch message (everything off the step path; the bag is the same); "
                          "default 1 in lockstep, about 100 batches/s in realtime")
-    ap.add_argument("--pin", action="store_true",
-                    help="pin the sim to one CPU and the controllers to the others (each node's cpu_affinity)")
+    ap.add_argument("--pin", action=argparse.BooleanOptionalAction, default=None,
+                    help="pin the sim to one CPU and the controllers to the others (each node's cpu_affinity); "
+                         "default: pinned in realtime, not in lockstep")
     a = ap.parse_args(argv)
     try:
         a.trajectory = tr.parse(a.trajectory)

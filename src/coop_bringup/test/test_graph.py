@@ -66,6 +66,17 @@ def test_cli_refuses_bad_json_and_inconsistent_settings(capsys):
     assert exit_.value.code == 2 and "unknown trajectory type 'spiral'" in capsys.readouterr().err
 
 
+def test_a_realtime_graph_is_pinned_by_default_and_a_lockstep_one_is_not():
+    ctrls = ["controller_arm1", "controller_arm2"]
+    pinned = {"sim": [0], "controller_arm1": [1], "controller_arm2": [1]}
+    assert graph.cpu_plan("realtime", None, ctrls, {0, 1}) == pinned
+    assert graph.cpu_plan("lockstep", None, ctrls, {0, 1}) == {}
+    assert graph.cpu_plan("realtime", False, ctrls, {0, 1}) == {}             # --no-pin
+    assert graph.cpu_plan("lockstep", True, ctrls, {2, 3}) == {"sim": [2], "controller_arm1": [3],
+                                                                "controller_arm2": [3]}
+    assert graph.cpu_plan("realtime", None, ctrls, {0}) == {}                  # one CPU: nothing to separate
+
+
 def test_json_trajectory_runs_the_graph_from_its_start_and_pin_places_the_nodes(tmp_path):
     bag, codes, _ = graph.run(trajectory=SINE, duration=0.2, name="sine", bag_root=str(tmp_path), timeout=120,
                               progress=False, pin=True)
