@@ -237,6 +237,7 @@ def bench_dds(duration, executor, record=True, mode="lockstep", rate=250.0, real
                    "summary_s": summary_s, "summary_error": summary_error, "dx_mm": dx_mm,
                    "holds": run.timing.get("holds")}
             out["realtime_priority"] = realtime_priority
+            out["pinned"] = bool(graph.cpu_plan(mode, None, [], os.sched_getaffinity(0)))   # the graph's default
             out["failed_logs"] = failed_logs
             last = _last_sim_status(bag)
             if last is not None:              # the sim's own counters: exact even when the bag lost messages
@@ -533,7 +534,7 @@ def _rt_row(name, r, target, sim_counters=False, reference_us=float("nan")):
            f"stall {_unexplained_pct(r):.2f} % of steps; host {canary.slowdown(c, reference_us):.2f}× slower than at "
            f"the run's quickest; the graph's CPU {r.get('graph_cpu_us_per_step', float('nan')):.0f} µs per "
            f"{1e3 / r.get('rate_hz', 250.0):.0f} ms step, {100 * r.get('graph_cpu_share', float('nan')):.0f} % of both "
-           f"CPUs" + extra)
+           f"CPUs" + ("; sim and controllers pinned" if r.get("pinned") else "") + extra)
     return (name, res, f"≥ {target} %", ok)
 
 

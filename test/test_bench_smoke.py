@@ -27,6 +27,8 @@ def test_bench_smoke(tmp_path):
     assert res["sweep_100"]["ok"] == 2
     # SCHED_FIFO refused = a warning, not a failure
     assert set(res["realtime_250hz_60s"]["codes"].values()) == {0} and res["realtime_250hz_60s"]["realtime_priority"] == 0
+    assert res["realtime_250hz_60s"]["pinned"] is (len(os.sched_getaffinity(0)) >= 2)     # the graph's default
+    assert res["lockstep_dds_15s"]["pinned"] is False
     fifo = res["realtime_1khz_20s_fifo"]
     assert set(fifo["codes"].values()) == {0} and fifo["realtime_priority"] == 50
     # the stages that repeat a code path with other numbers are skipped in the smoke, and their rows say so
