@@ -342,8 +342,11 @@ def test_realtime_watchdog_holds_a_silent_arm_and_releases_it(rclpy_ctx):
     while held.get(first - 1):                            # start of the hold that covers the silence
         first -= 1
     assert 40 <= first <= 48 or first in near_stall       # engaged within a few periods of the silence
-    assert len(stall) < 10                                # the healthy arm is (essentially) never silent
-    assert status[-1].missing_commands[0] >= 40           # the silent steps were counted
+    # The release is observed, whatever the host did: the excuses above cannot make that check vacuous.
+    assert any(not held[k] for k in range(80, 150) if k in held)
+    missing = status[-1].missing_commands
+    assert missing[0] >= 40                               # the silent steps were counted
+    assert missing[0] > missing[1]                        # a host stall costs both arms; the silence only arm 1
     assert np.all(np.isfinite(sim.plant.y))
     for node in (sim, probe, *[st.node for st in stubs]):
         node.destroy_node()
