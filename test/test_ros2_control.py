@@ -109,7 +109,9 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
 
     The comparison is of the interfaces, not of the safe hold: both runs give the watchdog 0.2 s (instead of 32 ms
     and 20 ms) before a missing or late command holds the arms, so a host stall of a few tens of milliseconds, which
-    held the coop run in 4 of 6 fresh clones, keeps the last command in either run instead of holding."""
+    held the coop run in 4 of 6 fresh clones, keeps the last command in either run instead of holding. That
+    patience is beyond the delay margin: on a host starved for CPU (this one beside two busy loops, 40 % of the
+    commands missing) it lets either run lose the circle, and the comparison is then skipped."""
     from coop_analysis.metrics import load_bag, summarize
     from coop_bringup import graph
     got = {}
@@ -124,6 +126,10 @@ def test_the_unchanged_controllers_drive_the_sim_over_the_ros2_control_topics_as
             pytest.skip(f"host too loaded to compare the interfaces: the {name} run was held "
                         f"{s['timing']['holds']} times ({s['timing']['held_time']:.3f} s); a standard controller "
                         "reads no hold, so its trajectory time runs on through one (docs/architecture.md)")
+        if name == "coop" and not s["bounded"]:   # the reference lost the circle: commands far beyond the margin
+            pytest.skip(f"host too loaded to compare the interfaces: the patient watchdog applied commands beyond "
+                        f"the delay margin until even the coop run lost the circle (missing "
+                        f"{s['timing']['missing_commands']} of {s['timing']['sim_steps']} steps per arm)")
         print(name, {ax: s["tracking"][ax]["rms_window"] for ax in "xyR"}, s["timing"]["late_commands"],
               s["timing"]["messages"].get("/arm1/effort_command", 0))
     assert got["standard"]["timing"]["messages"].get("/arm1/effort_command", 0) == 0     # no coop command was sent
