@@ -1,4 +1,5 @@
-"""The benchmark scripts run end to end on a few steps each, so they cannot rot. No timing is asserted."""
+"""The benchmark scripts run end to end on a few steps each, so they cannot rot. No timing is asserted;
+the host-stall tool is checked by what a process beside it sees."""
 import json
 import math
 import os
@@ -161,3 +162,38 @@ def test_the_graph_cpu_is_the_descendants_cpu_over_the_loop_only():
     finally:
         child.kill()
         child.wait()
+
+
+PROBE = """
+import os, sys, time
+os.sched_setaffinity(0, {int(sys.argv[1])})
+gaps, last = 0, time.perf_counter()
+end = last + float(sys.argv[2])
+while last < end:
+    now = time.perf_counter()
+    gaps += now - last >= 0.015
+    last = now
+print(gaps)
+"""
+
+
+def test_host_stalls_takes_each_cpu_away_for_its_bursts_and_refuses_bad_input():
+    """20 ms bursts 20 ms apart for 1.5 s: a normal process on that CPU sees about 35 gaps of 15+ ms, where the
+    host alone makes few (the noisiest host measured: 4.3 a second of 4+ ms). Without the privilege: one line, 2."""
+    tool = [sys.executable, os.path.join(ROOT, "bench", "host_stalls.py")]
+    bad = subprocess.run(tool + ["--seconds", "0"], capture_output=True, text=True, timeout=30)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--seconds must be > 0" in bad.stderr
+    cpu = min(os.sched_getaffinity(0))
+    stalls = subprocess.Popen(tool + ["--seconds", "1.5", "--busy-ms", "20", "20", "--gap-ms", "20", "20"],
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        probe = subprocess.run([sys.executable, "-c", PROBE, str(cpu), "1.0"], capture_output=True, text=True,
+                               timeout=60)
+    finally:
+        _, err = stalls.communicate(timeout=60)
+    if os.geteuid() != 0:
+        assert stalls.returncode == 2 and err.strip() == "host_stalls: SCHED_FIFO needs root or CAP_SYS_NICE"
+        return
+    assert stalls.returncode == 0, err
+    print("gaps of 15+ ms:", probe.stdout.strip())
+    assert int(probe.stdout) >= 10, probe.stdout             # 1 s of probe inside the 1.5 s of bursts
