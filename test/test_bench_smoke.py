@@ -178,8 +178,9 @@ print(gaps)
 
 
 def test_host_stalls_takes_each_cpu_away_for_its_bursts_and_refuses_bad_input():
-    """20 ms bursts 20 ms apart for 1.5 s: a normal process on that CPU sees about 35 gaps of 15+ ms, where the
-    host alone makes few (the noisiest host measured: 4.3 a second of 4+ ms). Without the privilege: one line, 2."""
+    """20 ms bursts 20 ms apart for 1.5 s: a normal process on that CPU sees up to 25 gaps of 15+ ms a second (20
+    here), where the host alone makes few (4 beside a normal busy loop on the same CPU). Without the privilege: one
+    line, exit 2."""
     tool = [sys.executable, os.path.join(ROOT, "bench", "host_stalls.py")]
     bad = subprocess.run(tool + ["--seconds", "0"], capture_output=True, text=True, timeout=30)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--seconds must be > 0" in bad.stderr
