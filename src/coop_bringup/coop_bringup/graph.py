@@ -10,6 +10,7 @@ the end, also on Ctrl-C. With a real /opt/ros/jazzy the same executables are wha
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 from coop_annr_controller import trajectory as tr
 from coop_common import auth, contract as C, defaults as D, exitguard, rosargs, rtsched, telemetry
 from coop_common.ddsthreads import local_discovery_range
+from coop_common.spec import ParameterError, check_all
 
 from . import netns
 
@@ -87,6 +89,15 @@ class Graph:
 
 class GraphConfigError(ValueError):
     """Settings that must agree across nodes do not (refused before any node starts)."""
+
+
+@contextlib.contextmanager
+def _refused_as_config(kinds=ParameterError):
+    """A node-level check's refusal (`kinds`) raised as a GraphConfigError with the same one line."""
+    try:
+        yield
+    except kinds as exc:
+        raise GraphConfigError(str(exc)) from None
 
 
 RCL_ONLY_BOOLS = ("y", "n")               # rcl's parameter parser reads these as booleans; PyYAML does not
@@ -162,13 +173,10 @@ def _layout(arms, topology, trajectory, duration):
     from coop_common import topology as T
     from coop_plant_sim.params import PlantParams
     from coop_plant_sim.plant import check_layout
-    from coop_common.spec import ParameterError
-    try:
+    with _refused_as_config():
         check_layout(PlantParams.for_arms(int(arms)), layout_poses(Scenario(trajectory=trajectory,
                                                                             duration=duration if duration > 0 else 15)))
         return T.neighbours(int(arms), topology)
-    except ParameterError as exc:
-        raise GraphConfigError(str(exc)) from None
 
 
 def _calibration_params(law, on, sensor_args):
@@ -194,11 +202,8 @@ def _check_batch(mode, batch):
     """The telemetry batch the sim and the controllers are given, checked by its spec and against the sim's flow
     window in lockstep (GraphConfigError), before any process starts."""
     from coop_common.flow import FLOW_WINDOW
-    from coop_common.spec import ParameterError, check_all
-    try:
+    with _refused_as_config():
         check_all([telemetry.TELEMETRY_BATCH], {"telemetry_batch": batch})
-    except ParameterError as exc:
-        raise GraphConfigError(str(exc)) from None
     if why := telemetry.batch_problem(mode, FLOW_WINDOW, batch):
         raise GraphConfigError(why)
 
@@ -208,15 +213,12 @@ def check_arguments(law, variant, duration, rate, realtime_priority, name, bag_r
     from coop_annr_controller.factory import check_variant
     from coop_plant_sim.sim_node import NODE_SPECS
     from coop_recorder.bagio import check_bag_name, check_bag_root
-    from coop_common.spec import ParameterError, check_all
     specs = [s for s in NODE_SPECS if s.name in ("rate", "duration", "realtime_priority")]
-    try:
+    with _refused_as_config(ValueError):       # the bag checks raise ValueError
         check_all(specs, {"rate": rate, "duration": duration, "realtime_priority": realtime_priority})
         check_variant(law, variant)
         check_bag_name(name)
         check_bag_root(bag_root)
-    except (ParameterError, ValueError) as exc:
-        raise GraphConfigError(str(exc)) from None
     if duration <= 0:
         raise GraphConfigError(f"--duration {duration}: a graph run needs a duration > 0 s (the sim's 0 = forever)")
 
